@@ -1,0 +1,15 @@
+# Blue Canyon Technologies RWP015, values from Basilisk's simIncludeRW.py (AVSLab). No motor data:
+# near-ideal model with the wheel's torque and speed limits. The imbalances are guesses (labelled
+# so in Basilisk too) and act only under `model: proposed`.
+/**:
+  ros__parameters:
+    model: near_ideal
+    wheel:
+      inertia: 2.39e-5            # kg·m², Basilisk
+      max_speed: 628.3185307179587  # rad/s = 6000 rpm, Basilisk
+      max_torque: 0.004           # N·m, Basilisk
+    friction:
+      coulomb: 5.0e-5             # N·m, Basilisk
+    imbalance:
+      static: 1.0e-7              # kg·m; guess (Basilisk)
+      dynamic: 1.0e-8             # kg·m²; guess (Basilisk)

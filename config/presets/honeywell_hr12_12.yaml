@@ -1,0 +1,15 @@
+# Honeywell HR12-12 (12 N·m·s class), values from Basilisk's simIncludeRW.py (AVSLab), which
+# derives the inertia as I = H / ω_max. No motor data: near-ideal model with the wheel's torque
+# and speed limits. The imbalances are the wheel's; they act only under `model: proposed`.
+/**:
+  ros__parameters:
+    model: near_ideal
+    wheel:
+      inertia: 0.0191             # kg·m², Basilisk (I = H/ω_max)
+      max_speed: 628.3185307179587  # rad/s = 6000 rpm, Basilisk
+      max_torque: 0.2             # N·m, Basilisk
+    friction:
+      coulomb: 0.0005             # N·m, Basilisk
+    imbalance:
+      static: 1.5e-6              # kg·m, Basilisk
+      dynamic: 2.2e-7             # kg·m², Basilisk

@@ -1,0 +1,63 @@
+"""Flywheel imbalance geometry (MODEL.md §5): the rotating radial frame and the imbalance wrench.
+
+`û(θ) = cos θ e1 + sin θ e2`, where `e1` is the body x axis projected onto the plane normal to
+the spin axis `â` (the body y axis when `â` is along x) and `e2 = â × e1`, so `û` turns
+right-handed about `â`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+Vector = NDArray[np.float64]
+
+# Below this |â·x| is taken as 1: the x axis is then (anti)parallel to â and e1 comes from y.
+_PARALLEL = 1.0 - 1e-12
+
+
+def normalised(v: tuple[float, float, float] | Vector) -> Vector:
+    """Unit vector along v (shape (3,)); v must be non-zero."""
+    a = np.asarray(v, dtype=np.float64)
+    return a / np.linalg.norm(a)
+
+
+def radial_basis(axis_body: Vector) -> tuple[Vector, Vector]:
+    """Unit vectors (e1, e2), body frame, spanning the plane normal to the axis `axis_body`."""
+    a = normalised(axis_body)
+    ref = np.array([1.0, 0.0, 0.0])
+    if abs(float(a @ ref)) >= _PARALLEL:
+        ref = np.array([0.0, 1.0, 0.0])
+    e1 = ref - (ref @ a) * a
+    e1 /= np.linalg.norm(e1)
+    e2 = cross(a, e1)
+    return e1, e2
+
+
+def rotate_plane(c: float, s: float, phase_rad: float) -> tuple[float, float]:
+    """Rotate plane coordinates (c, s) in the (e1, e2) basis by phase_rad about â."""
+    cp, sp = math.cos(phase_rad), math.sin(phase_rad)
+    return c * cp - s * sp, c * sp + s * cp
+
+
+def cross(a: Vector, b: Vector) -> Vector:
+    """Cross product of two 3-vectors (np.cross costs ~40 µs per call on short arrays)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def imbalance_wrench(speed_rad_s: float, angle_rad: float, static_kgm: float,
+                     dynamic_kgm2: float, static_phase_rad: float, dynamic_phase_rad: float,
+                     e1: Vector, e2: Vector, position_m: Vector) -> tuple[Vector, Vector]:
+    """Instantaneous imbalance force (N) and torque incl. r × F (N·m), body frame, shape (3,)."""
+    w2 = speed_rad_s * speed_rad_s
+    fs = static_kgm * w2
+    td = dynamic_kgm2 * w2
+    cf, sf = math.cos(angle_rad + static_phase_rad), math.sin(angle_rad + static_phase_rad)
+    ct, st = math.cos(angle_rad + dynamic_phase_rad), math.sin(angle_rad + dynamic_phase_rad)
+    force = fs * (cf * e1 + sf * e2)
+    torque = td * (ct * e1 + st * e2) + cross(position_m, force)
+    return force, torque
