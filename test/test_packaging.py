@@ -1,0 +1,153 @@
+"""Packaging: package.xml as catkin_pkg reads it, and the `ros2 run` path through colcon build."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import pytest
+from catkin_pkg.package import parse_package
+
+import rw_ros
+
+SOURCE_ROOT = Path(rw_ros.__file__).resolve().parent.parent
+VENV_BIN = Path(sys.executable).parent
+
+EXEC_DEPENDS = {
+    'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'std_srvs',
+    'python3-numpy', 'python3-scipy', 'python3-yaml',
+}
+# Console scripts that setup.py installs once their module exists (see setup.py).
+CONSOLE_SCRIPTS = {
+    'wheel_node': 'rw_ros/nodes/wheel_node.py',
+    'spacecraft_node': 'rw_ros/nodes/spacecraft_node.py',
+    'attitude_controller_node': 'rw_ros/nodes/attitude_controller_node.py',
+    'rw-ros': 'rw_ros/cli.py',
+}
+
+
+def relative_files(root: Path, pattern: str) -> set[str]:
+    """Return the files under ``root`` matching ``pattern``, relative to ``root``."""
+    return {p.relative_to(root).as_posix() for p in root.glob(pattern) if p.is_file()}
+
+
+def test_package_xml_parses_without_warnings() -> None:
+    messages: list[str] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        package = parse_package(SOURCE_ROOT / 'package.xml', warnings=messages)
+    assert messages == []
+    assert package.name == 'rw_ros'
+    assert package.package_format == 3
+    assert package.get_build_type() == 'ament_python'
+    assert package.version == rw_ros.__version__
+    assert [str(lic) for lic in package.licenses] == ['Apache-2.0']
+    assert {d.name for d in package.exec_depends} == EXEC_DEPENDS
+    assert {d.name for d in package.test_depends} == {'python3-pytest'}
+
+
+def run(args: list[str], cwd: Path, env: dict[str, str], timeout: float = 300.0):
+    """Run ``args`` and return the completed process, its output captured as text."""
+    return subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+class Workspace:
+    """A colcon workspace holding a copy of the package, built once."""
+
+    def __init__(self, root: Path, env: dict[str, str], listing: str) -> None:
+        self.root = root
+        self.env = env
+        self.listing = listing
+        self.prefix = root / 'install' / 'rw_ros'
+
+    def sourced(self, *args: str) -> subprocess.CompletedProcess[str]:
+        """Run ``args`` after ``source install/setup.bash``, as a ROS 2 user would."""
+        script = 'source install/setup.bash && exec "$@"'
+        return run(['bash', '-c', script, 'bash', *args], cwd=self.root, env=self.env)
+
+
+@pytest.fixture(scope='module')
+def workspace(tmp_path_factory: pytest.TempPathFactory, package_copy) -> Workspace:
+    root = tmp_path_factory.mktemp('colcon_ws')
+    package_copy(root / 'src' / 'rw_ros')
+    env = dict(os.environ)
+    env['PATH'] = os.pathsep.join([str(VENV_BIN), env.get('PATH', '')])
+    env['COLCON_HOME'] = str(root / '.colcon')  # no user defaults.yaml or mixins
+    env.pop('PYTHONPATH', None)
+    colcon = str(VENV_BIN / 'colcon')
+
+    listing = run([colcon, 'list', '--base-paths', 'src'], cwd=root, env=env)
+    assert listing.returncode == 0, listing.stderr
+    build = run([colcon, 'build', '--base-paths', 'src', '--event-handlers', 'console_direct+'],
+                cwd=root, env=env)
+    assert build.returncode == 0, f'colcon build failed:\n{build.stdout}\n{build.stderr}'
+    return Workspace(root, env, listing.stdout)
+
+
+def test_colcon_identifies_ament_python(workspace: Workspace) -> None:
+    assert workspace.listing.split() == ['rw_ros', 'src/rw_ros', '(ros.ament_python)']
+
+
+def test_ament_index_marker_and_package_xml_installed(workspace: Workspace) -> None:
+    marker = workspace.prefix / 'share/ament_index/resource_index/packages/rw_ros'
+    assert marker.is_file()
+    assert (workspace.prefix / 'share/rw_ros/package.xml').is_file()
+
+
+def test_config_and_launch_files_installed(workspace: Workspace) -> None:
+    share = workspace.prefix / 'share' / 'rw_ros'
+    for pattern in ('config/**/*.yaml', 'launch/*.py'):
+        assert relative_files(share, pattern) == relative_files(SOURCE_ROOT, pattern), pattern
+
+
+@pytest.mark.parametrize('name', sorted(CONSOLE_SCRIPTS))
+def test_console_script_installed_where_ros2_run_looks(workspace: Workspace, name: str) -> None:
+    script = workspace.prefix / 'lib' / 'rw_ros' / name
+    if (SOURCE_ROOT / CONSOLE_SCRIPTS[name]).is_file():
+        assert script.is_file() and os.access(script, os.X_OK), script
+    else:
+        assert not script.exists(), f'{script} installed but {CONSOLE_SCRIPTS[name]} is missing'
+
+
+def test_installed_rw_ros_answers_help(workspace: Workspace) -> None:
+    result = workspace.sourced(str(workspace.prefix / 'lib' / 'rw_ros' / 'rw-ros'), '--help')
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith('usage: rw-ros')
+    for command in ('simulate', 'plot', 'demo'):
+        assert command in result.stdout
+
+
+PROBE = textwrap.dedent("""
+    import json
+    from ament_index_python.packages import get_package_share_directory
+    import rw_ros
+    from rw_ros import resources
+    location = resources.share_location()
+    print(json.dumps({
+        'module': rw_ros.__file__,
+        'ament_share': get_package_share_directory('rw_ros'),
+        'origin': location.origin,
+        'path': str(location.path),
+        'configs': {n: str(resources.config_path(n)) for n in resources.config_names()},
+    }))
+""")
+
+
+def test_ament_index_finds_the_install(workspace: Workspace) -> None:
+    result = workspace.sourced('python3', '-c', PROBE)
+    assert result.returncode == 0, result.stderr
+    found = json.loads(result.stdout)
+    share = workspace.prefix / 'share' / 'rw_ros'
+
+    assert Path(found['module']).is_relative_to(workspace.prefix), 'imported from elsewhere'
+    assert Path(found['ament_share']) == share
+    assert (found['origin'], Path(found['path'])) == ('ament_index', share)
+    assert set(found['configs']) == relative_files(SOURCE_ROOT / 'config', '**/*.yaml')
+    for name, path in found['configs'].items():
+        assert Path(path) == share / 'config' / name
