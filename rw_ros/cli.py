@@ -1,14 +1,16 @@
-"""The ``rw-ros`` command line: simulate, plot and demo (simulate and plot are placeholders)."""
+"""The ``rw-ros`` command line: simulate, plot and demo (INTERFACE.md, "rw-ros command line")."""
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from rw_ros import __version__
-from rw_ros.resources import share_location
+from rw_ros.resources import config_path, share_location
 
 ABOUT = (
     'rw_ros simulates a satellite reaction wheel for ROS 2: the ideal, near-ideal and proposed '
@@ -42,6 +44,133 @@ def _not_implemented(args: argparse.Namespace) -> int:
     return NOT_IMPLEMENTED
 
 
+USAGE_ERROR = 2
+"""Exit status of a bad argument, parameter file, profile or input (as argparse's)."""
+
+# The demo: the seed test case through a spin-up, a coast and a reversal (torque mode).
+DEMO_CONFIG = 'seed_2015.yaml'
+DEMO_PROFILE = ((0.0, 0.08), (60.0, 0.0), (90.0, -0.08))
+"""(time s, motor torque command N·m): spin up, coast (zero torque), reverse."""
+DEMO_DURATION_S = 210.0
+
+
+def _finite_float(text: str) -> float:
+    """Parse a finite float argument (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f'{text!r}: expected a finite number')
+    return value
+
+
+def _error(command: str, message: object) -> int:
+    print(f'rw-ros {command}: error: {message}', file=sys.stderr)
+    return USAGE_ERROR
+
+
+def _run_simulation(config, profile, duration_s, rate_hz, bus_voltage_v, node_fqn,
+                    out: str | Path) -> int:
+    """Simulate and write the CSV (``-`` for stdout), with a progress bar; return the rows."""
+    from rw_ros.simulate import ProgressBar, simulate, write_csv
+
+    rows = simulate(config, profile, duration_s, rate_hz=rate_hz, bus_voltage_v=bus_voltage_v,
+                    node_fqn=node_fqn, progress=(bar := ProgressBar()))
+    try:
+        return write_csv(rows, sys.stdout if str(out) == '-' else out)
+    finally:
+        bar.close()
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from rw_ros.model.errors import ParameterError, ParamsFileError
+    from rw_ros.model.loader import load_config
+    from rw_ros.simulate import Profile, SimulationError, read_profile
+
+    implied = next((m for m in ('torque', 'current', 'speed') if getattr(args, m) is not None),
+                   None)
+    if implied is not None and args.mode is not None and args.mode != implied:
+        return _error('simulate', f'--{implied} sets mode {implied}, but --mode is {args.mode}')
+    node_fqn = args.node if args.node.startswith('/') else '/' + args.node
+    try:
+        config = load_config(args.params_file, node_fqn)
+        if args.profile is not None:
+            profile = read_profile(args.profile, args.mode or 'torque')
+        elif implied is not None:
+            profile = Profile.constant(implied, getattr(args, implied))
+        else:
+            profile = None  # --idle
+        _run_simulation(config, profile, args.duration, args.rate, args.bus_voltage, node_fqn,
+                        args.out)
+        if args.plot is not None:
+            from rw_ros.plot import plot_csv
+            plot_csv(args.out, args.plot)
+    except (ParameterError, ParamsFileError, SimulationError) as exc:
+        return _error('simulate', exc)
+    except OSError as exc:
+        return _error('simulate', f'cannot write {exc.filename!r}: {exc.strerror}')
+    except KeyboardInterrupt:
+        print('rw-ros simulate: interrupted', file=sys.stderr)
+        return 130
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from rw_ros.plot import PlotError, plot_csv
+
+    source = Path(args.input)
+    if source.is_dir() or source.suffix in ('.mcap', '.db3'):
+        return _error('plot', f'{str(source)!r} looks like a bag; reading bags is not supported '
+                      'yet: pass a CSV written by rw-ros simulate')
+    try:
+        png = plot_csv(source, args.out, title=args.title)
+    except PlotError as exc:
+        return _error('plot', exc)
+    except OSError as exc:
+        return _error('plot', f'cannot write {exc.filename!r}: {exc.strerror}')
+    print(f'wrote {png}')
+    return 0
+
+
+def _demo_simulation(out_dir: Path) -> int:
+    """Run the seed test case through spin-up, coast and reversal; write CSV, profile and PNG."""
+    from rw_ros.model.errors import ParameterError, ParamsFileError
+    from rw_ros.model.loader import load_config
+    from rw_ros.plot import plot_csv
+    from rw_ros.simulate import Profile
+
+    try:
+        params = config_path(DEMO_CONFIG)
+        config = load_config(params)
+    except (FileNotFoundError, ParameterError, ParamsFileError) as exc:
+        return _error('demo', exc)
+    times, values = zip(*DEMO_PROFILE, strict=True)
+    profile = Profile('torque', times, values)
+    profile_csv = out_dir / 'seed_2015_profile.csv'
+    csv_path = out_dir / 'seed_2015.csv'
+    png_path = out_dir / 'seed_2015.png'
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        profile_csv.write_text('time,value\n' + ''.join(f'{t!r},{v!r}\n' for t, v in DEMO_PROFILE),
+                               encoding='utf-8')
+        rows = _run_simulation(config, profile, DEMO_DURATION_S, None, None, '/wheel_node',
+                               csv_path)
+        plot_csv(csv_path, png_path, title='rw_ros: seed 2015 test case, spin-up, coast, '
+                 'reversal (cf. Fig. 4 of the seed paper)')
+    except OSError as exc:
+        return _error('demo', f'cannot write {exc.filename!r}: {exc.strerror}')
+    print()
+    print(f'Seed test case ({params}): {DEMO_DURATION_S:g} s, motor torque '
+          + ', '.join(f'{v:g} N·m from {t:g} s' for t, v in DEMO_PROFILE))
+    print(f'  {rows} rows: {csv_path}')
+    print(f'  plot:    {png_path}')
+    print(f'  the same from the command line: rw-ros simulate --params-file {params} '
+          f'--duration {DEMO_DURATION_S:g} --profile {profile_csv} --out {csv_path}; '
+          f'rw-ros plot {csv_path} --out {png_path}')
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     print(f'rw_ros {__version__}')
     print()
@@ -51,12 +180,14 @@ def _demo(args: argparse.Namespace) -> int:
     for module, what in COMPONENTS:
         mark = 'x' if _module_exists(module) else ' '
         print(f'  [{mark}] {what}')
-    print('  [ ] rw-ros simulate, rw-ros plot')
+    print('  [x] rw-ros simulate, rw-ros plot')
     location = share_location()
     configs = sorted(p.relative_to(location.path).as_posix()
                      for p in (location.path / 'config').glob('**/*.yaml'))
     print(f'  config files ({location.origin}: {location.path}): {", ".join(configs) or "none"}')
-    return 0
+    if args.no_simulation:
+        return 0
+    return _demo_simulation(Path(args.out_dir))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -68,12 +199,64 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
     commands = parser.add_subparsers(dest='command', metavar='COMMAND')
     simulate = commands.add_parser(
-        'simulate', help='run the wheel model from a parameter file and write a CSV (not yet)'
+        'simulate', help='run the wheel model from a parameter file and write a CSV',
+        description='Run the wheel model without ROS and write one CSV row per output sample: '
+        'the initial state at time 0, then one row every 1/rate s. Reaction torque and wrench '
+        'are averages over the interval ending at the row; every other column is '
+        'instantaneous.',
     )
-    simulate.set_defaults(handler=_not_implemented)
-    plot = commands.add_parser('plot', help='plot a bag or CSV of wheel telemetry (not yet)')
-    plot.set_defaults(handler=_not_implemented)
-    demo = commands.add_parser('demo', help='show what rw_ros is and how far it is')
+    simulate.add_argument('--params-file', required=True, metavar='FILE',
+                          help='ROS parameter YAML (e.g. config/seed_2015.yaml)')
+    simulate.add_argument('--node', default='/wheel_node', metavar='/NS/NAME',
+                          help='node whose sections apply, matched as ROS does '
+                          '(default: /wheel_node)')
+    simulate.add_argument('--duration', required=True, type=_finite_float, metavar='S',
+                          help='simulated time, s')
+    simulate.add_argument('--mode', choices=('torque', 'current', 'speed'),
+                          help='mode the profile drives (default torque); implied by --torque, '
+                          '--current, --speed')
+    command = simulate.add_mutually_exclusive_group(required=True)
+    command.add_argument('--torque', type=_finite_float, metavar='N·m',
+                         help='constant motor torque command')
+    command.add_argument('--current', type=_finite_float, metavar='A',
+                         help='constant motor current command (proposed model)')
+    command.add_argument('--speed', type=_finite_float, metavar='RAD_S',
+                         help='constant speed set-point (proposed model)')
+    command.add_argument('--profile', metavar='CSV',
+                         help='CSV with columns time (s), value: each value held from its time '
+                         'until the next; idle before the first time')
+    command.add_argument('--idle', action='store_true',
+                         help='no command: the wheel coasts from wheel.initial_speed')
+    simulate.add_argument('--bus-voltage', type=_finite_float, metavar='V',
+                          help='bus voltage (default: motor.bus_voltage)')
+    simulate.add_argument('--rate', type=_finite_float, metavar='HZ',
+                          help='output rate, must divide physics_rate (default: publish_rate)')
+    simulate.add_argument('--out', required=True, metavar='FILE.csv',
+                          help="output CSV ('-' for stdout)")
+    simulate.add_argument('--plot', metavar='FILE.png',
+                          help='also draw the Fig. 4 plot of the run')
+    simulate.set_defaults(handler=_simulate)
+
+    plot = commands.add_parser(
+        'plot', help='plot a CSV of wheel telemetry (the seed paper\'s Fig. 4 layout)',
+        description='Draw wheel speed, angular momentum, reaction torque and the imbalance '
+        'force and torque against time. Reading bags is not supported yet.',
+    )
+    plot.add_argument('input', metavar='BAG_OR_CSV', help='CSV written by rw-ros simulate')
+    plot.add_argument('--out', required=True, metavar='FILE.png', help='output PNG')
+    plot.add_argument('--title', help='figure title (default: the input file name)')
+    plot.set_defaults(handler=_plot)
+
+    demo = commands.add_parser(
+        'demo', help='show what rw_ros is, and simulate and plot the seed test case',
+        description='Print what rw_ros is and how far it is, then simulate the seed test case '
+        f'(config/{DEMO_CONFIG}) through a spin-up, a coast and a reversal and write the CSV and '
+        'the plot.',
+    )
+    demo.add_argument('--out-dir', default='out/demo', metavar='DIR',
+                      help='where the CSV and the plot go (default: out/demo)')
+    demo.add_argument('--no-simulation', action='store_true',
+                      help='only print what rw_ros is and how far it is')
     demo.set_defaults(handler=_demo)
     return parser
 
@@ -81,12 +264,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``rw-ros`` with ``argv`` (default ``sys.argv[1:]``) and return the exit status."""
     parser = build_parser()
-    args, unknown = parser.parse_known_args(argv)
-    if args.command is None:
-        parser.print_help(sys.stderr)
-        return 2
-    if unknown and args.handler is not _not_implemented:
-        parser.error(f'unrecognized arguments: {" ".join(unknown)}')
+    try:
+        args, unknown = parser.parse_known_args(argv)
+        if args.command is None:
+            parser.print_help(sys.stderr)
+            return USAGE_ERROR
+        if unknown and args.handler is not _not_implemented:
+            parser.error(f'unrecognized arguments: {" ".join(unknown)}')
+    except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
+        return exc.code if isinstance(exc.code, int) else USAGE_ERROR
     return args.handler(args)
 
 

@@ -1,0 +1,344 @@
+"""The offline simulator behind ``rw-ros simulate``: the wheel model on a command profile, to CSV.
+
+No ROS and no argparse here, so tests and benchmarks call it directly:
+
+    config = load_config('config/seed_2015.yaml')
+    rows = simulate(config, Profile.constant('torque', 0.05), duration_s=10.0)
+    write_csv(rows, 'out/run.csv')
+
+Semantics (INTERFACE.md, "rw-ros command line"): the first row is the initial state at time 0,
+then one row every ``1/rate_hz`` s; ``rate_hz`` (default ``publish_rate``) must divide
+``physics_rate``. A profile holds each value from its time until the next; before its first time
+the wheel is idle. A profile time that is not on a physics step takes effect at the first step at
+or after it, as a command on the node takes effect at the next physics step. The reaction torque
+of a row is ``−ΔH / T`` over the row's interval ``T`` (so a row split by a profile change is still
+averaged over the whole interval); the wrench columns are impulse / ``T``; everything else is
+instantaneous at the row's time.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from rw_ros.model.loader import namespace_of
+from rw_ros.model.parameters import WheelConfig
+from rw_ros.model.wheel import Output, Wheel
+
+COMMAND_MODES = ('torque', 'current', 'speed')
+"""Modes a command or a profile can drive (N·m, A, rad/s)."""
+
+REQUIRED_COLUMNS = (
+    'time', 'speed', 'angle', 'motor_torque', 'friction_torque', 'current', 'bus_power',
+    'momentum_x', 'momentum_y', 'momentum_z',
+    'reaction_torque_x', 'reaction_torque_y', 'reaction_torque_z',
+    'imbalance_force_x', 'imbalance_force_y', 'imbalance_force_z',
+    'imbalance_torque_x', 'imbalance_torque_y', 'imbalance_torque_z',
+)
+"""The columns the contract requires, in its order."""
+
+EXTRA_COLUMNS = (
+    'mode', 'command', 'command_clipped', 'limits', 'faults', 'bus_voltage',
+    'wrench_force_x', 'wrench_force_y', 'wrench_force_z',
+    'wrench_torque_x', 'wrench_torque_y', 'wrench_torque_z',
+    'kinetic_energy', 'motor_work', 'friction_work',
+)
+"""Columns after the required ones (units in the README)."""
+
+COLUMNS = REQUIRED_COLUMNS + EXTRA_COLUMNS
+
+PROFILE_COLUMNS = ('time', 'value')
+
+_STEP_TOLERANCE = 1e-9  # relative slack when a time is compared with a step or row boundary
+
+
+class SimulationError(ValueError):
+    """A simulation request that cannot run: bad rate, duration, profile or command."""
+
+
+Row = dict[str, Any]
+"""One output sample: column name -> float (str for mode, limits, faults; bool for clipped)."""
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A command profile: ``values[i]`` in ``mode`` held from ``times_s[i]`` until the next time.
+
+    ``times_s`` is strictly increasing (s); before ``times_s[0]`` the wheel is idle. Units of the
+    values: N·m (torque), A (current), rad/s (speed).
+    """
+
+    mode: str
+    times_s: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        """Check the mode, lengths, finiteness and order."""
+        if self.mode not in COMMAND_MODES:
+            raise SimulationError(f'mode {self.mode!r}: expected one of '
+                                  f'{", ".join(COMMAND_MODES)}')
+        if len(self.times_s) != len(self.values) or not self.times_s:
+            raise SimulationError('a profile needs at least one (time, value) pair, as many '
+                                  f'times as values (got {len(self.times_s)} and '
+                                  f'{len(self.values)})')
+        for i, (t, v) in enumerate(zip(self.times_s, self.values, strict=False)):
+            if not (math.isfinite(t) and math.isfinite(v)):
+                raise SimulationError(f'profile entry {i}: time {t!r} s, value {v!r}: expected '
+                                      'finite numbers')
+            if i and t <= self.times_s[i - 1]:
+                raise SimulationError(f'profile entry {i}: time {t!r} s after '
+                                      f'{self.times_s[i - 1]!r} s: expected strictly '
+                                      'increasing times')
+
+    @classmethod
+    def constant(cls, mode: str, value: float) -> Profile:
+        """A command held from time 0 for the whole run."""
+        return cls(mode, (0.0,), (float(value),))
+
+
+def read_profile(path: str | Path, mode: str = 'torque') -> Profile:
+    """Read a profile CSV with a header naming columns ``time`` (s) and ``value``; '#' comments."""
+    path = Path(path)
+    try:
+        with path.open(newline='', encoding='utf-8') as f:
+            lines = [line for line in f if line.strip() and not line.lstrip().startswith('#')]
+    except OSError as exc:
+        raise SimulationError(f'cannot read profile {str(path)!r}: {exc.strerror}') from None
+    except UnicodeDecodeError:
+        raise SimulationError(f'profile {str(path)!r}: not a UTF-8 text CSV') from None
+    reader = csv.reader(lines)
+    header = [h.strip() for h in next(reader, [])]
+    missing = [c for c in PROFILE_COLUMNS if c not in header]
+    if missing:
+        raise SimulationError(f'profile {str(path)!r}: header {",".join(header) or "(empty)"!r} '
+                              f'lacks column(s) {", ".join(missing)}; expected a header with '
+                              'columns time,value (time in s, value in N·m, A or rad/s by '
+                              '--mode)')
+    i_t, i_v = header.index('time'), header.index('value')
+    times: list[float] = []
+    values: list[float] = []
+    for n, record in enumerate(reader, start=2):
+        try:
+            times.append(float(record[i_t]))
+            values.append(float(record[i_v]))
+        except (IndexError, ValueError):
+            raise SimulationError(f'profile {str(path)!r}, data line {n}: {",".join(record)!r}: '
+                                  'expected numbers in columns time and value') from None
+    if not times:
+        raise SimulationError(f'profile {str(path)!r}: no data rows after the header')
+    try:
+        return Profile(mode, tuple(times), tuple(values))
+    except SimulationError as exc:
+        raise SimulationError(f'profile {str(path)!r}: {exc}') from None
+
+
+def steps_per_row(config: WheelConfig, rate_hz: float | None = None) -> int:
+    """Physics steps per output row at ``rate_hz`` (default publish_rate); it must divide."""
+    if rate_hz is None:
+        return config.steps_per_publish
+    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise SimulationError(f'output rate {rate_hz!r} Hz: expected a positive number')
+    ratio = config.physics_rate / rate_hz
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > _STEP_TOLERANCE * ratio:
+        divisors = [config.physics_rate / k for k in range(1, 11)
+                    if float(config.physics_rate / k).is_integer()]
+        raise SimulationError(f'output rate {rate_hz!r} Hz: expected a rate that divides '
+                              f'physics_rate = {config.physics_rate!r} Hz exactly (e.g. '
+                              f'{", ".join(f"{d:g}" for d in divisors[:5])} Hz)')
+    return n
+
+
+def row_count(duration_s: float, rate_hz: float) -> int:
+    """Rows after the initial one: the last row is the last multiple of 1/rate within duration."""
+    if not (math.isfinite(duration_s) and duration_s >= 0.0):
+        raise SimulationError(f'duration {duration_s!r} s: expected a finite number >= 0')
+    x = duration_s * rate_hz
+    return math.floor(x + _STEP_TOLERANCE * max(1.0, x))
+
+
+def _event_steps(profile: Profile, physics_rate_hz: float) -> list[tuple[int, float]]:
+    """(physics step index, value) of each profile entry: the first step at or after its time."""
+    out: list[tuple[int, float]] = []
+    for t, v in zip(profile.times_s, profile.values, strict=True):
+        x = t * physics_rate_hz
+        k = max(0, math.ceil(x - _STEP_TOLERANCE * max(1.0, abs(x))))
+        if out and out[-1][0] == k:
+            out[-1] = (k, v)  # two entries inside one step: the later one is in force
+        else:
+            out.append((k, v))
+    return out
+
+
+def check_request(config: WheelConfig, profile: Profile | None,
+                  bus_voltage_v: float | None = None) -> None:
+    """Refuse commands the model cannot take (current/speed without the motor), bad voltages."""
+    if profile is not None and profile.mode in ('current', 'speed') and not config.has_motor:
+        raise SimulationError(f'{profile.mode} commands need the motor of the proposed model '
+                              f'(model is {config.model!r}); use torque, or model: proposed')
+    if bus_voltage_v is not None and not (math.isfinite(bus_voltage_v) and bus_voltage_v >= 0.0):
+        raise SimulationError(f'bus voltage {bus_voltage_v!r} V: expected a finite number >= 0')
+
+
+def _vector_columns(row: Row, prefix: str, vector: Sequence[float]) -> None:
+    for axis, value in zip('xyz', vector, strict=True):
+        row[f'{prefix}_{axis}'] = float(value)
+
+
+def _row(time_s: float, out: Output, reaction_nm: np.ndarray, wrench_force_n: np.ndarray,
+         wrench_torque_nm: np.ndarray, limits: Iterable[str]) -> Row:
+    """One CSV row from the wheel's state at the row time and the row interval's averages."""
+    row: Row = {
+        'time': time_s, 'speed': out.speed_rad_s, 'angle': out.angle_rad,
+        'motor_torque': out.motor_torque_nm, 'friction_torque': out.friction_torque_nm,
+        'current': out.current_a, 'bus_power': out.bus_power_w,
+    }
+    _vector_columns(row, 'momentum', out.momentum_body)
+    _vector_columns(row, 'reaction_torque', reaction_nm)
+    _vector_columns(row, 'imbalance_force', out.imbalance_force_body)
+    _vector_columns(row, 'imbalance_torque', out.imbalance_torque_body)
+    row.update(mode=out.mode, command=out.command, command_clipped=out.command_clipped,
+               limits=';'.join(limits), faults=';'.join(out.faults),
+               bus_voltage=out.bus_voltage_v)
+    _vector_columns(row, 'wrench_force', wrench_force_n)
+    _vector_columns(row, 'wrench_torque', wrench_torque_nm)
+    row.update(kinetic_energy=out.kinetic_energy_j, motor_work=out.motor_work_j,
+               friction_work=out.friction_work_j)
+    return row
+
+
+def simulate(config: WheelConfig, profile: Profile | None, duration_s: float,
+             rate_hz: float | None = None, bus_voltage_v: float | None = None,
+             node_fqn: str = '/wheel_node',
+             progress: Callable[[int, int], None] | None = None) -> Iterator[Row]:
+    """Yield the rows of a run: time 0 (initial state), then every 1/rate_hz s to duration_s.
+
+    ``profile`` None leaves the wheel idle (coasting on friction). ``bus_voltage_v`` (V) replaces
+    ``motor.bus_voltage``. ``progress(rows_done, rows_total)`` is called after each row.
+    Raises SimulationError (before the first row) for a request that cannot run.
+    """
+    n_row = steps_per_row(config, rate_hz)
+    rate = config.physics_rate / n_row if rate_hz is None else float(rate_hz)
+    total_rows = row_count(duration_s, rate)
+    check_request(config, profile, bus_voltage_v)
+    return _run(config, profile, rate, n_row, total_rows, bus_voltage_v, node_fqn, progress)
+
+
+def _run(config: WheelConfig, profile: Profile | None, rate_hz: float, n_row: int,
+         total_rows: int, bus_voltage_v: float | None, node_fqn: str,
+         progress: Callable[[int, int], None] | None) -> Iterator[Row]:
+    """The stepping loop of `simulate`, after its checks."""
+    wheel = Wheel(config, namespace_of(node_fqn))
+    if bus_voltage_v is not None:
+        wheel.set_bus_voltage(bus_voltage_v)
+    events = _event_steps(profile, config.physics_rate) if profile is not None else []
+    mode = profile.mode if profile is not None else 'idle'
+    out = wheel.initial_output()
+    zero = np.zeros(3)
+    yield _row(0.0, out, zero, zero, zero, ())
+    step = 0  # physics steps done
+    e = 0  # next event
+    dt_s = 1.0 / config.physics_rate
+    for k in range(1, total_rows + 1):
+        row_end = k * n_row
+        h_start = out.momentum_body
+        impulse_force = np.zeros(3)
+        impulse_torque = np.zeros(3)
+        limits: set[str] = set()
+        while step < row_end:
+            while e < len(events) and events[e][0] <= step:
+                result = wheel.set_command(mode, events[e][1])
+                if not result.accepted:
+                    raise SimulationError(f'command {events[e][1]!r} refused: {result.reason}')
+                e += 1
+            chunk_end = min(row_end, events[e][0]) if e < len(events) else row_end
+            n = chunk_end - step
+            out = wheel.advance(n)
+            length_s = n * dt_s
+            impulse_force += out.wrench_force_body * length_s
+            impulse_torque += out.wrench_torque_body * length_s
+            limits.update(out.limits)
+            step = chunk_end
+        period_s = n_row * dt_s
+        reaction = -(out.momentum_body - h_start) / period_s
+        yield _row(k / rate_hz, out, reaction, impulse_force / period_s,
+                   impulse_torque / period_s, sorted(limits))
+        if progress is not None:
+            progress(k, total_rows)
+
+
+def _cell(value: Any) -> Any:
+    """CSV text of one value: floats round-trip exactly (repr), booleans as 0/1."""
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, float):
+        return repr(value)
+    return value
+
+
+def write_csv(rows: Iterable[Row], path: str | Path | IO[str]) -> int:
+    """Write rows under the header COLUMNS to a path (folders created) or stream; row count."""
+    if isinstance(path, (str, Path)):
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open('w', newline='', encoding='utf-8') as f:
+            return write_csv(rows, f)
+    writer = csv.writer(path, lineterminator='\n')
+    writer.writerow(COLUMNS)
+    count = 0
+    for row in rows:
+        writer.writerow([_cell(row[c]) for c in COLUMNS])
+        count += 1
+    return count
+
+
+class ProgressBar:
+    """A one-line progress bar on a terminal stream; silent when the stream is not a TTY.
+
+    It appears only once a run has taken ``delay_s`` seconds, so short runs print nothing.
+    """
+
+    def __init__(self, stream: IO[str] | None = None, delay_s: float = 0.5,
+                 width: int = 30, label: str = 'simulating') -> None:
+        self._stream = stream if stream is not None else sys.stderr
+        isatty = getattr(self._stream, 'isatty', None)
+        self.enabled = bool(isatty and isatty())
+        self._delay_s = delay_s
+        self._width = width
+        self._label = label
+        self._start = time.monotonic()
+        self._last_draw = -math.inf
+        self._drawn = False
+
+    def __call__(self, done: int, total: int) -> None:
+        """Redraw at most ten times a second: fraction done, elapsed and remaining time."""
+        if not self.enabled or total <= 0:
+            return
+        now = time.monotonic()
+        elapsed = now - self._start
+        if elapsed < self._delay_s or (now - self._last_draw < 0.1 and done < total):
+            return
+        self._last_draw = now
+        frac = min(1.0, done / total)
+        filled = round(frac * self._width)
+        eta = elapsed * (1.0 - frac) / frac if frac > 0.0 else math.inf
+        bar = '#' * filled + '-' * (self._width - filled)
+        self._stream.write(f'\r{self._label} [{bar}] {100.0 * frac:5.1f}%  '
+                           f'{elapsed:5.1f} s, {eta:5.1f} s left ')
+        self._stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        """End the bar's line, if one was drawn."""
+        if self._drawn:
+            self._stream.write('\n')
+            self._stream.flush()
+            self._drawn = False
