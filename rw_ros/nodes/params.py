@@ -1,0 +1,127 @@
+"""Declaring ROS 2 parameters from the core's specs; reading params files from the command line.
+
+Reusable by every node whose parameters are described by `rw_ros.model.parameters.Spec`: the
+descriptor carries description, unit, inclusive range and read-only flag; the core's own checks
+(open bounds, relations between parameters) stay in the core.
+"""
+
+from __future__ import annotations
+
+import array
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType as PT
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+
+from rw_ros.model.errors import ParameterError
+from rw_ros.model.parameters import DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamInfo, Spec
+
+NO_UPPER_BOUND = 1e300
+"""The finite stand-in for "no bound" in a ROS floating-point range (ROS needs finite bounds)."""
+
+_INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
+
+_TYPES = {DOUBLE: PT.PARAMETER_DOUBLE, DOUBLE_ARRAY: PT.PARAMETER_DOUBLE_ARRAY,
+          STRING: PT.PARAMETER_STRING, INTEGER: PT.PARAMETER_INTEGER}
+
+
+def descriptor_for(info: ParamInfo) -> ParameterDescriptor:
+    """Build the ParameterDescriptor of one spec: description with unit, range, read-only."""
+    spec: Spec = info.spec
+    unit = f' [{spec.unit}]' if spec.unit and spec.unit != '-' else ''
+    desc = ParameterDescriptor(
+        name=info.name,
+        type=_TYPES.get(spec.kind, PT.PARAMETER_BOOL),
+        description=f'{spec.description}{unit}',
+        additional_constraints=spec.allowed(),
+        read_only=not spec.runtime,
+    )
+    if spec.low is None and spec.high is None:
+        return desc
+    if spec.kind == DOUBLE:
+        low = -NO_UPPER_BOUND if spec.low is None else float(spec.low)
+        high = NO_UPPER_BOUND if spec.high is None else float(spec.high)
+        desc.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+    elif spec.kind == INTEGER:
+        low_i = _INT64_MIN if spec.low is None else int(spec.low)
+        high_i = _INT64_MAX if spec.high is None else int(spec.high)
+        desc.integer_range = [IntegerRange(from_value=low_i, to_value=high_i, step=0)]
+    return desc
+
+
+def to_python(value: Any) -> Any:
+    """Turn a ROS parameter value into the plain Python the core checks (arrays to lists)."""
+    if isinstance(value, (array.array, tuple)):
+        return list(value)
+    if hasattr(value, 'tolist'):  # numpy arrays from some rclpy versions
+        return value.tolist()
+    return value
+
+
+def declare_from_specs(node: Node, specs: Iterable[ParamInfo],
+                       values: Mapping[str, Any]) -> dict[str, Any]:
+    """Declare each spec once with its descriptor and value; return the values ROS settled on.
+
+    `values` are the node's starting values (already validated); overrides given to rclpy on the
+    command line still win, as ROS does. A value rclpy refuses raises `ParameterError`.
+    """
+    out: dict[str, Any] = {}
+    for info in specs:
+        value = values.get(info.name, info.default)
+        try:
+            param = node.declare_parameter(info.name, value, descriptor_for(info))
+        except (ParameterException, TypeError, ValueError) as exc:
+            raise ParameterError(info.name, _override_value(exc), info.spec.allowed(),
+                                 'command line') from None
+        out[info.name] = to_python(param.value)
+    return out
+
+
+def _override_value(exc: Exception) -> object:
+    """The refused value, as far as rclpy's exception tells it."""
+    text = str(exc)
+    marker = "' to '"
+    if marker in text:
+        return text.split(marker, 1)[1].split("'", 1)[0]
+    return text
+
+
+def params_files_from_args(argv: Sequence[str]) -> list[str]:
+    """List the `--params-file FILE` arguments inside every `--ros-args` block, in order."""
+    files: list[str] = []
+    in_ros = False
+    it = iter(argv)
+    for arg in it:
+        if arg == '--ros-args':
+            in_ros = True
+        elif arg == '--':
+            in_ros = False
+        elif in_ros and arg == '--params-file':
+            path = next(it, None)
+            if path is not None:
+                files.append(path)
+    return files
+
+
+def node_name_from_args(argv: Sequence[str], name: str, namespace: str = '/') -> str:
+    """Best guess of the node's fully qualified name from `-r __ns:=` / `-r __node:=` remaps."""
+    in_ros = False
+    it = iter(argv)
+    for arg in it:
+        if arg == '--ros-args':
+            in_ros = True
+        elif arg == '--':
+            in_ros = False
+        elif in_ros and arg in ('-r', '--remap'):
+            rule = next(it, '')
+            target, _, value = rule.rpartition(':=')
+            target = target.split(':', 1)[1] if ':' in target else target
+            if target == '__ns':
+                namespace = value
+            elif target == '__node':
+                name = value
+    namespace = '/' + namespace.strip('/')
+    return f'{namespace.rstrip("/")}/{name}'

@@ -1,0 +1,420 @@
+"""The reaction wheel on ROS 2: a thin node over the physics core, speaking INTERFACE.md."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import rclpy
+import rclpy.logging
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from rw_ros.model.errors import ParameterError, ParamsFileError
+from rw_ros.model.loader import read_params_file
+from rw_ros.model.parameters import (
+    SPECS,
+    WheelConfig,
+    config_from_flat,
+    config_to_flat,
+    parameter_specs,
+    replace_parameters,
+)
+from rw_ros.model.wheel import LIMIT_NAMES, Output, Wheel
+from rw_ros.nodes.conversions import (
+    STATUS_KEYS,
+    TelemetryMessages,
+    cycle_offset_ns,
+    diagnostic_status,
+    time_from_ns,
+)
+from rw_ros.nodes.params import (
+    declare_from_specs,
+    node_name_from_args,
+    params_files_from_args,
+    to_python,
+)
+
+NODE_NAME = 'wheel_node'
+COMMAND_TOPICS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed'}
+TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
+                    'reaction_torque': Vector3Stamped, 'imbalance': WrenchStamped,
+                    'wrench': WrenchStamped, 'status': DiagnosticArray}
+
+# A best-effort subscription connects to reliable and best-effort publishers alike.
+COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.BEST_EFFORT)
+TELEMETRY_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                           reliability=ReliabilityPolicy.RELIABLE)
+
+_COMMAND, _BUS, _CONFIG, _RESET = 'command', 'bus', 'config', 'reset'
+
+__all__ = ['STATUS_KEYS', 'StartupError', 'WheelNode', 'main']
+
+
+class StartupError(Exception):
+    """The node refuses to start; the message names the parameter, the value and the rule."""
+
+
+@dataclass(frozen=True)
+class _Input:
+    """Something for the physics thread, stamped on the loop's time base (ns)."""
+
+    arrival_ns: int
+    kind: str
+    mode: str = ''
+    value: float = 0.0
+    config: WheelConfig | None = None
+
+
+class _Inbox:
+    """Inputs from the executor thread to the physics thread, in arrival order."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._items: list[_Input] = []
+
+    def put(self, item: _Input) -> None:
+        """Append one input."""
+        with self._lock:
+            self._items.append(item)
+
+    def take_until(self, t_ns: int) -> list[_Input]:
+        """Remove and return the inputs that arrived at or before t_ns."""
+        with self._lock:
+            n = 0
+            while n < len(self._items) and self._items[n].arrival_ns <= t_ns:
+                n += 1
+            taken, self._items = self._items[:n], self._items[n:]
+        return taken
+
+
+def _merge(chunks: Sequence[tuple[float, Output]]) -> Output:
+    """One output for consecutive intervals: the last state, length-weighted interval averages."""
+    if len(chunks) == 1:
+        return chunks[0][1]
+    total = sum(length for length, _ in chunks)
+
+    def avg(field: str) -> np.ndarray:
+        return sum((length * getattr(o, field) for length, o in chunks),
+                   np.zeros(3)) / total
+
+    limits = {name for _, o in chunks for name in o.limits}
+    last = chunks[-1][1]
+    return dataclasses.replace(
+        last, reaction_torque_body=avg('reaction_torque_body'),
+        wrench_force_body=avg('wrench_force_body'), wrench_torque_body=avg('wrench_torque_body'),
+        limits=tuple(n for n in LIMIT_NAMES if n in limits))
+
+
+class WheelNode(Node):
+    """One reaction wheel: commands in, telemetry out every cycle, parameters to the contract."""
+
+    def __init__(self, params_files: Sequence[str] = ()) -> None:
+        super().__init__(NODE_NAME)
+        try:
+            self._config = self._load_config(params_files)
+        except (ParameterError, ParamsFileError) as err:
+            self.destroy_node()
+            raise StartupError(str(err)) from None
+        c = self._config
+        self._latest_config = c  # the config after every accepted change, not yet applied
+        self._config_lock = threading.Lock()
+        self._wheel = Wheel(c, namespace=self.get_namespace())
+        self._inbox = _Inbox()
+        self._stop = threading.Event()
+        self._failed = False
+        self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._sim_now_ns: int | None = None
+        self._clock_event = threading.Event()
+        self._base_ns: int | None = None  # loop time base at cycle 0 (monotonic or /clock)
+        self._messages = TelemetryMessages(c.frame_id, c.joint_name,
+                                           f'{self.get_fully_qualified_name()}', self._hw_id())
+        self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS)
+                      for name, kind in TELEMETRY_TOPICS.items()}
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', TELEMETRY_QOS)
+        for topic, mode in COMMAND_TOPICS.items():
+            self.create_subscription(Float64, topic, self._command_callback(mode), COMMAND_QOS)
+        self.create_subscription(Float64, 'bus_voltage', self._on_bus_voltage, COMMAND_QOS)
+        if self._use_sim_time:
+            clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+            self.create_subscription(Clock, '/clock', self._on_clock, clock_qos)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._thread = threading.Thread(target=self._run, name='wheel_physics', daemon=True)
+
+    # ------------------------------------------------------------------ start-up
+    def _hw_id(self) -> str:
+        return self.get_namespace()
+
+    def _load_config(self, params_files: Sequence[str]) -> WheelConfig:
+        """Validate the params files with the core, declare every parameter, re-validate."""
+        fqn = self.get_fully_qualified_name()
+        flat: dict[str, Any] = {}
+        for path in params_files:
+            values = read_params_file(path, node_fqn=fqn)
+            config_from_flat(values, source=path)  # refuse a file by its own name
+            flat.update(values)
+        source = ', '.join(params_files) or 'defaults'
+        start = config_from_flat(flat, source=source)
+        declared = declare_from_specs(self, parameter_specs(), config_to_flat(start))
+        return config_from_flat(declared, source=source)
+
+    def start(self) -> None:
+        """Start the physics and telemetry thread."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the physics thread and wait for it."""
+        self._stop.set()
+        self._clock_event.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+    @property
+    def failed(self) -> bool:
+        """Whether the physics thread ended on an error."""
+        return self._failed
+
+    # ------------------------------------------------------------------ inputs (executor thread)
+    def _now_ns(self) -> int:
+        """Now on the loop's time base: monotonic ns, or the last /clock under use_sim_time."""
+        if self._use_sim_time:
+            return self._sim_now_ns if self._sim_now_ns is not None else -(2**62)
+        return time.monotonic_ns()
+
+    def _command_callback(self, mode: str):  # noqa: ANN202
+        def callback(msg: Float64) -> None:
+            self._inbox.put(_Input(self._now_ns(), _COMMAND, mode=mode, value=float(msg.data)))
+        return callback
+
+    def _on_bus_voltage(self, msg: Float64) -> None:
+        self._inbox.put(_Input(self._now_ns(), _BUS, value=float(msg.data)))
+
+    def _on_clock(self, msg: Clock) -> None:
+        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if self._sim_now_ns is None or t > self._sim_now_ns:
+            self._sim_now_ns = t
+        self._clock_event.set()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._inbox.put(_Input(self._now_ns(), _RESET))
+        response.success = True
+        response.message = 'reset at the next cycle boundary'
+        return response
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: to_python(p.value) for p in params if p.name in SPECS}
+        if not changes:
+            return SetParametersResult(successful=True)
+        with self._config_lock:
+            try:
+                candidate = replace_parameters(self._latest_config, changes)
+            except ParameterError as err:
+                return SetParametersResult(successful=False, reason=str(err))
+            self._latest_config = candidate
+            self._inbox.put(_Input(self._now_ns(), _CONFIG, config=candidate))
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------------ physics thread
+    def _run(self) -> None:
+        try:
+            self._loop()
+        except Exception as exc:  # noqa: BLE001 - a dying context at shutdown ends the loop
+            if self._stop.is_set() or not self.context.ok():
+                return
+            self._failed = True
+            self.get_logger().fatal(f'physics loop failed: {type(exc).__name__}: {exc}')
+            self.context.try_shutdown()
+
+    def _wait_for_start(self) -> tuple[int, int] | None:
+        """(base_ns, t_start_ns) when the loop starts; None if stopped first."""
+        if not self._use_sim_time:
+            base = time.monotonic_ns()
+            return base, self.get_clock().now().nanoseconds
+        while not self._stop.is_set():
+            if self._sim_now_ns is not None and self._sim_now_ns > 0:
+                return self._sim_now_ns, self._sim_now_ns
+            self._clock_event.wait(0.1)
+            self._clock_event.clear()
+        return None
+
+    def _loop(self) -> None:
+        started = self._wait_for_start()
+        if started is None:
+            return
+        base, t_start = started
+        self._base_ns = base
+        rate = self._config.publish_rate
+        self._publish(self._wheel.initial_output(), t_start)
+        stats = _Stats(time.monotonic())
+        k = 0
+        while not self._stop.is_set():
+            now = self._now_ns()
+            due_offset = now - base
+            if cycle_offset_ns(k + 1, rate) > due_offset:
+                self._wait(base + cycle_offset_ns(k + 1, rate))
+                continue
+            while not self._stop.is_set() and cycle_offset_ns(k + 1, rate) <= due_offset:
+                k += 1
+                out = self._cycle(k, base, rate)
+                self._publish(out, t_start + cycle_offset_ns(k, rate))
+                stats.cycle(time.monotonic(), 1.0 / rate)
+                if k % max(1, round(rate)) == 0:
+                    self._publish_diagnostics(out, t_start + cycle_offset_ns(k, rate), stats)
+
+    def _wait(self, deadline_ns: int) -> None:
+        if self._use_sim_time:
+            self._clock_event.wait(0.1)
+            self._clock_event.clear()
+            return
+        delay = (deadline_ns - time.monotonic_ns()) * 1e-9
+        if delay > 0.0:
+            self._stop.wait(delay)
+
+    def _cycle(self, k: int, base: int, rate: float) -> Output:
+        """Advance cycle k: inputs at their physics step, config and reset at its end."""
+        wheel = self._wheel
+        n = wheel.config.steps_per_publish
+        start = cycle_offset_ns(k - 1, rate)
+        length = cycle_offset_ns(k, rate) - start
+        dt = 1.0 / wheel.config.physics_rate
+        items = self._inbox.take_until(base + start + length)
+        chunks: list[tuple[float, Output]] = []
+        pos = 0
+        boundary: list[_Input] = []
+        for item in items:
+            if boundary or item.kind in (_CONFIG, _RESET):
+                boundary.append(item)  # and everything after it, in order, at the boundary
+                continue
+            step = min(n, max(0, math.ceil((item.arrival_ns - base - start) * n / length)))
+            if step > pos:
+                chunks.append(((step - pos) * dt, wheel.advance(step - pos)))
+                pos = step
+            self._apply_input(item)
+        if pos < n or not chunks:
+            chunks.append(((n - pos) * dt, wheel.advance(n - pos)))
+        out = _merge(chunks)
+        for item in boundary:
+            self._apply_input(item)
+        return out
+
+    def _apply_input(self, item: _Input) -> None:
+        wheel = self._wheel
+        if item.kind == _COMMAND:
+            result = wheel.set_command(item.mode, item.value)
+            if not result.accepted:
+                self.get_logger().warn(f'cmd/{item.mode} refused: {result.reason}',
+                                       throttle_duration_sec=1.0)
+        elif item.kind == _BUS:
+            if not wheel.set_bus_voltage(item.value):
+                self.get_logger().warn(f'bus_voltage refused: {item.value!r} (a finite value '
+                                       '>= 0.0 V)', throttle_duration_sec=1.0)
+        elif item.kind == _CONFIG and item.config is not None:
+            wheel.update_config(item.config)
+        elif item.kind == _RESET:
+            wheel.reset()
+
+    def _publish(self, out: Output, stamp_ns: int) -> None:
+        for topic, msg in self._messages.build(out, stamp_ns).items():
+            self._pubs[topic].publish(msg)
+
+    def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: _Stats) -> None:
+        rate_hz, worst_ms = stats.report(time.monotonic())
+        status = diagnostic_status(out, self.get_fully_qualified_name(), self._hw_id(), extra=(
+            ('achieved_rate_hz', f'{rate_hz:.3f}'),
+            ('worst_period_error_ms', f'{worst_ms:.3f}'),
+            ('publish_rate_hz', repr(self._config.publish_rate)),
+            ('model', self._wheel.config.model),
+        ))
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = time_from_ns(stamp_ns)
+        self._diag_pub.publish(msg)
+
+
+class _Stats:
+    """Achieved rate and worst period error of the telemetry loop since the last report."""
+
+    def __init__(self, now_s: float) -> None:
+        self._t_report = now_s
+        self._t_last = now_s
+        self._count = 0
+        self._worst_s = 0.0
+
+    def cycle(self, now_s: float, period_s: float) -> None:
+        """Record one published cycle at wall time now_s."""
+        self._worst_s = max(self._worst_s, abs((now_s - self._t_last) - period_s))
+        self._t_last = now_s
+        self._count += 1
+
+    def report(self, now_s: float) -> tuple[float, float]:
+        """(achieved rate in Hz, worst period error in ms) since the last report; restart."""
+        span = now_s - self._t_report
+        rate = self._count / span if span > 0.0 else 0.0
+        worst = self._worst_s * 1e3
+        self._t_report, self._count, self._worst_s = now_s, 0, 0.0
+        return rate, worst
+
+
+def _init_failure(argv: Sequence[str], files: Sequence[str], exc: Exception) -> str:
+    """Explain why rcl refused the command line: by the core's reading of the files if it can."""
+    fqn = node_name_from_args(argv, NODE_NAME)
+    for path in files:
+        try:
+            config_from_flat(read_params_file(path, node_fqn=fqn), source=path)
+        except (ParameterError, ParamsFileError) as err:
+            return f'refusing to start: {err}'
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return f'refusing to start: ROS refused the command line: {first}'
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run one wheel node until SIGINT or SIGTERM; return the exit status (1: refused to start)."""
+    argv = list(sys.argv if args is None else args)
+    files = params_files_from_args(argv)
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    try:
+        rclpy.init(args=argv)
+    except KeyboardInterrupt:
+        return 0
+    except Exception as exc:  # noqa: BLE001 - rcl's errors have no common type; report in a line
+        logger.fatal(_init_failure(argv, files, exc))
+        return 1
+    node: WheelNode | None = None
+    status = 0
+    try:
+        node = WheelNode(files)
+        node.start()
+        rclpy.spin(node)
+    except StartupError as err:
+        logger.fatal(f'refusing to start: {err}')
+        status = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.stop()
+            status = 1 if node.failed else status
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())
