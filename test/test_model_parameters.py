@@ -1,0 +1,243 @@
+"""Parameters: defaults, validation messages, ROS-style YAML sections, shipped configs, purity."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rw_ros.model import ParameterError, ParamsFileError, load_config, read_params_file
+from rw_ros.model.loader import node_matches
+from rw_ros.model.parameters import (
+    RUNTIME_PARAMETERS,
+    SPECS,
+    WheelConfig,
+    config_from_flat,
+    config_to_flat,
+    replace_parameters,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+CONFIGS = sorted((REPO / 'config').glob('**/*.yaml'))
+
+
+def write(tmp_path: Path, text: str, name: str = 'p.yaml') -> Path:
+    """Write a params file from an indented literal."""
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text), encoding='utf-8')
+    return path
+
+
+def test_defaults_are_the_contracts() -> None:
+    """A few contract defaults, and friction.static = coulomb when not given."""
+    c = WheelConfig()
+    assert (c.model, c.publish_rate, c.physics_rate, c.frame_id) == ('proposed', 100.0, 1000.0,
+                                                                      'body')
+    assert c.wheel.inertia == 0.031 and c.wheel.axis == (0.0, 0.0, 1.0)
+    assert c.speed_control.kp == 12.0 and c.speed_control.ki == 42.0
+    c = config_from_flat({'friction.coulomb': 0.002})
+    assert c.friction.breakaway_nm == 0.002
+    assert config_to_flat(c)['friction.static'] == 0.002
+
+
+# Each bad file: (yaml body under ros__parameters, the parameter the message must name)
+BAD = [
+    ('wheel: {inertia: -0.031}', 'wheel.inertia'),
+    ('wheel: {inertia: 0.0}', 'wheel.inertia'),
+    ('wheel: {axis: [0.0, 0.0, 0.0]}', 'wheel.axis'),
+    ('wheel: {axis: [0.0, 1.0]}', 'wheel.axis'),
+    ('friction: {coulomb: 0.002, static: 0.001}', 'friction.static'),
+    ('publish_rate: 0.0', 'publish_rate'),
+    ('physics_rate: -1000.0', 'physics_rate'),
+    ('{publish_rate: 300.0, physics_rate: 1000.0}', 'physics_rate'),
+    ('wheel: {inertai: 0.031}', 'wheel.inertai'),
+    ('wheel: {inertia: 1}', 'wheel.inertia'),  # an integer crashes ROS start-up
+    ("model: 'perfect'", 'model'),
+    ('motor: {ripple: 1.5}', 'motor.ripple'),
+    ('motor: {resistance: .nan}', 'motor.resistance'),
+    ('random_seed: 1.5', 'random_seed'),
+    ('motor: {regenerative: 1.0}', 'motor.regenerative'),
+    ('{wheel: {max_speed: 10.0, initial_speed: 20.0}}', 'wheel.initial_speed'),
+    ('friction: {stribeck_speed: 0.0}', 'friction.stribeck_speed'),
+    ('colour: blue', 'colour'),
+]
+
+
+@pytest.mark.parametrize(('body', 'name'), BAD)
+def test_bad_files_are_refused_by_name(tmp_path: Path, body: str, name: str) -> None:
+    """One message naming the parameter, the value and what is allowed."""
+    path = write(tmp_path, f'/**:\n  ros__parameters:\n    {body}\n')
+    with pytest.raises(ParameterError) as info:
+        load_config(path)
+    err = info.value
+    assert err.name == name
+    message = str(err)
+    assert repr(name) in message and str(path) in message
+    assert err.allowed and err.allowed in message
+
+
+def test_message_says_expected_versus_got(tmp_path: Path) -> None:
+    """The message carries the value given and the rule."""
+    path = write(tmp_path, '/**:\n  ros__parameters:\n    wheel: {inertia: -0.5}\n')
+    with pytest.raises(ParameterError, match=r"'wheel.inertia' = -0.5 .*> 0.0 kg·m²"):
+        load_config(path)
+
+
+@pytest.mark.parametrize('text', ['', 'just a string\n', '/**: [1, 2]\n', 'a: {b: 3}\n',
+                                  '/**:\n  ros__parameters: 3\n', ': : :\n'])
+def test_malformed_files(tmp_path: Path, text: str) -> None:
+    """Empty, non-mapping or sectionless files are refused with the file named."""
+    path = write(tmp_path, text)
+    with pytest.raises(ParamsFileError, match=str(path)):
+        read_params_file(path)
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    """A missing file is named."""
+    with pytest.raises(ParamsFileError, match='nope.yaml'):
+        read_params_file(tmp_path / 'nope.yaml')
+
+
+@pytest.mark.parametrize(('pattern', 'fqn', 'matches'), [
+    ('/**', '/wheel_node', True),
+    ('/**', '/rw1/wheel_node', True),
+    ('/**/wheel_node', '/wheel_node', True),
+    ('/**/wheel_node', '/a/b/wheel_node', True),
+    ('/**/wheel_node', '/rw1/spacecraft_node', False),
+    ('/rw1/wheel_node', '/rw1/wheel_node', True),
+    ('/rw1/wheel_node', '/rw2/wheel_node', False),
+    ('wheel_node', '/wheel_node', True),
+    ('wheel_node', '/rw1/wheel_node', False),  # bare name: root namespace only
+    ('/*/wheel_node', '/rw1/wheel_node', True),
+    ('/*/wheel_node', '/wheel_node', False),
+    ('/rw*/wheel_node', '/rw3/wheel_node', True),
+])
+def test_section_matching_like_ros(pattern: str, fqn: str, matches: bool) -> None:
+    """Section keys match node names as rcl matches them."""
+    assert node_matches(pattern, fqn) is matches
+
+
+def test_sections_merge_in_order_and_ignore_others(tmp_path: Path) -> None:
+    """Matching sections merge in file order; other nodes' sections and ROS keys are ignored."""
+    path = write(tmp_path, """\
+        /**:
+          ros__parameters:
+            use_sim_time: true
+            qos_overrides./clock.subscription.depth: 5
+            wheel: {inertia: 0.05}
+            friction.coulomb: 0.001
+        /rw1/wheel_node:
+          ros__parameters:
+            wheel: {inertia: 0.07, axis: [1.0, 0.0, 0.0]}
+        /rw2/wheel_node:
+          ros__parameters:
+            wheel: {inertia: 0.09}
+            not_a_wheel_key: 1
+        /spacecraft_node:
+          ros__parameters:
+            inertia: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        rw3:
+          wheel_node:
+            ros__parameters:
+              wheel.inertia: 0.11
+        """)
+    c1 = load_config(path, '/rw1/wheel_node')
+    assert c1.wheel.inertia == 0.07 and c1.wheel.axis == (1.0, 0.0, 0.0)
+    assert c1.friction.coulomb == 0.001
+    assert load_config(path, '/wheel_node').wheel.inertia == 0.05
+    assert load_config(path, '/rw3/wheel_node').wheel.inertia == 0.11
+    with pytest.raises(ParameterError, match='not_a_wheel_key'):
+        load_config(path, '/rw2/wheel_node')
+
+
+def test_bare_node_name_does_not_reach_a_namespaced_node(tmp_path: Path) -> None:
+    """`wheel_node:` is /wheel_node; for /rw1/wheel_node no section matches."""
+    path = write(tmp_path, 'wheel_node:\n  ros__parameters:\n    model: ideal\n')
+    assert load_config(path).model == 'ideal'
+    with pytest.raises(ParamsFileError, match='no section matches'):
+        load_config(path, '/rw1/wheel_node')
+
+
+def test_exponent_without_dot_is_a_double(tmp_path: Path) -> None:
+    """`1e-6` is a double for ROS's parser; PyYAML alone would read a string."""
+    path = write(tmp_path, '/**:\n  ros__parameters:\n    friction: {viscous: 1e-6}\n')
+    assert load_config(path).friction.viscous == 1e-6
+
+
+def _wheel_nodes(path: Path) -> list[str]:
+    """Wheel nodes a shipped file addresses: full wheel_node names, /wheel_node for `/**`."""
+    doc = yaml.safe_load(path.read_text(encoding='utf-8'))
+    nodes = [k for k in doc if '*' not in k and k.rstrip('/').endswith('wheel_node')]
+    if any(k in ('/**', '/**/wheel_node') for k in doc):
+        nodes.append('/wheel_node')
+    return nodes
+
+
+@pytest.mark.parametrize('path', CONFIGS, ids=[p.name for p in CONFIGS])
+def test_every_shipped_config_loads(path: Path) -> None:
+    """Every wheel section of config/**/*.yaml loads and validates (doubles as doubles)."""
+    nodes = _wheel_nodes(path)
+    if path.parent.name == 'presets' or path.name in ('wheel.yaml', 'seed_2015.yaml'):
+        assert nodes == ['/wheel_node']
+    for node in nodes:
+        load_config(path, node)
+
+
+GUESSING_PRESETS = ('bct_rwp015', 'nanoavionics_rw0', 'sinclair_rw0_06', 'ithaco_type_a')
+
+
+def test_presets_label_their_sources() -> None:
+    """Every preset of MODEL.md §7 names its source and labels its guesses."""
+    presets = {p.stem: p.read_text(encoding='utf-8')
+               for p in (REPO / 'config' / 'presets').glob('*.yaml')}
+    assert set(presets) >= {'ithaco_type_a', 'honeywell_hr16_100', 'honeywell_hr12_12',
+                            'bct_rwp015', 'nanoavionics_rw0', 'sinclair_rw0_06'}
+    for name, text in presets.items():
+        assert any(s in text for s in ('Basilisk', 'Bialke', 'datasheet')), name
+    for name in GUESSING_PRESETS:
+        assert 'guess' in presets[name] or 'assumption' in presets[name], name
+
+
+def test_runtime_changes_validate_and_refuse_structural_ones() -> None:
+    """Runtime changes go through the same validation; structural parameters are read-only."""
+    c = WheelConfig()
+    c2 = replace_parameters(c, {'friction.coulomb': 0.003, 'friction.static': 0.004})
+    assert c2.friction.coulomb == 0.003 and c2.friction.breakaway_nm == 0.004
+    with pytest.raises(ParameterError, match='read-only'):
+        replace_parameters(c, {'wheel.inertia': 0.05})
+    with pytest.raises(ParameterError, match='friction.static'):
+        replace_parameters(c2, {'friction.static': 0.001})
+    for name in ('friction.coulomb', 'imbalance.static', 'motor.torque_noise', 'motor.max_current',
+                 'motor.bus_voltage', 'command_timeout', 'wheel.max_speed'):
+        assert name in RUNTIME_PARAMETERS
+    for name in ('model', 'physics_rate', 'publish_rate', 'wheel.inertia', 'wheel.axis',
+                 'random_seed'):
+        assert name not in RUNTIME_PARAMETERS
+
+
+def test_every_spec_has_unit_and_description() -> None:
+    """Each parameter carries a description and a unit for its ROS descriptor."""
+    for name, info in SPECS.items():
+        assert info.spec.description and info.spec.unit, name
+
+
+def test_core_imports_no_ros() -> None:
+    """The physics core loads in a fresh interpreter without any ROS module."""
+    code = textwrap.dedent("""
+        import pkgutil, sys, importlib
+        import rw_ros.model as m
+        for info in pkgutil.iter_modules(m.__path__):
+            importlib.import_module('rw_ros.model.' + info.name)
+        bad = sorted(n for n in sys.modules if n.split('.')[0] in {
+            'rclpy', 'rcl_interfaces', 'std_msgs', 'geometry_msgs', 'sensor_msgs',
+            'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs', 'builtin_interfaces', 'rosidl_parser',
+            'rpyutils', 'ament_index_python', 'rosbags'} or n.startswith('rosidl'))
+        print(','.join(bad))
+        """)
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True, cwd=REPO)
+    assert out.stdout.strip() == ''
