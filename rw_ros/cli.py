@@ -165,9 +165,10 @@ def _demo_simulation(out_dir: Path) -> int:
           + ', '.join(f'{v:g} N·m from {t:g} s' for t, v in DEMO_PROFILE))
     print(f'  {rows} rows: {csv_path}')
     print(f'  plot:    {png_path}')
-    print(f'  the same from the command line: rw-ros simulate --params-file {params} '
-          f'--duration {DEMO_DURATION_S:g} --profile {profile_csv} --out {csv_path}; '
-          f'rw-ros plot {csv_path} --out {png_path}')
+    print('  the same by hand:')
+    print(f'    rw-ros simulate --params-file {params} --duration {DEMO_DURATION_S:g} '
+          f'--profile {profile_csv} --out {csv_path}')
+    print(f'    rw-ros plot {csv_path} --out {png_path}')
     return 0
 
 
@@ -182,9 +183,11 @@ def _demo(args: argparse.Namespace) -> int:
         print(f'  [{mark}] {what}')
     print('  [x] rw-ros simulate, rw-ros plot')
     location = share_location()
-    configs = sorted(p.relative_to(location.path).as_posix()
-                     for p in (location.path / 'config').glob('**/*.yaml'))
-    print(f'  config files ({location.origin}: {location.path}): {", ".join(configs) or "none"}')
+    config = location.path / 'config'
+    names = sorted(p.relative_to(config).as_posix() for p in config.glob('**/*.yaml'))
+    print(f'  {len(names)} config files in {config} (found by {location.origin}):')
+    for name in names:
+        print(f'      {name}')
     if args.no_simulation:
         return 0
     return _demo_simulation(Path(args.out_dir))
