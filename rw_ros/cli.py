@@ -92,6 +92,8 @@ def _simulate(args: argparse.Namespace) -> int:
                    None)
     if implied is not None and args.mode is not None and args.mode != implied:
         return _error('simulate', f'--{implied} sets mode {implied}, but --mode is {args.mode}')
+    if args.plot is not None and args.out == '-':
+        return _error('simulate', '--plot needs --out FILE.csv, not standard output')
     node_fqn = args.node if args.node.startswith('/') else '/' + args.node
     try:
         config = load_config(args.params_file, node_fqn)
@@ -101,11 +103,13 @@ def _simulate(args: argparse.Namespace) -> int:
             profile = Profile.constant(implied, getattr(args, implied))
         else:
             profile = None  # --idle
-        _run_simulation(config, profile, args.duration, args.rate, args.bus_voltage, node_fqn,
-                        args.out)
+        rows = _run_simulation(config, profile, args.duration, args.rate, args.bus_voltage,
+                               node_fqn, args.out)
+        if args.out != '-':
+            print(f'wrote {args.out} ({rows} rows)')
         if args.plot is not None:
             from rw_ros.plot import plot_csv
-            plot_csv(args.out, args.plot)
+            print(f'wrote {plot_csv(args.out, args.plot)}')
     except (ParameterError, ParamsFileError, SimulationError) as exc:
         return _error('simulate', exc)
     except OSError as exc:
