@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -211,7 +212,8 @@ def test_same_seed_and_namespace_is_bit_identical() -> None:
     a = _noise_run(7, '/rw1', 3000)
     b = _noise_run(7, '/rw1', 3000)
     assert a.tobytes() == b.tobytes()
-    code = ('import sys; sys.path.insert(0, "test"); from test_model_drive import _noise_run; '
+    code = (f'import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); '
+            'from test_model_drive import _noise_run; '
             'print(_noise_run(7, "/rw1", 3000).tobytes().hex())')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True).stdout.strip()

@@ -56,16 +56,19 @@ def stream_seed(seed: int, namespace: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, ns_key])
 
 
-def _phi(k: float, t: float) -> tuple[float, float]:
-    """φ1 = ∫₀ᵗ e^(−kτ) dτ and φ2 = ∫₀ᵗ φ1, stable for k → 0 (k ≥ 0, 1/s; t, s)."""
+def _phi(k: float, t: float) -> tuple[float, float, float]:
+    """φ1(t) = ∫₀ᵗ e^(−kτ) dτ, φ2 = ∫₀ᵗ φ1 and φ1(t/2), stable for k → 0 (k ≥ 0, 1/s; t, s)."""
     x = k * t
     if x < 1e-4:
         phi1 = t * (1.0 - x / 2.0 + x * x / 6.0 - x * x * x / 24.0)
         phi2 = t * t * (0.5 - x / 6.0 + x * x / 24.0 - x * x * x / 120.0)
+        phi1_half = 0.5 * t * (1.0 - x / 4.0 + x * x / 24.0 - x * x * x / 192.0)
     else:
-        phi1 = -math.expm1(-x) / k
+        em = math.expm1(-0.5 * x)
+        phi1_half = -em / k
+        phi1 = phi1_half * (2.0 + em)  # (1 − e^(−x)) = (1 − e^(−x/2))(1 + e^(−x/2))
         phi2 = (t - phi1) / k
-    return phi1, phi2
+    return phi1, phi2, phi1_half
 
 
 def _time_to(k: float, a0: float, dw: float) -> float:
@@ -439,8 +442,7 @@ class Wheel:
             if self._has_motor:
                 m0, m1, inner, outer, emf = self._motor_piece(s, aw, i_d, rf, add, True)
                 a0 = (m0 + m1 * w - s * cf - b * w) / inertia
-                outward = s * a0 > 0.0
-                if not outward:
+                if aw == inner and s * a0 <= 0.0:  # on a regime boundary, moving inwards
                     m0, m1, inner, outer, emf = self._motor_piece(s, aw, i_d, rf, add, False)
                     a0 = (m0 + m1 * w - s * cf - b * w) / inertia
                 if emf:
@@ -479,11 +481,11 @@ class Wheel:
                         t = _time_to(k, a0, s * bound - w)
                         if t < t_ev:
                             t_ev, target = t, s * bound
-            phi1, phi2 = _phi(k, t_ev)
+            phi1, phi2, phi1_half = _phi(k, t_ev)
             w_end = w + a0 * phi1 if target is None else target
             dth = w * t_ev + a0 * phi2
             # ∫ω² dt by Simpson's rule (exact when ω is linear in t).
-            w_mid = w + a0 * _phi(k, 0.5 * t_ev)[0]
+            w_mid = w + a0 * phi1_half
             w2 = t_ev * (w * w + 4.0 * w_mid * w_mid + w_end * w_end) / 6.0
             w2_int += w2
             motor_work += m0 * dth + m1 * w2
