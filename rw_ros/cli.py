@@ -8,9 +8,14 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rw_ros import __version__
 from rw_ros.resources import config_path, share_location
+
+if TYPE_CHECKING:  # imported when used, so that `rw-ros --help` starts fast
+    from rw_ros.model.parameters import WheelConfig
+    from rw_ros.simulate import Profile
 
 ABOUT = (
     'rw_ros simulates a satellite reaction wheel for ROS 2: the ideal, near-ideal and proposed '
@@ -70,7 +75,8 @@ def _error(command: str, message: object) -> int:
     return USAGE_ERROR
 
 
-def _run_simulation(config, profile, duration_s, rate_hz, bus_voltage_v, node_fqn,
+def _run_simulation(config: WheelConfig, profile: Profile | None, duration_s: float,
+                    rate_hz: float | None, bus_voltage_v: float | None, node_fqn: str,
                     out: str | Path) -> int:
     """Simulate and write the CSV (``-`` for stdout), with a progress bar; return the rows."""
     from rw_ros.simulate import ProgressBar, simulate, write_csv
