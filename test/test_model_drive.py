@@ -243,3 +243,27 @@ def test_reset_returns_to_the_initial_state() -> None:
     w.set_command('torque', 0.01)
     second = [w.advance(10) for _ in range(50)]
     assert [o.speed_rad_s for o in first] == [o.speed_rad_s for o in second]
+
+
+def test_limits_clamp_the_driver_state_so_nothing_winds_up() -> None:
+    """Behind the current limit the lagging driver holds I_max, not the command it was given."""
+    tau_d = 0.05
+    w = make('proposed', 1000.0, motor__driver_time_constant=tau_d, motor__max_current=1.0)
+    w.set_command('current', 5.0)
+    run(w, 1.0)
+    w.set_command('current', 0.5)
+    outs = run(w, 0.2, rate_out_hz=1000.0)
+    t = np.array([o.time_s for o in outs]) - outs[0].time_s
+    cur = np.array([o.current_a for o in outs])
+    np.testing.assert_allclose(cur, 0.5 + 0.5 * np.exp(-t / tau_d), atol=1e-12)
+
+
+def test_emf_limit_clamps_the_driver_state() -> None:
+    """At the back-EMF limit the driver state is the current the bridge drives."""
+    w = make('proposed', 1000.0, wheel__inertia=1e-4, motor__driver_time_constant=0.01,
+             motor__bus_voltage=3.0, motor__resistance=2.0)
+    w.set_command('current', 40.0)
+    o = run(w, 3.0)[-1]
+    assert 'emf' in o.limits
+    bridge = (3.0 - 0.029 * o.speed_rad_s) / 2.0
+    assert o.current_a == pytest.approx(bridge, rel=1e-9, abs=1e-12)
