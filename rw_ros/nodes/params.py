@@ -121,7 +121,7 @@ def node_name_from_args(argv: Sequence[str], name: str, namespace: str = '/') ->
             target = target.split(':', 1)[1] if ':' in target else target
             if target == '__ns':
                 namespace = value
-            elif target == '__node':
+            elif target in ('__node', '__name'):
                 name = value
     namespace = '/' + namespace.strip('/')
     return f'{namespace.rstrip("/")}/{name}'

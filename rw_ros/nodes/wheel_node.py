@@ -27,7 +27,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from rw_ros.model.errors import ParameterError, ParamsFileError
-from rw_ros.model.loader import read_params_file
+from rw_ros.model.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, read_params_file
 from rw_ros.model.parameters import (
     SPECS,
     WheelConfig,
@@ -171,7 +171,12 @@ class WheelNode(Node):
             values = read_params_file(path, node_fqn=fqn)
             config_from_flat(values, source=path)  # refuse a file by its own name
             flat.update(values)
-        source = ', '.join(params_files) or 'defaults'
+        # What rcl gives the node: the files merged with `-p name:=value`, checked by the core too.
+        overrides = {name: to_python(p.value)
+                     for name, p in getattr(self, '_parameter_overrides', {}).items()
+                     if name not in ROS_OWN_KEYS and not name.startswith(ROS_OWN_PREFIXES)}
+        flat.update(overrides)
+        source = ', '.join(params_files) or 'command line'
         start = config_from_flat(flat, source=source)
         declared = declare_from_specs(self, parameter_specs(), config_to_flat(start))
         return config_from_flat(declared, source=source)
@@ -372,16 +377,20 @@ class _Stats:
         return rate, worst
 
 
-def _init_failure(argv: Sequence[str], files: Sequence[str], exc: Exception) -> str:
-    """Explain why rcl refused the command line: by the core's reading of the files if it can."""
+def _one_line(text: str) -> str:
+    """Collapse a message to one log line."""
+    return ' '.join(text.split())
+
+
+def _check_files(argv: Sequence[str], files: Sequence[str]) -> str | None:
+    """Check the params files with the core before rcl reads them; the refusal, or None."""
     fqn = node_name_from_args(argv, NODE_NAME)
     for path in files:
         try:
             config_from_flat(read_params_file(path, node_fqn=fqn), source=path)
         except (ParameterError, ParamsFileError) as err:
             return f'refusing to start: {err}'
-    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-    return f'refusing to start: ROS refused the command line: {first}'
+    return None
 
 
 def main(args: Sequence[str] | None = None) -> int:
@@ -389,12 +398,16 @@ def main(args: Sequence[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     files = params_files_from_args(argv)
     logger = rclpy.logging.get_logger(NODE_NAME)
+    refusal = _check_files(argv, files)
+    if refusal is not None:
+        logger.fatal(_one_line(refusal))
+        return 1
     try:
         rclpy.init(args=argv)
     except KeyboardInterrupt:
         return 0
     except Exception as exc:  # noqa: BLE001 - rcl's errors have no common type; report in a line
-        logger.fatal(_init_failure(argv, files, exc))
+        logger.fatal(_one_line(f'refusing to start: ROS refused the command line: {exc}'))
         return 1
     node: WheelNode | None = None
     status = 0
@@ -403,7 +416,7 @@ def main(args: Sequence[str] | None = None) -> int:
         node.start()
         rclpy.spin(node)
     except StartupError as err:
-        logger.fatal(f'refusing to start: {err}')
+        logger.fatal(_one_line(f'refusing to start: {err}'))
         status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -1,0 +1,286 @@
+"""Helpers for node tests: wheel_node processes, params files, an rclpy probe to talk to them."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import warnings
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue, SetParametersResult
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+# Message type support imports rosidl_generator_py, whose parser dependency (lark) imports the
+# deprecated sre_parse and sre_constants: third-party DeprecationWarnings that setup.cfg's "error"
+# filter would turn into a failure at the first message a test creates. Import it once here with
+# just those ignored.
+with warnings.catch_warnings():
+    warnings.filterwarnings('ignore', r"module 'sre_\w+' is deprecated", DeprecationWarning)
+    import rosidl_generator_py  # noqa: F401
+
+# test/conftest.py gives each session its own ROS domain; this is the fallback without it.
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+WAIT_S = 20.0
+"""Upper bound of every wait: generous, since the test machines are shared and noisy."""
+
+NODE_MODULE = 'rw_ros.nodes.wheel_node'
+
+
+
+def params_text(values: dict[str, Any], section: str = '/**') -> str:
+    """A ROS params YAML text with one section of dotted names (nested as ROS writes them)."""
+    tree: dict[str, Any] = {}
+    for name, value in values.items():
+        node = tree
+        *groups, key = name.split('.')
+        for g in groups:
+            node = node.setdefault(g, {})
+        node[key] = value
+    lines = [f'{section}:', '  ros__parameters:']
+
+    def emit(d: dict[str, Any], indent: int) -> None:
+        for k, v in d.items():
+            if isinstance(v, dict):
+                lines.append(' ' * indent + f'{k}:')
+                emit(v, indent + 2)
+            else:
+                lines.append(' ' * indent + f'{k}: {_yaml(v)}')
+
+    emit(tree, 4)
+    return '\n'.join(lines) + '\n'
+
+
+def _yaml(v: Any) -> str:
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, (list, tuple)):
+        return '[' + ', '.join(_yaml(x) for x in v) + ']'
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def write_params(directory: Path, name: str, values: dict[str, Any] | str,
+                 section: str = '/**') -> Path:
+    """Write a params file (dotted names, or raw YAML text) and return its path."""
+    path = directory / name
+    path.write_text(values if isinstance(values, str) else params_text(values, section),
+                    encoding='utf-8')
+    return path
+
+
+class WheelProcess:
+    """A wheel_node in its own process, its output in a file; always stop it (or use `with`)."""
+
+    def __init__(self, ros_args: Sequence[str], log_path: Path,
+                 command: Sequence[str] | None = None,
+                 env: dict[str, str] | None = None) -> None:
+        self.log_path = log_path
+        self._log = open(log_path, 'wb')
+        cmd = list(command) if command is not None else [sys.executable, '-m', NODE_MODULE]
+        self.proc = subprocess.Popen([*cmd, '--ros-args', *ros_args], stdout=self._log,
+                                     stderr=subprocess.STDOUT, env=env or dict(os.environ))
+
+    def __enter__(self) -> WheelProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Signal the process, wait for it (kill after `timeout`), and return its exit status."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5.0)
+        self._log.close()
+        return self.proc.returncode
+
+    def wait(self, timeout: float = WAIT_S) -> int:
+        """Wait for the process to end by itself; kill it after `timeout`."""
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.stop(signal.SIGKILL)
+            raise
+
+    def output(self) -> str:
+        """Everything the process wrote so far."""
+        self._log.flush()
+        return self.log_path.read_text(encoding='utf-8', errors='replace')
+
+
+class Collector:
+    """Messages of one topic, as they arrive."""
+
+    def __init__(self) -> None:
+        self.msgs: list[Any] = []
+        self._lock = threading.Lock()
+
+    def __call__(self, msg: Any) -> None:
+        with self._lock:
+            self.msgs.append(msg)
+
+    def snapshot(self) -> list[Any]:
+        """A copy of the messages so far."""
+        with self._lock:
+            return list(self.msgs)
+
+    def clear(self) -> None:
+        """Forget the messages so far."""
+        with self._lock:
+            self.msgs.clear()
+
+    def last(self) -> Any:
+        """The newest message, or None."""
+        with self._lock:
+            return self.msgs[-1] if self.msgs else None
+
+
+class Probe:
+    """An rclpy node of the test process in its own context, spun in a background thread."""
+
+    def __init__(self, name: str = 'probe') -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._pubs: dict[tuple[str, bool], Any] = {}
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except (ExternalShutdownException, Exception):  # noqa: BLE001 - ends with the context
+            pass
+
+    def close(self) -> None:
+        """Shut the context down and stop spinning."""
+        self.context.try_shutdown()
+        self._thread.join(5.0)
+        self.node.destroy_node()
+
+    def collect(self, topic: str, msg_type: Any, depth: int = 2000,
+                reliable: bool = True) -> Collector:
+        """Subscribe to `topic` and return the collector of its messages."""
+        collector = Collector()
+        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE if reliable
+                         else ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(msg_type, topic, collector, qos)
+        return collector
+
+    def publisher(self, topic: str, msg_type: Any = Float64, reliable: bool = True) -> Any:
+        """A publisher on `topic` (made once per topic and reliability)."""
+        key = (topic, reliable)
+        if key not in self._pubs:
+            qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE if reliable
+                             else ReliabilityPolicy.BEST_EFFORT)
+            self._pubs[key] = self.node.create_publisher(msg_type, topic, qos)
+        return self._pubs[key]
+
+    def send(self, topic: str, value: float, reliable: bool = True) -> None:
+        """Publish one Float64 on `topic` once a subscriber is matched."""
+        pub = self.publisher(topic, Float64, reliable)
+        assert wait_for(lambda: pub.get_subscription_count() > 0), f'nobody subscribes {topic}'
+        pub.publish(Float64(data=float(value)))
+
+    def call(self, srv_type: Any, name: str, request: Any) -> Any:
+        """Call a service and return its response (bounded wait)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            assert client.wait_for_service(timeout_sec=WAIT_S), f'no service {name}'
+            future = client.call_async(request)
+            assert wait_for(future.done), f'no response from {name}'
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def reset(self, node_fqn: str) -> Trigger.Response:
+        """Call `<node>/reset`."""
+        return self.call(Trigger, f'{node_fqn}/reset', Trigger.Request())
+
+    def set_parameters(self, node_fqn: str, values: dict[str, Any],
+                       atomically: bool = False) -> list[SetParametersResult]:
+        """Set parameters through the standard services; the result per parameter (or one)."""
+        params = [ParameterMsg(name=k, value=parameter_value(v)) for k, v in values.items()]
+        if atomically:
+            resp = self.call(SetParametersAtomically, f'{node_fqn}/set_parameters_atomically',
+                             SetParametersAtomically.Request(parameters=params))
+            return [resp.result]
+        resp = self.call(SetParameters, f'{node_fqn}/set_parameters',
+                         SetParameters.Request(parameters=params))
+        return list(resp.results)
+
+
+def parameter_value(v: Any) -> ParameterValue:
+    """A ParameterValue message of a Python value."""
+    if isinstance(v, bool):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=v)
+    if isinstance(v, int):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v)
+    if isinstance(v, float):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
+    if isinstance(v, str):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v)
+    return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                          double_array_value=[float(x) for x in v])
+
+
+def wait_for(predicate: Callable[[], Any], timeout: float = WAIT_S,
+             interval: float = 0.02) -> Any:
+    """Poll `predicate` until it is truthy (return its value) or `timeout` passes (None)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            return None
+        time.sleep(interval)
+
+
+def stamp_ns(msg: Any) -> int:
+    """The header stamp of a message, ns."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def status_values(msg: Any) -> dict[str, str]:
+    """The key/value pairs of a `status` DiagnosticArray's one status."""
+    assert len(msg.status) == 1
+    return {kv.key: kv.value for kv in msg.status[0].values}
+
+
+def statuses(collector: Collector) -> list[dict[str, str]]:
+    """Every status message so far as a dict, with `stamp_ns` added."""
+    out = []
+    for msg in collector.snapshot():
+        values = status_values(msg)
+        values['stamp_ns'] = str(stamp_ns(msg))
+        out.append(values)
+    return out
+
+
+def first_after(items: Iterable[Any], predicate: Callable[[Any], bool]) -> Any:
+    """The first item satisfying predicate, or None."""
+    return next((x for x in items if predicate(x)), None)
