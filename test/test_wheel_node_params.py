@@ -1,0 +1,125 @@
+"""wheel_node start-up: bad params files each refused by name, and the declared descriptors."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from node_helpers import Probe, WheelProcess, wait_for, write_params
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import DescribeParameters, ListParameters
+
+from rw_ros.model.parameters import parameter_specs
+
+# name: (file content: dotted values or raw YAML, text the refusal must contain: the parameter
+# and the value; extra ros args)
+BAD: dict[str, tuple[dict[str, Any] | str | None, tuple[str, ...], tuple[str, ...]]] = {
+    'negative_inertia': ({'wheel.inertia': -1.0}, ("'wheel.inertia'", '-1.0', '> 0.0'), ()),
+    'integer_for_double': ({'wheel.inertia': 1}, ("'wheel.inertia'", '= 1 ', 'decimal'), ()),
+    'string_for_double': ({'friction.coulomb': 'high'}, ("'friction.coulomb'", "'high'"), ()),
+    'unknown_key': ({'wheel.inertai': 0.031}, ("'wheel.inertai'", 'unknown'), ()),
+    'unknown_top_key': ({'publsh_rate': 100.0}, ("'publsh_rate'", 'unknown'), ()),
+    'zero_axis': ({'wheel.axis': [0.0, 0.0, 0.0]}, ("'wheel.axis'", 'non-zero'), ()),
+    'short_axis': ({'wheel.axis': [0.0, 1.0]}, ("'wheel.axis'", 'three doubles'), ()),
+    'static_below_coulomb': ({'friction.coulomb': 0.002, 'friction.static': 0.001},
+                             ("'friction.static'", '0.001', 'friction.coulomb'), ()),
+    'rate_not_a_multiple': ({'publish_rate': 300.0}, ("'physics_rate'", 'multiple'), ()),
+    'zero_publish_rate': ({'publish_rate': 0.0}, ("'publish_rate'", '0.0', '> 0.0'), ()),
+    'unknown_model': ({'model': 'perfect'}, ("'model'", "'perfect'", "'near_ideal'"), ()),
+    'negative_seed': ({'random_seed': -1}, ("'random_seed'", '-1', '>= 0'), ()),
+    'ripple_of_one': ({'motor.ripple': 1.0}, ("'motor.ripple'", '< 1.0'), ()),
+    'integer_harmonic': ({'motor.ripple_harmonic': 36}, ("'motor.ripple_harmonic'", '36'), ()),
+    'negative_current_limit': ({'motor.max_current': -2.0}, ("'motor.max_current'", '-2.0'),
+                               ()),
+    'initial_speed_above_max': ({'wheel.max_speed': 100.0, 'wheel.initial_speed': 200.0},
+                                ("'wheel.initial_speed'", '200.0', 'wheel.max_speed'), ()),
+    'bare_node_name_section': ('wheel_node:\n  ros__parameters:\n    publish_rate: 50.0\n',
+                               ('no section matches', 'wheel_node'), ()),
+    'other_nodes_only': ('/rw9/wheel_node:\n  ros__parameters:\n    publish_rate: 50.0\n',
+                         ('no section matches',), ()),
+    'not_yaml': ('/**:\n  ros__parameters:\n    wheel: {axis: [0.0, 0.0\n',
+                 ('not valid YAML',), ()),
+    'missing_file': (None, ('cannot read params file',), ()),
+    'command_line_override': ({'wheel.inertia': 0.031}, ("'command_timeout'", '-1.0'),
+                              ('-p', 'command_timeout:=-1.0')),
+}
+
+
+@pytest.fixture(scope='module')
+def refusals(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, str]]:
+    """Start every bad case at once (in parallel); their exit statuses and output."""
+    tmp = tmp_path_factory.mktemp('bad_params')
+    procs: dict[str, WheelProcess] = {}
+    try:
+        for i, (name, (content, _, extra)) in enumerate(BAD.items()):
+            path = (tmp / 'missing.yaml' if content is None
+                    else write_params(tmp, f'{name}.yaml', content))
+            procs[name] = WheelProcess(['--params-file', str(path), '-r', f'__ns:=/bad{i}',
+                                        *extra], tmp / f'{name}.log')
+        results = {}
+        for name, proc in procs.items():
+            code = proc.wait(60.0)
+            results[name] = (code, proc.output())
+        return results
+    finally:
+        for proc in procs.values():
+            proc.stop()
+
+
+@pytest.mark.parametrize('case', sorted(BAD))
+def test_bad_params_refused_by_name(refusals: dict[str, tuple[int, str]], case: str) -> None:
+    code, output = refusals[case]
+    assert code == 1, output
+    assert 'Traceback' not in output
+    fatal = [line for line in output.splitlines() if '[FATAL]' in line]
+    assert len(fatal) == 1, output
+    assert 'refusing to start' in fatal[0]
+    for text in BAD[case][1]:
+        assert text in fatal[0], fatal[0]
+
+
+@pytest.fixture(scope='module')
+def described(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Probe, str]]:
+    tmp = tmp_path_factory.mktemp('descriptors')
+    path = write_params(tmp, 'ok.yaml', {'friction.coulomb': 0.002})
+    probe = Probe('test_descriptors_probe')
+    with WheelProcess(['--params-file', str(path), '-r', '__ns:=/t_desc'],
+                      Path(tmp, 'node.log')) as proc:
+        assert wait_for(lambda: '/t_desc/wheel_node/describe_parameters'
+                        in dict(probe.node.get_service_names_and_types())), proc.output()
+        yield probe, '/t_desc/wheel_node'
+    probe.close()
+
+
+def test_every_contract_parameter_declared(described: tuple[Probe, str]) -> None:
+    probe, fqn = described
+    resp = probe.call(ListParameters, f'{fqn}/list_parameters', ListParameters.Request())
+    names = set(resp.result.names)
+    assert {p.name for p in parameter_specs()} <= names
+
+
+def test_descriptors_carry_unit_range_and_read_only(described: tuple[Probe, str]) -> None:
+    probe, fqn = described
+    names = [p.name for p in parameter_specs()]
+    resp = probe.call(DescribeParameters, f'{fqn}/describe_parameters',
+                      DescribeParameters.Request(names=names))
+    d = {x.name: x for x in resp.descriptors}
+    inertia = d['wheel.inertia']
+    assert inertia.type == ParameterType.PARAMETER_DOUBLE
+    assert 'kg·m²' in inertia.description and inertia.read_only
+    assert inertia.floating_point_range[0].from_value == 0.0
+    assert inertia.floating_point_range[0].to_value == 1e300
+    ripple = d['motor.ripple']
+    assert ripple.floating_point_range[0].to_value == 1.0 and not ripple.read_only
+    assert not d['friction.coulomb'].read_only and 'N·m' in d['friction.coulomb'].description
+    assert d['random_seed'].type == ParameterType.PARAMETER_INTEGER
+    assert d['random_seed'].integer_range[0].from_value == 0
+    assert d['wheel.axis'].type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert d['model'].read_only and d['physics_rate'].read_only
+    for name in ('friction.coulomb', 'friction.viscous', 'imbalance.static', 'motor.torque_noise',
+                 'wheel.max_speed', 'wheel.max_torque', 'motor.max_current',
+                 'motor.bus_voltage', 'command_timeout'):
+        assert not d[name].read_only, name
+    assert all(x.description for x in resp.descriptors)
