@@ -124,7 +124,8 @@ class WheelProcess:
 
     def output(self) -> str:
         """Everything the process wrote so far."""
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(encoding='utf-8', errors='replace')
 
 
@@ -201,8 +202,11 @@ class Probe:
 
     def send(self, topic: str, value: float, reliable: bool = True) -> None:
         """Publish one Float64 on `topic` once a subscriber is matched."""
+        fresh = (topic, reliable) not in self._pubs
         pub = self.publisher(topic, Float64, reliable)
         assert wait_for(lambda: pub.get_subscription_count() > 0), f'nobody subscribes {topic}'
+        if fresh:
+            time.sleep(0.3)  # matched here is not yet matched there: the first sample may be lost
         pub.publish(Float64(data=float(value)))
 
     def call(self, srv_type: Any, name: str, request: Any) -> Any:

@@ -60,7 +60,8 @@ TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
 # A best-effort subscription connects to reliable and best-effort publishers alike.
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
-TELEMETRY_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+# Deep enough to hold the burst of cycles published when the loop catches up after a late wake-up.
+TELEMETRY_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE)
 
 _COMMAND, _BUS, _CONFIG, _RESET = 'command', 'bus', 'config', 'reset'
