@@ -389,3 +389,18 @@ def test_diagnostics_at_1_hz(probe: Probe, wheels: dict[str, Wheel]) -> None:
     assert set(STATUS_KEYS) <= set(keys)
     assert float(keys['achieved_rate_hz']) > 0.0
     assert float(keys['worst_period_error_ms']) >= 0.0
+
+
+def test_nothing_a_publisher_sends_stops_the_node(probe: Probe, wheels: dict[str, Wheel]) -> None:
+    w = wheels['/t_ideal']
+    [r] = probe.set_parameters(w.fqn, {'wheel.max_torque': 0.0})
+    assert r.successful, r.reason
+    for value in (1e308, -1e308, 5e-324, math.nan):
+        probe.send('/t_ideal/cmd/torque', value)
+    probe.send('/t_ideal/cmd/speed', 1e308)
+    probe.send('/t_ideal/bus_voltage', -1e308)
+    probe.send('/t_ideal/cmd/torque', 0.0)
+    last = w.wait_status(lambda s: s['command'] == '0.0' and s['mode'] == 'torque')
+    later = w.wait_status(lambda s: int(s['stamp_ns']) >= int(last['stamp_ns']) + 50 * PERIOD_NS)
+    assert math.isfinite(float(later['speed_rad_s']))
+    assert w.proc.proc.poll() is None, w.proc.output()

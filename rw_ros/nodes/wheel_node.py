@@ -64,6 +64,9 @@ COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
 TELEMETRY_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE)
 
+PHYSICS_FAULT = 'physics_error'
+"""Fault flagged in the cycle where the model failed on its input and the wheel was reset."""
+
 _COMMAND, _BUS, _CONFIG, _RESET = 'command', 'bus', 'config', 'reset'
 
 __all__ = ['STATUS_KEYS', 'StartupError', 'WheelNode', 'main']
@@ -279,7 +282,7 @@ class WheelNode(Node):
                 continue
             while not self._stop.is_set() and cycle_offset_ns(k + 1, rate) <= due_offset:
                 k += 1
-                out = self._cycle(k, base, rate)
+                out = self._safe_cycle(k, base, rate)
                 self._publish(out, t_start + cycle_offset_ns(k, rate))
                 stats.cycle(time.monotonic(), 1.0 / rate)
                 if k % max(1, round(rate)) == 0:
@@ -293,6 +296,21 @@ class WheelNode(Node):
         delay = (deadline_ns - time.monotonic_ns()) * 1e-9
         if delay > 0.0:
             self._stop.wait(delay)
+
+    def _safe_cycle(self, k: int, base: int, rate: float) -> Output:
+        """Cycle k; should the model fail on what it was sent, reset it and flag the cycle."""
+        try:
+            out = self._cycle(k, base, rate)
+            if math.isfinite(out.speed_rad_s) and math.isfinite(out.angle_rad):
+                return out
+            reason = f'non-finite state (speed {out.speed_rad_s!r} rad/s)'
+        except (ArithmeticError, ValueError) as exc:
+            reason = f'{type(exc).__name__}: {exc}'
+        self.get_logger().error(f'physics failed ({reason}); the wheel is reset',
+                                throttle_duration_sec=1.0)
+        self._wheel.reset()
+        out = self._wheel.initial_output()
+        return dataclasses.replace(out, faults=(*out.faults, PHYSICS_FAULT))
 
     def _cycle(self, k: int, base: int, rate: float) -> Output:
         """Advance cycle k: inputs at their physics step, config and reset at its end."""
