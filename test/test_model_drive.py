@@ -267,3 +267,17 @@ def test_emf_limit_clamps_the_driver_state() -> None:
     assert 'emf' in o.limits
     bridge = (3.0 - 0.029 * o.speed_rad_s) / 2.0
     assert o.current_a == pytest.approx(bridge, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize('model', ['ideal', 'near_ideal', 'proposed'])
+@pytest.mark.parametrize('value', [1e308, -1e10])
+def test_absurd_finite_commands_are_refused(model: str, value: float) -> None:
+    """A finite but absurd command (no limit set) is refused and counted; the state stays sane."""
+    w = make(model)
+    w.set_command('torque', 0.01)
+    res = w.set_command('torque', value)
+    assert not res.accepted and 'corrupt' in res.reason
+    assert not w.set_bus_voltage(1e300)
+    o = w.advance(10)
+    assert o.command == 0.01 and o.rejected_commands == 2
+    assert o.speed_rad_s == pytest.approx(0.01 * 0.01 / I_SEED, rel=1e-9)

@@ -38,6 +38,9 @@ LIMIT_NAMES = ('current', 'emf', 'torque', 'speed')
 _TWO_PI = 2.0 * math.pi
 _NOISE_BLOCK = 4096
 _MAX_SEGMENTS = 16
+# Commands (N·m, A, rad/s) and bus voltages beyond this magnitude are refused as corrupt: no wheel
+# comes near them, and with a limit disabled they would overflow the state to inf.
+IMPLAUSIBLE = 1e9
 
 # Limit flags, as bits, OR-ed over an interval.
 _L_CURRENT, _L_EMF, _L_TORQUE, _L_SPEED = 1, 2, 4, 8
@@ -224,6 +227,10 @@ class Wheel:
         if mode != 'idle' and not math.isfinite(value):
             self._rejected += 1
             return CommandResult(False, 0.0, False, f'non-finite {mode} command {value!r}')
+        if mode != 'idle' and abs(value) > IMPLAUSIBLE:
+            self._rejected += 1
+            return CommandResult(False, 0.0, False, f'{mode} command {value!r}: beyond '
+                                 f'{IMPLAUSIBLE:g} in magnitude, refused as corrupt')
         if mode in ('current', 'speed') and not self._has_motor:
             self._rejected += 1
             return CommandResult(False, 0.0, False, f'{mode} commands need the motor of the '
@@ -246,8 +253,8 @@ class Wheel:
         return CommandResult(True, applied, clipped)
 
     def set_bus_voltage(self, voltage_v: float) -> bool:
-        """Set the bus voltage, V; a non-finite or negative value is refused and counted."""
-        if not math.isfinite(voltage_v) or voltage_v < 0.0:
+        """Set the bus voltage, V; a non-finite, negative or absurd value is refused, counted."""
+        if not math.isfinite(voltage_v) or not 0.0 <= voltage_v <= IMPLAUSIBLE:
             self._rejected += 1
             return False
         self._bus_voltage_v = float(voltage_v)
@@ -436,7 +443,8 @@ class Wheel:
             else:
                 s = 1.0 if w > 0.0 else -1.0
             aw = abs(w)
-            g = math.exp(-(w / ws) ** 2) if ds else 0.0
+            x = w / ws
+            g = math.exp(-x * x) if ds else 0.0
             cf = tc + ds * g
             # Net torque at the segment start decides the direction at regime boundaries.
             if self._has_motor:
