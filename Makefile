@@ -41,7 +41,7 @@ export AMENT_PREFIX_PATH
 
 help:
 	@echo 'make test       build $(VENV) on first use, then run the test suite (ROS 2 $(ROS_DISTRO))'
-	@echo 'make demo       show what rw_ros is and how far it is'
+	@echo 'make demo       simulate the seed test case offline (CSV and plot in out/demo/)'
 	@echo 'make bench      run benchmarks/*.py'
 	@echo 'make venv       only build $(VENV) and install rw_ros into it'
 	@echo 'make clean      remove build output (colcon, pip, caches, out/); distclean: also venvs'

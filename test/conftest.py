@@ -55,6 +55,14 @@ def pytest_configure(config: pytest.Config) -> None:
         os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join([sys.prefix, *prefixes])
 
 
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Release the session's domain lock (closing the file ends the lock)."""
+    global _domain_lock
+    if _domain_lock is not None:
+        _domain_lock.close()
+        _domain_lock = None
+
+
 def pytest_report_header(config: pytest.Config) -> str:
     """Show the ROS environment of the session in pytest's header."""
     return (
