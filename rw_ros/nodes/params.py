@@ -8,7 +8,7 @@ descriptor carries description, unit, inclusive range and read-only flag; the co
 from __future__ import annotations
 
 import array
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -89,9 +89,8 @@ def _override_value(exc: Exception) -> object:
     return text
 
 
-def params_files_from_args(argv: Sequence[str]) -> list[str]:
-    """List the `--params-file FILE` arguments inside every `--ros-args` block, in order."""
-    files: list[str] = []
+def _ros_options(argv: Sequence[str], flags: tuple[str, ...]) -> Iterator[tuple[str, str]]:
+    """Yield (flag, value) for each of `flags` inside every `--ros-args` block, in order."""
     in_ros = False
     it = iter(argv)
     for arg in it:
@@ -99,29 +98,25 @@ def params_files_from_args(argv: Sequence[str]) -> list[str]:
             in_ros = True
         elif arg == '--':
             in_ros = False
-        elif in_ros and arg == '--params-file':
-            path = next(it, None)
-            if path is not None:
-                files.append(path)
-    return files
+        elif in_ros and arg in flags:
+            value = next(it, None)
+            if value is not None:
+                yield arg, value
+
+
+def params_files_from_args(argv: Sequence[str]) -> list[str]:
+    """List the `--params-file FILE` arguments inside every `--ros-args` block, in order."""
+    return [path for _, path in _ros_options(argv, ('--params-file',))]
 
 
 def node_name_from_args(argv: Sequence[str], name: str, namespace: str = '/') -> str:
     """Best guess of the node's fully qualified name from `-r __ns:=` / `-r __node:=` remaps."""
-    in_ros = False
-    it = iter(argv)
-    for arg in it:
-        if arg == '--ros-args':
-            in_ros = True
-        elif arg == '--':
-            in_ros = False
-        elif in_ros and arg in ('-r', '--remap'):
-            rule = next(it, '')
-            target, _, value = rule.rpartition(':=')
-            target = target.split(':', 1)[1] if ':' in target else target
-            if target == '__ns':
-                namespace = value
-            elif target in ('__node', '__name'):
-                name = value
+    for _, rule in _ros_options(argv, ('-r', '--remap')):
+        target, _, value = rule.rpartition(':=')
+        target = target.split(':', 1)[1] if ':' in target else target
+        if target == '__ns':
+            namespace = value
+        elif target in ('__node', '__name'):
+            name = value
     namespace = '/' + namespace.strip('/')
     return f'{namespace.rstrip("/")}/{name}'
