@@ -19,6 +19,7 @@ instantaneous at the row's time.
 from __future__ import annotations
 
 import csv
+import functools
 import math
 import sys
 import time
@@ -26,8 +27,6 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
-
-import numpy as np
 
 from rw_ros.model.loader import namespace_of
 from rw_ros.model.parameters import WheelConfig
@@ -193,8 +192,7 @@ def _vector_columns(row: Row, prefix: str, vector: Sequence[float]) -> None:
         row[f'{prefix}_{axis}'] = float(value)
 
 
-def _row(time_s: float, out: Output, reaction_nm: np.ndarray, wrench_force_n: np.ndarray,
-         wrench_torque_nm: np.ndarray, limits: Iterable[str]) -> Row:
+def _row(time_s: float, out: Output) -> Row:
     """One CSV row from the wheel's state at the row time and the row interval's averages."""
     row: Row = {
         'time': time_s, 'speed': out.speed_rad_s, 'angle': out.angle_rad,
@@ -202,14 +200,14 @@ def _row(time_s: float, out: Output, reaction_nm: np.ndarray, wrench_force_n: np
         'current': out.current_a, 'bus_power': out.bus_power_w,
     }
     _vector_columns(row, 'momentum', out.momentum_body)
-    _vector_columns(row, 'reaction_torque', reaction_nm)
+    _vector_columns(row, 'reaction_torque', out.reaction_torque_body)
     _vector_columns(row, 'imbalance_force', out.imbalance_force_body)
     _vector_columns(row, 'imbalance_torque', out.imbalance_torque_body)
     row.update(mode=out.mode, command=out.command, command_clipped=out.command_clipped,
-               limits=';'.join(limits), faults=';'.join(out.faults),
+               limits=';'.join(out.limits), faults=';'.join(out.faults),
                bus_voltage=out.bus_voltage_v)
-    _vector_columns(row, 'wrench_force', wrench_force_n)
-    _vector_columns(row, 'wrench_torque', wrench_torque_nm)
+    _vector_columns(row, 'wrench_force', out.wrench_force_body)
+    _vector_columns(row, 'wrench_torque', out.wrench_torque_body)
     row.update(kinetic_energy=out.kinetic_energy_j, motor_work=out.motor_work_j,
                friction_work=out.friction_work_j)
     return row
@@ -241,38 +239,26 @@ def _run(config: WheelConfig, profile: Profile | None, rate_hz: float, n_row: in
         wheel.set_bus_voltage(bus_voltage_v)
     events = _event_steps(profile, config.physics_rate) if profile is not None else []
     mode = profile.mode if profile is not None else 'idle'
-    out = wheel.initial_output()
-    zero = np.zeros(3)
-    yield _row(0.0, out, zero, zero, zero, ())
-    step = 0  # physics steps done
+    yield _row(0.0, wheel.initial_output())
     e = 0  # next event
-    dt_s = 1.0 / config.physics_rate
     for k in range(1, total_rows + 1):
-        row_end = k * n_row
-        h_start = out.momentum_body
-        impulse_force = np.zeros(3)
-        impulse_torque = np.zeros(3)
-        limits: set[str] = set()
-        while step < row_end:
-            while e < len(events) and events[e][0] <= step:
-                result = wheel.set_command(mode, events[e][1])
-                if not result.accepted:
-                    raise SimulationError(f'command {events[e][1]!r} refused: {result.reason}')
-                e += 1
-            chunk_end = min(row_end, events[e][0]) if e < len(events) else row_end
-            n = chunk_end - step
-            out = wheel.advance(n)
-            length_s = n * dt_s
-            impulse_force += out.wrench_force_body * length_s
-            impulse_torque += out.wrench_torque_body * length_s
-            limits.update(out.limits)
-            step = chunk_end
-        period_s = n_row * dt_s
-        reaction = -(out.momentum_body - h_start) / period_s
-        yield _row(k / rate_hz, out, reaction, impulse_force / period_s,
-                   impulse_torque / period_s, sorted(limits))
+        row_start, row_end = (k - 1) * n_row, k * n_row
+        inputs = []
+        while e < len(events) and events[e][0] < row_end:
+            inputs.append((max(0, events[e][0] - row_start),
+                           functools.partial(_command, wheel, mode, events[e][1])))
+            e += 1
+        out = wheel.advance(n_row, inputs)
+        yield _row(k / rate_hz, out)
         if progress is not None:
             progress(k, total_rows)
+
+
+def _command(wheel: Wheel, mode: str, value: float) -> None:
+    """Apply one profile value; a refusal ends the run with the core's reason."""
+    result = wheel.set_command(mode, value)
+    if not result.accepted:
+        raise SimulationError(f'command {value!r} refused: {result.reason}')
 
 
 def _cell(value: Any) -> Any:

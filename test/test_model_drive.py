@@ -281,3 +281,14 @@ def test_absurd_finite_commands_are_refused(model: str, value: float) -> None:
     o = w.advance(10)
     assert o.command == 0.01 and o.rejected_commands == 2
     assert o.speed_rad_s == pytest.approx(0.01 * 0.01 / I_SEED, rel=1e-9)
+
+
+def test_inputs_inside_an_interval_take_effect_at_their_step() -> None:
+    """advance(n, inputs): a command before step 3 of 10 acts for 7 steps; averages span all 10."""
+    w = make('ideal', 1000.0)
+    out = w.advance(10, [(3, lambda: w.set_command('torque', 0.02)),
+                         (10, lambda: w.set_command('torque', 0.0))])
+    assert out.speed_rad_s == pytest.approx(0.02 * 0.007 / I_SEED, rel=1e-12)
+    assert out.reaction_torque_body[2] == pytest.approx(-I_SEED * out.speed_rad_s / 0.01,
+                                                        rel=1e-12)
+    assert out.mode == 'torque' and w.advance(10).speed_rad_s == out.speed_rad_s

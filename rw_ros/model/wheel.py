@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -375,17 +376,31 @@ class Wheel:
         return add + kt * i_d, 0.0, wbb, math.inf, False
 
     # ----------------------------------------------------------------- stepping
-    def advance(self, n_steps: int) -> Output:
-        """Integrate n physics steps (n ≥ 1) and return the state and the interval's averages."""
+    def advance(self, n_steps: int,
+                inputs: Sequence[tuple[int, Callable[[], object]]] = ()) -> Output:
+        """Integrate n physics steps (n ≥ 1) and return the state and the interval's averages.
+
+        `inputs` are (step index, action) pairs sorted by index: an action (a `set_command`, a
+        `set_bus_voltage`) runs just before the step of its index, 0 to n − 1, so that the
+        averages still cover the whole interval; index n runs after the output is taken.
+        """
         w_start = self._w
         jf_c = jf_s = 0.0  # ∫ ω² û dt in (e1, e2) coordinates
         flags = 0
-        for _ in range(n_steps):
+        j = 0
+        n_inputs = len(inputs)
+        for step in range(n_steps):
+            while j < n_inputs and inputs[j][0] <= step:
+                inputs[j][1]()
+                j += 1
             flags |= self._step_once()
             w2i, c_m, s_m = self._step_w2, self._step_c, self._step_s
             jf_c += w2i * c_m
             jf_s += w2i * s_m
-        return self._output(n_steps * self._dt, w_start, jf_c, jf_s, flags)
+        out = self._output(n_steps * self._dt, w_start, jf_c, jf_s, flags)
+        for _, action in inputs[j:]:
+            action()
+        return out
 
     def _step_once(self) -> int:
         """One physics step; leaves ∫ω² dt and the mean radial direction in self._step_*."""

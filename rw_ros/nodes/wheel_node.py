@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import rclpy
 import rclpy.logging
 from diagnostic_msgs.msg import DiagnosticArray
@@ -36,7 +36,7 @@ from rw_ros.model.parameters import (
     parameter_specs,
     replace_parameters,
 )
-from rw_ros.model.wheel import LIMIT_NAMES, Output, Wheel
+from rw_ros.model.wheel import Output, Wheel
 from rw_ros.nodes.conversions import (
     STATUS_KEYS,
     TelemetryMessages,
@@ -107,24 +107,6 @@ class _Inbox:
                 n += 1
             taken, self._items = self._items[:n], self._items[n:]
         return taken
-
-
-def _merge(chunks: Sequence[tuple[float, Output]]) -> Output:
-    """One output for consecutive intervals: the last state, length-weighted interval averages."""
-    if len(chunks) == 1:
-        return chunks[0][1]
-    total = sum(length for length, _ in chunks)
-
-    def avg(field: str) -> np.ndarray:
-        return sum((length * getattr(o, field) for length, o in chunks),
-                   np.zeros(3)) / total
-
-    limits = {name for _, o in chunks for name in o.limits}
-    last = chunks[-1][1]
-    return dataclasses.replace(
-        last, reaction_torque_body=avg('reaction_torque_body'),
-        wrench_force_body=avg('wrench_force_body'), wrench_torque_body=avg('wrench_torque_body'),
-        limits=tuple(n for n in LIMIT_NAMES if n in limits))
 
 
 class WheelNode(Node):
@@ -318,26 +300,14 @@ class WheelNode(Node):
         n = wheel.config.steps_per_publish
         start = cycle_offset_ns(k - 1, rate)
         length = cycle_offset_ns(k, rate) - start
-        dt = 1.0 / wheel.config.physics_rate
-        items = self._inbox.take_until(base + start + length)
-        chunks: list[tuple[float, Output]] = []
-        pos = 0
-        boundary: list[_Input] = []
-        for item in items:
-            if boundary or item.kind in (_CONFIG, _RESET):
-                boundary.append(item)  # and everything after it, in order, at the boundary
-                continue
-            step = min(n, max(0, math.ceil((item.arrival_ns - base - start) * n / length)))
-            if step > pos:
-                chunks.append(((step - pos) * dt, wheel.advance(step - pos)))
-                pos = step
-            self._apply_input(item)
-        if pos < n or not chunks:
-            chunks.append(((n - pos) * dt, wheel.advance(n - pos)))
-        out = _merge(chunks)
-        for item in boundary:
-            self._apply_input(item)
-        return out
+        inputs: list[tuple[int, Callable[[], None]]] = []
+        for item in self._inbox.take_until(base + start + length):
+            if item.kind in (_CONFIG, _RESET) or (inputs and inputs[-1][0] == n):
+                step = n  # at the boundary, and everything after it, in order
+            else:
+                step = min(n, max(0, math.ceil((item.arrival_ns - base - start) * n / length)))
+            inputs.append((step, functools.partial(self._apply_input, item)))
+        return wheel.advance(n, inputs)
 
     def _apply_input(self, item: _Input) -> None:
         wheel = self._wheel
