@@ -60,19 +60,43 @@ def stream_seed(seed: int, namespace: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, ns_key])
 
 
+# Taylor coefficients in (−x) of φ1/t, φ2/t² and ψ/t³ (see _phi); 14 terms reach rounding at
+# x = 0.2: φ1 = t Σ (−x)ⁿ/(n+1)!, φ2 = t² Σ (−x)ⁿ/(n+2)!, ψ = t³ Σ (2ⁿ⁺² − 2)(−x)ⁿ/((n+3)(n+2)!).
+_C_PHI1 = tuple(1.0 / math.factorial(n + 1) for n in range(14))
+_C_PHI2 = tuple(1.0 / math.factorial(n + 2) for n in range(14))
+_C_PSI = tuple((2.0 ** (n + 2) - 2.0) / ((n + 3) * math.factorial(n + 2)) for n in range(14))
+
+
+def _horner(coefficients: tuple[float, ...], y: float) -> float:
+    """Σ cₙ yⁿ by Horner's rule."""
+    acc = 0.0
+    for c in reversed(coefficients):
+        acc = acc * y + c
+    return acc
+
+
 def _phi(k: float, t: float) -> tuple[float, float, float]:
-    """φ1(t) = ∫₀ᵗ e^(−kτ) dτ, φ2 = ∫₀ᵗ φ1 and φ1(t/2), stable for k → 0 (k ≥ 0, 1/s; t, s)."""
+    """φ1 = ∫₀ᵗ e^(−kτ) dτ, φ2 = ∫₀ᵗ φ1 and ψ = ∫₀ᵗ φ1², stable for k → 0 (k ≥ 0 1/s, t s).
+
+    With them ω(t) = ω0 + a0 φ1, θ(t) = θ0 + ω0 t + a0 φ2 and ∫ω² = ω0² t + 2 ω0 a0 φ2 + a0² ψ.
+    Below x = kt = 0.2 the series avoid the cancellation of the closed forms.
+    """
     x = k * t
-    if x < 1e-4:
-        phi1 = t * (1.0 - x / 2.0 + x * x / 6.0 - x * x * x / 24.0)
-        phi2 = t * t * (0.5 - x / 6.0 + x * x / 24.0 - x * x * x / 120.0)
-        phi1_half = 0.5 * t * (1.0 - x / 4.0 + x * x / 24.0 - x * x * x / 192.0)
+    if x < 2e-4:  # the usual case (viscous drag only): four terms reach rounding
+        phi1 = t * (1.0 - x * (1 / 2 - x * (1 / 6 - x / 24)))
+        phi2 = t * t * (1 / 2 - x * (1 / 6 - x * (1 / 24 - x / 120)))
+        psi = t * t * t * (1 / 3 - x * (1 / 4 - x * (7 / 60 - x / 24)))
+    elif x < 0.2:
+        phi1 = t * _horner(_C_PHI1, -x)
+        phi2 = t * t * _horner(_C_PHI2, -x)
+        psi = t * t * t * _horner(_C_PSI, -x)
     else:
-        em = math.expm1(-0.5 * x)
-        phi1_half = -em / k
-        phi1 = phi1_half * (2.0 + em)  # (1 − e^(−x)) = (1 − e^(−x/2))(1 + e^(−x/2))
+        e1 = math.expm1(-x)  # e^(−x) − 1
+        phi1 = -e1 / k
         phi2 = (t - phi1) / k
-    return phi1, phi2, phi1_half
+        # ∫φ1² = (t − 2 φ1 + (1 − e^(−2x)) / 2k) / k², with 1 − e^(−2x) = −e1 (2 + e1)
+        psi = (t - 2.0 * phi1 - e1 * (2.0 + e1) / (2.0 * k)) / (k * k)
+    return phi1, phi2, psi
 
 
 def _time_to(k: float, a0: float, dw: float) -> float:
@@ -504,12 +528,10 @@ class Wheel:
                         t = _time_to(k, a0, s * bound - w)
                         if t < t_ev:
                             t_ev, target = t, s * bound
-            phi1, phi2, phi1_half = _phi(k, t_ev)
+            phi1, phi2, psi = _phi(k, t_ev)
             w_end = w + a0 * phi1 if target is None else target
             dth = w * t_ev + a0 * phi2
-            # ∫ω² dt by Simpson's rule (exact when ω is linear in t).
-            w_mid = w + a0 * phi1_half
-            w2 = t_ev * (w * w + 4.0 * w_mid * w_mid + w_end * w_end) / 6.0
+            w2 = w * w * t_ev + 2.0 * w * a0 * phi2 + a0 * a0 * psi  # ∫ω² dt
             w2_int += w2
             motor_work += m0 * dth + m1 * w2
             friction_work += s * cf * dth + b * w2
