@@ -285,10 +285,6 @@ class Wheel:
         self._bus_voltage_v = float(voltage_v)
         return True
 
-    def count_rejected(self) -> None:
-        """Count a command refused before it reached the model (e.g. malformed at the edge)."""
-        self._rejected += 1
-
     # ----------------------------------------------------------------- physics helpers
     def _cogging(self, th: float) -> float:
         m = self._config.motor

@@ -28,19 +28,9 @@ def time_from_ns(t_ns: int) -> Time:
     return Time(sec=sec, nanosec=nsec)
 
 
-def ns_from_time(stamp: Time) -> int:
-    """Integer nanoseconds of a builtin_interfaces/Time."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
 def vector3(v: Sequence[float]) -> Vector3:
     """A geometry_msgs/Vector3 from a sequence of three floats (body frame)."""
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
-
-
-def command_value(data: float) -> float:
-    """The float of a std_msgs/Float64 command (a finite check is the core's job)."""
-    return float(data)
 
 
 def fmt_float(x: float) -> str:
