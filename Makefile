@@ -31,6 +31,9 @@ REQUIREMENTS_HASH = $(shell cat $(REQUIREMENTS) | sha256sum | cut -d' ' -f1)
 # adds each console script once its module exists).
 INSTALL_STAMP := $(VENV)/.rw_ros-installed
 INSTALL_INPUTS := setup.py setup.cfg package.xml resource/rw_ros rw_ros $(wildcard rw_ros/nodes)
+# Drops the one harmless pip warning that a machine's pip configuration can print by the thousand
+# (an extra index folder that does not exist); every other line of pip's stderr passes.
+PIP_QUIET := grep -v "^WARNING: Location '.*' is ignored: it is neither a file nor a directory"
 BENCHMARKS = $(filter-out benchmarks/_%,$(wildcard benchmarks/*.py))
 
 # The ROS 2 wheels install share/ under the venv prefix; ament_index_python needs it listed.
@@ -74,12 +77,12 @@ $(VENV_STAMP): $(REQUIREMENTS)
 	else \
 	  echo 'make: $(VENV) has no stamp: installing $(REQUIREMENTS) into it'; \
 	fi; \
-	$(PY) -m pip install -q -r requirements-$(ROS_DISTRO).txt; \
+	$(PY) -m pip install -q -r requirements-$(ROS_DISTRO).txt 2> >($(PIP_QUIET) >&2 || true); \
 	rm -f $(INSTALL_STAMP); \
 	echo '$(REQUIREMENTS_HASH)' > $@
 
 $(INSTALL_STAMP): $(VENV_STAMP) $(INSTALL_INPUTS)
-	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e . 2> >($(PIP_QUIET) >&2 || true)
 	@touch $@
 
 test: $(INSTALL_STAMP)
