@@ -241,3 +241,32 @@ def test_core_imports_no_ros() -> None:
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True, cwd=REPO)
     assert out.stdout.strip() == ''
+
+
+# The parameter table of the interface contract (INTERFACE.md), copied on purpose: a rename or a
+# changed default in the code must fail here, since flight software and rigs depend on them.
+CONTRACT_DEFAULTS = {
+    'model': 'proposed', 'publish_rate': 100.0, 'physics_rate': 1000.0, 'frame_id': 'body',
+    'joint_name': 'wheel', 'command_timeout': 0.0, 'random_seed': 0, 'wheel.inertia': 0.031,
+    'wheel.axis': [0.0, 0.0, 1.0], 'wheel.position': [0.0, 0.0, 0.0],
+    'wheel.initial_speed': 0.0, 'wheel.initial_angle': 0.0, 'wheel.max_speed': 0.0,
+    'wheel.max_torque': 0.0, 'friction.coulomb': 0.0, 'friction.viscous': 0.0,
+    'friction.static': 0.0,  # "= coulomb"
+    'friction.stribeck_speed': 0.1, 'motor.torque_constant': 0.029,
+    'motor.back_emf_constant': 0.029, 'motor.resistance': 1.0, 'motor.max_current': 0.0,
+    'motor.bus_voltage': 28.0, 'motor.driver_time_constant': 0.0, 'motor.speed_limit': 0.0,
+    'motor.speed_limit_gain': 0.0, 'motor.ripple': 0.0, 'motor.ripple_harmonic': 36.0,
+    'motor.cogging': 0.0, 'motor.cogging_harmonic': 36.0, 'motor.torque_noise': 0.0,
+    'motor.quiescent_power': 0.0, 'motor.regenerative': False, 'imbalance.static': 0.0,
+    'imbalance.dynamic': 0.0, 'imbalance.static_phase': 0.0, 'imbalance.dynamic_phase': 0.0,
+    'speed_control.kp': 12.0, 'speed_control.ki': 42.0,
+}
+
+
+def test_parameters_are_the_contracts() -> None:
+    """Exactly the contract's parameter names, with its defaults (friction.static = coulomb)."""
+    assert set(SPECS) == set(CONTRACT_DEFAULTS)
+    flat = config_to_flat(WheelConfig())
+    for name, default in CONTRACT_DEFAULTS.items():
+        assert flat[name] == default, name
+        assert type(flat[name]) is type(default), name
