@@ -460,7 +460,6 @@ class Wheel:
         motor_work = 0.0
         friction_work = 0.0
         tau_m = tau_f = 0.0
-        i_now = i_d
         for _seg in range(_MAX_SEGMENTS):
             if t_rem <= 0.0:
                 break
@@ -471,8 +470,6 @@ class Wheel:
                     flags |= _L_EMF
                 if abs(m0) <= ts:  # stiction holds for the rest of the step
                     tau_m, tau_f = m0, m0
-                    if self._has_motor:
-                        i_now = (m0 - add) / (c.motor.torque_constant * rf)
                     break
                 s = 1.0 if m0 > 0.0 else -1.0
             else:
@@ -505,8 +502,6 @@ class Wheel:
                 motor_work += tau_m * dth
                 friction_work += tau_f * dth
                 flags |= _L_SPEED
-                if self._has_motor:
-                    i_now = (tau_m - add) / (c.motor.torque_constant * rf)
                 t_rem = 0.0
                 break
             # Earliest event within the rest of the step.
@@ -536,16 +531,16 @@ class Wheel:
             t_rem -= t_ev
             tau_m = m0 + m1 * w
             tau_f = b * w + s * cf if w != 0.0 else stick_friction_nm(tau_m, ts)
-            if self._has_motor:
-                i_now = (tau_m - add) / (c.motor.torque_constant * rf)
         self._k += 1
         self._w = w
         self._th = th
+        # The current that drives the final motor torque (back-EMF or speed limit included).
+        i_now = (tau_m - add) / (c.motor.torque_constant * rf) if self._has_motor else 0.0
         if self._has_motor:
             self._i = i_now  # the limits clamp the driver state itself: nothing winds up
         self._tau_m_now = tau_m
         self._tau_f_now = tau_f
-        self._i_now = i_now if self._has_motor else 0.0
+        self._i_now = i_now
         self._motor_work += motor_work
         self._friction_work += friction_work
         # Mean radial direction over the step: ∫û dθ / Δθ = sinc(Δθ/2) û(θ_mid).
