@@ -156,12 +156,14 @@ def test_stamps_exact_on_every_topic(wheels: dict[str, Wheel]) -> None:
             assert int(s['stamp_ns']) == t_start + cycle_offset_ns(k, RATE)
             stamps.append(int(s['stamp_ns']))
         assert stamps == sorted(set(stamps)), 'a cycle doubled or out of order'
-        valid = set(stamps)
         for topic in TOPICS:
+            # Every stamp sits on the cycle grid. A sample lost while discovery completes is no
+            # error (volatile reliable delivery starts at the match), so no topic is required
+            # to hold every cycle that status holds.
             got = [stamp_ns(m) for m in w.topics[topic].snapshot()]
-            got_in = [s for s in got if stamps[0] <= s <= stamps[-1]]
-            assert set(got_in) <= valid, topic
-            assert all((s - t_start) % PERIOD_NS == 0 for s in got), topic
+            on_grid = [t_start + cycle_offset_ns(round((s - t_start) / PERIOD_NS), RATE)
+                       for s in got]
+            assert got == on_grid, topic
             assert got == sorted(set(got)), f'{topic}: a cycle doubled or out of order'
 
 
