@@ -151,12 +151,7 @@ class WheelNode(Node):
 
     def _load_config(self, params_files: Sequence[str]) -> WheelConfig:
         """Validate the params files with the core, declare every parameter, re-validate."""
-        fqn = self.get_fully_qualified_name()
-        flat: dict[str, Any] = {}
-        for path in params_files:
-            values = read_params_file(path, node_fqn=fqn)
-            config_from_flat(values, source=path)  # refuse a file by its own name
-            flat.update(values)
+        flat = _read_files(params_files, self.get_fully_qualified_name())
         # What rcl gives the node: the files merged with `-p name:=value`, checked by the core too.
         overrides = {name: to_python(p.value)
                      for name, p in getattr(self, '_parameter_overrides', {}).items()
@@ -371,14 +366,22 @@ def _one_line(text: str) -> str:
     return ' '.join(text.split())
 
 
+def _read_files(paths: Sequence[str], node_fqn: str) -> dict[str, Any]:
+    """The node's values from the params files merged in order, each file checked by its name."""
+    flat: dict[str, Any] = {}
+    for path in paths:
+        values = read_params_file(path, node_fqn=node_fqn)
+        config_from_flat(values, source=path)  # refuse a file by its own name
+        flat.update(values)
+    return flat
+
+
 def _check_files(argv: Sequence[str], files: Sequence[str]) -> str | None:
     """Check the params files with the core before rcl reads them; the refusal, or None."""
-    fqn = node_name_from_args(argv, NODE_NAME)
-    for path in files:
-        try:
-            config_from_flat(read_params_file(path, node_fqn=fqn), source=path)
-        except (ParameterError, ParamsFileError) as err:
-            return f'refusing to start: {err}'
+    try:
+        _read_files(files, node_name_from_args(argv, NODE_NAME))
+    except (ParameterError, ParamsFileError) as err:
+        return f'refusing to start: {err}'
     return None
 
 
