@@ -93,8 +93,11 @@ class WheelProcess:
         self.log_path = log_path
         self._log = open(log_path, 'wb')
         cmd = list(command) if command is not None else [sys.executable, '-m', NODE_MODULE]
+        # PYTHONFAULTHANDLER: a node that will not stop is sent SIGABRT, and its threads' stacks
+        # land in the log for the failing test to show.
+        env = dict(env or os.environ, PYTHONFAULTHANDLER='1')
         self.proc = subprocess.Popen([*cmd, '--ros-args', *ros_args], stdout=self._log,
-                                     stderr=subprocess.STDOUT, env=env or dict(os.environ))
+                                     stderr=subprocess.STDOUT, env=env)
 
     def __enter__(self) -> WheelProcess:
         return self
@@ -109,8 +112,12 @@ class WheelProcess:
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5.0)
+                self.proc.send_signal(signal.SIGABRT)  # the stacks, then the end
+                try:
+                    self.proc.wait(5.0)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+                    self.proc.wait(5.0)
         self._log.close()
         return self.proc.returncode
 

@@ -136,7 +136,7 @@ def test_signal_ends_the_node_cleanly(probe: Probe, tmp_path: Path, sig: int) ->
     try:
         assert wait_for(lambda: len(joints.snapshot()) > 10), proc.output()
     finally:
-        code = proc.stop(sig, timeout=5.0)  # the issue allows 5 s; a kill would give -9
+        code = proc.stop(sig, timeout=5.0)  # 5 s allowed; then SIGABRT: -6, stacks logged
     assert code == 0, proc.output()
     assert 'Traceback' not in proc.output()
 
