@@ -109,6 +109,11 @@ def _simulate(args: argparse.Namespace) -> int:
             profile = Profile.constant(implied, getattr(args, implied))
         else:
             profile = None  # --idle
+        if profile is not None and profile.mode == 'speed':
+            from rw_ros.model.speed_loop import speed_loop_warning
+            warning = speed_loop_warning(config)
+            if warning is not None:
+                print(f'rw-ros simulate: warning: {warning}', file=sys.stderr)
         rows = _run_simulation(config, profile, args.duration, args.rate, args.bus_voltage,
                                node_fqn, args.out)
         if args.out != '-':

@@ -261,3 +261,18 @@ def test_help_lists_the_subcommands(capsys: pytest.CaptureFixture) -> None:
     out = capsys.readouterr().out
     for command in ('simulate', 'plot', 'demo'):
         assert command in out
+
+
+def test_simulate_warns_of_an_unstable_speed_loop(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture) -> None:
+    """Speed mode on a small wheel with the seed's gains: a warning, and the run still done."""
+    params = tmp_path / 'small.yaml'
+    params.write_text(IDEAL_YAML.replace('model: ideal', 'model: proposed')
+                      .replace('inertia: 0.031', 'inertia: 0.0001'), encoding='utf-8')
+    out = tmp_path / 'run.csv'
+    assert main(simulate_args(params, out, '--torque', '0.001')) == 0
+    assert 'warning' not in capsys.readouterr().err  # no speed loop in torque mode
+    assert main(simulate_args(params, out, '--speed', '1.0')) == 0
+    err = capsys.readouterr().err
+    assert 'warning' in err and 'speed_control.kp' in err and 'wheel.inertia' in err
+    assert out.exists()

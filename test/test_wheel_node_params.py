@@ -123,3 +123,26 @@ def test_descriptors_carry_unit_range_and_read_only(described: tuple[Probe, str]
                  'motor.bus_voltage', 'command_timeout'):
         assert not d[name].read_only, name
     assert all(x.description for x in resp.descriptors)
+
+
+def test_unstable_speed_loop_warned_at_start_and_on_change(tmp_path: Path) -> None:
+    """A small wheel with the seed gains is warned of; scaled gains are not; seed ones again."""
+    path = write_params(tmp_path, 'small.yaml', {'wheel.inertia': 1e-4})
+    probe = Probe('test_speed_loop_probe')
+    try:
+        with WheelProcess(['--params-file', str(path), '-r', '__ns:=/t_loop'],
+                          tmp_path / 'node.log') as proc:
+            assert wait_for(lambda: 'speed loop unstable' in proc.output()), proc.output()
+            ratio = 1e-4 / 0.031
+            [r] = probe.set_parameters('/t_loop/wheel_node', {'speed_control.kp': 12.0 * ratio,
+                                                              'speed_control.ki': 42.0 * ratio},
+                                       atomically=True)
+            assert r.successful, r.reason
+            [r] = probe.set_parameters('/t_loop/wheel_node', {'speed_control.kp': 12.0})
+            assert r.successful, r.reason  # a warning, not a refusal
+            assert wait_for(lambda: proc.output().count('speed loop unstable') == 2), \
+                proc.output()
+            last = [x for x in proc.output().splitlines() if 'speed loop unstable' in x][-1]
+            assert 'speed_control.kp = 12.0 ' in last and 'wheel.inertia = 0.0001 ' in last
+    finally:
+        probe.close()

@@ -14,6 +14,8 @@
   speed rad/s) returns a `CommandResult`; `set_bus_voltage(v)`; `advance(n_steps)` returns the
   interval's `Output` (state at its end, reaction torque and wrench averaged over it, limits,
   faults, counters); `initial_output()`; `reset()`; `update_config(config)`.
+- `speed_loop`: `speed_loop_radius(config)`, the growth per physics step of the discrete speed
+  loop (stable below 1), and `speed_loop_warning(config)`, why it diverges, or None.
 - `friction`, `imbalance`: the reference formulas and the rotating radial frame.
 """
 

@@ -36,6 +36,7 @@ from rw_ros.model.parameters import (
     parameter_specs,
     replace_parameters,
 )
+from rw_ros.model.speed_loop import speed_loop_warning
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.nodes.conversions import (
     STATUS_KEYS,
@@ -120,6 +121,7 @@ class WheelNode(Node):
             self.destroy_node()
             raise StartupError(str(err)) from None
         c = self._config
+        self._warn_speed_loop(c)
         self._latest_config = c  # the config after every accepted change, not yet applied
         self._config_lock = threading.Lock()
         self._wheel = Wheel(c, namespace=self.get_namespace())
@@ -214,9 +216,16 @@ class WheelNode(Node):
                 candidate = replace_parameters(self._latest_config, changes)
             except ParameterError as err:
                 return SetParametersResult(successful=False, reason=str(err))
+            self._warn_speed_loop(candidate, before=self._latest_config)
             self._latest_config = candidate
             self._inbox.put(_Input(self._now_ns(), _CONFIG, config=candidate))
         return SetParametersResult(successful=True)
+
+    def _warn_speed_loop(self, config: WheelConfig, before: WheelConfig | None = None) -> None:
+        """Log why speed mode would diverge: at start, and when a change causes or alters it."""
+        warning = speed_loop_warning(config)
+        if warning is not None and (before is None or warning != speed_loop_warning(before)):
+            self.get_logger().warn(warning)
 
     # ------------------------------------------------------------------ physics thread
     def _run(self) -> None:

@@ -1,0 +1,56 @@
+"""Stability of the speed-mode PI loop as the core runs it: one linear map per physics step.
+
+The core's speed loop is discrete (the PI acts once per physics step), so gains that suit a
+large wheel can make a small wheel's loop diverge at a low physics rate. Away from every limit
+and from zero speed (where Coulomb friction and stiction only shift or stop the motion), the core's
+step is linear in (ω, ∫e dt, i):
+
+    ∫e_{k+1} = ∫e_k + h e_k,  e_k = ω_ref − ω_k
+    i_{k+1}  = d i_k + (1 − d)(kp e_k + ki ∫e_{k+1}),  d = exp(−h / τ_driver)
+    ω_{k+1}  = a ω_k + g i_{k+1},  a = exp(−b h / I),  g = K_t (1 − a) / b  (K_t h / I if b = 0)
+
+The loop is stable when the spectral radius of that map is below 1. Ripple, cogging and noise
+are left out: they disturb the loop but do not change its stability.
+"""
+
+import math
+
+import numpy as np
+
+from rw_ros.model.parameters import WheelConfig
+
+
+def speed_loop_map(config: WheelConfig) -> np.ndarray:
+    """The 3×3 map of (ω rad/s, ∫e rad, i A) over one physics step, set-point zero."""
+    h = 1.0 / config.physics_rate
+    m = config.motor
+    kp, ki = config.speed_control.kp, config.speed_control.ki
+    d = math.exp(-h / m.driver_time_constant) if m.driver_time_constant > 0.0 else 0.0
+    b = config.friction.viscous if config.model != 'ideal' else 0.0
+    inertia = config.wheel.inertia
+    a = math.exp(-b * h / inertia)
+    g = m.torque_constant * -math.expm1(-b * h / inertia) / b if b > 0.0 else (
+        m.torque_constant * h / inertia)
+    integ = np.array([-h, 1.0, 0.0])
+    current = (1.0 - d) * (np.array([-kp, 0.0, 0.0]) + ki * integ) + np.array([0.0, 0.0, d])
+    omega = np.array([a, 0.0, 0.0]) + g * current
+    return np.vstack([omega, integ, current])
+
+
+def speed_loop_radius(config: WheelConfig) -> float:
+    """Spectral radius of the speed loop per physics step (dimensionless; below 1 is stable)."""
+    return float(max(abs(np.linalg.eigvals(speed_loop_map(config)))))
+
+
+def speed_loop_warning(config: WheelConfig) -> str | None:
+    """Why speed mode would diverge with this config, or None (also None without a motor)."""
+    if config.model != 'proposed':
+        return None
+    rho = speed_loop_radius(config)
+    if rho < 1.0:
+        return None
+    c = config.speed_control
+    return (f'speed_control.kp = {c.kp!r} A·s/rad and speed_control.ki = {c.ki!r} A/rad make '
+            f'the speed loop unstable for wheel.inertia = {config.wheel.inertia!r} kg·m² at '
+            f'physics_rate = {config.physics_rate!r} Hz (it grows by {rho:.3g}× per step; '
+            'stable below 1): scale both gains with the inertia or raise physics_rate')
