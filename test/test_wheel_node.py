@@ -101,8 +101,9 @@ def wheels(probe: Probe, tmp_path_factory: pytest.TempPathFactory) -> Iterator[d
                                 Path(tmp, f'{ns[1:]}.log'))
             out[ns] = Wheel(ns, proc, topics)
         for w in out.values():
-            assert wait_for(lambda w=w: len(w.topics['status'].snapshot()) > 5), \
-                f'{w.ns} publishes nothing:\n{w.proc.output()}'
+            # each topic is matched on its own: wait until every one of them has delivered
+            assert wait_for(lambda w=w: all(len(c.snapshot()) > 5 for c in w.topics.values())), \
+                f'{w.ns} does not publish on every topic:\n{w.proc.output()}'
         yield out
     finally:
         for w in out.values():

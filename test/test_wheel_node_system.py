@@ -51,6 +51,7 @@ def test_three_wheels_side_by_side(probe: Probe, tmp_path: Path) -> None:
             probe.send(f'{ns}/cmd/torque', 0.02)
         for ns, axis in axes.items():
             assert wait_for(lambda ns=ns: joints[ns].last().velocity[0] > 2.0), ns
+            assert wait_for(lambda ns=ns: moms[ns].last() and imbs[ns].last()), ns
             h = moms[ns].last().vector
             h_vec = (h.x, h.y, h.z)
             big = max(range(3), key=lambda i: abs(h_vec[i]))
