@@ -122,11 +122,11 @@ class WheelProcess:
         return self.proc.returncode
 
     def wait(self, timeout: float = WAIT_S) -> int:
-        """Wait for the process to end by itself; kill it after `timeout`."""
+        """Wait for the process to end by itself; after `timeout`, abort it and raise."""
         try:
             return self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
-            self.stop(signal.SIGKILL)
+            self.stop(signal.SIGABRT, timeout=5.0)  # the stacks into the log, then the end
             raise
 
     def output(self) -> str:

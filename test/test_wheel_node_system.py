@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import signal
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -140,6 +142,51 @@ def test_signal_ends_the_node_cleanly(probe: Probe, tmp_path: Path, sig: int) ->
         code = proc.stop(sig, timeout=5.0)  # 5 s allowed; then SIGABRT: -6, stacks logged
     assert code == 0, proc.output()
     assert 'Traceback' not in proc.output()
+
+
+# The state rclpy's signal handling can leave behind: the executor already woken (by the
+# signal's guard condition) while the context was still valid, then the context shut down in C,
+# with no Python callback to wake the executor again. The node must still end its spin.
+SHUTDOWN_BEHIND_THE_EXECUTOR = """
+import sys, threading, time
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rw_ros.nodes.wheel_node import WheelNode
+
+rclpy.init(args=['wheel_node', '--ros-args', '-r', '__ns:=/t_ctx'])
+node = WheelNode([sys.argv[1]])
+node.start()
+
+def shut_down_in_c():
+    time.sleep(1.0)
+    with node.context.handle:
+        node.context.handle.shutdown()  # what rclpy's signal thread does; no callbacks run
+
+threading.Thread(target=shut_down_in_c, daemon=True).start()
+try:
+    rclpy.spin(node)
+except ExternalShutdownException:
+    print('spin ended')
+finally:
+    node.stop()
+    node.destroy_node()
+    rclpy.try_shutdown()
+"""
+
+
+def test_context_shut_down_behind_the_executor_ends_the_spin(tmp_path: Path) -> None:
+    script = tmp_path / 'shutdown.py'
+    script.write_text(SHUTDOWN_BEHIND_THE_EXECUTOR, encoding='utf-8')
+    proc = WheelProcess([], tmp_path / 'shutdown.log',
+                        command=[sys.executable, str(script), str(REPO / 'config' / 'wheel.yaml')])
+    try:
+        code = proc.wait(20.0)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f'the spin never ended:\n{proc.output()}')
+    finally:
+        proc.stop()  # already ended: closes the log
+    assert code == 0, proc.output()
+    assert 'spin ended' in proc.output()
 
 
 def test_colcon_built_wheel_node_starts(probe: Probe, workspace: Workspace,  # noqa: F811

@@ -237,13 +237,25 @@ class WheelNode(Node):
             self._failed = True
             self.get_logger().fatal(f'physics loop failed: {type(exc).__name__}: {exc}')
             self.context.try_shutdown()
+        finally:
+            # On SIGINT or SIGTERM rclpy wakes the executor, then shuts the context down. An
+            # executor that woke in between finds the context still valid and waits again, with
+            # no timeout: seen as a node that never exits. This thread sees the dead context
+            # within a cycle, so it wakes the executor once more, which then ends the spin.
+            executor = self.executor
+            if executor is not None and not self._stop.is_set():
+                executor.wake()
+
+    def _running(self) -> bool:
+        """Whether the physics loop should go on: not stopped, and the ROS context alive."""
+        return not self._stop.is_set() and self.context.ok()
 
     def _wait_for_start(self) -> tuple[int, int] | None:
         """(base_ns, t_start_ns) when the loop starts; None if stopped first."""
         if not self._use_sim_time:
             base = time.monotonic_ns()
             return base, self.get_clock().now().nanoseconds
-        while not self._stop.is_set():
+        while self._running():
             if self._sim_now_ns is not None and self._sim_now_ns > 0:
                 return self._sim_now_ns, self._sim_now_ns
             self._clock_event.wait(0.1)
@@ -260,7 +272,7 @@ class WheelNode(Node):
         self._publish(self._wheel.initial_output(), t_start)
         stats = _Stats(time.monotonic())
         k = 0
-        while not self._stop.is_set():
+        while self._running():
             now = self._now_ns()
             due_offset = now - base
             if cycle_offset_ns(k + 1, rate) > due_offset:
