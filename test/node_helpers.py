@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import subprocess
@@ -84,8 +85,19 @@ def write_params(directory: Path, name: str, values: dict[str, Any] | str,
     return path
 
 
+def stop_processes(procs: Iterable[WheelProcess]) -> dict[WheelProcess, int]:
+    """Stop every process (none left running if one fails) and return their exit statuses."""
+    return {p: p.stop() for p in list(procs)}
+
+
 class WheelProcess:
-    """A wheel_node in its own process, its output in a file; always stop it (or use `with`)."""
+    """A wheel_node in its own process, its output in a file; always stop it (or use `with`).
+
+    Whatever a test leaves running is stopped when the test session ends: a node left over
+    would go on publishing in a domain ID that a later session may be given.
+    """
+
+    running: set[WheelProcess] = set()
 
     def __init__(self, ros_args: Sequence[str], log_path: Path,
                  command: Sequence[str] | None = None,
@@ -98,6 +110,7 @@ class WheelProcess:
         env = dict(env or os.environ, PYTHONFAULTHANDLER='1')
         self.proc = subprocess.Popen([*cmd, '--ros-args', *ros_args], stdout=self._log,
                                      stderr=subprocess.STDOUT, env=env)
+        WheelProcess.running.add(self)
 
     def __enter__(self) -> WheelProcess:
         return self
@@ -107,6 +120,7 @@ class WheelProcess:
 
     def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
         """Signal the process, wait for it (kill after `timeout`), and return its exit status."""
+        WheelProcess.running.discard(self)
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
             try:
@@ -295,3 +309,6 @@ def statuses(collector: Collector) -> list[dict[str, str]]:
 def first_after(items: Iterable[Any], predicate: Callable[[Any], bool]) -> Any:
     """The first item satisfying predicate, or None."""
     return next((x for x in items if predicate(x)), None)
+
+
+atexit.register(lambda: stop_processes(WheelProcess.running))

@@ -16,6 +16,7 @@ from node_helpers import (
     stamp_ns,
     status_values,
     statuses,
+    stop_processes,
     wait_for,
     write_params,
 )
@@ -106,9 +107,9 @@ def wheels(probe: Probe, tmp_path_factory: pytest.TempPathFactory) -> Iterator[d
                 f'{w.ns} does not publish on every topic:\n{w.proc.output()}'
         yield out
     finally:
+        codes = stop_processes(w.proc for w in out.values())
         for w in out.values():
-            code = w.proc.stop()
-            assert code == 0, f'{w.ns} exit status {code}:\n{w.proc.output()}'
+            assert codes[w.proc] == 0, f'{w.ns} exit status {codes[w.proc]}:\n{w.proc.output()}'
 
 
 def test_topics_types_and_services(probe: Probe, wheels: dict[str, Wheel]) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from node_helpers import Probe, WheelProcess, wait_for, write_params
+from node_helpers import Probe, WheelProcess, stop_processes, wait_for, write_params
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters, ListParameters
 
@@ -64,8 +64,7 @@ def refusals(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, s
             results[name] = (code, proc.output())
         return results
     finally:
-        for proc in procs.values():
-            proc.stop()
+        stop_processes(procs.values())
 
 
 @pytest.mark.parametrize('case', sorted(BAD))

@@ -18,6 +18,7 @@ from node_helpers import (
     stamp_ns,
     status_values,
     statuses,
+    stop_processes,
     wait_for,
     write_params,
 )
@@ -64,8 +65,9 @@ def test_three_wheels_side_by_side(probe: Probe, tmp_path: Path) -> None:
             assert f_vec[big] == pytest.approx(0.0, abs=1e-15)  # orthogonal to the axis
             assert sum(x * x for x in f_vec) > 0.0  # seed paper static imbalance, spinning
     finally:
+        codes = stop_processes(procs)
         for p in procs:
-            assert p.stop() == 0, p.output()
+            assert codes[p] == 0, p.output()
 
 
 def test_sim_time_advances_with_clock_faster_than_real_time(probe: Probe,
