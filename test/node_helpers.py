@@ -187,6 +187,7 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._pubs: dict[tuple[str, bool], Any] = {}
+        self._clients: dict[tuple[Any, str], Any] = {}
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -231,15 +232,23 @@ class Probe:
         pub.publish(Float64(data=float(value)))
 
     def call(self, srv_type: Any, name: str, request: Any) -> Any:
-        """Call a service and return its response (bounded wait)."""
-        client = self.node.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout_sec=WAIT_S), f'no service {name}'
+        """Call a service and return its response; a request lost to discovery is sent again.
+
+        DDS can report a service available before the server has matched the client's response
+        reader, and a response sent then is lost (a known, rare DDS behaviour). The calls the
+        tests make (parameters, reset) are idempotent, so a call unanswered for a while is
+        repeated. Clients are kept, so each is discovered once.
+        """
+        client = self._clients.get((srv_type, name))
+        if client is None:
+            client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=WAIT_S), f'no service {name}'
+        for _ in range(3):
             future = client.call_async(request)
-            assert wait_for(future.done), f'no response from {name}'
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+            if wait_for(future.done, WAIT_S / 4):
+                return future.result()
+            client.remove_pending_request(future)
+        raise AssertionError(f'no response from {name}')
 
     def reset(self, node_fqn: str) -> Trigger.Response:
         """Call `<node>/reset`."""
