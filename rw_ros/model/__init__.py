@@ -1,5 +1,9 @@
 """The reaction-wheel physics core: numpy, scipy and PyYAML only, never ROS.
 
+- `specs`: the parameter machinery every node shares: `Spec` (kind DOUBLE, DOUBLE_ARRAY, STRING,
+  STRING_ARRAY, INTEGER, BOOL; unit, range, `length`, `required`, run-time flag), `ParamInfo`,
+  `ParamTable(config_cls, relations)` with `.specs`, `.from_flat`, `.to_flat`, `.replace`,
+  `.runtime`. Tables: `WHEEL` (parameters), `SPACECRAFT` (spacecraft), `CONTROLLER` (attitude).
 - `parameters`: the frozen dataclass `WheelConfig` (groups `wheel`, `friction`, `motor`,
   `imbalance`, `speed_control`, named as the contract's dotted parameters), `parameter_specs()`
   (name, default as ROS declares it, `Spec` with kind, unit, description, range, runtime flag),
@@ -16,6 +20,10 @@
   faults, counters); `initial_output()`; `reset()`; `update_config(config)`.
 - `speed_loop`: `speed_loop_radius(config)`, the growth per physics step of the discrete speed
   loop (stable below 1), and `speed_loop_warning(config)`, why it diverges, or None.
+- `spacecraft`: `SpacecraftConfig`, `SPACECRAFT`, `Spacecraft(config)`, the rigid body of
+  MODEL.md §9 fed with each wheel's `wrench` and `momentum` (`advance(t)` returns a `BodyState`).
+- `attitude`: `ControllerConfig`, `CONTROLLER`, `AttitudeController(config)`, the MRP law,
+  allocation and slew guidance of MODEL.md §10 (`tick(...)` returns a `ControlOutput`).
 - `friction`, `imbalance`: the reference formulas and the rotating radial frame.
 """
 

@@ -1,71 +1,39 @@
 """Wheel parameters: frozen dataclasses with the contract's defaults, units, ranges and validation.
 
-Each default lives here once. The ROS node declares its parameters from `parameter_specs()`,
-the offline simulator reads YAML through `rw_ros.model.loader`, and both build a `WheelConfig`
-with `config_from_flat`, so a value is accepted or refused by the same rule everywhere.
+Each default lives here once. The table `WHEEL` (machinery in `rw_ros.model.specs`) is what
+wheel_node declares its parameters from and what the offline tools validate YAML with, so a
+value is accepted or refused by the same rule everywhere. The older module-level names
+(`parameter_specs`, `SPECS`, `config_from_flat`, ...) are aliases of the table's methods.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from rw_ros.model.errors import ParameterError
+from rw_ros.model.specs import (  # noqa: F401 (re-exported: the names the wheel's code uses)
+    BOOL,
+    DOUBLE,
+    DOUBLE_ARRAY,
+    INTEGER,
+    STRING,
+    STRING_ARRAY,
+    ParamInfo,
+    ParamTable,
+    Spec,
+    param,
+)
 
 MODELS = ('ideal', 'near_ideal', 'proposed')
 
-# Kinds of parameter values, named as ROS names parameter types.
-DOUBLE = 'double'
-DOUBLE_ARRAY = 'double_array'
-STRING = 'string'
-INTEGER = 'integer'
-BOOL = 'bool'
-
-
-@dataclass(frozen=True)
-class Spec:
-    """How one parameter is described, typed and bounded (bounds are inclusive unless open)."""
-
-    kind: str
-    unit: str
-    description: str
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
-    high_open: bool = False
-    runtime: bool = False
-    choices: tuple[str, ...] = ()
-
-    def allowed(self) -> str:
-        """Describe the allowed values in words, for error messages."""
-        if self.choices:
-            return 'one of ' + ', '.join(repr(c) for c in self.choices)
-        what = {
-            DOUBLE: 'a double (written with a decimal point, e.g. 1.0)',
-            DOUBLE_ARRAY: 'a list of three doubles, e.g. [0.0, 0.0, 1.0]',
-            STRING: 'a non-empty string',
-            INTEGER: 'an integer',
-            BOOL: 'true or false',
-        }[self.kind]
-        bounds = []
-        if self.low is not None:
-            bounds.append(('> ' if self.low_open else '>= ') + _fmt(self.low))
-        if self.high is not None:
-            bounds.append(('< ' if self.high_open else '<= ') + _fmt(self.high))
-        unit = f' {self.unit}' if self.unit and self.unit != '-' else ''
-        return what + (' ' + ' and '.join(bounds) + unit if bounds else '')
-
-
-def _fmt(x: float) -> str:
-    return repr(float(x)) if isinstance(x, float) else str(x)
-
 
 def _p(default: Any, kind: str, unit: str, description: str, **kw: Any) -> Any:
-    """Declare a dataclass field with its parameter spec as metadata."""
-    return field(default=default, metadata={'spec': Spec(kind, unit, description, **kw)})
+    """Declare a wheel parameter field with its spec; the wheel's vectors are three doubles."""
+    if kind == DOUBLE_ARRAY:
+        kw.setdefault('length', 3)
+    return param(default, kind, unit, description, **kw)
 
 
 @dataclass(frozen=True)
@@ -194,127 +162,6 @@ class WheelConfig:
         return self.model == 'proposed'
 
 
-_GROUPS = ('wheel', 'friction', 'motor', 'imbalance', 'speed_control')
-
-
-@dataclass(frozen=True)
-class ParamInfo:
-    """One parameter as ROS sees it: dotted name, default and spec."""
-
-    name: str
-    default: Any
-    spec: Spec
-
-
-def parameter_specs() -> list[ParamInfo]:
-    """List every parameter of the contract with its default (as ROS declares it) and spec."""
-    out: list[ParamInfo] = []
-    for f in dataclasses.fields(WheelConfig):
-        if f.name in _GROUPS:
-            for g in dataclasses.fields(f.default_factory()):  # type: ignore[misc]
-                out.append(ParamInfo(f'{f.name}.{g.name}', _ros_default(g.default),
-                                     g.metadata['spec']))
-        else:
-            out.append(ParamInfo(f.name, f.default, f.metadata['spec']))
-    return out
-
-
-def _ros_default(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return list(value)
-    if value is None:  # friction.static: = coulomb, whose default is 0.0
-        return 0.0
-    return value
-
-
-SPECS: dict[str, ParamInfo] = {p.name: p for p in parameter_specs()}
-RUNTIME_PARAMETERS = frozenset(n for n, p in SPECS.items() if p.spec.runtime)
-
-
-def config_to_flat(config: WheelConfig) -> dict[str, Any]:
-    """Flatten a config to dotted ROS parameter names (vectors as lists, static resolved)."""
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(config):
-        value = getattr(config, f.name)
-        if f.name in _GROUPS:
-            for g in dataclasses.fields(value):
-                out[f'{f.name}.{g.name}'] = _ros_default(getattr(value, g.name))
-        else:
-            out[f.name] = value
-    out['friction.static'] = config.friction.breakaway_nm
-    return out
-
-
-def check_value(name: str, value: Any, source: str = '') -> Any:
-    """Check one value against its parameter's type and range; return it in canonical form."""
-    info = SPECS.get(name)
-    if info is None:
-        raise ParameterError(name, value, 'unknown parameter; the known ones are listed in '
-                             'INTERFACE.md (e.g. wheel.inertia, friction.coulomb)', source)
-    spec = info.spec
-    bad = ParameterError(name, value, spec.allowed(), source)
-    if spec.kind == DOUBLE:
-        if isinstance(value, bool) or not isinstance(value, float):
-            raise bad
-        if not math.isfinite(value) or not _in_range(value, spec):
-            raise bad
-        return float(value)
-    if spec.kind == DOUBLE_ARRAY:
-        if isinstance(value, (str, bytes)):
-            raise bad
-        try:
-            items = list(value)
-        except TypeError:
-            raise bad from None
-        if len(items) != 3 or any(isinstance(v, bool) or not isinstance(v, float) for v in items):
-            raise bad
-        if not all(math.isfinite(v) for v in items):
-            raise bad
-        return tuple(float(v) for v in items)
-    if spec.kind == STRING:
-        if not isinstance(value, str) or not value:
-            raise bad
-        if spec.choices and value not in spec.choices:
-            raise bad
-        return value
-    if spec.kind == INTEGER:
-        if isinstance(value, bool) or not isinstance(value, int) or not _in_range(value, spec):
-            raise bad
-        return int(value)
-    if spec.kind == BOOL:
-        if not isinstance(value, bool):
-            raise bad
-        return value
-    raise AssertionError(spec.kind)  # pragma: no cover
-
-
-def _in_range(x: float, spec: Spec) -> bool:
-    if spec.low is not None and (x < spec.low or (spec.low_open and x == spec.low)):
-        return False
-    if spec.high is not None and (x > spec.high or (spec.high_open and x == spec.high)):
-        return False
-    return True
-
-
-def config_from_flat(values: Mapping[str, Any], source: str = '',
-                     base: WheelConfig | None = None) -> WheelConfig:
-    """Build a validated config from dotted names over `base` (default: the contract defaults)."""
-    base = base or WheelConfig()
-    top: dict[str, Any] = {}
-    groups: dict[str, dict[str, Any]] = {g: {} for g in _GROUPS}
-    for name, value in values.items():
-        checked = check_value(name, value, source)
-        group, _, key = name.partition('.')
-        if key:
-            groups[group][key] = checked
-        else:
-            top[name] = checked
-    replaced = {g: dataclasses.replace(getattr(base, g), **kv) for g, kv in groups.items() if kv}
-    config = dataclasses.replace(base, **top, **replaced)
-    _check_relations(config, source)
-    return config
-
-
 def _check_relations(c: WheelConfig, source: str) -> None:
     """Checks that involve more than one parameter."""
     ratio = c.physics_rate / c.publish_rate
@@ -334,11 +181,23 @@ def _check_relations(c: WheelConfig, source: str) -> None:
                              'magnitude', source)
 
 
-def replace_parameters(config: WheelConfig, changes: Mapping[str, Any],
-                       source: str = 'runtime change') -> WheelConfig:
-    """Apply run-time changes atomically; read-only parameters are refused with a reason."""
-    for name, value in changes.items():
-        if name in SPECS and name not in RUNTIME_PARAMETERS:
-            raise ParameterError(name, value, 'read-only while running (structural: restart the '
-                                 'node to change it)', source)
-    return config_from_flat(changes, source, base=config)
+def _flat_overrides(c: WheelConfig) -> dict[str, Any]:
+    """`friction.static` is stored as None for "= coulomb"; ROS sees the resolved value."""
+    return {'friction.static': c.friction.breakaway_nm}
+
+
+WHEEL: ParamTable[WheelConfig] = ParamTable(WheelConfig, _check_relations, _flat_overrides)
+"""The wheel's parameter table (wheel_node, `rw-ros simulate`, `rw-ros loop`)."""
+
+# The names the wheel's code and tests used before the tables were shared; thin aliases.
+SPECS: dict[str, ParamInfo] = WHEEL.specs
+RUNTIME_PARAMETERS = WHEEL.runtime
+config_from_flat = WHEEL.from_flat
+config_to_flat = WHEEL.to_flat
+replace_parameters = WHEEL.replace
+check_value = WHEEL.check_value
+
+
+def parameter_specs() -> list[ParamInfo]:
+    """List every wheel parameter with its default (as ROS declares it) and spec."""
+    return list(WHEEL.specs.values())

@@ -1,0 +1,358 @@
+"""The attitude controller of MODEL.md §10, no ROS: MRP feedback, allocation, slew guidance.
+
+`ControllerConfig` and its table `CONTROLLER` are attitude_controller_node's parameters
+(INTERFACE.md); `AttitudeController.tick(...)` turns one imu sample (and the wheels' momentum and
+speeds) into one command per wheel. Attitude algebra goes through scipy's `Rotation` (MRPs,
+quaternions): at the control rate its cost does not matter.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from rw_ros.model.errors import ParameterError
+from rw_ros.model.spacecraft import (
+    IDENTITY_XYZW,
+    check_inertia,
+    check_quaternion,
+    check_wheel_names,
+)
+from rw_ros.model.specs import DOUBLE, DOUBLE_ARRAY, STRING, STRING_ARRAY, ParamTable, param
+
+Vector = NDArray[np.float64]
+
+COMMAND_MODES = ('torque', 'current')
+_SPAN_TOLERANCE = 1e-6  # smallest singular value of the unit axes below this: no 3-D span
+
+
+@dataclass(frozen=True)
+class GainParams:
+    """Gains of the MRP feedback law (Schaub & Junkins, Example 8.14)."""
+
+    k: float = param(0.4, DOUBLE, 'N·m', 'attitude gain K', low=0.0, low_open=True,
+                     runtime=True)
+    p: float = param(2.0, DOUBLE, 'N·m·s', 'rate gain P', low=0.0, low_open=True, runtime=True)
+    ki: float = param(0.0, DOUBLE, '1/s', 'integral gain K_I; 0.0 disables the integral',
+                      low=0.0, runtime=True)
+    integral_limit: float = param(0.0, DOUBLE, 's', 'bound on each component of the integral '
+                                  'of sigma; 0.0: none', low=0.0, runtime=True)
+
+
+@dataclass(frozen=True)
+class NullSpaceParams:
+    """Wheel-speed management in the null space of the axes (four wheels or more)."""
+
+    speed: float = param(0.0, DOUBLE, 'rad/s', 'speed the wheels are driven towards, away from '
+                         'zero; 0.0: off', low=0.0, runtime=True)
+    gain: float = param(0.0, DOUBLE, '1/s', 'gain k_n of the null-space term', low=0.0,
+                        runtime=True)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Every parameter of attitude_controller_node, validated; see INTERFACE.md."""
+
+    wheels: tuple[str, ...] = param(
+        (), STRING_ARRAY, '-', 'wheel namespaces, in the order of wheel_axes', required=True)
+    wheel_axes: tuple[float, ...] = param(
+        (), DOUBLE_ARRAY, '-', 'three doubles per wheel: spin axes in the body frame '
+        '(normalised; together they span 3-D)', required=True)
+    wheel_max_torque: tuple[float, ...] = param(
+        (), DOUBLE_ARRAY, 'N·m', 'one per wheel: commands are scaled together so that none '
+        'exceeds it', low=0.0, low_open=True, required=True)
+    inertia: tuple[float, ...] = param(
+        (), DOUBLE_ARRAY, 'kg·m²', "the controller's estimate of the spacecraft inertia, nine "
+        'doubles row-major', length=9, required=True)
+    gains: GainParams = field(default_factory=GainParams)
+    control_rate: float = param(10.0, DOUBLE, 'Hz', 'control ticks on the node clock',
+                                low=0.0, low_open=True)
+    target_attitude: tuple[float, ...] = param(
+        IDENTITY_XYZW, DOUBLE_ARRAY, '-', 'target attitude of body in inertial, x y z w',
+        length=4, runtime=True)
+    max_slew_rate: float = param(0.0, DOUBLE, 'rad/s', 'the reference turns towards the target '
+                                 'at most this fast (eigenaxis); 0.0: step', low=0.0,
+                                 runtime=True)
+    command_mode: str = param('torque', STRING, '-', 'command topic: torque (N·m) or current '
+                              '(A, needs wheel_torque_constants)', choices=COMMAND_MODES)
+    null_space: NullSpaceParams = field(default_factory=NullSpaceParams)
+    wheel_inertias: tuple[float, ...] = param(
+        (), DOUBLE_ARRAY, 'kg·m²', 'one per wheel; needed by the null-space term', low=0.0,
+        low_open=True)
+    wheel_torque_constants: tuple[float, ...] = param(
+        (), DOUBLE_ARRAY, 'N·m/A', 'one per wheel; needed by command_mode current', low=0.0,
+        low_open=True)
+
+    @property
+    def axes_matrix(self) -> NDArray[np.float64]:
+        """G = [â_1 … â_N], unit axes as columns, shape (3, N), body frame."""
+        g = np.array(self.wheel_axes, dtype=np.float64).reshape(-1, 3).T
+        return g / np.linalg.norm(g, axis=0)
+
+    @property
+    def inertia_matrix(self) -> NDArray[np.float64]:
+        """Inertia estimate J, kg·m², shape (3, 3), body frame."""
+        return np.array(self.inertia, dtype=np.float64).reshape(3, 3)
+
+    @property
+    def null_space_on(self) -> bool:
+        """Whether the null-space speed term acts (speed and gain set)."""
+        return self.null_space.speed > 0.0 and self.null_space.gain > 0.0
+
+
+def _check_lengths(c: ControllerConfig, source: str) -> None:
+    """Every per-wheel list agrees with `wheels`."""
+    n = len(c.wheels)
+    if len(c.wheel_axes) != 3 * n:
+        raise ParameterError('wheel_axes', list(c.wheel_axes), f'three doubles per wheel: '
+                             f'{3 * n} for the {n} wheels of wheels', source)
+    if len(c.wheel_max_torque) != n:
+        raise ParameterError('wheel_max_torque', list(c.wheel_max_torque),
+                             f'one per wheel: {n} values for the {n} wheels of wheels', source)
+    for name in ('wheel_inertias', 'wheel_torque_constants'):
+        values = getattr(c, name)
+        if values and len(values) != n:
+            raise ParameterError(name, list(values), f'one per wheel: {n} values for the {n} '
+                                 'wheels of wheels, or [] when not needed', source)
+
+
+def _check_relations(c: ControllerConfig, source: str) -> None:
+    """Checks that involve more than one element or parameter."""
+    check_inertia('inertia', c.inertia, source)
+    check_wheel_names('wheels', c.wheels, source)
+    check_quaternion('target_attitude', c.target_attitude, source)
+    _check_lengths(c, source)
+    axes = np.array(c.wheel_axes, dtype=np.float64).reshape(-1, 3)
+    norms = np.linalg.norm(axes, axis=1)
+    if np.any(norms < 1e-9):
+        raise ParameterError('wheel_axes', list(c.wheel_axes), 'non-zero axes (wheel '
+                             f'{c.wheels[int(np.argmin(norms))]} has a zero axis)', source)
+    singular = np.linalg.svd(axes / norms[:, None], compute_uv=False)
+    if len(singular) < 3 or singular[-1] < _SPAN_TOLERANCE:
+        raise ParameterError('wheel_axes', list(c.wheel_axes), 'axes that span three '
+                             'dimensions (at least three wheels, not all in one plane)', source)
+    if c.command_mode == 'current' and not c.wheel_torque_constants:
+        raise ParameterError('wheel_torque_constants', [], 'one torque constant per wheel '
+                             '(N·m/A) with command_mode current', source)
+    if c.null_space_on and not c.wheel_inertias:
+        raise ParameterError('wheel_inertias', [], 'one inertia per wheel (kg·m²) with the '
+                             'null-space term on (null_space.speed and null_space.gain > 0)',
+                             source)
+
+
+CONTROLLER: ParamTable[ControllerConfig] = ParamTable(ControllerConfig, _check_relations)
+"""attitude_controller_node's parameter table."""
+
+
+def mrp_shadow(sigma: Vector) -> Vector:
+    """The MRP set of norm ≤ 1 (the shadow set −σ/|σ|² when |σ| > 1), shape (3,)."""
+    s2 = float(sigma @ sigma)
+    return -sigma / s2 if s2 > 1.0 else sigma
+
+
+def mrp_angle_deg(sigma: Vector) -> float:
+    """Principal rotation angle Φ = 4 atan |σ| of an MRP, degrees."""
+    return math.degrees(4.0 * math.atan(math.sqrt(float(sigma @ sigma))))
+
+
+def cross_matrix(x: Vector) -> NDArray[np.float64]:
+    """x^×, the matrix with x^× y = x × y, shape (3, 3)."""
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One control tick: commands, the torque requested, the error; SI, body frame."""
+
+    time_s: float  # the imu time the tick answers
+    commands: Vector  # (N,) per wheel, N·m (command_mode torque) or A (current)
+    motor_torque_nm: Vector  # (N,) motor torques u after scaling
+    control_torque_body: Vector  # (3,) body torque requested after scaling, N·m
+    sigma_br: Vector  # (3,) MRP of body relative to the reference, |σ| ≤ 1
+    error_deg: float  # principal angle between body and target, deg
+    reference_xyzw: Vector  # (4,) reference attitude in inertial
+    reference_rate_body_rad_s: Vector  # (3,) ω_R in body components
+    saturated: bool  # u was scaled down to respect wheel_max_torque
+    integral_clamped: bool  # a component of ∫σ dt was held at gains.integral_limit
+    lyapunov: float  # V = ½ δωᵀJδω + 2K ln(1 + σᵀσ) + ½ K_I zᵀz, J (for analysis)
+
+
+@dataclass
+class _Slew:
+    """An eigenaxis slew of the reference from `start` (at `t0_s`) towards the target."""
+
+    start: Rotation
+    t0_s: float
+    axis: Vector  # unit, reference frame
+    angle_rad: float
+
+
+class AttitudeController:
+    """MRP feedback with integral and gyroscopic terms (MODEL.md §10), allocated to N wheels."""
+
+    def __init__(self, config: ControllerConfig) -> None:
+        self._apply_config(config)
+        self.reset()
+
+    @property
+    def config(self) -> ControllerConfig:
+        """The validated configuration in force."""
+        return self._config
+
+    def _apply_config(self, c: ControllerConfig) -> None:
+        self._config = c
+        self._g = c.axes_matrix
+        self._g_pinv = np.linalg.pinv(self._g)  # Moore–Penrose: the minimum-norm u
+        null = scipy.linalg.null_space(self._g)  # orthonormal basis, shape (N, N − 3)
+        self._null_projector = null @ null.T
+        self._j = c.inertia_matrix
+        self._max_torque = np.array(c.wheel_max_torque)
+        self._wheel_inertia = np.array(c.wheel_inertias) if c.wheel_inertias else None
+        self._target = Rotation.from_quat(c.target_attitude)
+
+    def update_config(self, config: ControllerConfig) -> None:
+        """Take run-time changes (gains, target, slew rate, null space); others are refused."""
+        old = self._config
+        for name in ('wheels', 'wheel_axes', 'wheel_max_torque', 'inertia', 'control_rate',
+                     'command_mode', 'wheel_inertias', 'wheel_torque_constants'):
+            if getattr(config, name) != getattr(old, name):
+                raise ParameterError(name, getattr(config, name), 'read-only while running')
+        self._apply_config(config)
+        if config.target_attitude != old.target_attitude or \
+                config.max_slew_rate != old.max_slew_rate:
+            self._slew = None
+        if config.gains.ki == 0.0:
+            self._integral = np.zeros(3)
+
+    def reset(self) -> None:
+        """Forget the integral, the slew and the last tick's time."""
+        self._integral = np.zeros(3)  # ∫σ dt, s
+        self._last_time_s: float | None = None
+        self._slew: _Slew | None = None
+        self._reference: Rotation | None = None
+
+    def set_target(self, target_xyzw: Sequence[float]) -> bool:
+        """Replace the target attitude (x y z w, body in inertial); False if zero or not finite."""
+        q = np.asarray(target_xyzw, dtype=np.float64)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or float(q @ q) < 1e-18:
+            return False
+        self._target = Rotation.from_quat(q)
+        self._slew = None
+        return True
+
+    @property
+    def target(self) -> Rotation:
+        """The target attitude (body in inertial)."""
+        return self._target
+
+    # ----------------------------------------------------------------- one tick
+    def tick(self, time_s: float, attitude_xyzw: Sequence[float],
+             rate_body_rad_s: Sequence[float], wheel_momentum_body: Sequence[float],
+             wheel_speeds_rad_s: Sequence[float]) -> ControlOutput:
+        """Answer one imu sample: attitude (x y z w), body rates (rad/s, body frame), the
+        wheels' total momentum h (N·m·s, body frame) and their speeds (rad/s, wheel order)."""
+        c = self._config
+        body = Rotation.from_quat(attitude_xyzw)
+        rate = np.asarray(rate_body_rad_s, dtype=np.float64)
+        h = np.asarray(wheel_momentum_body, dtype=np.float64)
+        speeds = np.asarray(wheel_speeds_rad_s, dtype=np.float64)
+        reference, rate_ref_r = self._reference_at(time_s, body)
+        body_rel_ref = reference.inv() * body  # maps body components to reference ones
+        sigma = mrp_shadow(np.asarray(body_rel_ref.as_mrp(), dtype=np.float64))
+        rate_ref = body_rel_ref.inv().apply(rate_ref_r)
+        dt = 0.0 if self._last_time_s is None else max(0.0, time_s - self._last_time_s)
+        self._last_time_s = time_s
+        clamped = self._integrate(sigma, dt)
+        # ω̇_R: the eigenaxis reference turns at a constant rate about an axis fixed in it, so
+        # its inertial derivative is zero (the steps at the start and end are not fed forward).
+        torque = feedback_torque(c.gains, self._j, sigma, rate, rate_ref, np.zeros(3), h,
+                                 self._integral)
+        u, scale = self.allocate(torque, speeds)
+        commands = u / np.array(c.wheel_torque_constants) if c.command_mode == 'current' else u
+        return ControlOutput(
+            time_s, commands, u, torque * scale, sigma,
+            math.degrees((self._target.inv() * body).magnitude()),
+            np.asarray(reference.as_quat(), dtype=np.float64), rate_ref, scale < 1.0, clamped,
+            lyapunov(c.gains, self._j, sigma, rate - rate_ref, self._integral))
+
+    def _integrate(self, sigma: Vector, dt: float) -> bool:
+        """Add σ dt to the integral (only with K_I > 0) and clamp it; True if clamped."""
+        gains = self._config.gains
+        if gains.ki == 0.0:
+            return False
+        integral = self._integral + sigma * dt
+        limit = gains.integral_limit
+        clamped = bool(limit > 0.0 and np.any(np.abs(integral) > limit))
+        if clamped:
+            integral = np.clip(integral, -limit, limit)
+        self._integral = integral
+        return clamped
+
+    def _reference_at(self, time_s: float, body: Rotation) -> tuple[Rotation, Vector]:
+        """Reference attitude and its rate ω_R (rad/s, reference frame) at `time_s`."""
+        rate_limit = self._config.max_slew_rate
+        if rate_limit <= 0.0:
+            self._reference = self._target
+            return self._target, np.zeros(3)
+        if self._slew is None:
+            start = self._reference if self._reference is not None else body
+            rotvec = np.asarray((start.inv() * self._target).as_rotvec(), dtype=np.float64)
+            angle = float(np.linalg.norm(rotvec))  # ≤ π: the short way
+            axis = rotvec / angle if angle > 0.0 else np.zeros(3)
+            self._slew = _Slew(start, time_s, axis, angle)
+        s = self._slew
+        turned = rate_limit * max(0.0, time_s - s.t0_s)
+        if turned >= s.angle_rad:
+            self._reference = self._target
+            return self._target, np.zeros(3)
+        self._reference = s.start * Rotation.from_rotvec(s.axis * turned)
+        return self._reference, s.axis * rate_limit
+
+    def allocate(self, torque_body: Sequence[float],
+                 wheel_speeds_rad_s: Sequence[float]) -> tuple[Vector, float]:
+        """Motor torques u (N·m, shape (N,)) exerting `torque_body` on the body, and the scale.
+
+        `G u = −L_r` by the pseudo-inverse, plus the null-space speed term (no body torque);
+        then the whole u is scaled by one factor ≤ 1 so that no |u_i| exceeds its limit,
+        keeping the direction of the body torque.
+        """
+        c = self._config
+        u = -self._g_pinv @ np.asarray(torque_body, dtype=np.float64)
+        if c.null_space_on and self._wheel_inertia is not None:
+            speeds = np.asarray(wheel_speeds_rad_s, dtype=np.float64)
+            bias = c.null_space.speed * np.sign(speeds)
+            u = u - c.null_space.gain * (self._null_projector
+                                         @ (self._wheel_inertia * (speeds - bias)))
+        ratio = float(np.max(np.abs(u) / self._max_torque))
+        scale = 1.0 / ratio if ratio > 1.0 else 1.0
+        return u * scale, scale
+
+
+def feedback_torque(gains: GainParams, inertia: NDArray[np.float64], sigma: Vector,
+                    rate_body: Vector, rate_ref_body: Vector, accel_ref_body: Vector,
+                    wheel_momentum_body: Vector, integral: Vector) -> Vector:
+    """L_r of MODEL.md §10, N·m, body frame (all inputs body frame, SI; integral ∫σ dt, s)."""
+    delta = rate_body - rate_ref_body
+    z = gains.k * integral + inertia @ delta
+    # α = ω_R − K_I z, with the MINUS sign: the Lyapunov rate V̇ = (δω + K_I z)ᵀ(J δω̇ + K σ)
+    # loses the gyroscopic term only then (it becomes sᵀ(s × H) = 0 with s = δω + K_I z).
+    # Basilisk's mrpFeedback adds +K_I z here; with large wheel momentum that slows or stalls
+    # convergence.
+    alpha = rate_ref_body - gains.ki * z
+    return (-gains.k * sigma - gains.p * delta - gains.p * gains.ki * z
+            + inertia @ (accel_ref_body - np.cross(rate_body, rate_ref_body))
+            + np.cross(alpha, inertia @ rate_body + wheel_momentum_body))
+
+
+def lyapunov(gains: GainParams, inertia: NDArray[np.float64], sigma: Vector, delta_rate: Vector,
+             integral: Vector) -> float:
+    """V = ½ δωᵀJδω + 2K ln(1 + σᵀσ) + ½ K_I zᵀz (Schaub & Junkins, Example 8.14), J."""
+    z = gains.k * integral + inertia @ delta_rate
+    return float(0.5 * delta_rate @ inertia @ delta_rate
+                 + 2.0 * gains.k * math.log1p(float(sigma @ sigma)) + 0.5 * gains.ki * z @ z)
