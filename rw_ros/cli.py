@@ -131,6 +131,53 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+LOOP_SETTLE_DEG = 0.01
+"""Error below which `rw-ros loop` reports the closed loop settled, degrees."""
+
+
+def _loop(args: argparse.Namespace) -> int:
+    import time
+
+    from rw_ros.loop import LoopError, run_loop, settle_time_s, write_csv
+    from rw_ros.model.errors import ParameterError, ParamsFileError
+    from rw_ros.simulate import ProgressBar
+
+    out = args.out
+    if out is not None and out != '-' and (Path(out).is_dir() or Path(out).suffix != '.csv'):
+        return _error('loop', f'--out {out!r} is not a .csv file: writing a bag directory of the '
+                      "live nodes' topics is not there yet; pass --out FILE.csv")
+    if args.duration <= 0.0:
+        return _error('loop', f'--duration {args.duration!r}: expected a positive time, s')
+    start = time.perf_counter()
+    try:
+        bar = ProgressBar(label='closed loop')
+        try:
+            columns, rows = run_loop(args.params_file, args.duration, args.rate,
+                                     progress=bar)
+        finally:
+            bar.close()
+        if out is not None:
+            write_csv(columns, rows, sys.stdout if out == '-' else out)
+    except (ParameterError, ParamsFileError, LoopError) as exc:
+        return _error('loop', exc)
+    except OSError as exc:
+        return _error('loop', f'cannot write {exc.filename!r}: {exc.strerror}')
+    except KeyboardInterrupt:
+        print('rw-ros loop: interrupted', file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - start
+    error = rows[:, columns.index('error_deg')]
+    settle = settle_time_s(rows[:, 0], error, LOOP_SETTLE_DEG)
+    report = sys.stderr if out == '-' else sys.stdout
+    if out not in (None, '-'):
+        print(f'wrote {out} ({len(rows)} rows)', file=report)
+    print(f'closed loop, {args.duration:g} s simulated in {wall:.2f} s '
+          f'({args.duration / wall:.0f}× real time)', file=report)
+    print(f'  final error {error[-1]:.3g}° ; settled below {LOOP_SETTLE_DEG:g}° '
+          + (f'from {settle:.2f} s' if math.isfinite(settle) else 'never'), file=report)
+    return 0
+
+
 def _plot(args: argparse.Namespace) -> int:
     from rw_ros.plot import PlotError, plot_csv
 
@@ -254,6 +301,24 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument('--plot', metavar='FILE.png',
                           help='also draw the Fig. 4 plot of the run')
     simulate.set_defaults(handler=_simulate)
+
+    loop = commands.add_parser(
+        'loop', help='run the closed loop (wheels, spacecraft, controller) offline, to a CSV',
+        description='Run the closed loop of one params file in one process without ROS: one '
+        'wheel per /rwN/wheel_node section, spacecraft_node and attitude_controller_node, on '
+        'the core classes the nodes use, with their timing. Deterministic: the same file gives '
+        'the same CSV. Prints the final error and the settle time.',
+    )
+    loop.add_argument('--params-file', required=True, metavar='FILE',
+                      help='closed-loop params file (e.g. config/closed_loop.yaml)')
+    loop.add_argument('--duration', required=True, type=_finite_float, metavar='S',
+                      help='simulated time, s')
+    loop.add_argument('--out', metavar='FILE.csv',
+                      help="output CSV ('-' for stdout); a bag directory is not there yet")
+    loop.add_argument('--rate', type=_finite_float, metavar='HZ',
+                      help="row rate, must divide the wheels' publish_rate (default: "
+                      'spacecraft_node publish_rate)')
+    loop.set_defaults(handler=_loop)
 
     plot = commands.add_parser(
         'plot', help='plot a CSV of wheel telemetry (the seed paper\'s Fig. 4 layout)',

@@ -79,6 +79,9 @@ class ControllerConfig:
     max_slew_rate: float = param(0.0, DOUBLE, 'rad/s', 'the reference turns towards the target '
                                  'at most this fast (eigenaxis); 0.0: step', low=0.0,
                                  runtime=True)
+    max_slew_accel: float = param(0.0, DOUBLE, 'rad/s²', 'with max_slew_rate: the reference '
+                                  'speeds up and slows down at most this fast (a trapezoidal '
+                                  'profile); 0.0: the rate steps', low=0.0, runtime=True)
     command_mode: str = param('torque', STRING, '-', 'command topic: torque (N·m) or current '
                               '(A, needs wheel_torque_constants)', choices=COMMAND_MODES)
     null_space: NullSpaceParams = field(default_factory=NullSpaceParams)
@@ -189,8 +192,32 @@ class _Slew:
 
     start: Rotation
     t0_s: float
-    axis: Vector  # unit, reference frame
+    axis: Vector  # unit, reference frame (and inertial: the reference turns about it)
     angle_rad: float
+
+
+def slew_profile(angle_rad: float, max_rate: float, max_accel: float,
+                 elapsed_s: float) -> tuple[float, float, float]:
+    """Angle turned (rad), rate (rad/s) and acceleration (rad/s²) of an eigenaxis slew.
+
+    Constant `max_rate` (rad/s) with instant start and stop when `max_accel` is 0.0, else a
+    trapezoidal (or, for short slews, triangular) profile; it ends at rest on `angle_rad`.
+    """
+    tau = max(0.0, elapsed_s)
+    if max_accel <= 0.0:
+        turned = max_rate * tau
+        return (turned, max_rate, 0.0) if turned < angle_rad else (angle_rad, 0.0, 0.0)
+    peak = min(max_rate, math.sqrt(angle_rad * max_accel))
+    t_acc = peak / max_accel
+    t_coast = (angle_rad - peak * t_acc) / peak if peak > 0.0 else 0.0
+    if tau < t_acc:
+        return 0.5 * max_accel * tau * tau, max_accel * tau, max_accel
+    if tau < t_acc + t_coast:
+        return 0.5 * peak * t_acc + peak * (tau - t_acc), peak, 0.0
+    left = 2.0 * t_acc + t_coast - tau
+    if left > 0.0:
+        return angle_rad - 0.5 * max_accel * left * left, max_accel * left, -max_accel
+    return angle_rad, 0.0, 0.0
 
 
 class AttitudeController:
@@ -224,8 +251,9 @@ class AttitudeController:
             if getattr(config, name) != getattr(old, name):
                 raise ParameterError(name, getattr(config, name), 'read-only while running')
         self._apply_config(config)
-        if config.target_attitude != old.target_attitude or \
-                config.max_slew_rate != old.max_slew_rate:
+        if (config.target_attitude != old.target_attitude
+                or config.max_slew_rate != old.max_slew_rate
+                or config.max_slew_accel != old.max_slew_accel):
             self._slew = None
         if config.gains.ki == 0.0:
             self._integral = np.zeros(3)
@@ -262,16 +290,17 @@ class AttitudeController:
         rate = np.asarray(rate_body_rad_s, dtype=np.float64)
         h = np.asarray(wheel_momentum_body, dtype=np.float64)
         speeds = np.asarray(wheel_speeds_rad_s, dtype=np.float64)
-        reference, rate_ref_r = self._reference_at(time_s, body)
+        reference, rate_ref_r, accel_ref_r = self._reference_at(time_s, body)
         body_rel_ref = reference.inv() * body  # maps body components to reference ones
         sigma = mrp_shadow(np.asarray(body_rel_ref.as_mrp(), dtype=np.float64))
-        rate_ref = body_rel_ref.inv().apply(rate_ref_r)
+        ref_to_body = body_rel_ref.inv()
+        rate_ref, accel_ref = ref_to_body.apply(rate_ref_r), ref_to_body.apply(accel_ref_r)
         dt = 0.0 if self._last_time_s is None else max(0.0, time_s - self._last_time_s)
         self._last_time_s = time_s
         clamped = self._integrate(sigma, dt)
-        # ω̇_R: the eigenaxis reference turns at a constant rate about an axis fixed in it, so
-        # its inertial derivative is zero (the steps at the start and end are not fed forward).
-        torque = feedback_torque(c.gains, self._j, sigma, rate, rate_ref, np.zeros(3), h,
+        # ω̇_R: the reference turns about an axis fixed in it and in inertial space, so its
+        # inertial derivative is the profile's angular acceleration about that axis.
+        torque = feedback_torque(c.gains, self._j, sigma, rate, rate_ref, accel_ref, h,
                                  self._integral)
         u, scale = self.allocate(torque, speeds)
         commands = u / np.array(c.wheel_torque_constants) if c.command_mode == 'current' else u
@@ -294,12 +323,12 @@ class AttitudeController:
         self._integral = integral
         return clamped
 
-    def _reference_at(self, time_s: float, body: Rotation) -> tuple[Rotation, Vector]:
-        """Reference attitude and its rate ω_R (rad/s, reference frame) at `time_s`."""
-        rate_limit = self._config.max_slew_rate
-        if rate_limit <= 0.0:
+    def _reference_at(self, time_s: float, body: Rotation) -> tuple[Rotation, Vector, Vector]:
+        """Reference attitude, rate ω_R (rad/s) and ω̇_R (rad/s²), reference frame, at time_s."""
+        c = self._config
+        if c.max_slew_rate <= 0.0:
             self._reference = self._target
-            return self._target, np.zeros(3)
+            return self._target, np.zeros(3), np.zeros(3)
         if self._slew is None:
             start = self._reference if self._reference is not None else body
             rotvec = np.asarray((start.inv() * self._target).as_rotvec(), dtype=np.float64)
@@ -307,12 +336,13 @@ class AttitudeController:
             axis = rotvec / angle if angle > 0.0 else np.zeros(3)
             self._slew = _Slew(start, time_s, axis, angle)
         s = self._slew
-        turned = rate_limit * max(0.0, time_s - s.t0_s)
+        turned, rate, accel = slew_profile(s.angle_rad, c.max_slew_rate, c.max_slew_accel,
+                                           time_s - s.t0_s)
         if turned >= s.angle_rad:
             self._reference = self._target
-            return self._target, np.zeros(3)
-        self._reference = s.start * Rotation.from_rotvec(s.axis * turned)
-        return self._reference, s.axis * rate_limit
+        else:
+            self._reference = s.start * Rotation.from_rotvec(s.axis * turned)
+        return self._reference, s.axis * rate, s.axis * accel
 
     def allocate(self, torque_body: Sequence[float],
                  wheel_speeds_rad_s: Sequence[float]) -> tuple[Vector, float]:

@@ -112,33 +112,60 @@ SPACECRAFT: ParamTable[SpacecraftConfig] = ParamTable(SpacecraftConfig, _check_r
 """spacecraft_node's parameter table."""
 
 
-# ----------------------------------------------------------------- quaternion algebra (hot loop)
-# scipy's Rotation is used where an attitude is built or compared (start, error, output); inside
-# the integrator's stages it costs about 20 µs a call (object construction and checks), which at
-# four stages per step would dominate `rw-ros loop`. These few lines of numpy on 4-vectors are
-# the same algebra (x y z w, v_inertial = R(q) v_body, as scipy and ROS).
-def quat_matrix(q: Vector) -> NDArray[np.float64]:
-    """Rotation matrix R(q) of a unit quaternion x y z w (body to inertial), shape (3, 3)."""
+# ----------------------------------------------------------------- vector algebra (hot loop)
+# scipy's Rotation builds and compares attitudes where it is cheap (start, outputs); inside the
+# integrator it would cost about 20 µs a call (object construction and checks), and numpy about
+# 1 µs per operation on 3-vectors, which at four stages per step would dominate `rw-ros loop`.
+# The integrator therefore works on tuples of floats with the same algebra (x y z w,
+# v_inertial = R(q) v_body, as scipy and ROS).
+V3 = tuple[float, float, float]
+M3 = tuple[float, float, float, float, float, float, float, float, float]  # row-major
+Q4 = tuple[float, float, float, float]
+_ZERO: V3 = (0.0, 0.0, 0.0)
+
+
+def quat_matrix(q: Q4) -> M3:
+    """Rotation matrix R(q), row-major, of a unit quaternion x y z w (body to inertial)."""
     x, y, z, w = q
-    return np.array([
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)]])
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
+            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
+            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
 
 
-def quat_rate(q: Vector, rate_body: Vector) -> Vector:
+def mat_vec(m: M3, v: V3) -> V3:
+    """m v for a row-major 3×3 matrix."""
+    a, b, c = v
+    return (m[0] * a + m[1] * b + m[2] * c, m[3] * a + m[4] * b + m[5] * c,
+            m[6] * a + m[7] * b + m[8] * c)
+
+
+def mat_t_vec(m: M3, v: V3) -> V3:
+    """mᵀ v for a row-major 3×3 matrix."""
+    a, b, c = v
+    return (m[0] * a + m[3] * b + m[6] * c, m[1] * a + m[4] * b + m[7] * c,
+            m[2] * a + m[5] * b + m[8] * c)
+
+
+def quat_rate(q: Q4, rate_body: V3) -> Q4:
     """dq/dt = ½ q ⊗ (ω, 0) for body rates ω (rad/s, body frame), x y z w."""
     x, y, z, w = q
     a, b, c = rate_body
-    return 0.5 * np.array([w * a + y * c - z * b,
-                           w * b + z * a - x * c,
-                           w * c + x * b - y * a,
-                           -x * a - y * b - z * c])
+    return (0.5 * (w * a + y * c - z * b), 0.5 * (w * b + z * a - x * c),
+            0.5 * (w * c + x * b - y * a), -0.5 * (x * a + y * b + z * c))
+
+
+def _add(u: V3, v: V3, s: float = 1.0) -> V3:
+    """u + s v."""
+    return (u[0] + s * v[0], u[1] + s * v[1], u[2] + s * v[2])
+
+
+def _sub(u: V3, v: V3) -> V3:
+    return (u[0] - v[0], u[1] - v[1], u[2] - v[2])
 
 
 @dataclass(frozen=True)
 class BodyState:
-    """The spacecraft at `time_s` (SI; vectors shape (3,), quaternion x y z w)."""
+    """The spacecraft at `time_s` (SI; vectors numpy shape (3,), quaternion x y z w)."""
 
     time_s: float
     attitude_xyzw: Vector  # body in inertial, unit
@@ -146,7 +173,7 @@ class BodyState:
     accel_body_rad_s2: Vector  # mean ω̇ over the step that ended at time_s, body frame
     momentum_inertial: Vector  # total H = R(q) (J ω + h), N·m·s, inertial frame
     wheel_momentum_body: Vector  # h = Σ h_i, N·m·s, body frame
-    wheels_heard: tuple[str, ...]  # wheels whose messages covered the whole step
+    wheels_heard: tuple[str, ...]  # wheels whose messages covered the whole last step
     wheels_timed_out: tuple[str, ...]  # silent longer than wheel_timeout: exert nothing
     rejected_messages: int  # non-finite, unknown wheel, or older than what was applied
 
@@ -161,16 +188,18 @@ class _Segment:
 
     start: float
     end: float
-    h0: Vector
-    h1: Vector
-    wrench: Vector | None
+    h0: V3
+    h1: V3
+    wrench: V3 | None
 
-    def h_at(self, t: float) -> Vector:
+    def h_at(self, t: float) -> V3:
         """Wheel momentum at t within the segment, N·m·s, body frame."""
-        if self.end <= self.start:
+        if t >= self.end or self.end <= self.start:
             return self.h1
-        f = (t - self.start) / (self.end - self.start)
-        return self.h0 + (self.h1 - self.h0) * min(max(f, 0.0), 1.0)
+        f = max(t - self.start, 0.0) / (self.end - self.start)
+        h0, h1 = self.h0, self.h1
+        return (h0[0] + (h1[0] - h0[0]) * f, h0[1] + (h1[1] - h0[1]) * f,
+                h0[2] + (h1[2] - h0[2]) * f)
 
 
 class _Track:
@@ -178,12 +207,12 @@ class _Track:
 
     def __init__(self) -> None:
         self.segments: list[_Segment] = []
-        self.pending: dict[int, list[Vector | None]] = {}  # stamp ns -> [wrench, momentum]
+        self.pending: dict[int, list[V3 | None]] = {}  # stamp ns -> [wrench, momentum]
         self.last_stamp_s = -math.inf  # stamp of the last segment formed
-        self.h_now = np.zeros(3)  # momentum at the integrator's time
+        self.h_now: V3 = _ZERO  # momentum at the integrator's time
         self.heard = False
 
-    def h_at(self, t: float) -> Vector:
+    def h_at(self, t: float) -> V3:
         """Wheel momentum at t (≥ the integrator's time), held beyond the last segment."""
         h = self.h_now
         for seg in self.segments:
@@ -194,15 +223,14 @@ class _Track:
             h = seg.h1
         return h
 
-    def impulse(self, t0: float, t1: float) -> Vector:
+    def impulse(self, t0: float, t1: float) -> V3:
         """∫ wrench torque dt over [t0, t1], N·m·s, body frame (fresh starts exert nothing)."""
-        total = np.zeros(3)
+        total = _ZERO
         for seg in self.segments:
-            if seg.wrench is None or seg.end <= seg.start:
-                continue
-            overlap = min(seg.end, t1) - max(seg.start, t0)
-            if overlap > 0.0:
-                total += seg.wrench * overlap
+            if seg.wrench is not None:
+                overlap = min(seg.end, t1) - max(seg.start, t0)
+                if overlap > 0.0:
+                    total = _add(total, seg.wrench, overlap)
         return total
 
     def covered_until(self) -> float:
@@ -232,8 +260,9 @@ class Spacecraft:
 
     def __init__(self, config: SpacecraftConfig) -> None:
         self._config = config
-        self._j = config.inertia_matrix
-        self._j_inv = np.linalg.inv(self._j)
+        j = config.inertia_matrix
+        self._j: M3 = tuple(j.ravel().tolist())  # type: ignore[assignment]
+        self._j_inv: M3 = tuple(np.linalg.inv(j).ravel().tolist())  # type: ignore[assignment]
         self._index = {ns: i for i, ns in enumerate(config.wheels)}
         self.reset()
 
@@ -254,13 +283,13 @@ class Spacecraft:
         from scipy.spatial.transform import Rotation
 
         c = self._config
-        self._q = np.asarray(Rotation.from_quat(c.initial_attitude).as_quat(), dtype=np.float64)
+        q = Rotation.from_quat(c.initial_attitude).as_quat()
+        self._q: Q4 = tuple(float(v) for v in q)  # type: ignore[assignment]
         self._t = 0.0
         self._tracks = [_Track() for _ in c.wheels]
-        rate = np.array(c.initial_rate, dtype=np.float64)
-        self._h_inertial = quat_matrix(self._q) @ (self._j @ rate)
-        self._accel = np.zeros(3)
-        self._ext = np.zeros(3)
+        self._h_inertial = mat_vec(quat_matrix(self._q), mat_vec(self._j, c.initial_rate))
+        self._accel: V3 = _ZERO
+        self._ext: V3 = _ZERO
         self._rejected = 0
         self._heard: tuple[str, ...] = ()
         self._timed_out: tuple[str, ...] = ()
@@ -304,17 +333,21 @@ class Spacecraft:
                 or stamp_s <= track.last_stamp_s + _EPS_S / 2):
             self._rejected += 1
             return False
-        entry = track.pending.setdefault(round(stamp_s * 1e9), [None, None])
+        key = round(stamp_s * 1e9)
+        entry = track.pending.setdefault(key, [None, None])
         if entry[slot] is not None:
             self._rejected += 1
             return False
         entry[slot] = v
-        if entry[0] is not None and entry[1] is not None:
-            track.pending = {k: e for k, e in track.pending.items() if k > stamp_s * 1e9 + 0.5}
-            self._add_segment(track, stamp_s, entry[0], entry[1])
+        wrench, h = entry
+        if wrench is not None and h is not None:
+            del track.pending[key]
+            if track.pending:  # drop halves older than this pair: they will never pair
+                track.pending = {k: e for k, e in track.pending.items() if k > key}
+            self._add_segment(track, stamp_s, wrench, h)
         return True
 
-    def _add_segment(self, track: _Track, stamp_s: float, wrench: Vector, h: Vector) -> None:
+    def _add_segment(self, track: _Track, stamp_s: float, wrench: V3, h: V3) -> None:
         """Append a wheel's message pair as a segment, or start it fresh."""
         last = track.covered_until()
         fresh = (not track.heard or last < self._t - _EPS_S
@@ -324,7 +357,8 @@ class Spacecraft:
         if not fresh:
             track.segments.append(_Segment(last, stamp_s, track.h_at(last), h, wrench))
         elif stamp_s <= self._t + _EPS_S:  # at or before the integrator's time: join H now
-            self._h_inertial = self._h_inertial + quat_matrix(self._q) @ (h - track.h_now)
+            jump = mat_vec(quat_matrix(self._q), _sub(h, track.h_now))
+            self._h_inertial = _add(self._h_inertial, jump)
             track.h_now = h
             track.segments.clear()
         else:
@@ -345,14 +379,15 @@ class Spacecraft:
             return self._t if now_s is None else now_s
         return min(times)
 
-    def _wheel_h(self, t: float) -> Vector:
-        total = np.zeros(3)
+    def _wheel_h(self, t: float) -> V3:
+        total = _ZERO
         for tr in self._tracks:
-            total += tr.h_at(t)
+            total = _add(total, tr.h_at(t))
         return total
 
-    def _rate_from(self, q: Vector, h_inertial: Vector, h: Vector) -> Vector:
-        return self._j_inv @ (quat_matrix(q).T @ h_inertial - h)
+    def _rate_from(self, q: Q4, h_inertial: V3, h: V3) -> V3:
+        """ω = J⁻¹ (R(q)ᵀ H_N − h), rad/s, body frame."""
+        return mat_vec(self._j_inv, _sub(mat_t_vec(quat_matrix(q), h_inertial), h))
 
     def advance(self, t_end_s: float) -> BodyState:
         """Integrate from `time_s` to `t_end_s` in one RK4 step with what has been received.
@@ -363,19 +398,48 @@ class Spacecraft:
         dt = t_end_s - t0
         if dt <= 0.0:
             return self.state()
-        h0, h_mid, h1 = self._wheel_h(t0), self._wheel_h(t0 + 0.5 * dt), self._wheel_h(t_end_s)
-        torque = self._ext + (h1 - h0) / dt
+        h0 = self._wheel_h(t0)
+        h1 = self._wheel_h(t_end_s)
+        torque = _add(self._ext, _sub(h1, h0), 1.0 / dt)
         for tr in self._tracks:
-            torque = torque + tr.impulse(t0, t_end_s) / dt
-        q, big_h = self._q, self._h_inertial
-        rate0 = self._rate_from(q, big_h, h0)
-        q, big_h = _rk4(self._rate_from, q, big_h, torque, (h0, h_mid, h1), dt)
-        self._q = q / math.sqrt(float(q @ q))
+            torque = _add(torque, tr.impulse(t0, t_end_s), 1.0 / dt)
+        rate0 = self._rate_from(self._q, self._h_inertial, h0)
+        hs = (h0, self._wheel_h(t0 + 0.5 * dt), h1)
+        q, big_h = self._rk4(self._q, self._h_inertial, torque, hs, dt)
+        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        self._q = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
         self._h_inertial = big_h
         self._t = t_end_s
         self._consume(t_end_s)
-        self._accel = (self._rate_from(self._q, big_h, h1) - rate0) / dt
+        rate1 = self._rate_from(self._q, big_h, h1)
+        self._accel = ((rate1[0] - rate0[0]) / dt, (rate1[1] - rate0[1]) / dt,
+                       (rate1[2] - rate0[2]) / dt)
         return self.state()
+
+    def _rk4(self, q: Q4, big_h: V3, torque_body: V3, hs: tuple[V3, V3, V3],
+             dt: float) -> tuple[Q4, V3]:
+        """One classical RK4 step of dq/dt = ½ q ⊗ ω, dH_N/dt = R(q) τ_B; h at t0, mid, end."""
+        j_inv = self._j_inv
+
+        def f(qs: Q4, hn: V3, h: V3) -> tuple[Q4, V3]:
+            r = quat_matrix(qs)
+            rate = mat_vec(j_inv, _sub(mat_t_vec(r, hn), h))
+            return quat_rate(qs, rate), mat_vec(r, torque_body)
+
+        def at(s: float, dq: Q4, dh: V3) -> tuple[Q4, V3]:
+            return ((q[0] + s * dq[0], q[1] + s * dq[1], q[2] + s * dq[2], q[3] + s * dq[3]),
+                    _add(big_h, dh, s))
+
+        k1 = f(q, big_h, hs[0])
+        k2 = f(*at(0.5 * dt, *k1), hs[1])
+        k3 = f(*at(0.5 * dt, *k2), hs[1])
+        k4 = f(*at(dt, *k3), hs[2])
+        s = dt / 6.0
+        dq = tuple(a + 2.0 * b + 2.0 * c + d
+                   for a, b, c, d in zip(k1[0], k2[0], k3[0], k4[0], strict=True))
+        dh = tuple(a + 2.0 * b + 2.0 * c + d
+                   for a, b, c, d in zip(k1[1], k2[1], k3[1], k4[1], strict=True))
+        return at(s, dq, dh)  # type: ignore[arg-type]
 
     def _consume(self, t: float) -> None:
         """Drop what the step used; flag wheels heard over it and wheels timed out."""
@@ -383,7 +447,11 @@ class Spacecraft:
         timeout = self._config.wheel_timeout
         for ns, tr in zip(self._config.wheels, self._tracks, strict=True):
             tr.h_now = tr.h_at(t)
-            tr.segments = [s for s in tr.segments if s.end > t + _EPS_S]
+            if tr.segments and tr.segments[-1].end <= t + _EPS_S:
+                tr.last_stamp_s = tr.segments[-1].end
+                tr.segments.clear()
+            else:
+                tr.segments = [s for s in tr.segments if s.end > t + _EPS_S]
             covered = tr.covered_until()
             if covered >= t - _EPS_S:
                 heard.append(ns)
@@ -393,32 +461,19 @@ class Spacecraft:
 
     def state(self) -> BodyState:
         """The body now: attitude, rates, acceleration of the last step, momenta, wheel flags."""
-        h = sum((tr.h_now for tr in self._tracks), np.zeros(3))
-        return BodyState(self._t, self._q.copy(), self._rate_from(self._q, self._h_inertial, h),
-                         self._accel.copy(), self._h_inertial.copy(), h, self._heard,
-                         self._timed_out, self._rejected)
+        h = self._wheel_h(self._t)
+        return BodyState(self._t, np.array(self._q),
+                         np.array(self._rate_from(self._q, self._h_inertial, h)),
+                         np.array(self._accel), np.array(self._h_inertial), np.array(h),
+                         self._heard, self._timed_out, self._rejected)
 
 
-def _rk4(rate_of, q: Vector, big_h: Vector, torque_body: Vector,
-         hs: tuple[Vector, Vector, Vector], dt: float) -> tuple[Vector, Vector]:
-    """One classical RK4 step of dq/dt = ½ q ⊗ ω, dH_N/dt = R(q) τ_B; h at t0, mid, end."""
-    def f(qs: Vector, hn: Vector, h: Vector) -> tuple[Vector, Vector]:
-        return quat_rate(qs, rate_of(qs, hn, h)), quat_matrix(qs) @ torque_body
-
-    k1q, k1h = f(q, big_h, hs[0])
-    k2q, k2h = f(q + 0.5 * dt * k1q, big_h + 0.5 * dt * k1h, hs[1])
-    k3q, k3h = f(q + 0.5 * dt * k2q, big_h + 0.5 * dt * k2h, hs[1])
-    k4q, k4h = f(q + dt * k3q, big_h + dt * k3h, hs[2])
-    return (q + dt / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q),
-            big_h + dt / 6.0 * (k1h + 2.0 * k2h + 2.0 * k3h + k4h))
-
-
-def _vector3(values: Sequence[float]) -> Vector | None:
-    """A finite 3-vector as a float array, or None."""
+def _vector3(values: Sequence[float]) -> V3 | None:
+    """A finite 3-vector as a tuple of floats, or None."""
     try:
-        v = np.array(values, dtype=np.float64)
+        a, b, c = (float(v) for v in values)
     except (TypeError, ValueError):
         return None
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        return None
-    return v
+    if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+        return (a, b, c)
+    return None

@@ -1,0 +1,260 @@
+"""The closed loop offline, in one process and without ROS (`rw-ros loop`, INTERFACE.md).
+
+One params file describes the spacecraft: a `/rwN/wheel_node` section per wheel (or shared ones),
+`/spacecraft_node` and `/attitude_controller_node`. The loop runs the same core classes as the
+live nodes, with their timing:
+
+- every wheel advances one telemetry cycle (`physics_rate / publish_rate` physics steps) and
+  reports its `wrench` and `momentum` stamped at the cycle's end, `round(k·1e9/publish_rate)` ns;
+- the spacecraft integrates that period from them (MODEL.md §9) and publishes `imu` at its
+  `publish_rate`;
+- the controller ticks at `control_rate` on the latest `imu` sample, with the wheels' latest
+  momentum and speeds; its commands reach the wheels at their next physics step, the first of
+  the next cycle.
+
+Everything is deterministic: the same file gives the same rows, bit for bit.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
+from rw_ros.model.errors import ParameterError
+from rw_ros.model.loader import read_params_file
+from rw_ros.model.parameters import WHEEL, WheelConfig
+from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
+from rw_ros.model.wheel import Output, Wheel
+
+SPACECRAFT_NODE = '/spacecraft_node'
+CONTROLLER_NODE = '/attitude_controller_node'
+
+BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg',
+                'sigma_x', 'sigma_y', 'sigma_z', 'control_torque_x', 'control_torque_y',
+                'control_torque_z', 'momentum_x', 'momentum_y', 'momentum_z')
+WHEEL_COLUMNS = ('speed', 'command', 'motor_torque')
+
+
+class LoopError(ValueError):
+    """A params file whose sections do not make one closed loop (rates, wheel lists)."""
+
+
+@dataclass(frozen=True)
+class LoopSetup:
+    """The validated configs of every node of one closed loop."""
+
+    spacecraft: SpacecraftConfig
+    controller: ControllerConfig
+    wheels: dict[str, WheelConfig]  # namespace -> config, in the spacecraft's order
+
+
+
+def wheel_node_name(namespace: str) -> str:
+    """Fully qualified name of a wheel's node (`/rw1` -> `/rw1/wheel_node`)."""
+    return f'{namespace.rstrip("/")}/wheel_node'
+
+
+def column_name(namespace: str) -> str:
+    """Column prefix of a wheel: its namespace without '/' (`/sc/rw1` -> `scrw1`)."""
+    return namespace.replace('/', '')
+
+
+def load_loop(path: str | Path) -> LoopSetup:
+    """Read and validate every node's section of a closed-loop params file, each by its table."""
+    source = str(path)
+    sc = SPACECRAFT.from_flat(read_params_file(path, SPACECRAFT_NODE), source)
+    ctl = CONTROLLER.from_flat(read_params_file(path, CONTROLLER_NODE), source)
+    if sorted(ctl.wheels) != sorted(sc.wheels):
+        raise ParameterError('wheels', list(ctl.wheels), 'the same wheels as spacecraft_node '
+                             f'({list(sc.wheels)}), for the offline loop', source)
+    wheels = {ns: WHEEL.from_flat(read_params_file(path, wheel_node_name(ns)), source)
+              for ns in sc.wheels}
+    rates = {c.publish_rate for c in wheels.values()}
+    if len(rates) != 1:
+        raise LoopError(f'{source}: the wheels publish at different rates {sorted(rates)} Hz; '
+                        'the offline loop needs one publish_rate for every wheel')
+    wheel_rate = rates.pop()
+    _check_divides(source, 'spacecraft_node publish_rate', sc.publish_rate, 'the wheels\' '
+                   'publish_rate', wheel_rate)
+    _check_divides(source, 'attitude_controller_node control_rate', ctl.control_rate,
+                   'spacecraft_node publish_rate', sc.publish_rate)
+    return LoopSetup(sc, ctl, wheels)
+
+
+def _check_divides(source: str, what: str, rate: float, of: str, of_rate: float) -> None:
+    ratio = of_rate / rate
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise LoopError(f'{source}: {what} = {rate!r} Hz must divide {of} = {of_rate!r} Hz '
+                        '(the offline loop samples on the wheels\' cycles)')
+
+
+def settle_time_s(times_s: NDArray[np.float64], error_deg: NDArray[np.float64],
+                  threshold_deg: float) -> float:
+    """First time after which the error stays below the threshold, s (inf if it never does)."""
+    above = np.nonzero(error_deg >= threshold_deg)[0]
+    if len(above) == 0:
+        return float(times_s[0])
+    if above[-1] == len(times_s) - 1:
+        return math.inf
+    return float(times_s[above[-1] + 1])
+
+
+def error_angle_deg(target_xyzw: list[float], attitude_xyzw: list[float]) -> float:
+    """Principal angle between two attitudes (unit quaternions x y z w), degrees, in [0, 180].
+
+    The same as scipy's `(target.inv() * body).magnitude()`, in plain floats: it runs on every
+    row, where building two Rotation objects would cost more than the spacecraft's step.
+    """
+    x1, y1, z1, w1 = target_xyzw
+    x2, y2, z2, w2 = attitude_xyzw
+    # the relative quaternion target⁻¹ ⊗ body
+    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
+    x = w1 * x2 - x1 * w2 - y1 * z2 + z1 * y2
+    y = w1 * y2 - y1 * w2 - z1 * x2 + x1 * z2
+    z = w1 * z2 - z1 * w2 - x1 * y2 + y1 * x2
+    return math.degrees(2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w)))
+
+
+def _feed_body_acceleration(wheels: list[Wheel], body: BodyState) -> None:
+    """Where the body's angular acceleration reaches the wheels before each cycle.
+
+    Body coupling (`Wheel.set_body_acceleration`, SHARED_API §3, off by default as wheel_node's
+    `body_accel_topic`) is not wired yet: the wheels integrate their speed relative to the body
+    without `I â·ω̇` (MODEL.md §9, the stated approximation). This is the one place to wire it,
+    with `body.accel_body_rad_s2`, the mean ω̇ over the period just integrated.
+    """
+    del wheels, body
+
+
+class ClosedLoop:
+    """N wheels, the spacecraft and the controller, stepped with the live nodes' timing."""
+
+    def __init__(self, setup: LoopSetup) -> None:
+        self.setup = setup
+        self.names = tuple(setup.spacecraft.wheels)
+        self.wheels = [Wheel(setup.wheels[ns], ns) for ns in self.names]
+        self.spacecraft = Spacecraft(setup.spacecraft)
+        self.controller = AttitudeController(setup.controller)
+        # the controller lists its wheels in its own order
+        self._ctl_order = [self.names.index(ns) for ns in setup.controller.wheels]
+        first = setup.wheels[self.names[0]]
+        self._rate_hz = first.publish_rate
+        self._imu_every = round(first.publish_rate / setup.spacecraft.publish_rate)
+        self._control_every = self._imu_every * round(setup.spacecraft.publish_rate
+                                                      / setup.controller.control_rate)
+        self.commands = np.zeros(len(self.names))  # per wheel, spacecraft order
+        self.mode = setup.controller.command_mode
+        self._target: tuple[object, list[float]] = (None, [])
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """CSV columns: the body's, then per wheel speed, command and motor torque."""
+        per_wheel = tuple(f'{column_name(ns)}_{c}' for ns in self.names for c in WHEEL_COLUMNS)
+        return BODY_COLUMNS + per_wheel
+
+    def stamp_s(self, k: int) -> float:
+        """Stamp of wheel cycle k, s: whole nanoseconds, as wheel_node stamps it."""
+        return round(k * 1e9 / self._rate_hz) * 1e-9
+
+    def run(self, duration_s: float, rate_hz: float | None = None) -> Iterator[list[float]]:
+        """Yield one row (values in `columns` order) every 1/rate s from time 0 to duration.
+
+        `rate_hz` (default: spacecraft publish_rate) must divide the wheels' publish rate.
+        """
+        every = self._row_every(rate_hz)
+        cycles = round(duration_s * self._rate_hz)
+        outputs = [w.initial_output() for w in self.wheels]
+        body = self._feed(0, outputs)
+        control = self._control(body, outputs)
+        yield self._row(body, control, outputs)
+        for k in range(1, cycles + 1):
+            _feed_body_acceleration(self.wheels, body)
+            outputs = [w.advance(w.config.steps_per_publish) for w in self.wheels]
+            body = self._feed(k, outputs)
+            if k % self._control_every == 0:
+                control = self._control(body, outputs)
+            if k % every == 0:
+                yield self._row(body, control, outputs)
+
+    def _row_every(self, rate_hz: float | None) -> int:
+        rate = self.setup.spacecraft.publish_rate if rate_hz is None else rate_hz
+        ratio = self._rate_hz / rate if rate > 0.0 else 0.0
+        if not (math.isfinite(ratio) and round(ratio) >= 1
+                and abs(ratio - round(ratio)) <= 1e-9 * ratio):
+            raise LoopError(f'--rate {rate!r} Hz must divide the wheels\' publish_rate '
+                            f'{self._rate_hz!r} Hz')
+        return round(ratio)
+
+    def _feed(self, k: int, outputs: list[Output]) -> BodyState:
+        """Give the spacecraft every wheel's wrench and momentum of cycle k; integrate to it."""
+        t = self.stamp_s(k)
+        sc = self.spacecraft
+        for ns, out in zip(self.names, outputs, strict=True):
+            sc.wheel_wrench(ns, t, out.wrench_torque_body)
+            sc.wheel_momentum(ns, t, out.momentum_body)
+        return sc.advance(t) if k > 0 else sc.state()
+
+    def _control(self, body: BodyState, outputs: list[Output]) -> ControlOutput:
+        """One controller tick on the imu sample `body`; commands go to the wheels."""
+        speeds = [outputs[i].speed_rad_s for i in self._ctl_order]
+        control = self.controller.tick(body.time_s, body.attitude_xyzw, body.rate_body_rad_s,
+                                       body.wheel_momentum_body, speeds)
+        for j, i in enumerate(self._ctl_order):
+            self.commands[i] = control.commands[j]
+            self.wheels[i].set_command(self.mode, float(control.commands[j]))
+        return control
+
+    def _target_xyzw(self) -> list[float]:
+        target = self.controller.target
+        if target is not self._target[0]:
+            self._target = (target, target.as_quat().tolist())
+        return self._target[1]
+
+    def _row(self, body: BodyState, control: ControlOutput, outputs: list[Output]) -> list[float]:
+        q = body.attitude_xyzw.tolist()
+        row = [body.time_s, *q, *body.rate_body_rad_s.tolist(),
+               error_angle_deg(self._target_xyzw(), q), *control.sigma_br.tolist(),
+               *control.control_torque_body.tolist(), *body.momentum_inertial.tolist()]
+        for i, out in enumerate(outputs):
+            row += [out.speed_rad_s, float(self.commands[i]), out.motor_torque_nm]
+        return row
+
+
+def run_loop(path: str | Path, duration_s: float, rate_hz: float | None = None,
+             progress: Callable[[int, int], None] | None = None
+             ) -> tuple[tuple[str, ...], NDArray[np.float64]]:
+    """Run the closed loop of a params file; (columns, rows as an array (n_rows, n_columns)).
+
+    `progress(done_ms, total_ms)` is called on every row with the simulated time.
+    """
+    loop = ClosedLoop(load_loop(path))
+    rows = []
+    total_ms = round(duration_s * 1e3)
+    for row in loop.run(duration_s, rate_hz):
+        rows.append(row)
+        if progress is not None:
+            progress(round(row[0] * 1e3), total_ms)
+    return loop.columns, np.array(rows, dtype=np.float64)
+
+
+def write_csv(columns: tuple[str, ...], rows: NDArray[np.float64],
+              path: str | Path | IO[str]) -> int:
+    """Write the rows under `columns` (floats as repr, exact on reading back); row count."""
+    if isinstance(path, (str, Path)):
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open('w', newline='', encoding='utf-8') as f:
+            return write_csv(columns, rows, f)
+    writer = csv.writer(path, lineterminator='\n')
+    writer.writerow(columns)
+    for row in rows.tolist():
+        writer.writerow([repr(v) for v in row])
+    return len(rows)
