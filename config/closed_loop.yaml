@@ -91,14 +91,14 @@
     gains:
       k: 0.4                      # N·m: natural frequency sqrt(K/4J) = 0.1 rad/s at J = 10
       p: 2.0                      # N·m·s: damping P/sqrt(K J) = 1.0 (critical) at J = 10
-      ki: 0.002                   # 1/s: integral on, slow against the PD poles; assumption
-      integral_limit: 0.5         # s, bound on each component of ∫σ dt; assumption
+      ki: 0.01                    # 1/s: integral on; slowest pole then 0.026 1/s
+      integral_limit: 2.0         # s, bound on each component of ∫σ dt; assumption
     control_rate: 10.0            # Hz
     # x y z w: 90° about (1, 1, 1)/√3, q = (sin 45° · axis, cos 45°)
     target_attitude: [0.408248290463863, 0.408248290463863, 0.408248290463863,
                       0.7071067811865476]
     max_slew_rate: 0.0349065850398866   # rad/s (2 °/s): body momentum J·ω ≈ 0.35 N·m·s
-    max_slew_accel: 0.00174532925199433 # rad/s² (0.1 °/s²): 20 s to full rate, J·a ≈ 0.02 N·m
+    max_slew_accel: 0.00174532925199433  # rad/s² (0.1 °/s²): 20 s to full rate
     command_mode: torque
     null_space:
       speed: 50.0                 # rad/s, keep |speed| near the initial 50 rad/s
