@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from rw_ros.model.errors import ParameterError
+from rw_ros.model.imbalance import cross
 from rw_ros.model.spacecraft import (
     IDENTITY_XYZW,
     check_inertia,
@@ -376,8 +377,8 @@ def feedback_torque(gains: GainParams, inertia: NDArray[np.float64], sigma: Vect
     # convergence.
     alpha = rate_ref_body - gains.ki * z
     return (-gains.k * sigma - gains.p * delta - gains.p * gains.ki * z
-            + inertia @ (accel_ref_body - np.cross(rate_body, rate_ref_body))
-            + np.cross(alpha, inertia @ rate_body + wheel_momentum_body))
+            + inertia @ (accel_ref_body - cross(rate_body, rate_ref_body))
+            + cross(alpha, inertia @ rate_body + wheel_momentum_body))
 
 
 def lyapunov(gains: GainParams, inertia: NDArray[np.float64], sigma: Vector, delta_rate: Vector,
