@@ -11,15 +11,18 @@ import pytest
 import yaml
 
 from rw_ros.model import ParameterError, ParamsFileError, load_config, read_params_file
+from rw_ros.model.attitude import CONTROLLER
 from rw_ros.model.loader import node_matches
 from rw_ros.model.parameters import (
     RUNTIME_PARAMETERS,
     SPECS,
+    WHEEL,
     WheelConfig,
     config_from_flat,
     config_to_flat,
     replace_parameters,
 )
+from rw_ros.model.spacecraft import SPACECRAFT
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = sorted((REPO / 'config').glob('**/*.yaml'))
@@ -177,14 +180,30 @@ def _wheel_nodes(path: Path) -> list[str]:
     return nodes
 
 
+# Each node's own table, by node name (the closed loop's files address all three).
+TABLES = {'wheel_node': WHEEL, 'spacecraft_node': SPACECRAFT,
+          'attitude_controller_node': CONTROLLER}
+
+
+def _nodes(path: Path) -> list[str]:
+    """Every node a shipped file addresses: its wheel nodes, then the loop's other nodes."""
+    doc = yaml.safe_load(path.read_text(encoding='utf-8'))
+    others = [k for k in doc if k.strip('/') in ('spacecraft_node', 'attitude_controller_node')]
+    return _wheel_nodes(path) + others
+
+
 @pytest.mark.parametrize('path', CONFIGS, ids=[p.name for p in CONFIGS])
 def test_every_shipped_config_loads(path: Path) -> None:
-    """Every wheel section of config/**/*.yaml loads and validates (doubles as doubles)."""
-    nodes = _wheel_nodes(path)
+    """Every section of config/**/*.yaml loads and validates with its own node's table
+    (unknown keys refused, doubles as doubles)."""
+    nodes = _nodes(path)
     if path.parent.name == 'presets' or path.name in ('wheel.yaml', 'seed_2015.yaml'):
         assert nodes == ['/wheel_node']
+    if path.name.startswith('closed_loop'):
+        assert {'/spacecraft_node', '/attitude_controller_node'} <= set(nodes)
     for node in nodes:
-        load_config(path, node)
+        table = TABLES[node.rsplit('/', 1)[1]]
+        table.from_flat(read_params_file(path, node), source=str(path))
 
 
 GUESSING_PRESETS = ('bct_rwp015', 'nanoavionics_rw0', 'sinclair_rw0_06', 'ithaco_type_a')
@@ -226,12 +245,14 @@ def test_every_spec_has_unit_and_description() -> None:
 
 
 def test_core_imports_no_ros() -> None:
-    """The physics core loads in a fresh interpreter without any ROS module."""
+    """The physics core and the offline loop load in a fresh interpreter without any ROS
+    module."""
     code = textwrap.dedent("""
         import pkgutil, sys, importlib
         import rw_ros.model as m
         for info in pkgutil.iter_modules(m.__path__):
             importlib.import_module('rw_ros.model.' + info.name)
+        import rw_ros.loop  # the offline closed loop runs on the core alone
         bad = sorted(n for n in sys.modules if n.split('.')[0] in {
             'rclpy', 'rcl_interfaces', 'std_msgs', 'geometry_msgs', 'sensor_msgs',
             'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs', 'builtin_interfaces', 'rosidl_parser',
