@@ -198,8 +198,7 @@ class ClosedLoop:
         t = self.stamp_s(k)
         sc = self.spacecraft
         for ns, out in zip(self.names, outputs, strict=True):
-            sc.wheel_wrench(ns, t, out.wrench_torque_body)
-            sc.wheel_momentum(ns, t, out.momentum_body)
+            sc.wheel_telemetry(ns, t, out.wrench_torque_body, out.momentum_body)
         return sc.advance(t) if k > 0 else sc.state()
 
     def _control(self, body: BodyState, outputs: list[Output]) -> ControlOutput:

@@ -316,6 +316,23 @@ class Spacecraft:
         """Take a wheel's `momentum` h at its stamp (N·m·s, body frame); False if refused."""
         return self._receive(wheel, stamp_s, momentum_body, 1)
 
+    def wheel_telemetry(self, wheel: str, stamp_s: float, torque_body: Sequence[float],
+                        momentum_body: Sequence[float]) -> bool:
+        """Take a wheel's `wrench` torque and `momentum` of one stamp at once (as the offline
+        loop has them); the same as the two calls, False (counted) if either is refused."""
+        index = self._index.get(wheel)
+        wrench, h = _vector3(torque_body), _vector3(momentum_body)
+        track = self._tracks[index] if index is not None else None
+        if (track is None or wrench is None or h is None or not math.isfinite(stamp_s)
+                or stamp_s <= track.last_stamp_s + _EPS_S / 2
+                or round(stamp_s * 1e9) in track.pending):
+            self._rejected += 1
+            return False
+        if track.pending:
+            track.pending.clear()  # older halves: they will never pair
+        self._add_segment(track, stamp_s, wrench, h)
+        return True
+
     def set_external_torque(self, torque_body: Sequence[float]) -> bool:
         """Hold an external torque (N·m, body frame) from now on; False if non-finite."""
         v = _vector3(torque_body)
@@ -385,6 +402,36 @@ class Spacecraft:
             total = _add(total, tr.h_at(t))
         return total
 
+    def _wheel_terms(self, t0: float, t1: float) -> tuple[V3, V3, V3, V3]:
+        """Σ h at t0, mid-step and t1, and the mean torque on H over [t0, t1] (body frame).
+
+        The torque is `τ_ext + Σ (impulse_i + Δh_i) / dt`: the wrench's reaction part cancels
+        the momentum change, what remains is the imbalance (and a restarted wheel's jump).
+        """
+        dt = t1 - t0
+        tm = t0 + 0.5 * dt
+        x0 = y0 = z0 = xm = ym = zm = x1 = y1 = z1 = ix = iy = iz = 0.0
+        for tr in self._tracks:
+            segs = tr.segments
+            if len(segs) == 1 and segs[0].start == t0 and segs[0].end == t1:
+                seg = segs[0]  # the usual case: one wheel period, aligned with the step
+                a, b = seg.h0, seg.h1
+                ha, hm, hb = a, ((a[0] + b[0]) * 0.5, (a[1] + b[1]) * 0.5,
+                                 (a[2] + b[2]) * 0.5), b
+                if seg.wrench is not None:
+                    w = seg.wrench
+                    ix, iy, iz = ix + w[0] * dt, iy + w[1] * dt, iz + w[2] * dt
+            else:
+                ha, hm, hb = tr.h_now, tr.h_at(tm), tr.h_at(t1)
+                ix, iy, iz = _add((ix, iy, iz), tr.impulse(t0, t1))
+            x0, y0, z0 = x0 + ha[0], y0 + ha[1], z0 + ha[2]
+            xm, ym, zm = xm + hm[0], ym + hm[1], zm + hm[2]
+            x1, y1, z1 = x1 + hb[0], y1 + hb[1], z1 + hb[2]
+        e = self._ext
+        torque = (e[0] + (ix + x1 - x0) / dt, e[1] + (iy + y1 - y0) / dt,
+                  e[2] + (iz + z1 - z0) / dt)
+        return (x0, y0, z0), (xm, ym, zm), (x1, y1, z1), torque
+
     def _rate_from(self, q: Q4, h_inertial: V3, h: V3) -> V3:
         """ω = J⁻¹ (R(q)ᵀ H_N − h), rad/s, body frame."""
         return mat_vec(self._j_inv, _sub(mat_t_vec(quat_matrix(q), h_inertial), h))
@@ -398,13 +445,9 @@ class Spacecraft:
         dt = t_end_s - t0
         if dt <= 0.0:
             return self.state()
-        h0 = self._wheel_h(t0)
-        h1 = self._wheel_h(t_end_s)
-        torque = _add(self._ext, _sub(h1, h0), 1.0 / dt)
-        for tr in self._tracks:
-            torque = _add(torque, tr.impulse(t0, t_end_s), 1.0 / dt)
+        h0, h_mid, h1, torque = self._wheel_terms(t0, t_end_s)
         rate0 = self._rate_from(self._q, self._h_inertial, h0)
-        hs = (h0, self._wheel_h(t0 + 0.5 * dt), h1)
+        hs = (h0, h_mid, h1)
         q, big_h = self._rk4(self._q, self._h_inertial, torque, hs, dt)
         norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         self._q = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
@@ -471,7 +514,10 @@ class Spacecraft:
 def _vector3(values: Sequence[float]) -> V3 | None:
     """A finite 3-vector as a tuple of floats, or None."""
     try:
-        a, b, c = (float(v) for v in values)
+        if isinstance(values, np.ndarray):
+            values = values.tolist()
+        a, b, c = values
+        a, b, c = float(a), float(b), float(c)
     except (TypeError, ValueError):
         return None
     if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
