@@ -27,12 +27,17 @@
 - `friction`, `imbalance`: the reference formulas and the rotating radial frame.
 """
 
+from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.errors import ParameterError, ParamsFileError
 from rw_ros.model.loader import load_config, read_params_file
-from rw_ros.model.parameters import WheelConfig, config_from_flat, replace_parameters
+from rw_ros.model.parameters import WHEEL, WheelConfig, config_from_flat, replace_parameters
+from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
+from rw_ros.model.specs import ParamInfo, ParamTable, Spec
 from rw_ros.model.wheel import CommandResult, Output, Wheel
 
 __all__ = [
-    'CommandResult', 'Output', 'ParameterError', 'ParamsFileError', 'Wheel', 'WheelConfig',
+    'CONTROLLER', 'SPACECRAFT', 'WHEEL', 'AttitudeController', 'BodyState', 'CommandResult',
+    'ControlOutput', 'ControllerConfig', 'Output', 'ParamInfo', 'ParamTable', 'ParameterError',
+    'ParamsFileError', 'Spacecraft', 'SpacecraftConfig', 'Spec', 'Wheel', 'WheelConfig',
     'config_from_flat', 'load_config', 'read_params_file', 'replace_parameters',
 ]
