@@ -162,3 +162,18 @@ def test_loop_refuses_mismatched_sections(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match='control_rate'):
         load_loop(path)
     assert dataclasses.replace(setup).controller.control_rate == 10.0
+
+
+def test_commands_take_effect_at_the_next_physics_step() -> None:
+    """A tick's commands drive the wheels from the first step after it: the row at the tick
+    still shows the old motor torque, the next row (one cycle later) the new one."""
+    setup = variant(THREE, wheel={'imbalance.static': 0.0, 'imbalance.dynamic': 0.0})
+    columns, rows = run(setup, 0.3, rate_hz=100.0)
+    for name in ('rw1', 'rw2', 'rw3'):
+        command = rows[:, columns.index(f'{name}_command')]
+        motor = rows[:, columns.index(f'{name}_motor_torque')]
+        assert motor[0] == 0.0 and command[0] != 0.0  # cycle 0: the initial state
+        # torque mode, no driver lag: the motor torque of a cycle is the command in force
+        np.testing.assert_allclose(motor[1:11], command[0], rtol=1e-12)
+        assert command[10] != command[0]  # the tick at 0.1 s
+        np.testing.assert_allclose(motor[11:21], command[10], rtol=1e-12)

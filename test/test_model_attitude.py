@@ -265,3 +265,19 @@ def test_lyapunov_value() -> None:
                  np.array([1.0, 0.0, 0.0]))
     z = np.array([0.4, 0.1, 0.0])
     assert v == pytest.approx(0.5 * 10 * 1e-4 + 0.8 * math.log1p(0.01) + 0.05 * z @ z)
+
+
+def test_runtime_changes_keep_a_target_from_a_message() -> None:
+    """A gain change keeps the target set by a message; structural changes are refused."""
+    ctl = controller()
+    target = Rotation.from_rotvec([0.0, 0.3, 0.0])
+    assert ctl.set_target(target.as_quat().tolist())
+    assert not ctl.set_target([0.0, 0.0, 0.0, 0.0]) and not ctl.set_target([float('nan')] * 4)
+    ctl.update_config(CONTROLLER.replace(ctl.config, {'gains.k': 0.8}))
+    assert (ctl.target.inv() * target).magnitude() < 1e-12 and ctl.config.gains.k == 0.8
+    new = Rotation.from_rotvec([0.1, 0.0, 0.0])
+    ctl.update_config(CONTROLLER.replace(ctl.config, {'target_attitude':
+                                                      new.as_quat().tolist()}))
+    assert (ctl.target.inv() * new).magnitude() < 1e-12
+    with pytest.raises(Exception, match='read-only'):
+        CONTROLLER.replace(ctl.config, {'control_rate': 20.0})

@@ -226,6 +226,7 @@ class AttitudeController:
 
     def __init__(self, config: ControllerConfig) -> None:
         self._apply_config(config)
+        self._target = Rotation.from_quat(config.target_attitude)
         self.reset()
 
     @property
@@ -242,7 +243,6 @@ class AttitudeController:
         self._j = c.inertia_matrix
         self._max_torque = np.array(c.wheel_max_torque)
         self._wheel_inertia = np.array(c.wheel_inertias) if c.wheel_inertias else None
-        self._target = Rotation.from_quat(c.target_attitude)
 
     def update_config(self, config: ControllerConfig) -> None:
         """Take run-time changes (gains, target, slew rate, null space); others are refused."""
@@ -252,6 +252,8 @@ class AttitudeController:
             if getattr(config, name) != getattr(old, name):
                 raise ParameterError(name, getattr(config, name), 'read-only while running')
         self._apply_config(config)
+        if config.target_attitude != old.target_attitude:  # else a target_attitude message
+            self._target = Rotation.from_quat(config.target_attitude)  # stays in force
         if (config.target_attitude != old.target_attitude
                 or config.max_slew_rate != old.max_slew_rate
                 or config.max_slew_accel != old.max_slew_accel):
@@ -285,7 +287,10 @@ class AttitudeController:
              rate_body_rad_s: Sequence[float], wheel_momentum_body: Sequence[float],
              wheel_speeds_rad_s: Sequence[float]) -> ControlOutput:
         """Answer one imu sample: attitude (x y z w), body rates (rad/s, body frame), the
-        wheels' total momentum h (N·m·s, body frame) and their speeds (rad/s, wheel order)."""
+        wheels' total momentum h (N·m·s, body frame) and their speeds (rad/s, wheel order).
+
+        Inputs must be finite, the quaternion non-zero (the node drops other samples).
+        """
         c = self._config
         body = Rotation.from_quat(attitude_xyzw)
         rate = np.asarray(rate_body_rad_s, dtype=np.float64)
