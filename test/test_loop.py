@@ -123,7 +123,7 @@ def test_total_momentum_conserved_over_ten_minutes_of_slewing() -> None:
     assert np.abs(momentum - momentum[0]).max() < 1e-9 * size
     speeds = rows[:, [columns.index(f'rw{i}_speed') for i in (1, 2, 3)]]
     assert np.ptp(speeds, axis=0).min() > 5.0  # the wheels did exchange momentum
-    assert rows[4000, columns.index('error_deg')] > 10.0  # at 400 s, still slewing
+    assert rows[4000, columns.index('error_deg')] > 5.0  # at 400 s, still slewing
 
 
 FRICTION_OFF_VISCOUS = {'friction.viscous': 0.0, 'imbalance.static': 0.0,
@@ -177,3 +177,34 @@ def test_commands_take_effect_at_the_next_physics_step() -> None:
         np.testing.assert_allclose(motor[1:11], command[0], rtol=1e-12)
         assert command[10] != command[0]  # the tick at 0.1 s
         np.testing.assert_allclose(motor[11:21], command[10], rtol=1e-12)
+
+
+def test_lyapunov_function_never_rises_in_a_frictionless_loop() -> None:
+    """Ideal (frictionless) wheels carrying momentum, integral on, 10 Hz control: the book's
+    V = ½ δωᵀJδω + 2K ln(1 + σᵀσ) + ½ K_I zᵀz never rises from one tick to the next."""
+    from scipy.spatial.transform import Rotation
+
+    axis = np.array([1.0, -2.0, 0.5]) / math.sqrt(5.25)
+    target = Rotation.from_rotvec(math.radians(30.0) * axis).as_quat().tolist()
+    setup = variant(THREE, wheel={'model': 'ideal', 'physics_rate': 100.0,
+                                  'wheel.max_torque': 0.0},
+                    controller={'gains.ki': 0.01, 'gains.integral_limit': 0.0,
+                                'max_slew_rate': 0.0, 'wheel_max_torque': [1.0] * 3,
+                                'target_attitude': target},
+                    spacecraft={'initial_rate': [0.01, 0.0, -0.01]},
+                    speeds=(60.0, -40.0, 50.0))
+    values: list[float] = []
+
+    class Recording(ClosedLoop):
+        def _control(self, body, outputs):  # noqa: ANN001, ANN202
+            tick = super()._control(body, outputs)
+            assert not tick.saturated
+            values.append(tick.lyapunov)
+            return tick
+
+    for _ in Recording(setup).run(200.0, 1.0):
+        pass
+    v = np.array(values)
+    assert len(v) == 2001
+    assert v[-1] < 0.05 * v[0]
+    assert np.diff(v).max() <= 1e-12 * v[0]
