@@ -16,6 +16,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rw_ros.model.errors import ParameterError
+from rw_ros.model.floatvec import (
+    M3,
+    Q4,
+    V3,
+    ZERO,
+    add,
+    mat_t_vec,
+    mat_vec,
+    quat_matrix,
+    quat_rate,
+    sub,
+)
 from rw_ros.model.specs import (
     BOOL,
     DOUBLE,
@@ -112,57 +124,6 @@ SPACECRAFT: ParamTable[SpacecraftConfig] = ParamTable(SpacecraftConfig, _check_r
 """spacecraft_node's parameter table."""
 
 
-# ----------------------------------------------------------------- vector algebra (hot loop)
-# scipy's Rotation builds and compares attitudes where it is cheap (start, outputs); inside the
-# integrator it would cost about 20 µs a call (object construction and checks), and numpy about
-# 1 µs per operation on 3-vectors, which at four stages per step would dominate `rw-ros loop`.
-# The integrator therefore works on tuples of floats with the same algebra (x y z w,
-# v_inertial = R(q) v_body, as scipy and ROS).
-V3 = tuple[float, float, float]
-M3 = tuple[float, float, float, float, float, float, float, float, float]  # row-major
-Q4 = tuple[float, float, float, float]
-_ZERO: V3 = (0.0, 0.0, 0.0)
-
-
-def quat_matrix(q: Q4) -> M3:
-    """Rotation matrix R(q), row-major, of a unit quaternion x y z w (body to inertial)."""
-    x, y, z, w = q
-    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
-            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
-            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
-
-
-def mat_vec(m: M3, v: V3) -> V3:
-    """m v for a row-major 3×3 matrix."""
-    a, b, c = v
-    return (m[0] * a + m[1] * b + m[2] * c, m[3] * a + m[4] * b + m[5] * c,
-            m[6] * a + m[7] * b + m[8] * c)
-
-
-def mat_t_vec(m: M3, v: V3) -> V3:
-    """mᵀ v for a row-major 3×3 matrix."""
-    a, b, c = v
-    return (m[0] * a + m[3] * b + m[6] * c, m[1] * a + m[4] * b + m[7] * c,
-            m[2] * a + m[5] * b + m[8] * c)
-
-
-def quat_rate(q: Q4, rate_body: V3) -> Q4:
-    """dq/dt = ½ q ⊗ (ω, 0) for body rates ω (rad/s, body frame), x y z w."""
-    x, y, z, w = q
-    a, b, c = rate_body
-    return (0.5 * (w * a + y * c - z * b), 0.5 * (w * b + z * a - x * c),
-            0.5 * (w * c + x * b - y * a), -0.5 * (x * a + y * b + z * c))
-
-
-def _add(u: V3, v: V3, s: float = 1.0) -> V3:
-    """u + s v."""
-    return (u[0] + s * v[0], u[1] + s * v[1], u[2] + s * v[2])
-
-
-def _sub(u: V3, v: V3) -> V3:
-    return (u[0] - v[0], u[1] - v[1], u[2] - v[2])
-
-
 @dataclass(frozen=True)
 class BodyState:
     """The spacecraft at `time_s` (SI; vectors numpy shape (3,), quaternion x y z w)."""
@@ -209,7 +170,7 @@ class _Track:
         self.segments: list[_Segment] = []
         self.pending: dict[int, list[V3 | None]] = {}  # stamp ns -> [wrench, momentum]
         self.last_stamp_s = -math.inf  # stamp of the last segment formed
-        self.h_now: V3 = _ZERO  # momentum at the integrator's time
+        self.h_now: V3 = ZERO  # momentum at the integrator's time
         self.heard = False
 
     def h_at(self, t: float) -> V3:
@@ -225,12 +186,12 @@ class _Track:
 
     def impulse(self, t0: float, t1: float) -> V3:
         """∫ wrench torque dt over [t0, t1], N·m·s, body frame (fresh starts exert nothing)."""
-        total = _ZERO
+        total = ZERO
         for seg in self.segments:
             if seg.wrench is not None:
                 overlap = min(seg.end, t1) - max(seg.start, t0)
                 if overlap > 0.0:
-                    total = _add(total, seg.wrench, overlap)
+                    total = add(total, seg.wrench, overlap)
         return total
 
     def covered_until(self) -> float:
@@ -288,8 +249,8 @@ class Spacecraft:
         self._t = 0.0
         self._tracks = [_Track() for _ in c.wheels]
         self._h_inertial = mat_vec(quat_matrix(self._q), mat_vec(self._j, c.initial_rate))
-        self._accel: V3 = _ZERO
-        self._ext: V3 = _ZERO
+        self._accel: V3 = ZERO
+        self._ext: V3 = ZERO
         self._rejected = 0
         self._heard: tuple[str, ...] = ()
         self._timed_out: tuple[str, ...] = ()
@@ -374,8 +335,8 @@ class Spacecraft:
         if not fresh:
             track.segments.append(_Segment(last, stamp_s, track.h_at(last), h, wrench))
         elif stamp_s <= self._t + _EPS_S:  # at or before the integrator's time: join H now
-            jump = mat_vec(quat_matrix(self._q), _sub(h, track.h_now))
-            self._h_inertial = _add(self._h_inertial, jump)
+            jump = mat_vec(quat_matrix(self._q), sub(h, track.h_now))
+            self._h_inertial = add(self._h_inertial, jump)
             track.h_now = h
             track.segments.clear()
         else:
@@ -397,9 +358,9 @@ class Spacecraft:
         return min(times)
 
     def _wheel_h(self, t: float) -> V3:
-        total = _ZERO
+        total = ZERO
         for tr in self._tracks:
-            total = _add(total, tr.h_at(t))
+            total = add(total, tr.h_at(t))
         return total
 
     def _wheel_terms(self, t0: float, t1: float) -> tuple[V3, V3, V3, V3]:
@@ -423,7 +384,7 @@ class Spacecraft:
                     ix, iy, iz = ix + w[0] * dt, iy + w[1] * dt, iz + w[2] * dt
             else:
                 ha, hm, hb = tr.h_now, tr.h_at(tm), tr.h_at(t1)
-                ix, iy, iz = _add((ix, iy, iz), tr.impulse(t0, t1))
+                ix, iy, iz = add((ix, iy, iz), tr.impulse(t0, t1))
             x0, y0, z0 = x0 + ha[0], y0 + ha[1], z0 + ha[2]
             xm, ym, zm = xm + hm[0], ym + hm[1], zm + hm[2]
             x1, y1, z1 = x1 + hb[0], y1 + hb[1], z1 + hb[2]
@@ -434,7 +395,7 @@ class Spacecraft:
 
     def _rate_from(self, q: Q4, h_inertial: V3, h: V3) -> V3:
         """ω = J⁻¹ (R(q)ᵀ H_N − h), rad/s, body frame."""
-        return mat_vec(self._j_inv, _sub(mat_t_vec(quat_matrix(q), h_inertial), h))
+        return mat_vec(self._j_inv, sub(mat_t_vec(quat_matrix(q), h_inertial), h))
 
     def advance(self, t_end_s: float) -> BodyState:
         """Integrate from `time_s` to `t_end_s` in one RK4 step with what has been received.
@@ -466,12 +427,12 @@ class Spacecraft:
 
         def f(qs: Q4, hn: V3, h: V3) -> tuple[Q4, V3]:
             r = quat_matrix(qs)
-            rate = mat_vec(j_inv, _sub(mat_t_vec(r, hn), h))
+            rate = mat_vec(j_inv, sub(mat_t_vec(r, hn), h))
             return quat_rate(qs, rate), mat_vec(r, torque_body)
 
         def at(s: float, dq: Q4, dh: V3) -> tuple[Q4, V3]:
             return ((q[0] + s * dq[0], q[1] + s * dq[1], q[2] + s * dq[2], q[3] + s * dq[3]),
-                    _add(big_h, dh, s))
+                    add(big_h, dh, s))
 
         k1 = f(q, big_h, hs[0])
         k2 = f(*at(0.5 * dt, *k1), hs[1])
