@@ -171,3 +171,34 @@ def test_external_torque_is_held_and_integrated() -> None:
     np.testing.assert_allclose(state.rate_body_rad_s, [0.0, 0.0, 0.04 * 5.0 / 8.0], atol=1e-15)
     np.testing.assert_allclose(state.accel_body_rad_s2, [0.0, 0.0, 0.005], atol=1e-12)
     np.testing.assert_allclose(state.momentum_inertial, [0.0, 0.0, 0.2], atol=1e-14)
+
+
+def test_wheels_on_offset_grids_conserve_momentum() -> None:
+    """Live wheels start at different instants, so their stamps interleave: stepping to
+    `ready_time_s()` after every message still applies each message once, and the total
+    momentum stays zero to rounding."""
+    axes = [(1.0, 0.0, 0.0), (0.0, 0.6, 0.8)]
+    wheels = [Wheel(config_from_flat({'model': 'near_ideal', 'wheel.axis': a,
+                                      'friction.coulomb': 0.002}), f'/rw{i + 1}')
+              for i, a in enumerate(axes)]
+    for w, torque in zip(wheels, (0.03, -0.05), strict=True):
+        w.set_command('torque', torque)
+    sc = body(J_TILTED, ('/rw1', '/rw2'))
+    offsets = (0.0, 0.0037)  # s: the second node started 3.7 ms later
+    steps = 0
+    for k in range(0, 300):
+        for ns, w, off in zip(('/rw1', '/rw2'), wheels, offsets, strict=True):
+            out = w.advance(10) if k else w.initial_output()
+            sc.wheel_wrench(ns, off + k / 100, out.wrench_torque_body)
+            sc.wheel_momentum(ns, off + k / 100, out.momentum_body)
+            ready = sc.ready_time_s()
+            if ready > sc.time_s:
+                sc.advance(ready)
+                steps += 1
+    state = sc.state()
+    assert steps > 500  # two steps per period: the grids interleave
+    np.testing.assert_allclose(state.momentum_inertial, 0.0, atol=1e-14)
+    h = state.wheel_momentum_body
+    assert np.linalg.norm(h) > 0.1
+    np.testing.assert_allclose(np.reshape(J_TILTED, (3, 3)) @ state.rate_body_rad_s + h, 0.0,
+                               atol=1e-14)
