@@ -24,6 +24,7 @@
   MODEL.md §9 fed with each wheel's `wrench` and `momentum` (`advance(t)` returns a `BodyState`).
 - `attitude`: `ControllerConfig`, `CONTROLLER`, `AttitudeController(config)`, the MRP law,
   allocation and slew guidance of MODEL.md §10 (`tick(...)` returns a `ControlOutput`).
+- `floatvec`: the spacecraft integrator's vector and quaternion algebra on float tuples.
 - `friction`, `imbalance`: the reference formulas and the rotating radial frame.
 """
 
