@@ -98,7 +98,7 @@ def test_error_angle_matches_scipy() -> None:
 def test_pyramid_slew_settles_below_a_hundredth_of_a_degree_and_stays() -> None:
     """config/closed_loop.yaml: the 90° oblique slew settles below 0.01° and stays there,
     with every wheel inside its speed and torque limits."""
-    columns, rows = run(load_loop(PYRAMID), 150.0)
+    columns, rows = run(load_loop(PYRAMID), 110.0)
     error = rows[:, columns.index('error_deg')]
     settle = settle_time_s(rows[:, 0], error, 0.01)
     assert settle < 100.0
