@@ -158,6 +158,10 @@ def _loop(args: argparse.Namespace) -> int:
             bar.close()
         if out is not None:
             write_csv(columns, rows, sys.stdout if out == '-' else out)
+        if args.plot is not None:
+            from rw_ros.plot_loop import plot_loop
+            png = plot_loop(columns, rows, args.plot,
+                            title=f'rw_ros closed loop: {Path(args.params_file).name}')
     except (ParameterError, ParamsFileError, LoopError) as exc:
         return _error('loop', exc)
     except OSError as exc:
@@ -171,6 +175,8 @@ def _loop(args: argparse.Namespace) -> int:
     report = sys.stderr if out == '-' else sys.stdout
     if out not in (None, '-'):
         print(f'wrote {out} ({len(rows)} rows)', file=report)
+    if args.plot is not None:
+        print(f'wrote {png}', file=report)
     print(f'closed loop, {args.duration:g} s simulated in {wall:.2f} s '
           f'({args.duration / wall:.0f}× real time)', file=report)
     print(f'  final error {error[-1]:.3g}° ; settled below {LOOP_SETTLE_DEG:g}° '
@@ -315,6 +321,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help='simulated time, s')
     loop.add_argument('--out', metavar='FILE.csv',
                       help="output CSV ('-' for stdout); a bag directory is not there yet")
+    loop.add_argument('--plot', metavar='FILE.png',
+                      help='also draw attitude error (log axis), body rates, wheel speeds and '
+                      'wheel torques')
     loop.add_argument('--rate', type=_finite_float, metavar='HZ',
                       help="row rate, must divide the wheels' publish_rate (default: "
                       'spacecraft_node publish_rate)')

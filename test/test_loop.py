@@ -208,3 +208,20 @@ def test_lyapunov_function_never_rises_in_a_frictionless_loop() -> None:
     assert len(v) == 2001
     assert v[-1] < 0.05 * v[0]
     assert np.diff(v).max() <= 1e-12 * v[0]
+
+
+def test_plot_of_a_loop_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """`--plot` draws error on a log axis, body rates, wheel speeds and torques into a PNG."""
+    from rw_ros.plot_loop import PANEL_LABELS, loop_figure
+
+    columns, rows = run(load_loop(THREE), 2.0)
+    fig = loop_figure(columns, rows)
+    axes = fig.get_axes()
+    assert [a.get_ylabel() for a in axes] == list(PANEL_LABELS)
+    assert axes[0].get_yscale() == 'log'
+    assert len(axes[2].get_lines()) == 3 and len(axes[3].get_lines()) == 3
+    png = tmp_path / 'loop.png'
+    assert main(['loop', '--params-file', str(THREE), '--duration', '1', '--plot',
+                 str(png)]) == 0
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert f'wrote {png}' in capsys.readouterr().out
