@@ -165,11 +165,6 @@ def mrp_angle_deg(sigma: Vector) -> float:
     return math.degrees(4.0 * math.atan(math.sqrt(float(sigma @ sigma))))
 
 
-def cross_matrix(x: Vector) -> NDArray[np.float64]:
-    """x^×, the matrix with x^× y = x × y, shape (3, 3)."""
-    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
-
-
 @dataclass(frozen=True)
 class ControlOutput:
     """One control tick: commands, the torque requested, the error; SI, body frame."""
