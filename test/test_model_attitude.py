@@ -197,7 +197,8 @@ def test_a_270_degree_error_is_corrected_the_short_way() -> None:
         run = fly(ctl, J_DIAG, Rotation.identity(), 200.0, rate_hz=10.0)
         assert run[0][2].error_deg == pytest.approx(90.0)
         assert np.linalg.norm(run[0][2].sigma_br) <= 1.0
-        assert mrp_angle_deg(run[0][2].sigma_br) == pytest.approx(90.0)
+        # σ_BR is from the reference: the target for a step, the start attitude for a slew
+        assert mrp_angle_deg(run[0][2].sigma_br) == pytest.approx(0.0 if flat else 90.0)
         turned_deg = np.degrees(np.cumsum([r[2] for _, r, _ in run]) * 0.1)  # about z
         assert turned_deg.min() == pytest.approx(-90.0, abs=10.0)  # −90°, the short way
         assert turned_deg.max() < 1.0  # never the long way round (+270°)
