@@ -15,7 +15,7 @@ from rw_ros.resources import config_path, share_location
 
 if TYPE_CHECKING:  # imported when used, so that `rw-ros --help` starts fast
     from rw_ros.model.parameters import WheelConfig
-    from rw_ros.simulate import Profile
+    from rw_ros.simulate import Command, Profile
 
 ABOUT = (
     'rw_ros simulates a satellite reaction wheel for ROS 2: the ideal, near-ideal and proposed '
@@ -89,39 +89,103 @@ def _run_simulation(config: WheelConfig, profile: Profile | None, duration_s: fl
         bar.close()
 
 
+def _simulate_inputs(args: argparse.Namespace, config: WheelConfig,
+                     node_fqn: str) -> tuple[list[Command], float, bool]:
+    """The run's timed inputs, its duration (s) and whether refusals end it (not for replays)."""
+    from rw_ros.simulate import Profile, read_profile, replay_inputs
+
+    if args.replay is not None:
+        commands, recorded_s = replay_inputs(args.replay, node_fqn)
+        return commands, args.duration if args.duration is not None else recorded_s, False
+    implied = next((m for m in ('torque', 'current', 'speed') if getattr(args, m) is not None),
+                   None)
+    if args.profile is not None:
+        profile = read_profile(args.profile, args.mode or 'torque')
+    elif implied is not None:
+        profile = Profile.constant(implied, getattr(args, implied))
+    else:
+        profile = None  # --idle
+    if profile is not None and profile.mode == 'speed':
+        from rw_ros.model.speed_loop import speed_loop_warning
+        warning = speed_loop_warning(config)
+        if warning is not None:
+            print(f'rw-ros simulate: warning: {warning}', file=sys.stderr)
+    return profile.commands() if profile is not None else [], args.duration, True
+
+
+def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -> str:
+    """Run the simulation into the CSV or bag of ``--out``; return what was written."""
+    from rw_ros.simulate import (
+        ProgressBar,
+        is_csv_target,
+        output_row,
+        simulate_outputs,
+        write_bag,
+        write_csv,
+    )
+
+    commands, duration_s, strict = _simulate_inputs(args, config, node_fqn)
+    if args.bus_voltage is not None:
+        commands = [c for c in commands if c.kind != 'bus_voltage']
+    outputs = simulate_outputs(config, commands, duration_s, args.rate, args.bus_voltage,
+                               node_fqn, progress=(bar := ProgressBar()), strict=strict)
+    try:
+        if not is_csv_target(args.out):
+            cycles = write_bag(outputs, args.out, config, node_fqn, commands, args.rate)
+            return f'{args.out} (bag, {cycles} cycles)'
+        rows = (output_row(t, out) for t, out in outputs)
+        if args.out == '-':
+            write_csv(rows, sys.stdout)
+            return ''
+        return f'{args.out} ({_write_csv_whole(rows, Path(args.out))} rows)'
+    finally:
+        bar.close()
+
+
+def _write_csv_whole(rows: object, path: Path) -> int:
+    """Write the CSV beside its place and move it there: no half-written file on an error."""
+    from rw_ros.simulate import write_csv
+
+    tmp = path.with_name(f'.{path.name}.partial')
+    try:
+        count = write_csv(rows, tmp)  # type: ignore[arg-type]
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return count
+
+
 def _simulate(args: argparse.Namespace) -> int:
+    from rw_ros.bags import BagError
     from rw_ros.model.errors import ParameterError, ParamsFileError
     from rw_ros.model.loader import load_config
-    from rw_ros.simulate import Profile, SimulationError, read_profile
+    from rw_ros.simulate import SimulationError, is_csv_target
 
     implied = next((m for m in ('torque', 'current', 'speed') if getattr(args, m) is not None),
                    None)
     if implied is not None and args.mode is not None and args.mode != implied:
         return _error('simulate', f'--{implied} sets mode {implied}, but --mode is {args.mode}')
+    if args.duration is None and args.replay is None:
+        return _error('simulate', '--duration S is needed (only --replay takes the bag\'s)')
     if args.plot is not None and args.out == '-':
-        return _error('simulate', '--plot needs --out FILE.csv, not standard output')
+        return _error('simulate', '--plot needs --out FILE.csv or DIR, not standard output')
+    if not is_csv_target(args.out) and Path(args.out).exists():
+        return _error('simulate', f'{args.out!r} exists already; a bag is written into a new '
+                      'directory (or give FILE.csv)')
     node_fqn = args.node if args.node.startswith('/') else '/' + args.node
     try:
         config = load_config(args.params_file, node_fqn)
-        if args.profile is not None:
-            profile = read_profile(args.profile, args.mode or 'torque')
-        elif implied is not None:
-            profile = Profile.constant(implied, getattr(args, implied))
-        else:
-            profile = None  # --idle
-        if profile is not None and profile.mode == 'speed':
-            from rw_ros.model.speed_loop import speed_loop_warning
-            warning = speed_loop_warning(config)
-            if warning is not None:
-                print(f'rw-ros simulate: warning: {warning}', file=sys.stderr)
-        rows = _run_simulation(config, profile, args.duration, args.rate, args.bus_voltage,
-                               node_fqn, args.out)
-        if args.out != '-':
-            print(f'wrote {args.out} ({rows} rows)')
+        written = _simulate_to(args, config, node_fqn)
+        if written:
+            print(f'wrote {written}')
         if args.plot is not None:
-            from rw_ros.plot import plot_csv
-            print(f'wrote {plot_csv(args.out, args.plot)}')
-    except (ParameterError, ParamsFileError, SimulationError) as exc:
+            from rw_ros.plot import plot_input
+            for png in plot_input(args.out, args.plot):
+                print(f'wrote {png}')
+    except BrokenPipeError:  # `rw-ros simulate --out - | head`: the reader has had enough
+        _quiet_stdout()
+        return 0
+    except (ParameterError, ParamsFileError, SimulationError, BagError) as exc:
         return _error('simulate', exc)
     except OSError as exc:
         return _error('simulate', f'cannot write {exc.filename!r}: {exc.strerror}')
@@ -131,21 +195,34 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _plot(args: argparse.Namespace) -> int:
-    from rw_ros.plot import PlotError, plot_csv
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so that Python's exit flush does not report a broken pipe."""
+    import os
 
-    source = Path(args.input)
-    if source.is_dir() or source.suffix in ('.mcap', '.db3'):
-        return _error('plot', f'{str(source)!r} looks like a bag; reading bags is not supported '
-                      'yet: pass a CSV written by rw-ros simulate')
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from rw_ros.plot import PlotError, plot_input
+
     try:
-        png = plot_csv(source, args.out, title=args.title)
+        pngs = plot_input(args.input, args.out, title=args.title, wheel=args.wheel,
+                          spectrum=args.spectrum)
     except PlotError as exc:
         return _error('plot', exc)
     except OSError as exc:
         return _error('plot', f'cannot write {exc.filename!r}: {exc.strerror}')
-    print(f'wrote {png}')
+    for png in pngs:
+        print(f'wrote {png}')
     return 0
+
+
+def _record(args: argparse.Namespace) -> int:
+    from rw_ros.record import main as record_main
+
+    return record_main(args)
 
 
 def _demo_simulation(out_dir: Path) -> int:
@@ -228,8 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument('--node', default='/wheel_node', metavar='/NS/NAME',
                           help='node whose sections apply, matched as ROS does '
                           '(default: /wheel_node)')
-    simulate.add_argument('--duration', required=True, type=_finite_float, metavar='S',
-                          help='simulated time, s')
+    simulate.add_argument('--duration', type=_finite_float, metavar='S',
+                          help='simulated time, s (with --replay: default the recorded length)')
     simulate.add_argument('--mode', choices=('torque', 'current', 'speed'),
                           help='mode the profile drives (default torque); implied by --torque, '
                           '--current, --speed')
@@ -245,25 +322,57 @@ def build_parser() -> argparse.ArgumentParser:
                          'until the next; idle before the first time')
     command.add_argument('--idle', action='store_true',
                          help='no command: the wheel coasts from wheel.initial_speed')
+    command.add_argument('--replay', metavar='BAG',
+                         help="rerun a recorded session: the commands of --node's wheel in BAG "
+                         'at their receive times (deterministic)')
     simulate.add_argument('--bus-voltage', type=_finite_float, metavar='V',
                           help='bus voltage (default: motor.bus_voltage)')
     simulate.add_argument('--rate', type=_finite_float, metavar='HZ',
                           help='output rate, must divide physics_rate (default: publish_rate)')
-    simulate.add_argument('--out', required=True, metavar='FILE.csv',
-                          help="output CSV ('-' for stdout)")
+    simulate.add_argument('--out', required=True, metavar='FILE.csv|DIR',
+                          help="output CSV ('-' for stdout), or a new directory: a rosbag2 "
+                          '(MCAP) bag of the topics and stamps wheel_node would publish')
     simulate.add_argument('--plot', metavar='FILE.png',
                           help='also draw the Fig. 4 plot of the run')
     simulate.set_defaults(handler=_simulate)
 
     plot = commands.add_parser(
-        'plot', help='plot a CSV of wheel telemetry (the seed paper\'s Fig. 4 layout)',
+        'plot', help='plot a CSV or a bag of wheel telemetry (the seed paper\'s Fig. 4 layout)',
         description='Draw wheel speed, angular momentum, reaction torque and the imbalance '
-        'force and torque against time. Reading bags is not supported yet.',
+        'force and torque against time, from a CSV of rw-ros simulate or a bag (rw-ros record, '
+        'ros2 bag record, rw-ros simulate --out DIR): a figure per wheel, and the closed loop '
+        '(attitude error, rates, wheel speeds and torques) when the bag holds imu.',
     )
-    plot.add_argument('input', metavar='BAG_OR_CSV', help='CSV written by rw-ros simulate')
-    plot.add_argument('--out', required=True, metavar='FILE.png', help='output PNG')
+    plot.add_argument('input', metavar='BAG_OR_CSV',
+                      help='CSV written by rw-ros simulate, or a rosbag2 directory')
+    plot.add_argument('--out', required=True, metavar='FILE.png',
+                      help='output PNG (several wheels: FILE_<wheel>.png; FILE_loop.png)')
     plot.add_argument('--title', help='figure title (default: the input file name)')
+    plot.add_argument('--wheel', metavar='/NS', help='only this wheel of a bag (e.g. /rw2)')
+    plot.add_argument('--spectrum', action='store_true',
+                      help='also Welch amplitude spectra of imbalance and wrench, and a '
+                      'waterfall for a speed sweep (FILE[_<wheel>]_spectrum.png)')
     plot.set_defaults(handler=_plot)
+
+    record = commands.add_parser(
+        'record', help='record ROS topics into a rosbag2 (MCAP) without the ros2 command',
+        description='Record the given topics, or every topic of the wheel, spacecraft and '
+        'controller nodes it discovers (commands included), as serialized messages into a new '
+        'rosbag2 directory with MCAP storage that ros2 bag info/play accept. SIGINT or SIGTERM '
+        'closes the bag; one cut off by SIGKILL loses at most the last second (--repair).',
+    )
+    record.add_argument('topics', nargs='*', metavar='TOPIC',
+                        help='topics to record (default: those of the rw_ros nodes)')
+    record.add_argument('--out', metavar='DIR', help='the bag directory to create')
+    record.add_argument('--duration', type=_finite_float, metavar='S',
+                        help='stop after S seconds of recording (wall clock)')
+    record.add_argument('--use-sim-time', action='store_true',
+                        help='receive times from /clock (as ros2 bag record --use-sim-time)')
+    record.add_argument('--all', action='store_true',
+                        help='every topic discovered, not only those of the rw_ros nodes')
+    record.add_argument('--repair', metavar='DIR',
+                        help='rewrite a bag cut off by SIGKILL from its complete chunks')
+    record.set_defaults(handler=_record)
 
     demo = commands.add_parser(
         'demo', help='show what rw_ros is, and simulate and plot the seed test case',

@@ -1,8 +1,10 @@
-"""The seed paper's Fig. 4 from a ``rw-ros simulate`` CSV: speed, momentum, torques, imbalance.
+"""Plots of a wheel run from a CSV or a bag: Fig. 4 of the seed paper, the closed loop, spectra.
 
-Uses matplotlib's object API (``matplotlib.figure.Figure`` with the Agg canvas): no pyplot, no
-global state, no display needed. `figure_from_columns` returns the Figure, so tests can inspect
-its axes before anything is saved.
+A CSV of ``rw-ros simulate`` and a bag (``rw-ros record``, ``ros2 bag record``, ``rw-ros
+simulate --out DIR``) give the same columns (`rw_ros.bags.wheel_columns`), so they draw the same
+figures. Uses matplotlib's object API (``matplotlib.figure.Figure`` with the Agg canvas): no
+pyplot, no global state, no display needed. `figure_from_columns` returns the Figure, so tests
+can inspect its axes before anything is saved.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from rw_ros.bags import Bag, BagError, is_bag, iter_topic, open_bag, stamp_ns, wheel_columns
 from rw_ros.simulate import REQUIRED_COLUMNS
+from rw_ros.spectrum import amplitude_spectrum, is_sweep, waterfall
 
 RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 
@@ -145,3 +149,192 @@ def plot_csv(csv_path: str | Path, png_path: str | Path, title: str | None = Non
     columns = read_csv_columns(csv_path)
     fig = figure_from_columns(columns, Path(csv_path).name if title is None else title)
     return save_figure(fig, png_path)
+
+
+def wheel_label(namespace: str) -> str:
+    """File-name part of a wheel namespace ('/rw1' -> 'rw1', '' or '/' -> 'wheel')."""
+    return namespace.strip('/').replace('/', '_') or 'wheel'
+
+
+def _sibling(png: Path, part: str) -> Path:
+    return png.with_name(f'{png.stem}_{part}{png.suffix or ".png"}')
+
+
+def plot_input(source: str | Path, png_path: str | Path, title: str | None = None,
+               wheel: str | None = None, spectrum: bool = False) -> list[Path]:
+    """Draw every figure of a CSV or bag; return the PNGs written (all figures built first).
+
+    A bag gives a Fig. 4 per wheel (``png_path`` itself for one wheel, else ``<stem>_<wheel>``),
+    the closed loop when it holds ``imu`` (``<stem>_loop``), and with ``spectrum`` a spectrum
+    figure per wheel (``<stem>[_<wheel>]_spectrum``). Raises PlotError with one line.
+    """
+    source, png = Path(source), Path(png_path)
+    name = source.name if title is None else title
+    figures: list[tuple[Figure, Path]] = []
+    if is_bag(source):
+        try:
+            bag = open_bag(source)
+        except BagError as exc:
+            raise PlotError(str(exc)) from None
+        wheels = bag.wheels()
+        if not wheels:
+            raise PlotError(f'{str(source)!r}: no wheel topics in the bag (expected '
+                            '<ns>/joint_states and <ns>/momentum or <ns>/status)')
+        if wheel is not None:
+            wanted = '' if wheel.rstrip('/') == '' else '/' + wheel.strip('/')
+            if wanted not in wheels:
+                raise PlotError(f'{str(source)!r}: no wheel {wheel!r} in the bag (wheels: '
+                                f'{", ".join(w or "/" for w in wheels)})')
+            wheels = [wanted]
+        for ns in wheels:
+            try:
+                columns = wheel_columns(bag, ns)
+            except BagError as exc:
+                raise PlotError(str(exc)) from None
+            label = wheel_label(ns)
+            out = png if len(wheels) == 1 else _sibling(png, label)
+            figures.append((figure_from_columns(columns, f'{name}: {ns or "/"}'), out))
+            if spectrum:
+                figures.append((spectrum_figure(columns, f'{name}: {ns or "/"}'),
+                                _sibling(out, 'spectrum')))
+        if bag.has_closed_loop() and wheel is None:
+            figures.append((loop_figure(bag, f'{name}: closed loop'), _sibling(png, 'loop')))
+    else:
+        columns = read_csv_columns(source)
+        figures.append((figure_from_columns(columns, name), png))
+        if spectrum:
+            figures.append((spectrum_figure(columns, name), _sibling(png, 'spectrum')))
+    return [save_figure(fig, path) for fig, path in figures]
+
+
+# ---------------------------------------------------------------------------------- spectra
+SPECTRUM_SIGNALS = (
+    ('imbalance_force', 'Static-imbalance force (instantaneous)', 'N'),
+    ('imbalance_torque', 'Dynamic-imbalance torque incl. r × F (instantaneous)', 'N·m'),
+    ('wrench_force', 'Wrench force on the spacecraft (period average)', 'N'),
+    ('wrench_torque', 'Wrench torque on the spacecraft (period average)', 'N·m'),
+)
+"""(column prefix, title, unit) of the spectrum panels, top to bottom."""
+
+
+def sample_rate_hz(columns: Columns) -> float:
+    """Sample rate of the rows from the median time step, Hz."""
+    dt = np.diff(columns['time'])
+    if dt.size == 0 or not np.median(dt) > 0.0:
+        raise PlotError('a spectrum needs at least two rows at increasing times')
+    return float(1.0 / np.median(dt))
+
+
+def spectrum_figure(columns: Columns, title: str = '') -> Figure:
+    """Welch amplitude spectra of imbalance and wrench (x, y, z); a waterfall for a sweep."""
+    fs = sample_rate_hz(columns)
+    speed = columns['speed']
+    if len(speed) < 16:
+        raise PlotError(f'{len(speed)} rows: a spectrum needs at least 16')
+    sweep = is_sweep(speed)
+    present = [s for s in SPECTRUM_SIGNALS if f'{s[0]}_x' in columns]
+    fig = Figure(figsize=(9.0, 3.0 * (len(present) + sweep) + 1.0), dpi=100,
+                 layout='constrained')
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(len(present) + sweep, 1))
+    f_rot = float(np.mean(np.abs(speed))) / (2.0 * math.pi)
+    described = ''
+    for ax, (prefix, what, unit) in zip(axes, present, strict=False):
+        data = np.vstack([columns[f'{prefix}_{a}'] for a in 'xyz'])
+        spec = amplitude_spectrum(data, fs)
+        described = spec.describe()
+        for i, a in enumerate('xyz'):
+            if np.any(spec.amplitude[i] > 0.0):
+                ax.semilogy(spec.freq_hz, spec.amplitude[i], color=f'C{3 + i}', linewidth=0.8,
+                            label=a)
+        if not sweep and f_rot > 0.0:
+            ax.axvline(f_rot, color='k', linestyle=':', linewidth=0.8,
+                       label=f'rotation {f_rot:.3g} Hz')
+        ax.set_title(what)
+        ax.set_ylabel(f'amplitude [{unit}]')
+        ax.set_xlabel('frequency [Hz]')
+        ax.grid(True, which='both', alpha=0.3)
+        if ax.lines:
+            ax.legend(loc='upper right', fontsize='small', ncols=4)
+    if sweep:
+        _waterfall_panel(axes[-1], columns, fs)
+    fig.suptitle(f'{title}\n{described}' if title else described, fontsize='medium')
+    return fig
+
+
+def _waterfall_panel(ax: object, columns: Columns, fs: float) -> None:
+    """Waterfall of the wrench torque (x, y, z root-sum-squared) against wheel speed."""
+    data = np.vstack([columns[f'wrench_torque_{a}'] for a in 'xyz'])
+    wf = waterfall(data, columns['speed'], fs)
+    rpm = np.abs(wf.speed_rad_s) / RAD_S_PER_RPM
+    order = np.argsort(rpm)
+    level = 20.0 * np.log10(np.maximum(wf.amplitude[order], 1e-30))
+    top = float(np.max(level))
+    mesh = ax.pcolormesh(wf.freq_hz, rpm[order], level, shading='nearest', cmap='viridis',
+                         vmin=top - 120.0, vmax=top)
+    ax.figure.colorbar(mesh, ax=ax, label='amplitude [dB re 1 N·m]')
+    ax.set_title(f'Waterfall, wrench torque: {wf.describe()}', fontsize='medium')
+    ax.set_xlabel('frequency [Hz]')
+    ax.set_ylabel('wheel speed [rpm]')
+
+
+# ---------------------------------------------------------------------------------- closed loop
+LOOP_LABELS = ('attitude error [deg]', 'body rate [rad/s]', 'wheel speed [rad/s]',
+               'wheel motor torque [N·m]', 'control torque [N·m]')
+"""The y labels of the closed-loop panels, top to bottom."""
+
+
+def _series(msgs: list[tuple[int, object]], t0_ns: int, value: object) -> tuple[np.ndarray,
+                                                                               np.ndarray]:
+    t = np.array([(stamp_ns(m) - t0_ns) * 1e-9 for _, m in msgs])
+    return t, np.array([value(m) for _, m in msgs], dtype=np.float64)
+
+
+def loop_figure(bag: Bag, title: str = '') -> Figure:
+    """Attitude error, body rates, wheel speeds and torques, control torque against time."""
+    imu = next(iter_topic(bag, 'imu'))[1]
+    if not imu:
+        raise PlotError(f'{str(bag.path)!r}: no messages on imu')
+    t0 = stamp_ns(imu[0][1])
+    fig = Figure(figsize=(8.0, 11.0), dpi=100, layout='constrained')
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(5, 1, sharex=True)
+    ax_e, ax_r, ax_w, ax_t, ax_c = axes
+    for _, msgs in iter_topic(bag, 'attitude_error'):
+        t, sigma = _series(msgs, t0, lambda m: math.sqrt(m.vector.x ** 2 + m.vector.y ** 2
+                                                         + m.vector.z ** 2))
+        ax_e.plot(t, np.degrees(4.0 * np.arctan(sigma)), color='C0')
+    ax_e.set_title('Attitude error: principal angle 4·atan|σ_BR|')
+    for i, a in enumerate('xyz'):
+        t, w = _series(imu, t0, lambda m, a=a: getattr(m.angular_velocity, a))
+        ax_r.plot(t, w, color=f'C{3 + i}', label=a)
+    ax_r.set_title('Body rates (imu, body frame)')
+    ax_r.legend(loc='upper right', ncols=3, fontsize='small')
+    for i, ns in enumerate(bag.wheels()):
+        js = bag.messages[f'{ns}/joint_states']
+        t, w = _series(js, t0, lambda m: m.velocity[0])
+        ax_w.plot(t, w, color=f'C{i}', label=ns or '/')
+        t, tau = _series(js, t0, lambda m: m.effort[0])
+        ax_t.plot(t, tau, color=f'C{i}', label=ns or '/')
+        cmd = bag.messages.get(f'{ns}/cmd/torque', [])
+        if cmd:
+            ax_t.step([(tr - t0) * 1e-9 for tr, _ in cmd], [m.data for _, m in cmd],
+                      where='post', color=f'C{i}', linestyle='--', linewidth=0.8)
+    ax_w.set_title('Wheel speeds')
+    ax_t.set_title('Wheel motor torques (dashed: cmd/torque at its receive time)')
+    for ax in (ax_w, ax_t):
+        if ax.lines:
+            ax.legend(loc='upper right', fontsize='small', ncols=4)
+    for _, msgs in iter_topic(bag, 'control_torque'):
+        for i, a in enumerate('xyz'):
+            t, c = _series(msgs, t0, lambda m, a=a: getattr(m.vector, a))
+            ax_c.plot(t, c, color=f'C{3 + i}', label=a)
+        ax_c.legend(loc='upper right', ncols=3, fontsize='small')
+    ax_c.set_title('Control torque requested (body frame)')
+    for ax, label in zip(axes, LOOP_LABELS, strict=True):
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.4)
+    ax_c.set_xlabel(TIME_LABEL + ' since the first imu stamp')
+    if title:
+        fig.suptitle(title)
+    return fig

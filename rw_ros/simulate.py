@@ -63,6 +63,23 @@ class SimulationError(ValueError):
     """A simulation request that cannot run: bad rate, duration, profile or command."""
 
 
+INPUT_KINDS = (*COMMAND_MODES, 'bus_voltage')
+"""What a timed input can be: a command of a mode, or a bus voltage (V)."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """One timed input: at ``time_s`` (s since the start) a ``kind`` command of ``value``.
+
+    ``kind`` is a mode (N·m, A, rad/s) or ``bus_voltage`` (V); it takes effect at the first
+    physics step at or after its time, as on the node.
+    """
+
+    time_s: float
+    kind: str
+    value: float
+
+
 Row = dict[str, Any]
 """One output sample: column name -> float (str for mode, limits, faults; bool for clipped)."""
 
@@ -101,6 +118,10 @@ class Profile:
     def constant(cls, mode: str, value: float) -> Profile:
         """A command held from time 0 for the whole run."""
         return cls(mode, (0.0,), (float(value),))
+
+    def commands(self) -> list[Command]:
+        """The profile as timed commands."""
+        return [Command(t, self.mode, v) for t, v in zip(self.times_s, self.values, strict=True)]
 
 
 def read_profile(path: str | Path, mode: str = 'torque') -> Profile:
@@ -164,16 +185,12 @@ def row_count(duration_s: float, rate_hz: float) -> int:
     return math.floor(x + _STEP_TOLERANCE * max(1.0, x))
 
 
-def _event_steps(profile: Profile, physics_rate_hz: float) -> list[tuple[int, float]]:
-    """(physics step index, value) of each profile entry: the first step at or after its time."""
-    out: list[tuple[int, float]] = []
-    for t, v in zip(profile.times_s, profile.values, strict=True):
-        x = t * physics_rate_hz
-        k = max(0, math.ceil(x - _STEP_TOLERANCE * max(1.0, abs(x))))
-        if out and out[-1][0] == k:
-            out[-1] = (k, v)  # two entries inside one step: the later one is in force
-        else:
-            out.append((k, v))
+def _event_steps(commands: Sequence[Command], physics_rate_hz: float) -> list[tuple[int, Command]]:
+    """(physics step index, command) of each input: the first step at or after its time."""
+    out: list[tuple[int, Command]] = []
+    for c in sorted(commands, key=lambda c: c.time_s):
+        x = c.time_s * physics_rate_hz
+        out.append((max(0, math.ceil(x - _STEP_TOLERANCE * max(1.0, abs(x)))), c))
     return out
 
 
@@ -192,7 +209,7 @@ def _vector_columns(row: Row, prefix: str, vector: Sequence[float]) -> None:
         row[f'{prefix}_{axis}'] = float(value)
 
 
-def _row(time_s: float, out: Output) -> Row:
+def output_row(time_s: float, out: Output) -> Row:
     """One CSV row from the wheel's state at the row time and the row interval's averages."""
     row: Row = {
         'time': time_s, 'speed': out.speed_rad_s, 'angle': out.angle_rad,
@@ -223,50 +240,73 @@ def simulate(config: WheelConfig, profile: Profile | None, duration_s: float,
     ``motor.bus_voltage``. ``progress(rows_done, rows_total)`` is called after each row.
     Raises SimulationError (before the first row) for a request that cannot run.
     """
+    outputs = simulate_outputs(config, profile.commands() if profile is not None else [],
+                               duration_s, rate_hz, bus_voltage_v, node_fqn, progress)
+    return (output_row(t, out) for t, out in outputs)
+
+
+def simulate_outputs(config: WheelConfig, commands: Sequence[Command], duration_s: float,
+                     rate_hz: float | None = None, bus_voltage_v: float | None = None,
+                     node_fqn: str = '/wheel_node',
+                     progress: Callable[[int, int], None] | None = None,
+                     strict: bool = True) -> Iterator[tuple[float, Output]]:
+    """Yield (time s, Output) of a run driven by timed ``commands`` (see `simulate`).
+
+    ``strict``: a refused command ends the run (a profile); otherwise it is counted in the
+    outputs' ``rejected_commands``, as the node does (a replayed session).
+    """
     n_row = steps_per_row(config, rate_hz)
     rate = config.physics_rate / n_row if rate_hz is None else float(rate_hz)
     total_rows = row_count(duration_s, rate)
-    check_request(config, profile, bus_voltage_v)
-    return _run(config, profile, rate, n_row, total_rows, bus_voltage_v, node_fqn, progress)
+    for mode in {c.kind for c in commands} & {'current', 'speed'}:
+        check_request(config, Profile.constant(mode, 0.0))
+    check_request(config, None, bus_voltage_v)
+    return _run(config, commands, rate, n_row, total_rows, bus_voltage_v, node_fqn, progress,
+                strict)
 
 
-def _run(config: WheelConfig, profile: Profile | None, rate_hz: float, n_row: int,
+def _run(config: WheelConfig, commands: Sequence[Command], rate_hz: float, n_row: int,
          total_rows: int, bus_voltage_v: float | None, node_fqn: str,
-         progress: Callable[[int, int], None] | None) -> Iterator[Row]:
-    """The stepping loop of `simulate`, after its checks."""
+         progress: Callable[[int, int], None] | None,
+         strict: bool) -> Iterator[tuple[float, Output]]:
+    """The stepping loop of `simulate_outputs`, after its checks."""
     wheel = Wheel(config, namespace_of(node_fqn))
     if bus_voltage_v is not None:
         wheel.set_bus_voltage(bus_voltage_v)
-    events = _event_steps(profile, config.physics_rate) if profile is not None else []
-    mode = profile.mode if profile is not None else 'idle'
-    yield _row(0.0, wheel.initial_output())
+    events = _event_steps(commands, config.physics_rate)
+    yield 0.0, wheel.initial_output()
     e = 0  # next event
     for k in range(1, total_rows + 1):
         row_start, row_end = (k - 1) * n_row, k * n_row
         inputs = []
         while e < len(events) and events[e][0] < row_end:
             inputs.append((max(0, events[e][0] - row_start),
-                           functools.partial(_command, wheel, mode, events[e][1])))
+                           functools.partial(_apply, wheel, events[e][1], strict)))
             e += 1
         out = wheel.advance(n_row, inputs)
-        yield _row(k / rate_hz, out)
+        yield k / rate_hz, out
         if progress is not None:
             progress(k, total_rows)
 
 
-def _command(wheel: Wheel, mode: str, value: float) -> None:
-    """Apply one profile value; a refusal ends the run with the core's reason."""
-    result = wheel.set_command(mode, value)
-    if not result.accepted:
-        raise SimulationError(f'command {value!r} refused: {result.reason}')
+def _apply(wheel: Wheel, command: Command, strict: bool) -> None:
+    """Apply one timed input; with ``strict`` a refusal ends the run with the core's reason."""
+    if command.kind == 'bus_voltage':
+        if not wheel.set_bus_voltage(command.value) and strict:
+            raise SimulationError(f'bus voltage {command.value!r} V refused: expected a finite '
+                                  'number >= 0')
+        return
+    result = wheel.set_command(command.kind, command.value)
+    if not result.accepted and strict:
+        raise SimulationError(f'command {command.value!r} refused: {result.reason}')
 
 
 def _cell(value: Any) -> Any:
-    """CSV text of one value: floats round-trip exactly (repr), booleans as 0/1."""
+    """CSV text of one value: floats round-trip exactly (repr, never -0.0), booleans as 0/1."""
     if isinstance(value, bool):
         return int(value)
     if isinstance(value, float):
-        return repr(value)
+        return repr(value + 0.0)  # -0.0 + 0.0 is 0.0: no "-0.0" in the file
     return value
 
 
@@ -328,3 +368,73 @@ class ProgressBar:
             self._stream.write('\n')
             self._stream.flush()
             self._drawn = False
+
+
+def is_csv_target(out: str | Path) -> bool:
+    """Whether ``--out`` names a CSV (``-`` or a ``.csv`` file) rather than a bag directory."""
+    return str(out) == '-' or Path(out).suffix.lower() == '.csv'
+
+
+def _command_topic(prefix: str, kind: str) -> str:
+    return f'{prefix}/bus_voltage' if kind == 'bus_voltage' else f'{prefix}/cmd/{kind}'
+
+
+def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config: WheelConfig,
+              node_fqn: str = '/wheel_node', commands: Sequence[Command] = (),
+              rate_hz: float | None = None, start_ns: int = 0) -> int:
+    """Write a run as wheel_node publishes it: a bag of its six telemetry topics and commands.
+
+    Messages are wheel_node's own (`TelemetryMessages`), stamped ``start_ns + round(k·1e9/rate)``
+    and received at their stamps; each command is on its topic at its time. Returns the number
+    of cycles; a failure removes the directory.
+    """
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    from rw_ros.bags import COMMAND_QOS, FLOAT64, TELEMETRY_QOS, WHEEL_TELEMETRY, BagWriter
+    from rw_ros.nodes.conversions import TelemetryMessages, cycle_offset_ns
+
+    rate = config.physics_rate / steps_per_row(config, rate_hz)
+    namespace = namespace_of(node_fqn)
+    prefix = namespace.rstrip('/')
+    builder = TelemetryMessages(config.frame_id, config.joint_name, node_fqn, namespace)
+    pending = sorted(commands, key=lambda c: c.time_s)
+    cycles = 0
+    with BagWriter(path) as bag:
+        for topic, msgtype in WHEEL_TELEMETRY.items():
+            bag.add_topic(f'{prefix}/{topic}', msgtype, [TELEMETRY_QOS])
+        for kind in dict.fromkeys(c.kind for c in pending):
+            bag.add_topic(_command_topic(prefix, kind), FLOAT64, [COMMAND_QOS])
+        for k, (_, out) in enumerate(outputs):
+            stamp = start_ns + cycle_offset_ns(k, rate)
+            while pending and start_ns + round(pending[0].time_s * 1e9) <= stamp:
+                c = pending.pop(0)
+                bag.write(_command_topic(prefix, c.kind), max(0, start_ns + round(c.time_s * 1e9)),
+                          serialize_message(Float64(data=float(c.value))))
+            for topic, msg in builder.build(out, stamp).items():
+                bag.write(f'{prefix}/{topic}', stamp, serialize_message(msg))
+            cycles += 1
+    return cycles
+
+
+def replay_inputs(bag_path: str | Path, node_fqn: str) -> tuple[list[Command], float]:
+    """The commands a recorded wheel received, at their receive times, and the run's length (s).
+
+    Times are relative to the wheel's cycle-0 stamp (its first ``joint_states``), as the node's
+    own clock sees them. Raises BagError for a bag without that wheel.
+    """
+    from rw_ros.bags import WHEEL_COMMANDS, BagError, open_bag, stamp_ns
+
+    prefix = namespace_of(node_fqn).rstrip('/')
+    topics = [f'{prefix}/joint_states'] + [f'{prefix}/{t}' for t in WHEEL_COMMANDS]
+    bag = open_bag(bag_path, topics)
+    stamps = [stamp_ns(m) for _, m in bag.messages.get(f'{prefix}/joint_states', [])]
+    if not stamps:
+        wheels = ', '.join(w or '/' for w in bag.wheels()) or 'none'
+        raise BagError(f'{str(bag_path)!r} has no {prefix}/joint_states to replay (wheels in it: '
+                       f'{wheels}; pick one with --node /NS/wheel_node)')
+    t_start = stamps[0]
+    from rw_ros.bags import commands as bag_commands
+    inputs = [Command((t - t_start) * 1e-9, kind, value)
+              for t, kind, value in bag_commands(bag, prefix)]
+    return inputs, (stamps[-1] - t_start) * 1e-9

@@ -1,0 +1,537 @@
+"""Bags: rosbag2 directories with MCAP storage, written and read through `rosbags`.
+
+One table, `WHEEL_FIELDS`, says which message field of which wheel topic holds which column of
+``rw-ros simulate``'s CSV; reading a bag into columns (`wheel_columns`) walks it, so plots of a
+bag and of a CSV of the same run are fed the same columns. Nothing here imports rclpy: the
+writer takes serialized messages (from a raw subscription, or ``serialize_message``).
+
+Writing (`BagWriter`) survives SIGKILL: every `flush` (the recorder calls it twice a second)
+ends the pending MCAP chunk, hands it to the operating system and rewrites ``metadata.yaml``.
+rosbags' MCAP writer on its own keeps up to 1 MiB of messages in memory and writes the summary,
+footer and ``metadata.yaml`` only on close, so a killed process would leave a file no reader
+opens. A bag cut off that way is refused by `open_bag` as truncated until `repair_bag` rewrites
+its complete chunks into a whole bag (``rw-ros record --repair DIR``; ``ros2 bag reindex`` is
+the ROS 2 counterpart).
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+import shutil
+import struct
+import tempfile
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from io import StringIO
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.interfaces import (
+    Connection,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2.errors import ReaderError, WriterError
+from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.store import Typestore
+from ruamel.yaml import YAML
+
+BAG_VERSION = 9
+"""rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
+
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+# Contract topic names (relative to a wheel namespace) and their types.
+WHEEL_TELEMETRY = {
+    'joint_states': 'sensor_msgs/msg/JointState',
+    'momentum': 'geometry_msgs/msg/Vector3Stamped',
+    'reaction_torque': 'geometry_msgs/msg/Vector3Stamped',
+    'imbalance': 'geometry_msgs/msg/WrenchStamped',
+    'wrench': 'geometry_msgs/msg/WrenchStamped',
+    'status': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+"""The six per-cycle telemetry topics of a wheel_node, in the contract's order."""
+
+WHEEL_COMMANDS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed',
+                  'bus_voltage': 'bus_voltage'}
+"""Command topics of a wheel (std_msgs/msg/Float64) -> the kind of input they carry."""
+
+FLOAT64 = 'std_msgs/msg/Float64'
+
+
+class BagError(ValueError):
+    """A bag that cannot be read or written: not a bag, truncated, or without what is needed."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """One CSV column of ``rw-ros simulate`` and the wheel message field that carries it.
+
+    ``path`` is an attribute path into the message (``vector.x``, ``velocity[0]``); a ``status``
+    path is the key of one of its values (strings, converted by ``kind``).
+    """
+
+    column: str
+    topic: str
+    path: str
+    unit: str
+    kind: str = 'float'  # 'float', 'str' (comma lists become ';' as in the CSV), 'bool'
+
+
+def _vector(prefix: str, topic: str, path: str, unit: str) -> tuple[Field, ...]:
+    return tuple(Field(f'{prefix}_{a}', topic, f'{path}.{a}', unit) for a in 'xyz')
+
+
+WHEEL_FIELDS: tuple[Field, ...] = (
+    Field('speed', 'joint_states', 'velocity[0]', 'rad/s'),
+    Field('angle', 'joint_states', 'position[0]', 'rad'),
+    Field('motor_torque', 'joint_states', 'effort[0]', 'N·m'),
+    Field('friction_torque', 'status', 'friction_torque_nm', 'N·m'),
+    Field('current', 'status', 'current_a', 'A'),
+    Field('bus_power', 'status', 'bus_power_w', 'W'),
+    *_vector('momentum', 'momentum', 'vector', 'N·m·s'),
+    *_vector('reaction_torque', 'reaction_torque', 'vector', 'N·m'),
+    *_vector('imbalance_force', 'imbalance', 'wrench.force', 'N'),
+    *_vector('imbalance_torque', 'imbalance', 'wrench.torque', 'N·m'),
+    Field('mode', 'status', 'mode', '', 'str'),
+    Field('command', 'status', 'command', 'N·m, A or rad/s'),
+    Field('command_clipped', 'status', 'command_clipped', '', 'bool'),
+    Field('limits', 'status', 'limits', '', 'str'),
+    Field('faults', 'status', 'faults', '', 'str'),
+    Field('bus_voltage', 'status', 'bus_voltage_v', 'V'),
+    *_vector('wrench_force', 'wrench', 'wrench.force', 'N'),
+    *_vector('wrench_torque', 'wrench', 'wrench.torque', 'N·m'),
+)
+"""Every CSV column a wheel's topics carry (all but ``time``, which is the header stamp)."""
+
+
+def typestore() -> Typestore:
+    """The rosbags type store of the installed ROS 2 distribution (Kilted, else Jazzy)."""
+    try:
+        importlib.metadata.version('ros-kilted-rclpy')
+        return get_typestore(Stores.ROS2_KILTED)
+    except importlib.metadata.PackageNotFoundError:
+        return get_typestore(Stores.ROS2_JAZZY)
+
+
+# ---------------------------------------------------------------------------------- QoS
+def qos(reliable: bool = True, depth: int = 10, transient_local: bool = False,
+        keep_all: bool = False) -> Qos:
+    """A rosbags QoS profile as ``metadata.yaml`` records a publisher's offered QoS."""
+    infinite = QosTime(9223372036, 854775807)  # rmw's "infinite", as rosbag2 writes it
+    return Qos(QosHistory.KEEP_ALL if keep_all else QosHistory.KEEP_LAST, depth,
+               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+               infinite, infinite, QosLiveliness.AUTOMATIC, infinite, False)
+
+
+def qos_from_policies(history: int, depth: int, reliability: int, durability: int,
+                      deadline_ns: int, lifespan_ns: int, liveliness: int, lease_ns: int) -> Qos:
+    """A rosbags QoS profile from rmw's policy numbers and durations (ns; 0 = unset)."""
+    def duration(ns: int) -> QosTime:
+        sec, nsec = divmod(int(ns), 1_000_000_000)
+        return QosTime(sec, nsec)
+
+    return Qos(QosHistory(history), int(depth), QosReliability(reliability),
+               QosDurability(durability), duration(deadline_ns), duration(lifespan_ns),
+               QosLiveliness(liveliness), duration(lease_ns), False)
+
+
+TELEMETRY_QOS = qos(reliable=True, depth=100)
+"""What wheel_node offers on its telemetry topics."""
+COMMAND_QOS = qos(reliable=True, depth=10)
+"""What a typical command publisher offers."""
+
+
+# ---------------------------------------------------------------------------------- writing
+class BagWriter:
+    """A rosbag2 directory (MCAP) being written: topics added on first use, flushed on demand.
+
+    Use as a context manager; leaving it on an exception removes the half-written directory.
+    """
+
+    def __init__(self, path: str | Path, store: Typestore | None = None) -> None:
+        self.path = Path(path)
+        self.store = store if store is not None else typestore()
+        if self.path.exists():
+            raise BagError(f'{str(self.path)!r} exists already; a bag is written into a new '
+                           'directory')
+        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._connections: dict[str, Connection] = {}
+        self.bytes_written = 0
+        self._open = False
+
+    def __enter__(self) -> BagWriter:
+        self.open()
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def open(self) -> None:
+        """Create the directory and the MCAP file."""
+        try:
+            self._writer.open()
+        except WriterError as exc:
+            raise BagError(str(exc)) from None
+        self._open = True
+
+    @property
+    def topics(self) -> dict[str, str]:
+        """Topic -> type name of every topic added so far."""
+        return {t: c.msgtype for t, c in self._connections.items()}
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return sum(self._writer.counts.values())
+
+    def counts(self) -> dict[str, int]:
+        """Messages written so far per topic."""
+        return {t: self._writer.counts[c.id] for t, c in self._connections.items()}
+
+    def add_topic(self, topic: str, msgtype: str, offered_qos: Sequence[Qos] = (),
+                  msgdef: str | None = None) -> None:
+        """Add a topic (once); ``msgdef`` for a type the type store does not know."""
+        if topic in self._connections:
+            return
+        if msgdef is None and msgtype not in self.store.fielddefs:
+            raise BagError(f'{topic}: type {msgtype!r} is unknown to the rosbags type store')
+        if msgdef is not None and msgtype not in self.store.fielddefs:
+            from rosbags.typesys import get_types_from_msg
+            self.store.register(get_types_from_msg(msgdef, msgtype))
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self.store, offered_qos_profiles=list(offered_qos))
+
+    def write(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
+        """Write one serialized (CDR) message of an added topic at receive time ``log_time_ns``."""
+        self._writer.write(self._connections[topic], int(log_time_ns), data)
+        self.bytes_written += len(data)
+
+    def write_message(self, topic: str, log_time_ns: int, msg: Any,
+                      msgtype: str | None = None) -> None:
+        """Serialize a rosbags message object (its ``__msgtype__``) and write it."""
+        msgtype = msgtype or msg.__msgtype__
+        self.add_topic(topic, msgtype, [COMMAND_QOS if msgtype == FLOAT64 else TELEMETRY_QOS])
+        self.write(topic, log_time_ns, self.store.serialize_cdr(msg, msgtype))
+
+    def flush(self) -> None:
+        """Put everything written so far into the file and ``metadata.yaml`` (SIGKILL-safe).
+
+        Relies on rosbags 0.11's MCAP writer (``close_chunk``, ``bio``; pinned in
+        requirements.txt; test_bags_record's SIGKILL test fails if that changes).
+        """
+        storage = self._writer.storage
+        if storage is None:
+            return
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+        self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        """``metadata.yaml`` of what is in the file so far (rosbags writes the final one)."""
+        w = self._writer
+        count = self.message_count
+        start = w.min_timestamp if count else 0
+        duration = max(0, w.max_timestamp - w.min_timestamp) if count else 0
+        name = w.storage.path.name
+        info = {
+            'version': w.version, 'storage_identifier': 'mcap', 'relative_file_paths': [name],
+            'duration': {'nanoseconds': duration}, 'starting_time': {
+                'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': c.topic, 'type': c.msgtype,
+                                    'serialization_format': 'cdr',
+                                    'offered_qos_profiles': dump_qos_v9(
+                                        c.ext.offered_qos_profiles),
+                                    'type_description_hash': c.digest},
+                 'message_count': w.counts[c.id]} for c in w.connections],
+            'compression_format': '', 'compression_mode': '',
+            'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': duration}, 'message_count': count}],
+            'custom_data': None, 'ros_distro': 'rosbags',
+        }
+        yaml = YAML(typ='safe')
+        yaml.default_flow_style = False
+        text = StringIO()
+        yaml.dump({'rosbag2_bagfile_information': info}, text)
+        tmp = self.path / 'metadata.yaml.tmp'
+        tmp.write_text(text.getvalue(), encoding='utf-8')
+        tmp.replace(self.path / 'metadata.yaml')
+
+    def close(self) -> None:
+        """Write the MCAP summary and footer and the final ``metadata.yaml``."""
+        if self._open:
+            self._open = False
+            self._writer.close()
+
+    def abort(self) -> None:
+        """Stop writing and remove the directory (nothing half-written left behind)."""
+        if self._open:
+            self._open = False
+            self._writer.abort()
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
+def write_messages(path: str | Path, records: Iterable[tuple[str, int, Any]],
+                   offered_qos: Mapping[str, Sequence[Qos]] | None = None) -> int:
+    """Write (topic, receive time ns, rclpy message) records as a bag; return the count.
+
+    The type name comes from the message class; messages are serialized with rclpy, exactly as
+    they travel. A record that fails removes the directory again.
+    """
+    from rclpy.serialization import serialize_message
+
+    count = 0
+    with BagWriter(path) as bag:
+        for topic, t_ns, msg in records:
+            if topic not in bag.topics:
+                msgtype = rclpy_type_name(type(msg))
+                default = [COMMAND_QOS if msgtype == FLOAT64 else TELEMETRY_QOS]
+                bag.add_topic(topic, msgtype, (offered_qos or {}).get(topic, default))
+            bag.write(topic, t_ns, serialize_message(msg))
+            count += 1
+    return count
+
+
+def rclpy_type_name(msg_class: type) -> str:
+    """``pkg/msg/Name`` of a generated rclpy message class."""
+    package = msg_class.__module__.split('.')[0]
+    return f'{package}/msg/{msg_class.__name__}'
+
+
+# ---------------------------------------------------------------------------------- reading
+@dataclass
+class Bag:
+    """A bag read into memory: per topic its type, QoS text and (receive time ns, message)."""
+
+    path: Path
+    types: dict[str, str]
+    messages: dict[str, list[tuple[int, Any]]]
+    metadata: dict[str, Any]
+
+    def wheels(self) -> list[str]:
+        """Namespaces of the wheels in the bag ('' for the root), sorted."""
+        out = []
+        for topic, msgtype in self.types.items():
+            if topic.endswith('/joint_states') and msgtype == WHEEL_TELEMETRY['joint_states']:
+                ns = topic[:-len('/joint_states')]
+                if f'{ns}/momentum' in self.types or f'{ns}/status' in self.types:
+                    out.append(ns)
+        return sorted(out)
+
+    def has_closed_loop(self) -> bool:
+        """Whether the bag holds the spacecraft's ``imu`` (sensor_msgs/Imu)."""
+        return any(t.rsplit('/', 1)[-1] == 'imu' and m == 'sensor_msgs/msg/Imu'
+                   for t, m in self.types.items())
+
+
+def is_bag(path: str | Path) -> bool:
+    """Whether ``path`` looks like a rosbag2 directory or an MCAP file (not what it holds)."""
+    path = Path(path)
+    return path.is_dir() or path.suffix in ('.mcap', '.db3', '.yaml')
+
+
+def _bag_dir(path: Path) -> Path:
+    if path.suffix in ('.mcap', '.db3') or path.name == 'metadata.yaml':
+        return path.parent
+    return path
+
+
+def mcap_complete_end(path: Path) -> tuple[int, bool]:
+    """(end of the last whole record, whether the file ends with a footer and magic)."""
+    size = path.stat().st_size
+    with path.open('rb') as f:
+        if f.read(8) != MCAP_MAGIC:
+            return 0, False
+        f.seek(max(8, size - 37))
+        tail = f.read()
+        complete = len(tail) == 37 and tail.endswith(MCAP_MAGIC) and tail[0] == 0x02
+        pos = len(MCAP_MAGIC)
+        while pos + 9 <= size:
+            f.seek(pos)
+            op, length = struct.unpack('<BQ', f.read(9))
+            if op == 0x02 or pos + 9 + length > size:  # the footer, or a record cut off
+                break
+            pos += 9 + length
+    return pos, complete
+
+
+def open_bag(path: str | Path, topics: Iterable[str] | None = None) -> Bag:
+    """Read a bag (of rw-ros record, ros2 bag record or rw-ros simulate) into a `Bag`.
+
+    Raises BagError, one line: not a bag, truncated (with the repair command), unreadable.
+    """
+    src = Path(path)
+    directory = _bag_dir(src)
+    if not (directory / 'metadata.yaml').is_file():
+        raise BagError(f'{str(src)!r} is not a rosbag2 directory (no metadata.yaml)')
+    for mcap in directory.glob('*.mcap'):
+        _, complete = mcap_complete_end(mcap)
+        if not complete:
+            raise BagError(f'{str(src)!r} is truncated ({mcap.name} has no MCAP footer: the '
+                           f'recorder was killed?); `rw-ros record --repair {directory}` '
+                           'recovers its complete chunks')
+    store = typestore()
+    wanted = set(topics) if topics is not None else None
+    try:
+        with Reader(directory) as reader:
+            types = {c.topic: c.msgtype for c in reader.connections}
+            for c in reader.connections:
+                if c.msgtype not in store.fielddefs and c.msgdef.data:
+                    from rosbags.typesys import get_types_from_msg
+                    store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            messages: dict[str, list[tuple[int, Any]]] = {t: [] for t in types}
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                messages[conn.topic].append((t_ns, store.deserialize_cdr(raw, conn.msgtype)))
+            metadata = {'message_count': reader.message_count, 'duration_ns': reader.duration,
+                        'start_time_ns': reader.start_time if reader.message_count else 0}
+    except (ReaderError, KeyError, ValueError, struct.error) as exc:
+        raise BagError(f'{str(src)!r}: cannot read the bag: {exc}') from None
+    except OSError as exc:
+        raise BagError(f'{str(src)!r}: cannot read the bag: {exc.strerror}') from None
+    return Bag(directory, types, messages, metadata)
+
+
+def repair_bag(path: str | Path) -> int:
+    """Rewrite a bag cut off by SIGKILL from its complete chunks; return the messages kept.
+
+    The MCAP file is cut after its last whole record, given an end, read by scanning, and
+    written again as a complete bag (summary, footer, counts in ``metadata.yaml``).
+    """
+    directory = _bag_dir(Path(path))
+    files = sorted(directory.glob('*.mcap'))
+    if not (directory / 'metadata.yaml').is_file() or len(files) != 1:
+        raise BagError(f'{str(path)!r}: not a bag written by rw-ros record (expected '
+                       'metadata.yaml and one .mcap file)')
+    end, complete = mcap_complete_end(files[0])
+    if complete:
+        return open_bag(directory).metadata['message_count']
+    if end <= len(MCAP_MAGIC):
+        raise BagError(f'{str(path)!r}: {files[0].name} holds no complete MCAP record')
+    with tempfile.TemporaryDirectory(dir=directory.parent) as tmp:
+        cut = Path(tmp, 'cut')
+        cut.mkdir()
+        shutil.copy(directory / 'metadata.yaml', cut / 'metadata.yaml')
+        with files[0].open('rb') as src, (cut / files[0].name).open('wb') as dst:
+            dst.write(src.read(end))
+            # DataEnd, then a footer without summary: readers then scan the chunks.
+            dst.write(struct.pack('<BQI', 0x0F, 4, 0))
+            dst.write(struct.pack('<BQQQI', 0x02, 20, 0, 0, 0) + MCAP_MAGIC)
+        fixed = Path(tmp, 'fixed')
+        kept = 0
+        try:
+            with Reader(cut) as reader, BagWriter(fixed) as out:
+                for c in reader.connections:
+                    out.add_topic(c.topic, c.msgtype, c.ext.offered_qos_profiles, c.msgdef.data)
+                for conn, t_ns, raw in reader.messages():
+                    out.write(conn.topic, t_ns, raw)
+                    kept += 1
+        except (ReaderError, WriterError) as exc:
+            raise BagError(f'{str(path)!r}: cannot recover the bag: {exc}') from None
+        (fixed / 'fixed.mcap').rename(fixed / files[0].name)
+        _rename_in_metadata(fixed / 'metadata.yaml', 'fixed.mcap', files[0].name)
+        backup = directory.with_name(directory.name + '.killed')
+        directory.rename(backup)
+        fixed.rename(directory)
+        shutil.rmtree(backup)
+    return kept
+
+
+def _rename_in_metadata(path: Path, old: str, new: str) -> None:
+    path.write_text(path.read_text(encoding='utf-8').replace(old, new), encoding='utf-8')
+
+
+# ---------------------------------------------------------------------------------- columns
+def stamp_ns(msg: Any) -> int:
+    """The header stamp of a message, ns."""
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _get(msg: Any, path: str) -> Any:
+    for part in path.split('.'):
+        name, _, index = part.partition('[')
+        msg = getattr(msg, name)
+        if index:
+            msg = msg[int(index[:-1])]
+    return msg
+
+
+def _status_value(msg: Any, key: str) -> str | None:
+    for status in msg.status:
+        for kv in status.values:
+            if kv.key == key:
+                return kv.value
+    return None
+
+
+def _convert(field: Field, value: Any) -> Any:
+    if field.kind == 'str':
+        return '' if value is None else str(value).replace(',', ';')
+    if field.kind == 'bool':
+        return value == 'true'
+    try:
+        return float(value) if value is not None else math.nan
+    except ValueError:
+        return math.nan
+
+
+def wheel_columns(bag: Bag, namespace: str) -> dict[str, np.ndarray]:
+    """The CSV columns of one wheel from its topics, a row per ``joint_states`` stamp.
+
+    ``time`` is s since the first stamp; a value whose message is missing is NaN ('' for text).
+    """
+    stamps = [stamp_ns(m) for _, m in bag.messages.get(f'{namespace}/joint_states', [])]
+    if not stamps:
+        raise BagError(f'{str(bag.path)!r}: no messages on {namespace}/joint_states')
+    by_topic = {topic: {stamp_ns(m): m for _, m in bag.messages.get(f'{namespace}/{topic}', [])}
+                for topic in WHEEL_TELEMETRY}
+    t0 = stamps[0]
+    columns: dict[str, np.ndarray] = {'time': np.array([(s - t0) * 1e-9 for s in stamps])}
+    for field in WHEEL_FIELDS:
+        msgs = by_topic[field.topic]
+        values = []
+        for s in stamps:
+            msg = msgs.get(s)
+            if msg is None:
+                value = None
+            elif field.topic == 'status':
+                value = _status_value(msg, field.path)
+            else:
+                value = _get(msg, field.path)
+            values.append(_convert(field, value))
+        columns[field.column] = np.array(values, dtype=object if field.kind != 'float'
+                                         else np.float64)
+    columns['stamp_ns'] = np.array(stamps, dtype=np.int64)
+    return columns
+
+
+def commands(bag: Bag, namespace: str) -> list[tuple[int, str, float]]:
+    """(receive time ns, kind, value) of a wheel's recorded commands and bus voltages, in order."""
+    out = []
+    for topic, kind in WHEEL_COMMANDS.items():
+        for t_ns, msg in bag.messages.get(f'{namespace}/{topic}', []):
+            out.append((t_ns, kind, float(msg.data)))
+    out.sort(key=lambda x: x[0])
+    return out
+
+
+def iter_topic(bag: Bag, suffix: str) -> Iterator[tuple[str, list[tuple[int, Any]]]]:
+    """(topic, messages) of every topic whose last name part(s) equal ``suffix``."""
+    for topic, msgs in bag.messages.items():
+        if topic == suffix or topic.endswith('/' + suffix.lstrip('/')):
+            yield topic, msgs
