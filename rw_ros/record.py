@@ -88,6 +88,7 @@ class Status:
 def _make_node(bag: BagWriter, topics: Sequence[str], all_topics: bool, use_sim_time: bool,
                status: Status, context: object) -> object:
     """The recorder node (rclpy imported here, so that ``rw-ros --help`` stays fast)."""
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -102,8 +103,9 @@ def _make_node(bag: BagWriter, topics: Sequence[str], all_topics: bool, use_sim_
                 Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)])
             self.subscriptions_by_topic: dict[str, object] = {}
             self._refused: set[str] = set()
-            self.create_timer(DISCOVERY_PERIOD_S, self.discover)
-            self.create_timer(FLUSH_PERIOD_S, self.flush)
+            steady = Clock(clock_type=ClockType.STEADY_TIME)  # not /clock: it may stand still
+            self.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady)
+            self.create_timer(FLUSH_PERIOD_S, self.flush, clock=steady)
             self.discover()
 
         def wanted(self) -> dict[str, str]:

@@ -85,6 +85,11 @@ def write_params(directory: Path, name: str, values: dict[str, Any] | str,
     return path
 
 
+def record_command(out: Path, *args: str) -> list[str]:
+    """The command line of ``rw-ros record --out OUT ARGS`` (run as a `WheelProcess`)."""
+    return [sys.executable, '-m', 'rw_ros.cli', 'record', '--out', str(out), *args]
+
+
 def stop_processes(procs: Iterable[WheelProcess]) -> dict[WheelProcess, int]:
     """Stop every process (none left running if one fails) and return their exit statuses."""
     return {p: p.stop() for p in list(procs)}
@@ -108,7 +113,8 @@ class WheelProcess:
         # PYTHONFAULTHANDLER: a node that will not stop is sent SIGABRT, and its threads' stacks
         # land in the log for the failing test to show.
         env = dict(env or os.environ, PYTHONFAULTHANDLER='1')
-        self.proc = subprocess.Popen([*cmd, '--ros-args', *ros_args], stdout=self._log,
+        ros = ['--ros-args', *ros_args] if ros_args else []  # a command without ROS arguments
+        self.proc = subprocess.Popen([*cmd, *ros], stdout=self._log,
                                      stderr=subprocess.STDOUT, env=env)
         WheelProcess.running.add(self)
 
