@@ -1,4 +1,4 @@
-"""Bags of rw-ros simulate read back with rosbags: types, counts, stamps, values, metadata, errors."""
+"""Bags of rw-ros simulate read back with rosbags: types, counts, stamps, values, errors."""
 
 from __future__ import annotations
 

@@ -6,20 +6,26 @@ import re
 import struct
 from pathlib import Path
 
+import node_helpers  # noqa: F401 - message type support with lark's DeprecationWarnings ignored
 import numpy as np
 import pytest
 
 from rw_ros.model import config_from_flat
 from rw_ros.plot import (
+    LOOP_LABELS,
     PANEL_LABELS,
     TIME_LABEL,
     PlotError,
     figure_from_columns,
+    loop_figure,
     plot_csv,
+    plot_input,
     read_csv_columns,
+    spectrum_figure,
     spin_axis,
 )
 from rw_ros.simulate import REQUIRED_COLUMNS, Profile, simulate, write_csv
+from rw_ros.spectrum import amplitude_spectrum, is_sweep, scalloping_error, waterfall
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 README_IMAGE = 'test/data/seed_2015_fig4.png'
@@ -116,3 +122,95 @@ def test_readme_embeds_the_committed_fig4_image(repo_root: Path) -> None:
     readme = (repo_root / 'README.md').read_text(encoding='utf-8')
     assert f']({README_IMAGE})' in readme
     assert (repo_root / README_IMAGE).read_bytes().startswith(PNG_SIGNATURE)
+
+
+# ------------------------------------------------------------------------------ bags and spectra
+def _columns(rows: list[dict]) -> dict[str, np.ndarray]:
+    return {k: np.array([r[k] for r in rows], dtype=np.float64) for k in REQUIRED_COLUMNS
+            + tuple(f'wrench_{w}_{a}' for w in ('force', 'torque') for a in 'xyz')}
+
+
+def test_spectrum_of_a_constant_speed_peaks_at_rotation_with_u_omega_squared() -> None:
+    u_s, u_d, w = 15e-6, 4e-6, 2.0 * np.pi * 23.7
+    config = config_from_flat({'model': 'proposed', 'imbalance.static': u_s,
+                               'imbalance.dynamic': u_d, 'wheel.initial_speed': w,
+                               'publish_rate': 1000.0, 'physics_rate': 1000.0})
+    columns = _columns(list(simulate(config, None, 20.0)))
+    assert np.ptp(columns['speed']) == 0.0  # no friction: it coasts at exactly w
+    fig = spectrum_figure(columns)
+    ax_force, ax_torque = fig.axes[:2]
+    for ax, expected in ((ax_force, u_s * w * w), (ax_torque, u_d * w * w)):
+        f, amplitude = ax.lines[0].get_data()  # the x component
+        i = int(np.argmax(amplitude))
+        spec = amplitude_spectrum(columns['imbalance_force_x'], 1000.0)
+        assert abs(f[i] - w / (2.0 * np.pi)) <= spec.resolution_hz / 2.0
+        error = scalloping_error(spec.window, spec.nperseg)
+        assert abs(amplitude[i] - expected) <= (error + 1e-3) * expected, (amplitude[i], expected)
+    text = fig.get_suptitle()
+    assert 'flattop window' in text and 'bin 0.244 Hz' in text and 'amplitude error' in text
+
+
+def test_waterfall_of_a_sweep_puts_the_ripple_at_n_r_times_rotation() -> None:
+    n_r = 36.0
+    config = config_from_flat({'model': 'proposed', 'imbalance.static': 15e-6,
+                               'imbalance.dynamic': 4e-6, 'motor.ripple': 0.1,
+                               'motor.ripple_harmonic': n_r, 'wheel.initial_speed': 30.0,
+                               'publish_rate': 1000.0, 'physics_rate': 1000.0})
+    columns = _columns(list(simulate(config, Profile.constant('torque', 0.005), 60.0)))
+    assert is_sweep(columns['speed'])
+    fig = spectrum_figure(columns)
+    assert fig.axes[4].get_ylabel() == 'wheel speed [rpm]'
+    torque = np.vstack([columns[f'wrench_torque_{a}'] for a in 'xyz'])
+    wf = waterfall(torque, columns['speed'], 1000.0)
+    bin_hz = wf.freq_hz[1]
+    for speed, line in zip(wf.speed_rad_s, wf.amplitude, strict=True):
+        f_rot = speed / (2.0 * np.pi)
+        above = wf.freq_hz > 2.0 * f_rot  # past the imbalance line at f_rot
+        peak = wf.freq_hz[above][np.argmax(line[above])]
+        assert abs(peak - n_r * f_rot) <= 1.5 * bin_hz, (speed, peak, n_r * f_rot)
+        at_rot = line[np.argmin(abs(wf.freq_hz - f_rot))]
+        assert at_rot > 100.0 * np.median(line)  # the imbalance line stands out too
+
+
+def _two_wheel_loop_bag(path: Path) -> None:
+    from geometry_msgs.msg import Vector3Stamped
+    from sensor_msgs.msg import Imu
+
+    from rw_ros.bags import write_messages
+    from rw_ros.nodes.conversions import TelemetryMessages, time_from_ns
+    from rw_ros.simulate import simulate_outputs
+
+    config = config_from_flat({'model': 'ideal'})
+    records = []
+    for ns, torque in (('/rw1', 0.01), ('/rw2', -0.02)):
+        builder = TelemetryMessages('body', 'wheel', f'{ns}/wheel_node', ns)
+        cmds = Profile.constant('torque', torque).commands()
+        for k, (_, out) in enumerate(simulate_outputs(config, cmds, 1.0)):
+            for topic, msg in builder.build(out, k * 10_000_000).items():
+                records.append((f'{ns}/{topic}', k * 10_000_000, msg))
+    for k in range(101):
+        imu, err = Imu(), Vector3Stamped()
+        imu.header.stamp = err.header.stamp = time_from_ns(k * 10_000_000)
+        imu.angular_velocity.z = 1e-3 * k
+        err.vector.x = 0.1 * (1.0 - k / 100.0)
+        records += [('/imu', k * 10_000_000, imu), ('/attitude_error', k * 10_000_000, err),
+                    ('/control_torque', k * 10_000_000, err)]
+    write_messages(path, records)
+
+
+def test_a_bag_gives_a_figure_per_wheel_and_the_closed_loop(tmp_path: Path) -> None:
+    bag = tmp_path / 'loop'
+    _two_wheel_loop_bag(bag)
+    pngs = plot_input(bag, tmp_path / 'p.png')
+    assert [p.name for p in pngs] == ['p_rw1.png', 'p_rw2.png', 'p_loop.png']
+    assert all(p.read_bytes().startswith(PNG_SIGNATURE) for p in pngs)
+    assert plot_input(bag, tmp_path / 'one.png', wheel='/rw2') == [tmp_path / 'one.png']
+    with pytest.raises(PlotError, match=r"no wheel '/rw9'.*/rw1, /rw2"):
+        plot_input(bag, tmp_path / 'x.png', wheel='/rw9')
+    from rw_ros.bags import open_bag
+    fig = loop_figure(open_bag(bag))
+    assert [ax.get_ylabel() for ax in fig.axes] == list(LOOP_LABELS)
+    t, angle = fig.axes[0].lines[0].get_data()
+    np.testing.assert_allclose(angle[0], np.degrees(4.0 * np.arctan(0.1)))
+    t, speed = fig.axes[2].lines[1].get_data()  # /rw2: -0.02 N·m on 0.031 kg·m² for 1 s
+    np.testing.assert_allclose(speed[-1], -0.02 / 0.031, rtol=1e-12)
