@@ -286,6 +286,20 @@ class BagWriter:
         shutil.rmtree(self.path, ignore_errors=True)
 
 
+def quiet_message_support() -> None:
+    """Import rclpy's message type support with lark's ``sre_*`` DeprecationWarnings ignored.
+
+    rosidl_generator_py's parser dependency (lark) imports the deprecated ``sre_parse``: a
+    third-party warning that a ``-W error`` run (the test suite) would turn into a failure at the
+    first message serialized.
+    """
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings('ignore', r"module 'sre_\w+' is deprecated", DeprecationWarning)
+        import rosidl_generator_py  # noqa: F401
+
+
 def write_messages(path: str | Path, records: Iterable[tuple[str, int, Any]],
                    offered_qos: Mapping[str, Sequence[Qos]] | None = None) -> int:
     """Write (topic, receive time ns, rclpy message) records as a bag; return the count.
@@ -295,6 +309,7 @@ def write_messages(path: str | Path, records: Iterable[tuple[str, int, Any]],
     """
     from rclpy.serialization import serialize_message
 
+    quiet_message_support()
     count = 0
     with BagWriter(path) as bag:
         for topic, t_ns, msg in records:

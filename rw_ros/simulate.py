@@ -391,9 +391,17 @@ def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config:
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
-    from rw_ros.bags import COMMAND_QOS, FLOAT64, TELEMETRY_QOS, WHEEL_TELEMETRY, BagWriter
+    from rw_ros.bags import (
+        COMMAND_QOS,
+        FLOAT64,
+        TELEMETRY_QOS,
+        WHEEL_TELEMETRY,
+        BagWriter,
+        quiet_message_support,
+    )
     from rw_ros.nodes.conversions import TelemetryMessages, cycle_offset_ns
 
+    quiet_message_support()
     rate = config.physics_rate / steps_per_row(config, rate_hz)
     namespace = namespace_of(node_fqn)
     prefix = namespace.rstrip('/')

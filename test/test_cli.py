@@ -229,6 +229,44 @@ def test_plot_errors(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     assert not png.exists()
 
 
+def test_plot_of_a_bag_with_spectrum(params: Path, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture) -> None:
+    bag, png = tmp_path / 'run', tmp_path / 'run.png'
+    assert main(simulate_args(params, bag, '--torque', '0.01', '--node', '/rw2/wheel_node')) == 0
+    assert f'wrote {bag} (bag, 101 cycles)' in capsys.readouterr().out
+    assert main(['plot', str(bag), '--out', str(png), '--wheel', '/rw2', '--spectrum']) == 0
+    out = capsys.readouterr().out
+    assert str(png) in out and str(tmp_path / 'run_spectrum.png') in out
+    assert (tmp_path / 'run_spectrum.png').read_bytes().startswith(PNG_SIGNATURE)
+    assert "no wheel '/rw1'" in error_of(['plot', str(bag), '--out', str(png), '--wheel', '/rw1'],
+                                         capsys)
+
+
+def test_simulate_csv_never_prints_negative_zero(tmp_path: Path) -> None:
+    path = tmp_path / 'neg.yaml'
+    path.write_text(IDEAL_YAML, encoding='utf-8')
+    out = tmp_path / 'neg.csv'
+    assert main(['simulate', '--params-file', str(path), '--duration', '0.5', '--torque',
+                 '-0.01', '--out', str(out)]) == 0
+    assert '-0.0,' not in out.read_text() and not out.read_text().count(',-0.0\n')
+
+
+def test_simulate_to_a_closed_pipe_ends_quietly(params: Path) -> None:
+    proc = subprocess.run(
+        f'{sys.executable} -m rw_ros.cli simulate --params-file {params} --duration 100 '
+        '--torque 0.01 --out - | head -n 3', shell=True, capture_output=True, text=True,
+        timeout=120)
+    assert proc.stdout.count('\n') == 3
+    assert proc.stderr == ''
+
+
+def test_record_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert '--out DIR is needed' in error_of(['record'], capsys)
+    assert 'exists already' in error_of(['record', '--out', str(tmp_path)], capsys)
+    assert 'not a bag written by rw-ros record' in error_of(
+        ['record', '--repair', str(tmp_path)], capsys)
+
+
 # ------------------------------------------------------------------- demo
 def test_demo_simulates_the_seed_case(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out_dir = tmp_path / 'demo'
