@@ -506,15 +506,20 @@ def _convert(field: Field, value: Any) -> Any:
 
 
 def wheel_columns(bag: Bag, namespace: str) -> dict[str, np.ndarray]:
-    """The CSV columns of one wheel from its topics, a row per ``joint_states`` stamp.
+    """The CSV columns of one wheel from its topics: a row per cycle that every topic has.
 
-    ``time`` is s since the first stamp; a value whose message is missing is NaN ('' for text).
+    The rows are the stamps common to the wheel's telemetry topics in the bag (a recorder that
+    subscribed to one topic later starts that topic later); ``time`` is s since the first row.
+    A topic the bag does not hold gives NaN columns ('' for text).
     """
-    stamps = [stamp_ns(m) for _, m in bag.messages.get(f'{namespace}/joint_states', [])]
-    if not stamps:
+    present = [t for t in WHEEL_TELEMETRY if bag.messages.get(f'{namespace}/{t}')]
+    if 'joint_states' not in present:
         raise BagError(f'{str(bag.path)!r}: no messages on {namespace}/joint_states')
     by_topic = {topic: {stamp_ns(m): m for _, m in bag.messages.get(f'{namespace}/{topic}', [])}
                 for topic in WHEEL_TELEMETRY}
+    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present)))
+    if not stamps:
+        raise BagError(f'{str(bag.path)!r}: the topics of {namespace or "/"} share no stamp')
     t0 = stamps[0]
     columns: dict[str, np.ndarray] = {'time': np.array([(s - t0) * 1e-9 for s in stamps])}
     for field in WHEEL_FIELDS:

@@ -231,8 +231,11 @@ def spectrum_figure(columns: Columns, title: str = '') -> Figure:
     speed = columns['speed']
     if len(speed) < 16:
         raise PlotError(f'{len(speed)} rows: a spectrum needs at least 16')
-    sweep = is_sweep(speed)
-    present = [s for s in SPECTRUM_SIGNALS if f'{s[0]}_x' in columns]
+    present = [s for s in SPECTRUM_SIGNALS if all(
+        np.all(np.isfinite(columns.get(f'{s[0]}_{a}', [math.nan]))) for a in 'xyz')]
+    sweep = is_sweep(speed) and any(p[0] == 'wrench_torque' for p in present)
+    if not present:
+        raise PlotError('no imbalance or wrench values at every row: nothing for a spectrum')
     fig = Figure(figsize=(9.0, 3.0 * (len(present) + sweep) + 1.0), dpi=100,
                  layout='constrained')
     FigureCanvasAgg(fig)

@@ -181,3 +181,37 @@ def test_simulate_rows_equal_the_outputs_rows() -> None:
     config = config_from_flat(FLAT)
     rows = list(simulate(config, PROFILE, 0.5))
     assert len(rows) == 51 and rows[0]['time'] == 0.0
+
+
+def test_readme_reads_a_bag_in_five_lines_and_shows_a_live_spectrum(
+        run: tuple[Path, Path], repo_root: Path) -> None:
+    readme = (repo_root / 'README.md').read_text(encoding='utf-8')
+    section = readme[readme.index('## Bags: recording and analysing runs'):]
+    code = section[section.index('```python\n') + 10:]
+    code = code[:code.index('```')]
+    assert len(code.strip().splitlines()) == 5
+    _, bag_dir = run
+    scope: dict = {}
+    exec(code.replace('out/session', str(bag_dir)), scope)  # noqa: S102
+    assert len(scope['speeds']) == 301
+    image = 'test/data/live_sweep_spectrum.png'
+    assert f']({image})' in section
+    assert (repo_root / image).read_bytes().startswith(b'\x89PNG\r\n\x1a\n')
+
+
+def test_rows_are_the_cycles_every_topic_has(tmp_path: Path) -> None:
+    from rw_ros.nodes.conversions import TelemetryMessages
+
+    config = config_from_flat(FLAT)
+    builder = TelemetryMessages('body', 'wheel', '/rw1/wheel_node', '/rw1')
+    records = []
+    for k, (_, out) in enumerate(simulate_outputs(config, PROFILE.commands(), 0.2)):
+        for topic, msg in builder.build(out, k * 10_000_000).items():
+            if not (topic == 'wrench' and k < 5) and not (topic == 'status' and k == 12):
+                records.append((f'/rw1/{topic}', k * 10_000_000, msg))
+    bags.write_messages(tmp_path / 'late', records)
+    columns = bags.wheel_columns(bags.open_bag(tmp_path / 'late'), '/rw1')
+    expected = [k * 10_000_000 for k in range(5, 21) if k != 12]
+    assert list(columns['stamp_ns']) == expected
+    assert np.all(np.isfinite(columns['wrench_torque_z']))
+    np.testing.assert_allclose(columns['time'], [(s - expected[0]) * 1e-9 for s in expected])
