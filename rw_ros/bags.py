@@ -329,13 +329,45 @@ def rclpy_type_name(msg_class: type) -> str:
 
 
 # ---------------------------------------------------------------------------------- reading
+class Messages(Mapping[str, list[tuple[int, Any]]]):
+    """Topic -> [(receive time ns, message)], deserialized on first access to each topic.
+
+    Plots read a few topics of a large bag; a DiagnosticArray takes rosbags about 0.1 ms.
+    """
+
+    def __init__(self, raw: dict[str, list[tuple[int, bytes]]], types: dict[str, str],
+                 store: Typestore) -> None:
+        self._raw = raw
+        self._types = types
+        self._store = store
+        self._decoded: dict[str, list[tuple[int, Any]]] = {}
+
+    def __getitem__(self, topic: str) -> list[tuple[int, Any]]:
+        if topic not in self._raw:
+            raise KeyError(topic)
+        if topic not in self._decoded:
+            kind = self._types[topic]
+            try:
+                self._decoded[topic] = [(t, self._store.deserialize_cdr(raw, kind))
+                                        for t, raw in self._raw[topic]]
+            except (KeyError, ValueError, IndexError, struct.error) as exc:
+                raise BagError(f'{topic} [{kind}]: a message does not decode: {exc}') from None
+        return self._decoded[topic]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._raw)
+
+    def __len__(self) -> int:
+        return len(self._raw)
+
+
 @dataclass
 class Bag:
-    """A bag read into memory: per topic its type, QoS text and (receive time ns, message)."""
+    """A bag read into memory: per topic its type and its (receive time ns, message) list."""
 
     path: Path
     types: dict[str, str]
-    messages: dict[str, list[tuple[int, Any]]]
+    messages: Mapping[str, list[tuple[int, Any]]]
     metadata: dict[str, Any]
 
     def wheels(self) -> list[str]:
@@ -410,9 +442,10 @@ def open_bag(path: str | Path, topics: Iterable[str] | None = None) -> Bag:
                     from rosbags.typesys import get_types_from_msg
                     store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-            messages: dict[str, list[tuple[int, Any]]] = {t: [] for t in types}
+            raw_messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in types}
             for conn, t_ns, raw in reader.messages(connections=conns):
-                messages[conn.topic].append((t_ns, store.deserialize_cdr(raw, conn.msgtype)))
+                raw_messages[conn.topic].append((t_ns, raw))
+            messages = Messages(raw_messages, types, store)
             metadata = {'message_count': reader.message_count, 'duration_ns': reader.duration,
                         'start_time_ns': reader.start_time if reader.message_count else 0}
     except (ReaderError, KeyError, ValueError, struct.error) as exc:
@@ -505,25 +538,30 @@ def _convert(field: Field, value: Any) -> Any:
         return math.nan
 
 
-def wheel_columns(bag: Bag, namespace: str) -> dict[str, np.ndarray]:
-    """The CSV columns of one wheel from its topics: a row per cycle that every topic has.
+def wheel_columns(bag: Bag, namespace: str,
+                  only: Iterable[str] | None = None) -> dict[str, np.ndarray]:
+    """The CSV columns of one wheel (all, or those named in ``only``): a row per common cycle.
 
     The rows are the stamps common to the wheel's telemetry topics in the bag (a recorder that
     subscribed to one topic later starts that topic later); ``time`` is s since the first row.
     A topic the bag does not hold gives NaN columns ('' for text).
     """
-    present = [t for t in WHEEL_TELEMETRY if bag.messages.get(f'{namespace}/{t}')]
+    fields = [f for f in WHEEL_FIELDS if only is None or f.column in set(only)]
+    needed = {'joint_states'} | {f.topic for f in fields}
+    present = [t for t in WHEEL_TELEMETRY
+               if t in needed and f'{namespace}/{t}' in bag.messages
+               and bag.messages[f'{namespace}/{t}']]
     if 'joint_states' not in present:
         raise BagError(f'{str(bag.path)!r}: no messages on {namespace}/joint_states')
     by_topic = {topic: {stamp_ns(m): m for _, m in bag.messages.get(f'{namespace}/{topic}', [])}
-                for topic in WHEEL_TELEMETRY}
+                for topic in present}
     stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present)))
     if not stamps:
         raise BagError(f'{str(bag.path)!r}: the topics of {namespace or "/"} share no stamp')
     t0 = stamps[0]
     columns: dict[str, np.ndarray] = {'time': np.array([(s - t0) * 1e-9 for s in stamps])}
-    for field in WHEEL_FIELDS:
-        msgs = by_topic[field.topic]
+    for field in fields:
+        msgs = by_topic.get(field.topic, {})
         values = []
         for s in stamps:
             msg = msgs.get(s)

@@ -38,6 +38,12 @@ PANEL_LABELS = (
 
 TIME_LABEL = 'time [s]'
 
+FIGURE_COLUMNS = ('speed', *(f'{p}_{a}' for p in ('momentum', 'reaction_torque', 'imbalance_force',
+                                                  'imbalance_torque') for a in 'xyz'))
+"""The columns the Fig. 4 layout draws (besides time)."""
+SPECTRUM_COLUMNS = tuple(f'wrench_{p}_{a}' for p in ('force', 'torque') for a in 'xyz')
+"""What the spectrum figure needs besides FIGURE_COLUMNS."""
+
 
 class PlotError(ValueError):
     """An input that cannot be plotted: unreadable, or missing the columns the figure needs."""
@@ -188,7 +194,7 @@ def plot_input(source: str | Path, png_path: str | Path, title: str | None = Non
             wheels = [wanted]
         for ns in wheels:
             try:
-                columns = wheel_columns(bag, ns)
+                columns = wheel_columns(bag, ns, FIGURE_COLUMNS + SPECTRUM_COLUMNS * spectrum)
             except BagError as exc:
                 raise PlotError(str(exc)) from None
             label = wheel_label(ns)

@@ -215,3 +215,24 @@ def test_rows_are_the_cycles_every_topic_has(tmp_path: Path) -> None:
     assert list(columns['stamp_ns']) == expected
     assert np.all(np.isfinite(columns['wrench_torque_z']))
     np.testing.assert_allclose(columns['time'], [(s - expected[0]) * 1e-9 for s in expected])
+
+
+def test_a_sqlite3_bag_as_older_ros2_bag_record_writes_reads_the_same(
+        run: tuple[Path, Path], tmp_path: Path) -> None:
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    _, bag_dir = run
+    db3 = tmp_path / 'db3'
+    with Reader(bag_dir) as reader, Writer(db3, version=8,
+                                           storage_plugin=StoragePlugin.SQLITE3) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data,
+                                             rihs01=c.digest) for c in reader.connections}
+        for conn, t_ns, raw in reader.messages():
+            writer.write(conns[conn.id], t_ns, raw)
+    assert list(db3.glob('*.db3'))
+    a = bags.wheel_columns(bags.open_bag(bag_dir), '/rw1')
+    b = bags.wheel_columns(bags.open_bag(db3), '/rw1')
+    for name in ('time', 'speed', 'imbalance_force_x', 'wrench_torque_z', 'current'):
+        np.testing.assert_array_equal(a[name], b[name])
+    from rw_ros.plot import plot_input
+    assert plot_input(db3, tmp_path / 'db3.png') == [tmp_path / 'db3.png']
