@@ -40,7 +40,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.errors import ReaderError, WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, TypesysError, get_typestore
 from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
 
@@ -208,11 +208,14 @@ class BagWriter:
             return
         if msgdef is None and msgtype not in self.store.fielddefs:
             raise BagError(f'{topic}: type {msgtype!r} is unknown to the rosbags type store')
-        if msgdef is not None and msgtype not in self.store.fielddefs:
-            from rosbags.typesys import get_types_from_msg
-            self.store.register(get_types_from_msg(msgdef, msgtype))
-        self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self.store, offered_qos_profiles=list(offered_qos))
+        try:
+            if msgdef is not None and msgtype not in self.store.fielddefs:
+                from rosbags.typesys import get_types_from_msg
+                self.store.register(get_types_from_msg(msgdef, msgtype))
+            self._connections[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=self.store, offered_qos_profiles=list(offered_qos))
+        except (KeyError, ValueError, TypesysError, WriterError) as exc:
+            raise BagError(f'{topic}: cannot add type {msgtype!r}: {exc}') from None
 
     def write(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
         """Write one serialized (CDR) message of an added topic at receive time ``log_time_ns``."""
@@ -235,7 +238,7 @@ class BagWriter:
         storage = self._writer.storage
         if storage is None:
             return
-        if storage.chunk.bio.tell():
+        if storage.chunk.msgs:  # never a chunk without messages (its time range is invalid)
             storage.close_chunk()
         storage.bio.flush()
         self._write_metadata()
