@@ -1,9 +1,8 @@
 """Bags: rosbag2 directories with MCAP storage, written and read through `rosbags`.
 
-One table, `WHEEL_FIELDS`, says which message field of which wheel topic holds which column of
-``rw-ros simulate``'s CSV; reading a bag into columns (`wheel_columns`) walks it, so plots of a
-bag and of a CSV of the same run are fed the same columns. Nothing here imports rclpy: the
-writer takes serialized messages (from a raw subscription, or ``serialize_message``).
+What the wheel's topics hold is `rw_ros.telemetry`'s table; this module moves messages in and
+out of bags. Nothing here imports rclpy at module level: the writer takes serialized messages
+(from a raw subscription, or ``serialize_message``).
 
 Writing (`BagWriter`) survives SIGKILL: every `flush` (the recorder calls it twice a second)
 ends the pending MCAP chunk, hands it to the operating system and rewrites ``metadata.yaml``.
@@ -17,7 +16,6 @@ the ROS 2 counterpart).
 from __future__ import annotations
 
 import importlib.metadata
-import math
 import shutil
 import struct
 import tempfile
@@ -27,7 +25,6 @@ from io import StringIO
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from rosbags.interfaces import (
     Connection,
     Qos,
@@ -44,73 +41,15 @@ from rosbags.typesys import Stores, TypesysError, get_typestore
 from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
 
+from rw_ros.telemetry import FLOAT64, WHEEL_TELEMETRY
+
 BAG_VERSION = 9
 """rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 
-# Contract topic names (relative to a wheel namespace) and their types.
-WHEEL_TELEMETRY = {
-    'joint_states': 'sensor_msgs/msg/JointState',
-    'momentum': 'geometry_msgs/msg/Vector3Stamped',
-    'reaction_torque': 'geometry_msgs/msg/Vector3Stamped',
-    'imbalance': 'geometry_msgs/msg/WrenchStamped',
-    'wrench': 'geometry_msgs/msg/WrenchStamped',
-    'status': 'diagnostic_msgs/msg/DiagnosticArray',
-}
-"""The six per-cycle telemetry topics of a wheel_node, in the contract's order."""
-
-WHEEL_COMMANDS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed',
-                  'bus_voltage': 'bus_voltage'}
-"""Command topics of a wheel (std_msgs/msg/Float64) -> the kind of input they carry."""
-
-FLOAT64 = 'std_msgs/msg/Float64'
-
-
 class BagError(ValueError):
     """A bag that cannot be read or written: not a bag, truncated, or without what is needed."""
-
-
-@dataclass(frozen=True)
-class Field:
-    """One CSV column of ``rw-ros simulate`` and the wheel message field that carries it.
-
-    ``path`` is an attribute path into the message (``vector.x``, ``velocity[0]``); a ``status``
-    path is the key of one of its values (strings, converted by ``kind``).
-    """
-
-    column: str
-    topic: str
-    path: str
-    unit: str
-    kind: str = 'float'  # 'float', 'str' (comma lists become ';' as in the CSV), 'bool'
-
-
-def _vector(prefix: str, topic: str, path: str, unit: str) -> tuple[Field, ...]:
-    return tuple(Field(f'{prefix}_{a}', topic, f'{path}.{a}', unit) for a in 'xyz')
-
-
-WHEEL_FIELDS: tuple[Field, ...] = (
-    Field('speed', 'joint_states', 'velocity[0]', 'rad/s'),
-    Field('angle', 'joint_states', 'position[0]', 'rad'),
-    Field('motor_torque', 'joint_states', 'effort[0]', 'N·m'),
-    Field('friction_torque', 'status', 'friction_torque_nm', 'N·m'),
-    Field('current', 'status', 'current_a', 'A'),
-    Field('bus_power', 'status', 'bus_power_w', 'W'),
-    *_vector('momentum', 'momentum', 'vector', 'N·m·s'),
-    *_vector('reaction_torque', 'reaction_torque', 'vector', 'N·m'),
-    *_vector('imbalance_force', 'imbalance', 'wrench.force', 'N'),
-    *_vector('imbalance_torque', 'imbalance', 'wrench.torque', 'N·m'),
-    Field('mode', 'status', 'mode', '', 'str'),
-    Field('command', 'status', 'command', 'N·m, A or rad/s'),
-    Field('command_clipped', 'status', 'command_clipped', '', 'bool'),
-    Field('limits', 'status', 'limits', '', 'str'),
-    Field('faults', 'status', 'faults', '', 'str'),
-    Field('bus_voltage', 'status', 'bus_voltage_v', 'V'),
-    *_vector('wrench_force', 'wrench', 'wrench.force', 'N'),
-    *_vector('wrench_torque', 'wrench', 'wrench.torque', 'N·m'),
-)
-"""Every CSV column a wheel's topics carry (all but ``time``, which is the header stamp)."""
 
 
 def typestore() -> Typestore:
@@ -505,90 +444,6 @@ def repair_bag(path: str | Path) -> int:
 
 def _rename_in_metadata(path: Path, old: str, new: str) -> None:
     path.write_text(path.read_text(encoding='utf-8').replace(old, new), encoding='utf-8')
-
-
-# ---------------------------------------------------------------------------------- columns
-def stamp_ns(msg: Any) -> int:
-    """The header stamp of a message, ns."""
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
-def _get(msg: Any, path: str) -> Any:
-    for part in path.split('.'):
-        name, _, index = part.partition('[')
-        msg = getattr(msg, name)
-        if index:
-            msg = msg[int(index[:-1])]
-    return msg
-
-
-def _status_value(msg: Any, key: str) -> str | None:
-    for status in msg.status:
-        for kv in status.values:
-            if kv.key == key:
-                return kv.value
-    return None
-
-
-def _convert(field: Field, value: Any) -> Any:
-    if field.kind == 'str':
-        return '' if value is None else str(value).replace(',', ';')
-    if field.kind == 'bool':
-        return value == 'true'
-    try:
-        return float(value) if value is not None else math.nan
-    except ValueError:
-        return math.nan
-
-
-def wheel_columns(bag: Bag, namespace: str,
-                  only: Iterable[str] | None = None) -> dict[str, np.ndarray]:
-    """The CSV columns of one wheel (all, or those named in ``only``): a row per common cycle.
-
-    The rows are the stamps common to the wheel's telemetry topics in the bag (a recorder that
-    subscribed to one topic later starts that topic later); ``time`` is s since the first row.
-    A topic the bag does not hold gives NaN columns ('' for text).
-    """
-    fields = [f for f in WHEEL_FIELDS if only is None or f.column in set(only)]
-    needed = {'joint_states'} | {f.topic for f in fields}
-    present = [t for t in WHEEL_TELEMETRY
-               if t in needed and f'{namespace}/{t}' in bag.messages
-               and bag.messages[f'{namespace}/{t}']]
-    if 'joint_states' not in present:
-        raise BagError(f'{str(bag.path)!r}: no messages on {namespace}/joint_states')
-    by_topic = {topic: {stamp_ns(m): m for _, m in bag.messages.get(f'{namespace}/{topic}', [])}
-                for topic in present}
-    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present)))
-    if not stamps:
-        raise BagError(f'{str(bag.path)!r}: the topics of {namespace or "/"} share no stamp')
-    t0 = stamps[0]
-    columns: dict[str, np.ndarray] = {'time': np.array([(s - t0) * 1e-9 for s in stamps])}
-    for field in fields:
-        msgs = by_topic.get(field.topic, {})
-        values = []
-        for s in stamps:
-            msg = msgs.get(s)
-            if msg is None:
-                value = None
-            elif field.topic == 'status':
-                value = _status_value(msg, field.path)
-            else:
-                value = _get(msg, field.path)
-            values.append(_convert(field, value))
-        columns[field.column] = np.array(values, dtype=object if field.kind != 'float'
-                                         else np.float64)
-    columns['stamp_ns'] = np.array(stamps, dtype=np.int64)
-    return columns
-
-
-def commands(bag: Bag, namespace: str) -> list[tuple[int, str, float]]:
-    """(receive time ns, kind, value) of a wheel's recorded commands and bus voltages, in order."""
-    out = []
-    for topic, kind in WHEEL_COMMANDS.items():
-        for t_ns, msg in bag.messages.get(f'{namespace}/{topic}', []):
-            out.append((t_ns, kind, float(msg.data)))
-    out.sort(key=lambda x: x[0])
-    return out
 
 
 def iter_topic(bag: Bag, suffix: str) -> Iterator[tuple[str, list[tuple[int, Any]]]]:

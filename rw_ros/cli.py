@@ -294,11 +294,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
     commands = parser.add_subparsers(dest='command', metavar='COMMAND')
     simulate = commands.add_parser(
-        'simulate', help='run the wheel model from a parameter file and write a CSV',
+        'simulate', help='run the wheel model from a parameter file and write a CSV or a bag',
         description='Run the wheel model without ROS and write one CSV row per output sample: '
         'the initial state at time 0, then one row every 1/rate s. Reaction torque and wrench '
         'are averages over the interval ending at the row; every other column is '
-        'instantaneous.',
+        'instantaneous. --out DIR writes a bag of the topics and stamps wheel_node would '
+        'publish instead; --replay BAG reruns the commands a recorded wheel received.',
     )
     simulate.add_argument('--params-file', required=True, metavar='FILE',
                           help='ROS parameter YAML (e.g. config/seed_2015.yaml)')

@@ -1,8 +1,8 @@
 """Plots of a wheel run from a CSV or a bag: Fig. 4 of the seed paper, the closed loop, spectra.
 
 A CSV of ``rw-ros simulate`` and a bag (``rw-ros record``, ``ros2 bag record``, ``rw-ros
-simulate --out DIR``) give the same columns (`rw_ros.bags.wheel_columns`), so they draw the same
-figures. Uses matplotlib's object API (``matplotlib.figure.Figure`` with the Agg canvas): no
+simulate --out DIR``) give the same columns (`rw_ros.telemetry.wheel_columns`), so they draw the
+same figures. Uses matplotlib's object API (``matplotlib.figure.Figure`` with the Agg canvas): no
 pyplot, no global state, no display needed. `figure_from_columns` returns the Figure, so tests
 can inspect its axes before anything is saved.
 """
@@ -18,9 +18,10 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from rw_ros.bags import Bag, BagError, is_bag, iter_topic, open_bag, stamp_ns, wheel_columns
+from rw_ros.bags import Bag, BagError, is_bag, iter_topic, open_bag
 from rw_ros.simulate import REQUIRED_COLUMNS
 from rw_ros.spectrum import amplitude_spectrum, is_sweep, waterfall
+from rw_ros.telemetry import TelemetryError, stamp_ns, wheel_columns
 
 RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 
@@ -194,9 +195,10 @@ def plot_input(source: str | Path, png_path: str | Path, title: str | None = Non
             wheels = [wanted]
         for ns in wheels:
             try:
-                columns = wheel_columns(bag, ns, FIGURE_COLUMNS + SPECTRUM_COLUMNS * spectrum)
-            except BagError as exc:
-                raise PlotError(str(exc)) from None
+                columns = wheel_columns(bag.messages, ns,
+                                        FIGURE_COLUMNS + SPECTRUM_COLUMNS * spectrum)
+            except (BagError, TelemetryError) as exc:
+                raise PlotError(f'{str(source)!r}: {exc}') from None
             label = wheel_label(ns)
             out = png if len(wheels) == 1 else _sibling(png, label)
             figures.append((figure_from_columns(columns, f'{name}: {ns or "/"}'), out))

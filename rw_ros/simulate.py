@@ -391,15 +391,9 @@ def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config:
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64
 
-    from rw_ros.bags import (
-        COMMAND_QOS,
-        FLOAT64,
-        TELEMETRY_QOS,
-        WHEEL_TELEMETRY,
-        BagWriter,
-        quiet_message_support,
-    )
+    from rw_ros.bags import COMMAND_QOS, TELEMETRY_QOS, BagWriter, quiet_message_support
     from rw_ros.nodes.conversions import TelemetryMessages, cycle_offset_ns
+    from rw_ros.telemetry import FLOAT64, WHEEL_TELEMETRY
 
     quiet_message_support()
     rate = config.physics_rate / steps_per_row(config, rate_hz)
@@ -431,7 +425,8 @@ def replay_inputs(bag_path: str | Path, node_fqn: str) -> tuple[list[Command], f
     Times are relative to the wheel's cycle-0 stamp (its first ``joint_states``), as the node's
     own clock sees them. Raises BagError for a bag without that wheel.
     """
-    from rw_ros.bags import WHEEL_COMMANDS, BagError, open_bag, stamp_ns
+    from rw_ros.bags import BagError, open_bag
+    from rw_ros.telemetry import WHEEL_COMMANDS, commands, stamp_ns
 
     prefix = namespace_of(node_fqn).rstrip('/')
     topics = [f'{prefix}/joint_states'] + [f'{prefix}/{t}' for t in WHEEL_COMMANDS]
@@ -442,7 +437,6 @@ def replay_inputs(bag_path: str | Path, node_fqn: str) -> tuple[list[Command], f
         raise BagError(f'{str(bag_path)!r} has no {prefix}/joint_states to replay (wheels in it: '
                        f'{wheels}; pick one with --node /NS/wheel_node)')
     t_start = stamps[0]
-    from rw_ros.bags import commands as bag_commands
     inputs = [Command((t - t_start) * 1e-9, kind, value)
-              for t, kind, value in bag_commands(bag, prefix)]
+              for t, kind, value in commands(bag.messages, prefix)]
     return inputs, (stamps[-1] - t_start) * 1e-9

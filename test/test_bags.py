@@ -13,7 +13,7 @@ import yaml
 from node_helpers import write_params
 from rosbags.rosbag2 import Reader
 
-from rw_ros import bags
+from rw_ros import bags, telemetry
 from rw_ros.cli import main
 from rw_ros.model import config_from_flat
 from rw_ros.plot import figure_from_columns, read_csv_columns
@@ -43,15 +43,16 @@ def test_types_counts_and_stamps_on_the_contracts_grid(run: tuple[Path, Path]) -
     with Reader(bag_dir) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
         counts = {c.topic: c.msgcount for c in reader.connections}
-    assert types == {**{f'/rw1/{t}': k for t, k in bags.WHEEL_TELEMETRY.items()},
+    assert types == {**{f'/rw1/{t}': k for t, k in telemetry.WHEEL_TELEMETRY.items()},
                      '/rw1/cmd/torque': 'std_msgs/msg/Float64'}
-    assert {counts[f'/rw1/{t}'] for t in bags.WHEEL_TELEMETRY} == {301}
+    assert {counts[f'/rw1/{t}'] for t in telemetry.WHEEL_TELEMETRY} == {301}
     assert counts['/rw1/cmd/torque'] == 2
     bag = bags.open_bag(bag_dir)
-    for topic in bags.WHEEL_TELEMETRY:
+    for topic in telemetry.WHEEL_TELEMETRY:
         msgs = bag.messages[f'/rw1/{topic}']
-        assert [bags.stamp_ns(m) for _, m in msgs] == [round(k * 1e9 / 100.0) for k in range(301)]
-        assert [t for t, _ in msgs] == [bags.stamp_ns(m) for _, m in msgs]  # received at stamp
+        stamps = [telemetry.stamp_ns(m) for _, m in msgs]
+        assert stamps == [round(k * 1e9 / 100.0) for k in range(301)]
+        assert [t for t, _ in msgs] == stamps  # received at the stamp
         assert {m.header.frame_id for _, m in msgs} == {'body'}
     assert [(t, m.data) for t, m in bag.messages['/rw1/cmd/torque']] == [
         (0, 0.05), (1_000_000_000, -0.05)]
@@ -62,19 +63,19 @@ def test_types_counts_and_stamps_on_the_contracts_grid(run: tuple[Path, Path]) -
 def test_bag_columns_equal_the_csv_columns(run: tuple[Path, Path]) -> None:
     csv_path, bag_dir = run
     from_csv = read_csv_columns(csv_path)
-    from_bag = bags.wheel_columns(bags.open_bag(bag_dir), '/rw1')
-    for field in bags.WHEEL_FIELDS:
+    from_bag = telemetry.wheel_columns(bags.open_bag(bag_dir).messages, '/rw1')
+    for field in telemetry.WHEEL_FIELDS:
         if field.kind == 'float':
             np.testing.assert_array_equal(from_bag[field.column], from_csv[field.column],
                                           err_msg=field.column)
     np.testing.assert_allclose(from_bag['time'], from_csv['time'], rtol=0, atol=1e-12)
-    assert set(REQUIRED_COLUMNS) <= {f.column for f in bags.WHEEL_FIELDS} | {'time'}
+    assert set(REQUIRED_COLUMNS) <= {f.column for f in telemetry.WHEEL_FIELDS} | {'time'}
 
 
 def test_plots_of_the_bag_and_of_the_csv_agree(run: tuple[Path, Path]) -> None:
     csv_path, bag_dir = run
     a = figure_from_columns(read_csv_columns(csv_path))
-    b = figure_from_columns(bags.wheel_columns(bags.open_bag(bag_dir), '/rw1'))
+    b = figure_from_columns(telemetry.wheel_columns(bags.open_bag(bag_dir).messages, '/rw1'))
     for ax_a, ax_b in zip(a.axes, b.axes, strict=True):
         assert len(ax_a.lines) == len(ax_b.lines)
         for la, lb in zip(ax_a.lines, ax_b.lines, strict=True):
@@ -210,7 +211,7 @@ def test_rows_are_the_cycles_every_topic_has(tmp_path: Path) -> None:
             if not (topic == 'wrench' and k < 5) and not (topic == 'status' and k == 12):
                 records.append((f'/rw1/{topic}', k * 10_000_000, msg))
     bags.write_messages(tmp_path / 'late', records)
-    columns = bags.wheel_columns(bags.open_bag(tmp_path / 'late'), '/rw1')
+    columns = telemetry.wheel_columns(bags.open_bag(tmp_path / 'late').messages, '/rw1')
     expected = [k * 10_000_000 for k in range(5, 21) if k != 12]
     assert list(columns['stamp_ns']) == expected
     assert np.all(np.isfinite(columns['wrench_torque_z']))
@@ -230,8 +231,8 @@ def test_a_sqlite3_bag_as_older_ros2_bag_record_writes_reads_the_same(
         for conn, t_ns, raw in reader.messages():
             writer.write(conns[conn.id], t_ns, raw)
     assert list(db3.glob('*.db3'))
-    a = bags.wheel_columns(bags.open_bag(bag_dir), '/rw1')
-    b = bags.wheel_columns(bags.open_bag(db3), '/rw1')
+    a = telemetry.wheel_columns(bags.open_bag(bag_dir).messages, '/rw1')
+    b = telemetry.wheel_columns(bags.open_bag(db3).messages, '/rw1')
     for name in ('time', 'speed', 'imbalance_force_x', 'wrench_torque_z', 'current'):
         np.testing.assert_array_equal(a[name], b[name])
     from rw_ros.plot import plot_input

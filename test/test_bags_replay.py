@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from node_helpers import Probe, WheelProcess, record_command, wait_for, write_params
 
-from rw_ros import bags
+from rw_ros import bags, telemetry
 from rw_ros.cli import main
 from rw_ros.plot import read_csv_columns
 
@@ -70,8 +70,8 @@ def test_replayed_session_matches_the_live_wheel(tmp_path: Path) -> None:
     finally:
         probe.close()
     bag = bags.open_bag(out)
-    assert [c[2] for c in bags.commands(bag, '/rw4')] == list(COMMANDS)
-    live = bags.wheel_columns(bag, '/rw4')
+    assert [c[2] for c in telemetry.commands(bag.messages, '/rw4')] == list(COMMANDS)
+    live = telemetry.wheel_columns(bag.messages, '/rw4')
     assert main(['simulate', '--params-file', str(params), '--node', '/rw4/wheel_node',
                  '--replay', str(out), '--out', str(tmp_path / 'replay.csv')]) == 0
     replay = read_csv_columns(tmp_path / 'replay.csv')

@@ -21,9 +21,9 @@ from node_helpers import (
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from rw_ros import bags
+from rw_ros import bags, telemetry
 
-TELEMETRY = tuple(bags.WHEEL_TELEMETRY)
+TELEMETRY = tuple(telemetry.WHEEL_TELEMETRY)
 
 
 @pytest.fixture(scope='module')
