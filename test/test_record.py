@@ -190,3 +190,37 @@ def test_receive_times_on_clock_under_sim_time(probe: Probe, tmp_path: Path) -> 
         assert recorder.stop(signal.SIGINT, timeout=20.0) == 0, recorder.output()
     recorded = bags.open_bag(out).messages['/sim/cmd/torque']
     assert recorded and {t for t, _ in recorded} == {clock_ns}
+
+
+def test_record_from_python_all_topics_until_stopped(probe: Probe, tmp_path: Path) -> None:
+    import io
+    import threading
+
+    from std_msgs.msg import Float64
+
+    from rw_ros.record import Status, record
+
+    stop = threading.Event()
+    shown = io.StringIO()
+    result: dict = {}
+    pub = probe.publisher('/chatter_rw_ros', Float64)
+    thread = threading.Thread(target=lambda: result.setdefault('bag', record(
+        tmp_path / 'all', all_topics=True, stop=stop, status=Status(shown))))
+    thread.start()
+    try:
+        assert wait_for(lambda: '+ /chatter_rw_ros [' in shown.getvalue()), shown.getvalue()
+        assert wait_for(lambda: pub.get_subscription_count() >= 1)
+        time.sleep(0.3)
+        for i in range(5):
+            pub.publish(Float64(data=float(i)))
+            time.sleep(0.05)
+        time.sleep(0.5)
+    finally:
+        stop.set()
+        thread.join(WAIT_S)
+    assert not thread.is_alive()
+    bag = bags.open_bag(tmp_path / 'all')
+    assert [m.data for _, m in bag.messages['/chatter_rw_ros']] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert '/rosout' not in bag.types and '/parameter_events' not in bag.types
+    assert result['bag'].message_count == sum(len(v) for v in bag.messages.values())
+    assert 'messages' in shown.getvalue().splitlines()[-1]
