@@ -21,10 +21,10 @@ import struct
 import tempfile
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from io import StringIO
 from pathlib import Path
 from typing import Any
 
+import yaml
 from rosbags.interfaces import (
     Connection,
     Qos,
@@ -39,7 +39,6 @@ from rosbags.rosbag2.errors import ReaderError, WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, TypesysError, get_typestore
 from rosbags.typesys.store import Typestore
-from ruamel.yaml import YAML
 
 from rw_ros.telemetry import FLOAT64, WHEEL_TELEMETRY
 
@@ -47,6 +46,8 @@ BAG_VERSION = 9
 """rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+_YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 class BagError(ValueError):
     """A bag that cannot be read or written: not a bag, truncated, or without what is needed."""
@@ -84,7 +85,7 @@ def qos_from_policies(history: int, depth: int, reliability: int, durability: in
                QosLiveliness(liveliness), duration(lease_ns), False)
 
 
-TELEMETRY_QOS = qos(reliable=True, depth=100)
+TELEMETRY_QOS = qos(reliable=True, depth=1000)
 """What wheel_node offers on its telemetry topics."""
 COMMAND_QOS = qos(reliable=True, depth=10)
 """What a typical command publisher offers."""
@@ -206,12 +207,12 @@ class BagWriter:
                        'duration': {'nanoseconds': duration}, 'message_count': count}],
             'custom_data': None, 'ros_distro': 'rosbags',
         }
-        yaml = YAML(typ='safe')
-        yaml.default_flow_style = False
-        text = StringIO()
-        yaml.dump({'rosbag2_bagfile_information': info}, text)
+        # PyYAML's C emitter: ruamel (rosbags' own, for the final file) takes about 0.2 s here,
+        # twice a second, on the recorder's one thread.
+        text = yaml.dump({'rosbag2_bagfile_information': info}, Dumper=_YAML_DUMPER,
+                         default_flow_style=False)
         tmp = self.path / 'metadata.yaml.tmp'
-        tmp.write_text(text.getvalue(), encoding='utf-8')
+        tmp.write_text(text, encoding='utf-8')
         tmp.replace(self.path / 'metadata.yaml')
 
     def close(self) -> None:

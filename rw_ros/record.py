@@ -34,8 +34,11 @@ SKIPPED = ('/rosout', '/parameter_events')
 
 FLUSH_PERIOD_S = 0.5
 DISCOVERY_PERIOD_S = 0.5
-SUBSCRIPTION_DEPTH = 1000
-"""Samples the recorder's reader keeps when it falls behind (10 s of a topic at 100 Hz)."""
+SUBSCRIPTION_DEPTH = 10000
+"""Samples the recorder's reader keeps when it falls behind (10 s of a topic at 1 kHz)."""
+
+DRAIN_LIMIT_S = 30.0
+"""After a stop, how long the recorder goes on writing what DDS has already received."""
 
 EXIT_USAGE = 2
 
@@ -99,8 +102,11 @@ def _make_node(bag: BagWriter, topics: Sequence[str], all_topics: bool, use_sim_
         """Raw subscriptions into the bag; discovery and flushes on timers."""
 
         def __init__(self) -> None:
+            # No parameter services or /rosout: fewer entities for the executor to wait on,
+            # which is most of the cost of each message taken.
             super().__init__('rw_ros_record', context=context, parameter_overrides=[
-                Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)])
+                Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)],
+                start_parameter_services=False, enable_rosout=False)
             self.subscriptions_by_topic: dict[str, object] = {}
             self._refused: set[str] = set()
             steady = Clock(clock_type=ClockType.STEADY_TIME)  # not /clock: it may stand still
@@ -211,6 +217,7 @@ def record(out: str | Path, topics: Sequence[str] = (), all_topics: bool = False
         end = None if duration_s is None else time.monotonic() + duration_s
         while not stop.is_set() and context.ok() and (end is None or time.monotonic() < end):
             executor.spin_once(timeout_sec=0.1)
+        _drain(executor, bag, context, status)
     except BaseException:
         bag.close()
         raise
@@ -223,6 +230,25 @@ def record(out: str | Path, topics: Sequence[str] = (), all_topics: bool = False
     bag.close()
     status.update(bag, final=True)
     return bag
+
+
+def _drain(executor: object, bag: BagWriter, context: object, status: Status) -> None:
+    """Write what DDS has already received but the recorder has not yet taken (it fell behind).
+
+    Ends at the first moments with nothing waiting (the recorder has caught up), or after
+    DRAIN_LIMIT_S if it cannot catch up with a stream that goes on.
+    """
+    start = time.monotonic()
+    idle = 0
+    told = False
+    while context.ok() and time.monotonic() < start + DRAIN_LIMIT_S and idle < 3:
+        before = bag.message_count
+        executor.spin_once(timeout_sec=0.0)
+        idle = idle + 1 if bag.message_count == before else 0
+        if not told and time.monotonic() > start + 1.0:
+            status.line('rw-ros record: stopping: writing the messages already received '
+                        f'(at most {DRAIN_LIMIT_S:g} s)')
+            told = True
 
 
 def main(args: argparse.Namespace) -> int:

@@ -55,16 +55,19 @@ def test_every_cycle_of_a_1khz_wheel_for_10_s_on_every_topic(tmp_path: Path) -> 
                                                   'physics_rate': rate})
     out = tmp_path / 'fast'
     topics = [f'/rw1/{t}' for t in TELEMETRY]
-    with WheelProcess(['--params-file', str(params), '-r', '__ns:=/rw1'],
-                      tmp_path / 'wheel.log') as wheel:
-        recorder = _start_recording(tmp_path, out, *topics)
-        try:
-            _wait_subscribed(recorder, topics)
-            time.sleep(10.0)
-        finally:
-            status = recorder.stop(signal.SIGINT, timeout=20.0)
-        assert status == 0, recorder.output()
+    wheel = WheelProcess(['--params-file', str(params), '-r', '__ns:=/rw1'],
+                         tmp_path / 'wheel.log')
+    recorder = _start_recording(tmp_path, out, *topics)
+    try:
+        _wait_subscribed(recorder, topics)
+        time.sleep(10.0)
         assert wheel.proc.poll() is None, wheel.output()
+    finally:
+        # The wheel first: on a busy machine the recorder may be behind, and on SIGINT it writes
+        # everything DDS has received for it (up to 10 s per topic at 1 kHz) before it closes.
+        assert wheel.stop(signal.SIGINT) == 0, wheel.output()
+        status = recorder.stop(signal.SIGINT, timeout=60.0)
+    assert status == 0, recorder.output()
     bag = bags.open_bag(out)
     assert set(bag.types) == set(topics)
     status_msgs = [m for _, m in bag.messages['/rw1/status']]

@@ -61,8 +61,10 @@ TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
 # A best-effort subscription connects to reliable and best-effort publishers alike.
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
-# Deep enough to hold the burst of cycles published when the loop catches up after a late wake-up.
-TELEMETRY_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+# Deep enough to hold the burst of cycles published when the loop catches up after a late wake-up,
+# and one second at 1 kHz for a reliable subscriber (a recorder) whose process stalls: the writer
+# drops samples it has not had acknowledged once this many newer ones are published.
+TELEMETRY_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE)
 
 PHYSICS_FAULT = 'physics_error'
