@@ -205,7 +205,12 @@ def record(out: str | Path, topics: Sequence[str] = (), all_topics: bool = False
     bag = BagWriter(out)
     context = Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {s: signal.signal(s, lambda *_: stop.set())
+    hurry = threading.Event()  # a second signal: close now, without draining
+
+    def on_signal(*_: object) -> None:
+        (hurry if stop.is_set() else stop).set()
+
+    previous = {s: signal.signal(s, on_signal)
                 for s in (signal.SIGINT, signal.SIGTERM)
                 if threading.current_thread() is threading.main_thread()}
     node = None
@@ -217,7 +222,7 @@ def record(out: str | Path, topics: Sequence[str] = (), all_topics: bool = False
         end = None if duration_s is None else time.monotonic() + duration_s
         while not stop.is_set() and context.ok() and (end is None or time.monotonic() < end):
             executor.spin_once(timeout_sec=0.1)
-        _drain(executor, bag, context, status)
+        _drain(executor, bag, context, status, hurry)
     except BaseException:
         bag.close()
         raise
@@ -232,22 +237,24 @@ def record(out: str | Path, topics: Sequence[str] = (), all_topics: bool = False
     return bag
 
 
-def _drain(executor: object, bag: BagWriter, context: object, status: Status) -> None:
+def _drain(executor: object, bag: BagWriter, context: object, status: Status,
+           hurry: threading.Event) -> None:
     """Write what DDS has already received but the recorder has not yet taken (it fell behind).
 
-    Ends at the first moments with nothing waiting (the recorder has caught up), or after
-    DRAIN_LIMIT_S if it cannot catch up with a stream that goes on.
+    Ends at the first moments with nothing waiting (the recorder has caught up), on a second
+    SIGINT/SIGTERM, or after DRAIN_LIMIT_S if it cannot catch up with a stream that goes on.
     """
     start = time.monotonic()
     idle = 0
     told = False
-    while context.ok() and time.monotonic() < start + DRAIN_LIMIT_S and idle < 3:
+    while (context.ok() and not hurry.is_set() and time.monotonic() < start + DRAIN_LIMIT_S
+           and idle < 3):
         before = bag.message_count
         executor.spin_once(timeout_sec=0.0)
         idle = idle + 1 if bag.message_count == before else 0
         if not told and time.monotonic() > start + 1.0:
             status.line('rw-ros record: stopping: writing the messages already received '
-                        f'(at most {DRAIN_LIMIT_S:g} s)')
+                        f'(at most {DRAIN_LIMIT_S:g} s; signal again to close now)')
             told = True
 
 
