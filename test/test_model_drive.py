@@ -156,17 +156,24 @@ def test_bus_power() -> None:
     assert o.bus_power_w == pytest.approx(2.0 + 1.0 - 0.029 * o.speed_rad_s, rel=1e-12)
 
 
+def _swept_mean(harmonic: float, th0: float, th1: float) -> float:
+    """Mean of sin(N θ) over [θ0, θ1]: (cos N θ0 − cos N θ1) / (N (θ1 − θ0))."""
+    return (math.cos(harmonic * th0) - math.cos(harmonic * th1)) / (harmonic * (th1 - th0))
+
+
 def test_ripple_and_cogging_follow_the_unwrapped_angle() -> None:
-    """τ_m = K_t i (1 + c_r sin(N_r θ)) + τ_cog sin(N_c θ), with fractional harmonics."""
+    """τ_m = K_t i (1 + c_r sin(N_r θ)) + τ_cog sin(N_c θ), averaged over the swept angle."""
     w = make('proposed', 10000.0, wheel__initial_speed=20.0, motor__ripple=0.1,
              motor__ripple_harmonic=2.5, motor__cogging=1e-3, motor__cogging_harmonic=3.5)
     w.set_command('current', 1.0)
     prev = w.initial_output()
     for _ in range(200):
-        th = w.angle_unwrapped_rad  # the angle at the start of the step
+        th0 = w.angle_unwrapped_rad  # the angle at the start of the step
         o = w.advance(1)
-        expected = KT * 1.0 * (1 + 0.1 * math.sin(2.5 * th)) + 1e-3 * math.sin(3.5 * th)
-        assert o.motor_torque_nm == pytest.approx(expected, rel=1e-12)
+        th1 = w.angle_unwrapped_rad
+        expected = (KT * 1.0 * (1 + 0.1 * _swept_mean(2.5, th0, th1))
+                    + 1e-3 * _swept_mean(3.5, th0, th1))
+        assert o.motor_torque_nm == pytest.approx(expected, rel=1e-9)
         prev = o
     assert prev.time_s == pytest.approx(0.02)
 

@@ -6,8 +6,10 @@ and from zero speed (where Coulomb friction and stiction only shift or stop the 
 step is linear in (ω, ∫e dt, i):
 
     ∫e_{k+1} = ∫e_k + h e_k,  e_k = ω_ref − ω_k
-    i_{k+1}  = d i_k + (1 − d)(kp e_k + ki ∫e_{k+1}),  d = exp(−h / τ_driver)
-    ω_{k+1}  = a ω_k + g i_{k+1},  a = exp(−b h / I),  g = K_t (1 − a) / b  (K_t h / I if b = 0)
+    i_c      = kp e_k + ki ∫e_{k+1}    (the command current, held over the step)
+    i_{k+1}  = d i_k + (1 − d) i_c,  d = exp(−h / τ_driver)
+    ω_{k+1}  = a ω_k + g i_c + g_e (i_k − i_c),  a = exp(−b h / I),  g = K_t φ1(b/I, h) / I,
+               g_e = K_t ∫₀ʰ e^(−b(h−u)/I) e^(−u/τ_driver) du / I   (the driver's exponential)
 
 The loop is stable when the spectral radius of that map is below 1. Ripple, cogging and noise
 are left out: they disturb the loop but do not change its stability.
@@ -18,6 +20,7 @@ import math
 import numpy as np
 
 from rw_ros.model.parameters import WheelConfig
+from rw_ros.model.rotor import phi1
 
 
 def speed_loop_map(config: WheelConfig) -> np.ndarray:
@@ -28,12 +31,16 @@ def speed_loop_map(config: WheelConfig) -> np.ndarray:
     d = math.exp(-h / m.driver_time_constant) if m.driver_time_constant > 0.0 else 0.0
     b = config.friction.viscous if config.model != 'ideal' else 0.0
     inertia = config.wheel.inertia
-    a = math.exp(-b * h / inertia)
-    g = m.torque_constant * -math.expm1(-b * h / inertia) / b if b > 0.0 else (
-        m.torque_constant * h / inertia)
+    k = b / inertia
+    a = math.exp(-k * h)
+    g = m.torque_constant * phi1(k, h) / inertia
+    g_e = 0.0
+    if m.driver_time_constant > 0.0:
+        g_e = m.torque_constant * a * phi1(1.0 / m.driver_time_constant - k, h) / inertia
     integ = np.array([-h, 1.0, 0.0])
-    current = (1.0 - d) * (np.array([-kp, 0.0, 0.0]) + ki * integ) + np.array([0.0, 0.0, d])
-    omega = np.array([a, 0.0, 0.0]) + g * current
+    command = np.array([-kp, 0.0, 0.0]) + ki * integ
+    current = (1.0 - d) * command + np.array([0.0, 0.0, d])
+    omega = np.array([a, 0.0, 0.0]) + (g - g_e) * command + g_e * np.array([0.0, 0.0, 1.0])
     return np.vstack([omega, integ, current])
 
 

@@ -1,15 +1,13 @@
 """One reaction wheel: the seed paper's ideal, near-ideal and proposed models (MODEL.md §2–§5).
 
-`Wheel.advance(n)` integrates n physics steps and returns the interval's `Output`. Inside a step
-the motor torque is held (zero-order hold of the drive, ripple and cogging at the step's start
-angle, one noise draw), and the rotor equation `I ω̇ = τ_m(ω) − τ_f(ω)` — affine in ω within a
-friction sign region and a back-EMF regime — is solved in closed form. The step is split at
-events (zero speed, `wheel.max_speed`, the back-EMF limit starting or ending), so piecewise-linear
-and exponential cases match their closed forms to rounding, at any physics rate. At zero speed
-the stiction rule decides between sticking (friction cancels the drive exactly) and slipping.
-
-No general-purpose ODE solver fits: scipy's `solve_ivp` with events costs milliseconds per step
-and cannot hold a wheel at exactly zero speed; the closed-form segments here are exact.
+`Wheel.advance(n)` integrates n physics steps and returns the interval's `Output`. Per step the
+drive's electronics act once (the command current, one noise draw, ripple and cogging as their
+mean over the angle the step sweeps) and the body's angular acceleration is held; the rotor
+equation is then solved segment by segment by `rw_ros.model.segments`, which lists its regimes
+and events in one place: closed forms where the equation is affine in ω or has the driver's
+exponential current, Dormand–Prince sub-steps where nothing closed fits (the Stribeck band, the
+overspeed limiter through a lagging driver). At zero speed the stiction rule decides between
+sticking (friction cancels the drive exactly) and slipping.
 """
 
 from __future__ import annotations
@@ -21,8 +19,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rw_ros.model.drive import (
+    L_CURRENT,
+    L_EMF,
+    L_SPEED,
+    L_TORQUE,
+    Limits,
+    speed_loop_current,
+    swept_mean_sin,
+)
 from rw_ros.model.errors import ParameterError
-from rw_ros.model.friction import slip_friction_nm, stick_friction_nm
+from rw_ros.model.friction import (
+    slip_friction_nm,
+    stick_friction_nm,
+    stribeck_band_rad_s,
+)
 from rw_ros.model.imbalance import (
     Vector,
     cross,
@@ -32,20 +43,18 @@ from rw_ros.model.imbalance import (
     rotate_plane,
 )
 from rw_ros.model.parameters import WheelConfig
+from rw_ros.model.segments import Step, run_step
 
 MODES = ('idle', 'torque', 'current', 'speed')
 LIMIT_NAMES = ('current', 'emf', 'torque', 'speed')
 
 _TWO_PI = 2.0 * math.pi
 _NOISE_BLOCK = 4096
-_MAX_SEGMENTS = 16
 # Commands (N·m, A, rad/s) and bus voltages beyond this magnitude are refused as corrupt: no wheel
 # comes near them, and with a limit disabled they would overflow the state to inf.
 IMPLAUSIBLE = 1e9
 
-# Limit flags, as bits, OR-ed over an interval.
-_L_CURRENT, _L_EMF, _L_TORQUE, _L_SPEED = 1, 2, 4, 8
-_LIMIT_BITS = (_L_CURRENT, _L_EMF, _L_TORQUE, _L_SPEED)
+_LIMIT_BITS = (L_CURRENT, L_EMF, L_TORQUE, L_SPEED)
 
 
 def wrap_angle(angle_rad: float) -> float:
@@ -58,58 +67,6 @@ def stream_seed(seed: int, namespace: str) -> np.random.SeedSequence:
     """The noise stream of one wheel, from (seed, node namespace); stable across runs."""
     ns_key = int.from_bytes(hashlib.sha256(namespace.encode('utf-8')).digest()[:8], 'little')
     return np.random.SeedSequence([seed, ns_key])
-
-
-# Taylor coefficients in (−x) of φ1/t, φ2/t² and ψ/t³ (see _phi); 14 terms reach rounding at
-# x = 0.2: φ1 = t Σ (−x)ⁿ/(n+1)!, φ2 = t² Σ (−x)ⁿ/(n+2)!, ψ = t³ Σ (2ⁿ⁺² − 2)(−x)ⁿ/((n+3)(n+2)!).
-_C_PHI1 = tuple(1.0 / math.factorial(n + 1) for n in range(14))
-_C_PHI2 = tuple(1.0 / math.factorial(n + 2) for n in range(14))
-_C_PSI = tuple((2.0 ** (n + 2) - 2.0) / ((n + 3) * math.factorial(n + 2)) for n in range(14))
-
-
-def _horner(coefficients: tuple[float, ...], y: float) -> float:
-    """Σ cₙ yⁿ by Horner's rule."""
-    acc = 0.0
-    for c in reversed(coefficients):
-        acc = acc * y + c
-    return acc
-
-
-def _phi(k: float, t: float) -> tuple[float, float, float]:
-    """φ1 = ∫₀ᵗ e^(−kτ) dτ, φ2 = ∫₀ᵗ φ1 and ψ = ∫₀ᵗ φ1², stable for k → 0 (k ≥ 0 1/s, t s).
-
-    With them ω(t) = ω0 + a0 φ1, θ(t) = θ0 + ω0 t + a0 φ2 and ∫ω² = ω0² t + 2 ω0 a0 φ2 + a0² ψ.
-    Below x = kt = 0.2 the series avoid the cancellation of the closed forms.
-    """
-    x = k * t
-    if x < 2e-4:  # the usual case (viscous drag only): four terms reach rounding
-        phi1 = t * (1.0 - x * (1 / 2 - x * (1 / 6 - x / 24)))
-        phi2 = t * t * (1 / 2 - x * (1 / 6 - x * (1 / 24 - x / 120)))
-        psi = t * t * t * (1 / 3 - x * (1 / 4 - x * (7 / 60 - x / 24)))
-    elif x < 0.2:
-        phi1 = t * _horner(_C_PHI1, -x)
-        phi2 = t * t * _horner(_C_PHI2, -x)
-        psi = t * t * t * _horner(_C_PSI, -x)
-    else:
-        e1 = math.expm1(-x)  # e^(−x) − 1
-        phi1 = -e1 / k
-        phi2 = (t - phi1) / k
-        # ∫φ1² = (t − 2 φ1 + (1 − e^(−2x)) / 2k) / k², with 1 − e^(−2x) = −e1 (2 + e1)
-        psi = (t - 2.0 * phi1 - e1 * (2.0 + e1) / (2.0 * k)) / (k * k)
-    return phi1, phi2, psi
-
-
-def _time_to(k: float, a0: float, dw: float) -> float:
-    """Time for ω = ω0 + a0 φ1(t) to change by dw (same sign as a0), s; inf if never reached."""
-    q = dw / a0
-    if q <= 0.0:
-        return math.inf
-    if k == 0.0:
-        return q
-    kq = k * q
-    if kq >= 1.0:
-        return math.inf
-    return -math.log1p(-kq) / k
 
 
 @dataclass(frozen=True)
@@ -161,8 +118,10 @@ class Wheel:
 
     def __init__(self, config: WheelConfig, namespace: str = '/') -> None:
         self._namespace = namespace
-        self._apply_config(config)
         self._bus_voltage_v = config.motor.bus_voltage
+        self._alpha = 0.0
+        self._accel_body = np.zeros(3)
+        self._apply_config(config)
         self.reset()
 
     # ----------------------------------------------------------------- configuration
@@ -180,8 +139,30 @@ class Wheel:
         self._e1, self._e2 = radial_basis(self._axis)
         self._position = np.asarray(c.wheel.position, dtype=np.float64)
         self._noise_sigma = c.motor.torque_noise * math.sqrt(c.physics_rate / 2.0)
-        self._driver_decay = (math.exp(-self._dt / c.motor.driver_time_constant)
-                              if c.motor.driver_time_constant > 0.0 else 0.0)
+        m = c.motor
+        self._kt = m.torque_constant
+        self._angle_terms = (m.ripple, m.ripple_harmonic, m.cogging, m.cogging_harmonic)
+        st = self._st = getattr(self, '_st', None) or Step()
+        st.h = self._dt
+        st.inertia = c.wheel.inertia
+        st.wmax = c.wheel.max_speed
+        st.has_friction = self._has_friction
+        st.has_motor = self._has_motor
+        fr = c.friction
+        st.tc, st.b, st.ts, st.ws = ((fr.coulomb, fr.viscous, fr.breakaway_nm, fr.stribeck_speed)
+                                     if self._has_friction else (0.0, 0.0, 0.0, 1.0))
+        st.band = stribeck_band_rad_s(st.tc, st.ts, st.ws)
+        st.tau_d = c.motor.driver_time_constant
+        st.lam = 1.0 / st.tau_d if st.tau_d > 0.0 else 0.0
+        self._update_limits()
+
+    def _update_limits(self) -> None:
+        m = self._config.motor
+        self._limits_now = Limits(
+            m.max_current if m.max_current > 0.0 else math.inf, self._bus_voltage_v,
+            m.back_emf_constant, m.resistance,
+            m.speed_limit if m.speed_limit > 0.0 and m.speed_limit_gain > 0.0 else math.inf,
+            m.speed_limit_gain)
 
     def update_config(self, config: WheelConfig) -> None:
         """Change parameters between steps, keeping the state (validated by the caller)."""
@@ -192,6 +173,8 @@ class Wheel:
         self._apply_config(config)
         if config.motor.bus_voltage != old.motor.bus_voltage:
             self._bus_voltage_v = config.motor.bus_voltage
+        self._update_limits()
+        self.set_body_acceleration(self._accel_body)
 
     # ----------------------------------------------------------------- state
     def reset(self) -> None:
@@ -199,6 +182,7 @@ class Wheel:
         c = self._config
         self._k = 0
         self._w = c.wheel.initial_speed
+        self._w_before = self._w
         self._th = c.wheel.initial_angle
         self._i = 0.0
         self._integ = 0.0
@@ -283,6 +267,25 @@ class Wheel:
             self._rejected += 1
             return False
         self._bus_voltage_v = float(voltage_v)
+        self._update_limits()
+        return True
+
+    def set_body_acceleration(self, accel_body_rad_s2: Sequence[float] | Vector) -> bool:
+        """Set the body's angular acceleration (3-vector, body frame, rad/s²), held until changed.
+
+        The wheel then integrates I (ω̇ + â·ω̇_body) = τ_m − τ_f for its speed relative to the
+        body; zero (the default) is a fixed base. A non-finite or absurd vector is refused.
+        """
+        try:
+            a = np.asarray(accel_body_rad_s2, dtype=np.float64).reshape(3)
+        except (TypeError, ValueError):
+            self._rejected += 1
+            return False
+        if not np.all(np.isfinite(a)) or float(np.max(np.abs(a))) > IMPLAUSIBLE:
+            self._rejected += 1
+            return False
+        self._accel_body = a
+        self._alpha = float(a @ self._axis)
         return True
 
     # ----------------------------------------------------------------- physics helpers
@@ -298,6 +301,11 @@ class Wheel:
             return stick_friction_nm(drive_nm, f.breakaway_nm)
         return slip_friction_nm(w, f.coulomb, f.viscous, f.breakaway_nm, f.stribeck_speed)
 
+    @property
+    def body_acceleration_body(self) -> Vector:
+        """The body's angular acceleration in force (body frame), rad/s²."""
+        return self._accel_body.copy()
+
     def _next_noise(self) -> float:
         if self._noise_pos >= len(self._noise):
             self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
@@ -305,95 +313,6 @@ class Wheel:
         x = self._noise[self._noise_pos]
         self._noise_pos += 1
         return x
-
-    def _current_demand(self) -> tuple[float, int]:
-        """Driver current after command, limiter, driver lag and current limit; limit bits."""
-        c = self._config
-        m = c.motor
-        w = self._w
-        flags = 0
-        mode = self._mode
-        if mode == 'idle':
-            self._i = 0.0
-            return 0.0, 0
-        kt = m.torque_constant
-        i_torque_max = c.wheel.max_torque / kt if c.wheel.max_torque > 0.0 else math.inf
-        if mode == 'torque':
-            i_c = self._cmd / kt
-        elif mode == 'current':
-            i_c = self._cmd
-        else:
-            i_c = self._speed_loop(w, i_torque_max)
-        if abs(i_c) > i_torque_max:
-            i_c = math.copysign(i_torque_max, i_c)
-            flags |= _L_TORQUE
-        if m.speed_limit > 0.0 and abs(w) > m.speed_limit:
-            i_c -= m.speed_limit_gain * (abs(w) - m.speed_limit) * math.copysign(1.0, w)
-            flags |= _L_SPEED
-        i = i_c + (self._i - i_c) * self._driver_decay
-        if m.max_current > 0.0 and abs(i) > m.max_current:
-            i = math.copysign(m.max_current, i)
-            flags |= _L_CURRENT
-        self._i = i
-        return i, flags
-
-    def _speed_loop(self, w: float, i_torque_max: float) -> float:
-        """PI speed loop with conditional integration (anti-windup), current in A."""
-        c = self._config
-        m = c.motor
-        err = self._cmd - w
-        limit = i_torque_max
-        if m.max_current > 0.0:
-            limit = min(limit, m.max_current)
-        # What the bridge can drive against the back-EMF in the direction the loop asks for.
-        if m.back_emf_constant > 0.0 and err * w > 0.0:
-            limit = min(limit, max(0.0, (self._bus_voltage_v - m.back_emf_constant * abs(w))
-                                   / m.resistance))
-        kp, ki = c.speed_control.kp, c.speed_control.ki
-        trial = kp * err + ki * (self._integ + err * self._dt)
-        if abs(trial) < limit or trial * err < 0.0:
-            self._integ += err * self._dt
-        if ki > 0.0 and math.isfinite(limit):
-            bound = limit / ki
-            self._integ = max(-bound, min(bound, self._integ))
-        out = kp * err + ki * self._integ
-        return max(-limit, min(limit, out)) if math.isfinite(limit) else out
-
-    def _motor_piece(self, s: float, aw: float, i_d: float, rf: float, add: float,
-                     outward: bool) -> tuple[float, float, float, float, bool]:
-        """Motor torque τ_m = m0 + m1 ω in the back-EMF regime at |ω| = aw, sign s.
-
-        Returns (m0, m1, inner, outer, emf): the regime holds for inner < |ω| < outer; `emf`
-        says whether the back-EMF limit binds. At a boundary, `outward` picks the regime the
-        wheel is moving into.
-        """
-        m = self._config.motor
-        kt = m.torque_constant * rf
-        if i_d == 0.0:
-            return add, 0.0, 0.0, math.inf, False
-        v = self._bus_voltage_v
-        ke = m.back_emf_constant
-        r = m.resistance
-        sig = 1.0 if i_d > 0.0 else -1.0
-        ai = abs(i_d)
-        if ke == 0.0:
-            lim = v / r
-            if ai > lim:
-                return add + kt * sig * lim, 0.0, 0.0, math.inf, True
-            return add + kt * i_d, 0.0, 0.0, math.inf, False
-        if sig == s:  # motoring: |i| ≤ max(0, (V − K_e|ω|)/R)
-            wb = (v - r * ai) / ke  # the limit binds above this speed
-            w0 = v / ke  # no motoring torque above this speed
-            if aw < wb or (aw == wb and not outward):
-                return add + kt * i_d, 0.0, -math.inf, wb, False
-            if aw < w0 or (aw == w0 and not outward):
-                return add + kt * sig * v / r, -kt * ke / r, wb, w0, True
-            return add, 0.0, w0, math.inf, True
-        # braking: |i| ≤ (V + K_e|ω|)/R
-        wbb = (r * ai - v) / ke  # the limit binds below this speed
-        if aw < wbb or (aw == wbb and not outward):
-            return add + kt * sig * v / r, -kt * ke / r, -math.inf, wbb, True
-        return add + kt * i_d, 0.0, wbb, math.inf, False
 
     # ----------------------------------------------------------------- stepping
     def advance(self, n_steps: int,
@@ -424,134 +343,88 @@ class Wheel:
 
     def _step_once(self) -> int:
         """One physics step; leaves ∫ω² dt and the mean radial direction in self._step_*."""
-        c = self._config
         h = self._dt
-        timeout = c.command_timeout
+        timeout = self._config.command_timeout
         if (timeout > 0.0 and self._mode != 'idle'
                 and self.time_s - self._last_cmd_time >= timeout - 1e-12):
             self._mode = 'idle'
             self._cmd = 0.0
             self._cmd_clipped = False
             self._timed_out = True
-        flags = 0
+        st = self._st
+        w0 = self._w
         th0 = self._th
+        st.t_rem = h
+        st.w = w0
+        st.dth = st.w2 = st.motor_work = st.friction_work = 0.0
+        st.alpha = self._alpha
+        st.s0 = 1.0
+        idle = self._mode == 'idle'
+        st.idle = idle
         if self._has_motor:
-            m = c.motor
-            i_d, flags = self._current_demand()
-            rf = 1.0 + m.ripple * math.sin(m.ripple_harmonic * th0) if m.ripple else 1.0
-            add = self._cogging(th0) + self._noise_sigma * self._next_noise()
+            st.i_c, st.flags = self._command_current()
+            st.i = 0.0 if idle else self._i  # idle switches the driver off at once
+            # Ripple and cogging: their mean over the angle this step sweeps (predicted from
+            # the speed and its last change), so that over a revolution they average to zero.
+            swept = h * (1.5 * w0 - 0.5 * self._w_before)
+            ripple, ripple_n, cogging, cogging_n = self._angle_terms
+            st.kt = self._kt * (1.0 + ripple * swept_mean_sin(ripple_n, th0, swept)) if ripple \
+                else self._kt
+            cog = cogging * swept_mean_sin(cogging_n, th0, swept) if cogging else 0.0
+            st.add = cog + self._noise_sigma * self._next_noise()
+            st.lim = self._limits_now
         else:
-            i_d = 0.0
-            rf = 1.0
-            add = self._cmd if self._mode == 'torque' else 0.0
-        fr = c.friction
-        if self._has_friction:
-            tc, b, ts, ws = fr.coulomb, fr.viscous, fr.breakaway_nm, fr.stribeck_speed
-        else:
-            tc = b = ts = 0.0
-            ws = 1.0
-        ds = ts - tc
-        inertia = c.wheel.inertia
-        wmax = c.wheel.max_speed
-        w = self._w
-        th = th0
-        t_rem = h
-        w2_int = 0.0
-        motor_work = 0.0
-        friction_work = 0.0
-        tau_m = tau_f = 0.0
-        for _seg in range(_MAX_SEGMENTS):
-            if t_rem <= 0.0:
-                break
-            if w == 0.0:
-                m0, m1, _, _, emf = (self._motor_piece(1.0, 0.0, i_d, rf, add, True)
-                                     if self._has_motor else (add, 0.0, 0, 0, False))
-                if emf:
-                    flags |= _L_EMF
-                if abs(m0) <= ts:  # stiction holds for the rest of the step
-                    tau_m, tau_f = m0, m0
-                    break
-                s = 1.0 if m0 > 0.0 else -1.0
-            else:
-                s = 1.0 if w > 0.0 else -1.0
-            aw = abs(w)
-            x = w / ws
-            g = math.exp(-x * x) if ds else 0.0
-            cf = tc + ds * g
-            # Net torque at the segment start decides the direction at regime boundaries.
-            if self._has_motor:
-                m0, m1, inner, outer, emf = self._motor_piece(s, aw, i_d, rf, add, True)
-                a0 = (m0 + m1 * w - s * cf - b * w) / inertia
-                if aw == inner and s * a0 <= 0.0:  # on a regime boundary, moving inwards
-                    m0, m1, inner, outer, emf = self._motor_piece(s, aw, i_d, rf, add, False)
-                    a0 = (m0 + m1 * w - s * cf - b * w) / inertia
-                if emf:
-                    flags |= _L_EMF
-            else:
-                m0, m1, inner, outer = add, 0.0, -math.inf, math.inf
-                a0 = (m0 - s * cf - b * w) / inertia
-            k = (b - m1) / inertia
-            if wmax > 0.0 and aw >= wmax and s * a0 > 0.0:
-                # Held at the speed limit: the motor torque meets friction. (A wheel above a
-                # limit lowered at run time is held where it is, never moved by a jump.)
-                tau_f = b * w + s * cf
-                tau_m = tau_f
-                dth = w * t_rem
-                th += dth
-                w2_int += w * w * t_rem
-                motor_work += tau_m * dth
-                friction_work += tau_f * dth
-                flags |= _L_SPEED
-                t_rem = 0.0
-                break
-            # Earliest event within the rest of the step.
-            t_ev = t_rem
-            target = None
-            if a0 != 0.0:
-                if s * a0 < 0.0:  # slowing down: zero speed or the inner regime boundary
-                    bound = max(inner, 0.0)
-                    t = _time_to(k, a0, s * bound - w)
-                    if t < t_ev:
-                        t_ev, target = t, s * bound
-                else:  # speeding up: the speed limit or the outer regime boundary
-                    bound = min(outer, wmax) if wmax > 0.0 else outer
-                    if math.isfinite(bound):
-                        t = _time_to(k, a0, s * bound - w)
-                        if t < t_ev:
-                            t_ev, target = t, s * bound
-            phi1, phi2, psi = _phi(k, t_ev)
-            w_end = w + a0 * phi1 if target is None else target
-            dth = w * t_ev + a0 * phi2
-            w2 = w * w * t_ev + 2.0 * w * a0 * phi2 + a0 * a0 * psi  # ∫ω² dt
-            w2_int += w2
-            motor_work += m0 * dth + m1 * w2
-            friction_work += s * cf * dth + b * w2
-            th += dth
-            w = w_end
-            t_rem -= t_ev
-            tau_m = m0 + m1 * w
-            tau_f = b * w + s * cf if w != 0.0 else stick_friction_nm(tau_m, ts)
+            st.flags = 0
+            st.i = st.i_c = 0.0
+            st.add = self._cmd if self._mode == 'torque' else 0.0
+        run_step(st)
+        self._w_before = w0
         self._k += 1
-        self._w = w
-        self._th = th
-        # The current that drives the final motor torque (back-EMF or speed limit included).
-        i_now = (tau_m - add) / (c.motor.torque_constant * rf) if self._has_motor else 0.0
-        if self._has_motor:
-            self._i = i_now  # the limits clamp the driver state itself: nothing winds up
-        self._tau_m_now = tau_m
-        self._tau_f_now = tau_f
-        self._i_now = i_now
-        self._motor_work += motor_work
-        self._friction_work += friction_work
+        self._w = st.w
+        self._th = th0 + st.dth
+        self._i = st.i  # the limits clamp the driver state itself: nothing winds up
+        self._tau_m_now = st.tau_m
+        self._tau_f_now = st.tau_f
+        self._i_now = st.i
+        self._motor_work += st.motor_work
+        self._friction_work += st.friction_work
         # Mean radial direction over the step: ∫û dθ / Δθ = sinc(Δθ/2) û(θ_mid).
-        dth = th - th0
-        half = 0.5 * dth
+        half = 0.5 * st.dth
         sinc = math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0
         th_mid = th0 + half
-        self._step_w2 = w2_int
+        self._step_w2 = st.w2
         self._step_c = sinc * math.cos(th_mid)
         self._step_s = sinc * math.sin(th_mid)
-        return flags
+        return st.flags
+
+    def _command_current(self) -> tuple[float, int]:
+        """The step's command current (torque limit, speed loop), A, and limit bits."""
+        mode = self._mode
+        if mode == 'idle':
+            return 0.0, 0
+        c = self._config
+        m = c.motor
+        kt = m.torque_constant
+        i_torque_max = c.wheel.max_torque / kt if c.wheel.max_torque > 0.0 else math.inf
+        if mode == 'torque':
+            i_c = self._cmd / kt
+        elif mode == 'current':
+            i_c = self._cmd
+        else:
+            w = self._w
+            err = self._cmd - w
+            limit = i_torque_max
+            if m.max_current > 0.0:
+                limit = min(limit, m.max_current)
+            # What the bridge can drive against the back-EMF in the direction the loop asks.
+            if m.back_emf_constant > 0.0 and err * w > 0.0:
+                limit = min(limit, max(0.0, (self._bus_voltage_v - m.back_emf_constant * abs(w))
+                                       / m.resistance))
+            i_c, self._integ = speed_loop_current(err, self._integ, self._dt, c.speed_control.kp,
+                                                  c.speed_control.ki, limit)
+        if abs(i_c) > i_torque_max:
+            return math.copysign(i_torque_max, i_c), L_TORQUE
+        return i_c, 0
 
     # ----------------------------------------------------------------- outputs
     def _power(self, i: float, w: float) -> tuple[float, float]:

@@ -1,0 +1,155 @@
+"""The proposed model's current-mode drive (MODEL.md §4), as functions of speed the rotor can use.
+
+Per physics step the drive's electronics act once: the command (torque, current or the PI speed
+loop) becomes a command current `i_c`, held over the step. Everything after it is continuous in
+the step: the overspeed limiter, the current limit and the back-EMF limit make the current
+piecewise affine in |ω| (`current_piece`, exact in the closed-form segments; `limited_current`,
+the same rule at one speed, for the numerical segments), and the driver lag makes the current an
+exponential towards that target. Ripple and cogging are angle-dependent: `swept_mean_sin` gives
+their mean over the angle a step sweeps, so that over a revolution they average to zero at any
+physics rate.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+# Limit flags, as bits, OR-ed over an interval.
+L_CURRENT, L_EMF, L_TORQUE, L_SPEED = 1, 2, 4, 8
+
+_INF = math.inf
+
+
+def swept_mean_sin(harmonic: float, angle_rad: float, swept_rad: float) -> float:
+    """Mean of sin(N θ) over θ in [angle, angle + swept] (rad): sin(N θ_mid) sinc(N Δθ / 2)."""
+    half = 0.5 * harmonic * swept_rad
+    mid = harmonic * angle_rad + half
+    if abs(half) < 1e-4:
+        return math.sin(mid) * (1.0 - half * half / 6.0)
+    return math.sin(mid) * math.sin(half) / half
+
+
+class Limits(NamedTuple):
+    """The drive's limits in force: current limit (inf if off), bus, EMF, limiter."""
+
+    max_current_a: float  # inf when disabled
+    bus_voltage_v: float
+    back_emf_vs: float
+    resistance_ohm: float
+    limiter_speed_rad_s: float  # inf when the overspeed limiter is off
+    limiter_gain_as: float
+
+
+class Piece(NamedTuple):
+    """The drive current j = j0 + j1 |ω| (signed along the motion) for inner < |ω| < outer."""
+
+    j0: float
+    j1: float
+    inner: float
+    outer: float
+    flags: int
+
+
+_IDLE = Piece(0.0, 0.0, -_INF, _INF, 0)
+
+
+def _choose(p: Piece, q: Piece, aw: float, outward: bool, take_max: bool) -> Piece:
+    """max (or min) of two affine pieces at |ω| = aw, narrowed to where the choice holds."""
+    vp = p.j0 + p.j1 * aw
+    vq = q.j0 + q.j1 * aw
+    if vp == vq:  # a tie: the one that wins in the direction of motion (the first if parallel)
+        if p.j1 == q.j1:
+            first = True
+        else:
+            first = (p.j1 > q.j1) == (outward == take_max)
+    else:
+        first = (vp > vq) == take_max
+    win = p if first else q
+    inner, outer = max(p.inner, q.inner), min(p.outer, q.outer)
+    if p.j1 != q.j1:
+        x = (q.j0 - p.j0) / (p.j1 - q.j1)
+        if x > aw or (x == aw and not outward):
+            outer = min(outer, x)
+        else:
+            inner = max(inner, x)
+    return Piece(win.j0, win.j1, inner, outer, win.flags)
+
+
+def _upper(aw: float, outward: bool, lim: Limits) -> Piece:
+    """The motoring bound min(I_max, max(0, (V − K_e|ω|)/R)) at |ω| = aw."""
+    imax, v, ke, r = lim.max_current_a, lim.bus_voltage_v, lim.back_emf_vs, lim.resistance_ohm
+    if ke == 0.0:
+        if v / r < imax:
+            return Piece(v / r, 0.0, -_INF, _INF, L_EMF)
+        return Piece(imax, 0.0, -_INF, _INF, L_CURRENT)
+    a1 = (v - r * imax) / ke  # EMF bound = I_max here (−inf when I_max is off)
+    a0 = v / ke  # EMF bound = 0 here
+    if aw < a1 or (aw == a1 and not outward):
+        return Piece(imax, 0.0, -_INF, a1, L_CURRENT)
+    if aw < a0 or (aw == a0 and not outward):
+        return Piece(v / r, -ke / r, a1, a0, L_EMF)
+    return Piece(0.0, 0.0, a0, _INF, L_EMF)
+
+
+def _lower(aw: float, outward: bool, lim: Limits) -> Piece:
+    """The braking bound max(−I_max, −(V + K_e|ω|)/R) at |ω| = aw."""
+    imax, v, ke, r = lim.max_current_a, lim.bus_voltage_v, lim.back_emf_vs, lim.resistance_ohm
+    if ke == 0.0:
+        if v / r < imax:
+            return Piece(-v / r, 0.0, -_INF, _INF, L_EMF)
+        return Piece(-imax, 0.0, -_INF, _INF, L_CURRENT)
+    a2 = (r * imax - v) / ke  # braking EMF bound = I_max here
+    if aw < a2 or (aw == a2 and not outward):
+        return Piece(-v / r, -ke / r, -_INF, a2, L_EMF)
+    return Piece(-imax, 0.0, a2, _INF, L_CURRENT)
+
+
+def current_piece(s: float, aw: float, i_c: float, outward: bool, lim: Limits) -> Piece:
+    """The lag-free drive current at |ω| = aw moving in direction s (±1), as an affine piece.
+
+    j = min(upper, max(lower, s i_c − K_s max(0, |ω| − ω_lim))): the command after the
+    overspeed limiter, clamped by the current limit and the back-EMF limit. At a boundary,
+    `outward` picks the piece the wheel is moving into.
+    """
+    if i_c == 0.0 and lim.limiter_speed_rad_s == _INF:
+        return _IDLE
+    wl, ks = lim.limiter_speed_rad_s, lim.limiter_gain_as
+    if aw > wl or (aw == wl and outward):
+        cmd = Piece(s * i_c + ks * wl, -ks, wl, _INF, L_SPEED)
+    else:
+        cmd = Piece(s * i_c, 0.0, -_INF, wl, 0)
+    clipped = _choose(cmd, _lower(aw, outward, lim), aw, outward, True)
+    out = _choose(clipped, _upper(aw, outward, lim), aw, outward, False)
+    return out._replace(flags=out.flags | cmd.flags)
+
+
+def limited_current(s: float, aw: float, j_state: float, lim: Limits) -> tuple[float, int]:
+    """Clamp a signed driver current j (along s) by the current and back-EMF limits at aw."""
+    imax, v, ke, r = lim.max_current_a, lim.bus_voltage_v, lim.back_emf_vs, lim.resistance_ohm
+    hi = min(imax, max(0.0, (v - ke * aw) / r))
+    lo = max(-imax, -(v + ke * aw) / r)
+    if j_state > hi:
+        return hi, (L_CURRENT if hi == imax else L_EMF)
+    if j_state < lo:
+        return lo, (L_CURRENT if lo == -imax else L_EMF)
+    return j_state, 0
+
+
+def limiter_command(s: float, aw: float, i_c: float, lim: Limits) -> float:
+    """The command current after the overspeed limiter, signed along s, A."""
+    wl = lim.limiter_speed_rad_s
+    return s * i_c - (lim.limiter_gain_as * (aw - wl) if aw > wl else 0.0)
+
+
+def speed_loop_current(error_rad_s: float, integral_rad: float, h_s: float, kp: float,
+                       ki: float, limit_a: float) -> tuple[float, float]:
+    """One step of the PI speed loop with conditional integration: (current A, new integral)."""
+    trial = kp * error_rad_s + ki * (integral_rad + error_rad_s * h_s)
+    if abs(trial) < limit_a or trial * error_rad_s < 0.0:
+        integral_rad += error_rad_s * h_s
+    if ki > 0.0 and math.isfinite(limit_a):
+        bound = limit_a / ki
+        integral_rad = max(-bound, min(bound, integral_rad))
+    out = kp * error_rad_s + ki * integral_rad
+    return (max(-limit_a, min(limit_a, out)) if math.isfinite(limit_a) else out), integral_rad

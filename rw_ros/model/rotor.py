@@ -1,0 +1,271 @@
+"""The rotor equation over one segment of a physics step: closed forms and a numerical fallback.
+
+Within a segment the rotor equation `I ω̇ = τ_m − τ_f − I α` (α: the body's angular acceleration
+about the axis, held over the step) is one of three kinds:
+
+- affine, `ω̇ = a0 − k (ω − ω0)`: a constant or back-EMF/limiter-affine current, friction frozen
+  outside the Stribeck band. `phi` gives ω, θ and ∫ω² exactly; `time_to` the time to a speed.
+- affine plus the driver's exponential, `ω̇ = p − k ω + r e^(−λt)`: a lagging current that no
+  limit clips during the segment. `ExpSegment` gives ω, ω̇ and θ exactly; ∫ω² and ∫ω e^(−λt)
+  by Gauss–Legendre quadrature on pieces with λ·length ≤ 2 (at rounding, see `_GL`).
+- anything else (inside the Stribeck band, the overspeed limiter with a lagging current, a
+  lagging current that a limit clips): `integrate` sub-steps the exact right-hand side with the
+  Dormand–Prince 5(4) pair under error control, and lands on speed levels (zero speed, the band's
+  edge, ...) by solving for the sub-step's length.
+
+No general-purpose ODE solver fits the whole step: scipy's `solve_ivp` with events costs
+milliseconds per step and cannot hold a wheel at exactly zero speed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+# Taylor coefficients in (−x) of φ1/t, φ2/t² and ψ/t³ (see phi); 14 terms reach rounding at
+# x = 0.2: φ1 = t Σ (−x)ⁿ/(n+1)!, φ2 = t² Σ (−x)ⁿ/(n+2)!, ψ = t³ Σ (2ⁿ⁺² − 2)(−x)ⁿ/((n+3)(n+2)!).
+_C_PHI1 = tuple(1.0 / math.factorial(n + 1) for n in range(14))
+_C_PHI2 = tuple(1.0 / math.factorial(n + 2) for n in range(14))
+_C_PSI = tuple((2.0 ** (n + 2) - 2.0) / ((n + 3) * math.factorial(n + 2)) for n in range(14))
+
+
+def _horner(coefficients: tuple[float, ...], y: float) -> float:
+    """Σ cₙ yⁿ by Horner's rule."""
+    acc = 0.0
+    for c in reversed(coefficients):
+        acc = acc * y + c
+    return acc
+
+
+def phi(k: float, t: float) -> tuple[float, float, float]:
+    """φ1 = ∫₀ᵗ e^(−kτ) dτ, φ2 = ∫₀ᵗ φ1 and ψ = ∫₀ᵗ φ1², stable for k → 0 (k ≥ 0 1/s, t s).
+
+    With them ω(t) = ω0 + a0 φ1, θ(t) = θ0 + ω0 t + a0 φ2 and ∫ω² = ω0² t + 2 ω0 a0 φ2 + a0² ψ.
+    Below x = kt = 0.2 the series avoid the cancellation of the closed forms.
+    """
+    x = k * t
+    if x < 2e-4:  # the usual case (viscous drag only): four terms reach rounding
+        phi1 = t * (1.0 - x * (1 / 2 - x * (1 / 6 - x / 24)))
+        phi2 = t * t * (1 / 2 - x * (1 / 6 - x * (1 / 24 - x / 120)))
+        psi = t * t * t * (1 / 3 - x * (1 / 4 - x * (7 / 60 - x / 24)))
+    elif x < 0.2:
+        phi1 = t * _horner(_C_PHI1, -x)
+        phi2 = t * t * _horner(_C_PHI2, -x)
+        psi = t * t * t * _horner(_C_PSI, -x)
+    else:
+        e1 = math.expm1(-x)  # e^(−x) − 1
+        phi1 = -e1 / k
+        phi2 = (t - phi1) / k
+        # ∫φ1² = (t − 2 φ1 + (1 − e^(−2x)) / 2k) / k², with 1 − e^(−2x) = −e1 (2 + e1)
+        psi = (t - 2.0 * phi1 - e1 * (2.0 + e1) / (2.0 * k)) / (k * k)
+    return phi1, phi2, psi
+
+
+def phi1(k: float, t: float) -> float:
+    """(1 − e^(−kt)) / k for any real k (1/s), t s; t itself at k = 0."""
+    x = k * t
+    if abs(x) < 1e-3:
+        return t * (1.0 - x * (0.5 - x * (1 / 6 - x / 24)))
+    return -math.expm1(-x) / k
+
+
+def time_to(k: float, a0: float, dw: float) -> float:
+    """Time for ω = ω0 + a0 φ1(t) to change by dw (same sign as a0), s; inf if never reached."""
+    q = dw / a0
+    if q <= 0.0:
+        return math.inf
+    if k == 0.0:
+        return q
+    kq = k * q
+    if kq >= 1.0:
+        return math.inf
+    return -math.log1p(-kq) / k
+
+
+# Gauss–Legendre, 6 nodes on [0, 1]: on a piece with λ·length ≤ 2 the error of ∫e^(−λt) is
+# below 2e-12 of it, and far below for the slower parts of ω.
+_GL_X = (0.033765242898423986, 0.16939530676686776, 0.38069040695840156,
+         0.6193095930415985, 0.8306046932331322, 0.966234757101576)
+_GL_W = (0.08566224618958517, 0.1803807865240693, 0.23395696728634552,
+         0.23395696728634552, 0.1803807865240693, 0.08566224618958517)
+
+
+class ExpSegment:
+    """ω̇ = p − k ω + r e^(−λt) from ω0: ω, ω̇, θ − θ0 in closed form (k ≥ 0, λ > 0, λ ≠ k)."""
+
+    __slots__ = ('w0', 'a0', 'k', 'r', 'lam', 'dk')
+
+    def __init__(self, w0: float, p: float, k: float, r: float, lam: float) -> None:
+        if abs(lam - k) < 1e-9 * lam:  # a coincidence of time constants: move λ off it
+            lam = k + 1e-9 * lam
+        self.w0, self.k, self.r, self.lam = w0, k, r, lam
+        self.a0 = p - k * w0 + r  # ω̇(0)
+        self.dk = lam - k
+
+    def speed(self, t: float) -> float:
+        """ω(t), rad/s."""
+        k = self.k
+        p1 = phi1(k, t)
+        e = math.exp(-k * t) * phi1(self.dk, t)  # ∫₀ᵗ e^(−k(t−u)) e^(−λu) du
+        return self.w0 + self.a0 * p1 + self.r * (e - p1)
+
+    def rate(self, t: float) -> float:
+        """ω̇(t), rad/s²."""
+        d = self.lam * self.r / self.dk
+        return (self.a0 - d) * math.exp(-self.k * t) + d * math.exp(-self.lam * t)
+
+    def angle(self, t: float) -> float:
+        """θ(t) − θ0, rad."""
+        k, lam = self.k, self.lam
+        p1k, p2k, _ = phi(k, t)
+        ie = (p1k - phi1(lam, t)) / self.dk  # ∫₀ᵗ of the convolution above
+        return self.w0 * t + self.a0 * p2k + self.r * (ie - p2k)
+
+    def extremum(self) -> float:
+        """Time of the one zero of ω̇ (s), inf if ω is monotone."""
+        d = self.lam * self.r / self.dk
+        a = self.a0 - d
+        if a == 0.0 or d == 0.0 or -d / a <= 0.0:
+            return math.inf
+        t = math.log(-d / a) / self.dk
+        return t if t > 0.0 else math.inf
+
+    def crossing(self, level: float, t_end: float) -> float:
+        """First time in (0, t_end] at which ω = level, on a monotone stretch (s); inf if none."""
+        f0 = self.w0 - level
+        f1 = self.speed(t_end) - level
+        if f0 == 0.0 or f1 == 0.0 or (f0 > 0.0) == (f1 > 0.0):
+            return t_end if f1 == 0.0 else math.inf
+        lo, hi = 0.0, t_end
+        t = t_end * f0 / (f0 - f1)
+        for _ in range(60):  # Newton, kept inside the bracket
+            f = self.speed(t) - level
+            if f == 0.0:
+                return t
+            if (f > 0.0) == (f0 > 0.0):
+                lo = t
+            else:
+                hi = t
+            d = self.rate(t)
+            step = t - f / d if d != 0.0 else 0.5 * (lo + hi)
+            if not lo < step < hi:
+                step = 0.5 * (lo + hi)
+            if abs(step - t) <= 1e-16 * t_end:
+                return step
+            t = step
+        return t
+
+    def integrals(self, t_end: float) -> tuple[float, float]:
+        """(∫ω² dt, ∫ω e^(−λt) dt) over [0, t_end], by Gauss–Legendre on short pieces."""
+        lam = self.lam
+        w2 = we = 0.0
+        t0 = 0.0
+        piece = 2.0 / lam
+        while t0 < t_end:
+            length = t_end - t0
+            if length > piece and math.exp(-lam * t0) > 1e-18:
+                length = piece
+            for x, wt in zip(_GL_X, _GL_W, strict=True):
+                t = t0 + x * length
+                om = self.speed(t)
+                w2 += wt * length * om * om
+                we += wt * length * om * math.exp(-lam * t)
+            t0 += length
+        return w2, we
+
+
+# Dormand–Prince 5(4): nodes, stage rows, 5th-order weights and the error weights.
+_DP_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
+_DP_A = ((), (1 / 5,), (3 / 40, 9 / 40), (44 / 45, -56 / 15, 32 / 9),
+         (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+         (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656))
+_DP_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
+_DP_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+
+# (ω̇, i̇, ω², τ_m ω, τ_f ω) at (t, ω, i)
+Rhs = Callable[[float, float, float], tuple[float, float, float, float, float]]
+
+
+def _dp_step(f: Rhs, t: float, w: float, i: float, dt: float
+             ) -> tuple[float, float, tuple[float, float, float, float], float, float]:
+    """One Dormand–Prince step: (ω, i, (θ, ∫ω², ∫τ_mω, ∫τ_fω) increments, err ω, err i)."""
+    ks = []
+    for c, row in zip(_DP_C, _DP_A, strict=True):
+        ws = w + dt * sum(a * kk[0] for a, kk in zip(row, ks, strict=False))
+        is_ = i + dt * sum(a * kk[1] for a, kk in zip(row, ks, strict=False))
+        ks.append((*f(t + c * dt, ws, is_), ws))
+    w1 = w + dt * sum(b * kk[0] for b, kk in zip(_DP_B, ks, strict=True))
+    i1 = i + dt * sum(b * kk[1] for b, kk in zip(_DP_B, ks, strict=True))
+    quad = (dt * sum(b * kk[5] for b, kk in zip(_DP_B, ks, strict=True)),
+            dt * sum(b * kk[2] for b, kk in zip(_DP_B, ks, strict=True)),
+            dt * sum(b * kk[3] for b, kk in zip(_DP_B, ks, strict=True)),
+            dt * sum(b * kk[4] for b, kk in zip(_DP_B, ks, strict=True)))
+    k7 = f(t + dt, w1, i1)
+    ew = dt * (sum(e * kk[0] for e, kk in zip(_DP_E, ks, strict=False)) + _DP_E[6] * k7[0])
+    ei = dt * (sum(e * kk[1] for e, kk in zip(_DP_E, ks, strict=False)) + _DP_E[6] * k7[1])
+    return w1, i1, quad, ew, ei
+
+
+class Integrated:
+    """What `integrate` returns: time used, end state, integrals, the level reached (or None)."""
+
+    __slots__ = ('dt', 'w', 'i', 'dth', 'w2', 'motor_work', 'friction_work', 'level')
+
+    def __init__(self) -> None:
+        self.dt = self.w = self.i = 0.0
+        self.dth = self.w2 = self.motor_work = self.friction_work = 0.0
+        self.level: float | None = None
+
+
+def integrate(f: Rhs, w: float, i: float, t_end: float, levels: Sequence[float],
+              w_scale: float, i_scale: float, project: Callable[[float, float], float],
+              rtol: float = 1e-11) -> Integrated:
+    """Integrate ω and the driver current i over [0, t_end] until ω reaches one of `levels`.
+
+    `project(ω, i)` clamps the driver state after each sub-step (the limits clamp the driver
+    itself); `levels` are speeds (signed) that end the segment exactly when reached.
+    """
+    out = Integrated()
+    t = 0.0
+    dt = t_end
+    atol_w, atol_i = 1e-15 * w_scale, 1e-15 * i_scale
+    for _ in range(20000):
+        if t >= t_end:
+            break
+        dt = min(dt, t_end - t)
+        w1, i1, quad, ew, ei = _dp_step(f, t, w, i, dt)
+        err = max(abs(ew) / (atol_w + rtol * max(abs(w), abs(w1))),
+                  abs(ei) / (atol_i + rtol * max(abs(i), abs(i1))))
+        if err > 1.0 and dt > 1e-9 * t_end:  # (a floor on the sub-step: no Zeno)
+            dt *= max(0.1, 0.9 * err ** -0.2)
+            continue
+        hit = next((lv for lv in levels if (w - lv) * (w1 - lv) <= 0.0 and w != lv), None)
+        if hit is not None:  # shorten the sub-step to land on the level (secant, bracketed)
+            lo, hi, f_lo, f_hi = 0.0, dt, w - hit, w1 - hit
+            for _ in range(80):
+                d = hi - (f_hi * (hi - lo) / (f_hi - f_lo)) if f_hi != f_lo else 0.5 * (lo + hi)
+                if not lo < d < hi:
+                    d = 0.5 * (lo + hi)
+                w1, i1, quad, _, _ = _dp_step(f, t, w, i, d)
+                g = w1 - hit
+                if g == 0.0 or hi - lo <= 1e-15 * dt:
+                    break
+                if (g > 0.0) == (f_lo > 0.0):
+                    lo, f_lo = d, g
+                else:
+                    hi, f_hi = d, g
+            dt = d
+            w1 = hit
+        t += dt
+        i1 = project(w1, i1)
+        out.dth += quad[0]
+        out.w2 += quad[1]
+        out.motor_work += quad[2]
+        out.friction_work += quad[3]
+        w, i = w1, i1
+        if hit is not None:
+            out.level = hit
+            break
+        dt *= min(5.0, 0.9 * err ** -0.2) if err > 0.0 else 5.0
+    out.dt, out.w, out.i = t, w, i
+    return out
