@@ -114,6 +114,10 @@ def _simulate(args: argparse.Namespace) -> int:
             warning = speed_loop_warning(config)
             if warning is not None:
                 print(f'rw-ros simulate: warning: {warning}', file=sys.stderr)
+        from rw_ros.model.sampling import sampling_warning
+        warning = sampling_warning(config)
+        if warning is not None:
+            print(f'rw-ros simulate: warning: {warning}', file=sys.stderr)
         rows = _run_simulation(config, profile, args.duration, args.rate, args.bus_voltage,
                                node_fqn, args.out)
         if args.out != '-':

@@ -276,3 +276,20 @@ def test_simulate_warns_of_an_unstable_speed_loop(tmp_path: Path,
     err = capsys.readouterr().err
     assert 'warning' in err and 'speed_control.kp' in err and 'wheel.inertia' in err
     assert out.exists()
+
+
+def test_simulate_warns_when_ripple_is_under_sampled(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    """Cogging at 36/rev up to V/K_e ≈ 966 rad/s needs about 11 kHz: a warning at 1 kHz."""
+    params = tmp_path / 'cogging.yaml'
+    params.write_text(IDEAL_YAML.replace('model: ideal', 'model: proposed')
+                      + '    motor:\n      cogging: 0.001\n', encoding='utf-8')
+    out = tmp_path / 'run.csv'
+    assert main(simulate_args(params, out, '--idle')) == 0
+    err = capsys.readouterr().err
+    assert 'warning' in err and 'physics_rate' in err and 'motor.cogging' in err
+    params.write_text(params.read_text(encoding='utf-8').replace('physics_rate: 1000.0',
+                                                                 'physics_rate: 20000.0'),
+                      encoding='utf-8')
+    assert main(simulate_args(params, out, '--idle')) == 0
+    assert 'warning' not in capsys.readouterr().err

@@ -15,8 +15,8 @@ from typing import Any
 import rclpy
 import rclpy.logging
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from rcl_interfaces.msg import SetParametersResult
+from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -36,6 +36,7 @@ from rw_ros.model.parameters import (
     parameter_specs,
     replace_parameters,
 )
+from rw_ros.model.sampling import sampling_warning
 from rw_ros.model.speed_loop import speed_loop_warning
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.nodes.conversions import (
@@ -68,7 +69,11 @@ TELEMETRY_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
 PHYSICS_FAULT = 'physics_error'
 """Fault flagged in the cycle where the model failed on its input and the wheel was reset."""
 
-_COMMAND, _BUS, _CONFIG, _RESET = 'command', 'bus', 'config', 'reset'
+_COMMAND, _BUS, _CONFIG, _RESET, _ACCEL = 'command', 'bus', 'config', 'reset', 'accel'
+
+# A node parameter, not a physics one: the geometry_msgs/AccelStamped topic of the body's angular
+# acceleration (body frame) the wheel follows; '' (the default) is a fixed base.
+BODY_ACCEL_TOPIC = 'body_accel_topic'
 
 __all__ = ['STATUS_KEYS', 'StartupError', 'WheelNode', 'main']
 
@@ -86,6 +91,7 @@ class _Input:
     mode: str = ''
     value: float = 0.0
     config: WheelConfig | None = None
+    vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class _Inbox:
@@ -122,6 +128,7 @@ class WheelNode(Node):
             raise StartupError(str(err)) from None
         c = self._config
         self._warn_speed_loop(c)
+        self._warn_sampling(c)
         self._latest_config = c  # the config after every accepted change, not yet applied
         self._config_lock = threading.Lock()
         self._wheel = Wheel(c, namespace=self.get_namespace())
@@ -140,6 +147,11 @@ class WheelNode(Node):
         for topic, mode in COMMAND_TOPICS.items():
             self.create_subscription(Float64, topic, self._command_callback(mode), COMMAND_QOS)
         self.create_subscription(Float64, 'bus_voltage', self._on_bus_voltage, COMMAND_QOS)
+        accel_topic = self.declare_parameter(BODY_ACCEL_TOPIC, '', ParameterDescriptor(
+            description='geometry_msgs/AccelStamped topic of the body angular acceleration '
+                        "(body frame) the wheel follows; '' = fixed base", read_only=True)).value
+        if accel_topic:
+            self.create_subscription(AccelStamped, accel_topic, self._on_body_accel, COMMAND_QOS)
         if self._use_sim_time:
             clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
             self.create_subscription(Clock, '/clock', self._on_clock, clock_qos)
@@ -157,7 +169,8 @@ class WheelNode(Node):
         # What rcl gives the node: the files merged with `-p name:=value`, checked by the core too.
         overrides = {name: to_python(p.value)
                      for name, p in getattr(self, '_parameter_overrides', {}).items()
-                     if name not in ROS_OWN_KEYS and not name.startswith(ROS_OWN_PREFIXES)}
+                     if name not in ROS_OWN_KEYS and not name.startswith(ROS_OWN_PREFIXES)
+                     and name != BODY_ACCEL_TOPIC}
         flat.update(overrides)
         source = ', '.join(params_files) or 'command line'
         start = config_from_flat(flat, source=source)
@@ -195,6 +208,10 @@ class WheelNode(Node):
     def _on_bus_voltage(self, msg: Float64) -> None:
         self._inbox.put(_Input(self._now_ns(), _BUS, value=float(msg.data)))
 
+    def _on_body_accel(self, msg: AccelStamped) -> None:
+        a = msg.accel.angular
+        self._inbox.put(_Input(self._now_ns(), _ACCEL, vector=(a.x, a.y, a.z)))
+
     def _on_clock(self, msg: Clock) -> None:
         t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         if self._sim_now_ns is None or t > self._sim_now_ns:
@@ -217,6 +234,7 @@ class WheelNode(Node):
             except ParameterError as err:
                 return SetParametersResult(successful=False, reason=str(err))
             self._warn_speed_loop(candidate, before=self._latest_config)
+            self._warn_sampling(candidate, before=self._latest_config)
             self._latest_config = candidate
             self._inbox.put(_Input(self._now_ns(), _CONFIG, config=candidate))
         return SetParametersResult(successful=True)
@@ -225,6 +243,12 @@ class WheelNode(Node):
         """Log why speed mode would diverge: at start, and when a change causes or alters it."""
         warning = speed_loop_warning(config)
         if warning is not None and (before is None or warning != speed_loop_warning(before)):
+            self.get_logger().warn(warning)
+
+    def _warn_sampling(self, config: WheelConfig, before: WheelConfig | None = None) -> None:
+        """Log when the physics rate under-samples ripple or cogging: at start, on a change."""
+        warning = sampling_warning(config)
+        if warning is not None and (before is None or warning != sampling_warning(before)):
             self.get_logger().warn(warning)
 
     # ------------------------------------------------------------------ physics thread
@@ -336,6 +360,10 @@ class WheelNode(Node):
             if not wheel.set_bus_voltage(item.value):
                 self.get_logger().warn(f'bus_voltage refused: {item.value!r} (a finite value '
                                        '>= 0.0 V)', throttle_duration_sec=1.0)
+        elif item.kind == _ACCEL:
+            if not wheel.set_body_acceleration(item.vector):
+                self.get_logger().warn(f'{BODY_ACCEL_TOPIC} refused: {item.vector!r} (finite '
+                                       'rad/s²)', throttle_duration_sec=1.0)
         elif item.kind == _CONFIG and item.config is not None:
             wheel.update_config(item.config)
         elif item.kind == _RESET:
@@ -392,6 +420,9 @@ def _read_files(paths: Sequence[str], node_fqn: str) -> dict[str, Any]:
     flat: dict[str, Any] = {}
     for path in paths:
         values = read_params_file(path, node_fqn=node_fqn)
+        topic = values.pop(BODY_ACCEL_TOPIC, '')
+        if not isinstance(topic, str):
+            raise ParameterError(BODY_ACCEL_TOPIC, topic, "a topic name, or '' for none", path)
         config_from_flat(values, source=path)  # refuse a file by its own name
         flat.update(values)
     return flat
