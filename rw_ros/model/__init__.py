@@ -14,9 +14,17 @@
   speed rad/s) returns a `CommandResult`; `set_bus_voltage(v)`; `advance(n_steps)` returns the
   interval's `Output` (state at its end, reaction torque and wrench averaged over it, limits,
   faults, counters); `initial_output()`; `reset()`; `update_config(config)`.
+  `set_body_acceleration(accel_body_rad_s2)`: the body's angular acceleration (3-vector, body
+  frame), held until changed (zero: a fixed base).
+- `segments`: one physics step as a walk over `REGIMES` (stick, hold, over, lagging, affine,
+  numerical) with its `EVENTS`; `drive` (the current as affine pieces in |ω|, swept-angle means),
+  `rotor` (closed-form segments, Dormand–Prince sub-steps), `friction` (the only friction
+  formulas).
+- `sampling`: `sampling_warning(config)`, when the physics rate under-samples ripple or cogging
+  at the configured top speed, and `required_physics_rate_hz(config)`.
 - `speed_loop`: `speed_loop_radius(config)`, the growth per physics step of the discrete speed
   loop (stable below 1), and `speed_loop_warning(config)`, why it diverges, or None.
-- `friction`, `imbalance`: the reference formulas and the rotating radial frame.
+- `imbalance`: the rotating radial frame and the imbalance wrench.
 """
 
 from rw_ros.model.errors import ParameterError, ParamsFileError

@@ -38,7 +38,7 @@ class Step:
         'inertia', 'alpha', 'has_friction', 'tc', 'ts', 'b', 'ws', 'band', 'has_motor',
         'idle', 'add', 'kt', 'i_c', 'lam', 'tau_d', 'lim', 'wmax', 'h',
         'w', 'i', 't_rem', 'dth', 'w2', 'motor_work', 'friction_work', 'flags',
-        'tau_m', 'tau_f', 's0', 'released', 'cache')
+        'tau_m', 'tau_f', 's0', 'released', 'cache', 'i_settled')
 
     def __init__(self) -> None:
         for name in self.__slots__:
@@ -72,12 +72,12 @@ class Step:
 
     def settled(self, s: float, aw: float) -> bool:
         """Whether the driver current equals the lag-free current (snapped to it if so)."""
-        if not self.has_motor or self.lam == 0.0 or self.idle:
+        if not self.has_motor or self.lam == 0.0 or self.idle or self.i == self.i_settled:
             return True
         p = self.piece(s, aw, True)
         target = s * (p.j0 + p.j1 * aw)
         if abs(self.i - target) <= 1e-15 * (abs(self.i) + abs(target)) + 1e-300:
-            self.i = target
+            self.i = self.i_settled = target
             return True
         return False
 
@@ -188,7 +188,7 @@ def _hold(st: Step) -> bool:
 
 
 def _affine(st: Step, s: float, m0: float, m1: float, inner: float, outer: float,
-            i_of_w: Callable[[float], float]) -> None:
+            j0: float, j1: float) -> None:
     """Solve ω̇ = a0 − k (ω − ω0) exactly up to the next event (EVENTS) or the step's end."""
     w = st.w
     aw = abs(w)
@@ -207,7 +207,7 @@ def _affine(st: Step, s: float, m0: float, m1: float, inner: float, outer: float
     dth = w * t_ev + a0 * phi2
     w2 = w * w * t_ev + 2.0 * w * a0 * phi2 + a0 * a0 * psi
     st.finish(t_ev, w_end, dth, w2, m0 * dth + m1 * w2, s * cf * dth + st.b * w2,
-              m0 + m1 * w_end, i_of_w(w_end))
+              m0 + m1 * w_end, s * (j0 + j1 * abs(w_end)))
 
 
 def _over(st: Step) -> bool:
@@ -224,7 +224,7 @@ def _over(st: Step) -> bool:
     if not outward:
         return False  # the drive pulls it in: the other regimes solve that
     st.flags |= L_SPEED
-    _affine(st, s, rest, 0.0, st.wmax, _INF, lambda _w: 0.0)
+    _affine(st, s, rest, 0.0, st.wmax, _INF, 0.0, 0.0)
     return True
 
 
@@ -239,7 +239,7 @@ def _lagging(st: Step) -> bool:
     s = st.direction()
     w = st.w
     aw = abs(w)
-    if st.settled(s, aw) or aw < st.band or aw > st.lim.limiter_speed_rad_s:
+    if aw < st.band or aw > st.lim.limiter_speed_rad_s or st.settled(s, aw):
         return False
     lim = st.lim
     cf = st.coulomb(aw)
@@ -324,11 +324,7 @@ def _lag_free_affine(st: Step) -> bool:
     if st.lam > 0.0 and p.flags & L_SPEED and abs(a) * st.h > 1e-13 * (aw + 1e-300):
         return False  # the limiter acting through a lagging driver: coupled, numerical
     st.flags |= p.flags
-
-    def current(w_end: float) -> float:
-        return s * (p.j0 + p.j1 * abs(w_end)) if st.has_motor else 0.0
-
-    _affine(st, s, m0, m1, p.inner, p.outer, current)
+    _affine(st, s, m0, m1, p.inner, p.outer, p.j0, p.j1)
     return True
 
 
@@ -412,12 +408,16 @@ EVENTS = (
 )
 
 
+_SOLVERS = tuple(r.solve for r in REGIMES)
+
+
 def run_step(st: Step) -> None:
     """Walk the regimes over the step's segments until the step is used up."""
     st.released = False
+    st.i_settled = math.nan
     for _ in range(MAX_SEGMENTS):
         if st.t_rem <= 0.0:
             return
-        for regime in REGIMES:
-            if regime.solve(st):
+        for solve in _SOLVERS:
+            if solve(st):
                 break
