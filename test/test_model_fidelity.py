@@ -86,10 +86,11 @@ def test_limiter_settles_without_chatter_on_a_small_wheel(rate_hz: float) -> Non
     np.testing.assert_allclose(om[:120], ref, rtol=0, atol=1e-8 * w_eq)
 
 
-def test_limiter_through_a_lagging_driver_follows_the_coupled_equations() -> None:
-    """With τ_d the limiter and the driver form a 2-state loop: against DOP853 at 1e-7."""
+@pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
+def test_limiter_through_a_lagging_driver_follows_the_coupled_equations(rate_hz: float) -> None:
+    """With τ_d the limiter and the driver form a 2-state loop: against DOP853 at 1e-9."""
     tau_d = 1e-3
-    w = make('proposed', 1000.0, motor__driver_time_constant=tau_d, wheel__initial_speed=10.0,
+    w = make('proposed', rate_hz, motor__driver_time_constant=tau_d, wheel__initial_speed=10.0,
              **ITHACO)
     w.set_command('torque', 0.08)
     t, om = speeds(run(w, 1.5))
@@ -101,7 +102,7 @@ def test_limiter_through_a_lagging_driver_follows_the_coupled_equations() -> Non
         return [(KT * i - TC_SEED - b * y[0]) / 1e-4, (target - i) / tau_d]
 
     ref = _reference(rhs, [10.0, 0.0], t)[0]
-    np.testing.assert_allclose(om, ref, rtol=0, atol=1e-7 * 680.0)
+    np.testing.assert_allclose(om, ref, rtol=0, atol=1e-9 * 680.0)
 
 
 # ---------------------------------------------------------------- 3. lowered max_speed
@@ -282,3 +283,24 @@ def test_wheel_on_a_free_body_matches_the_coupled_equations(rate_hz: float) -> N
     assert outs[-1].speed_rad_s == pytest.approx(ref, rel=1e-7)
     assert ref == pytest.approx(93.1018, abs=2e-4)
     assert w_fixed == pytest.approx(92.8134, abs=2e-4)
+
+
+@pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
+def test_lagging_current_clipped_by_the_emf_limit_against_dop853(rate_hz: float) -> None:
+    """The driver's exponential meets the back-EMF limit (V − K_e ω)/R and then rides it."""
+    tau, v, r, inertia, i_c = 0.01, 3.0, 2.0, 1e-3, 40.0
+    w = make('proposed', rate_hz, wheel__inertia=inertia, motor__driver_time_constant=tau,
+             motor__bus_voltage=v, motor__resistance=r, friction__coulomb=TC_SEED,
+             wheel__initial_speed=5.0)
+    w.set_command('current', i_c)
+    t, om = speeds(run(w, 1.0))
+
+    def rhs(_t: float, y: list) -> list:
+        bound = (v - KT * y[0]) / r
+        i = min(y[1], bound)
+        dw = (KT * i - TC_SEED) / inertia
+        return [dw, (i_c - y[1]) / tau if y[1] < bound else -KT / r * dw]
+
+    ref = _reference(rhs, [5.0, 0.0], t)[0]
+    assert ref[-1] > 30.0
+    np.testing.assert_allclose(om, ref, rtol=0, atol=1e-8 * ref[-1])

@@ -269,3 +269,101 @@ def integrate(f: Rhs, w: float, i: float, t_end: float, levels: Sequence[float],
         dt *= min(5.0, 0.9 * err ** -0.2) if err > 0.0 else 5.0
     out.dt, out.w, out.i = t, w, i
     return out
+
+
+class Linear2:
+    """ẋ = A x + c for x = (ω, i) (A 2×2, det A > 0, tr A < 0): the closed form, exactly.
+
+    x(t) = x* + e^(At) (x0 − x*), with x* = −A⁻¹ c and the 2×2 exponential from its eigenvalues;
+    ∫(x − x*) = A⁻¹ (x(t) − x0), and ∫(x − x*)(x − x*)ᵀ = P solves A P + P Aᵀ = y yᵀ − y0 y0ᵀ.
+    """
+
+    __slots__ = ('a', 'xs', 'y0', 'mu', 'nu', 'real', 'det', 'rate')
+
+    def __init__(self, a: tuple[float, float, float, float], c: tuple[float, float],
+                 x0: tuple[float, float]) -> None:
+        a11, a12, a21, a22 = a
+        det = a11 * a22 - a12 * a21
+        self.a, self.det = a, det
+        self.xs = ((a12 * c[1] - a22 * c[0]) / det, (a21 * c[0] - a11 * c[1]) / det)
+        self.y0 = (x0[0] - self.xs[0], x0[1] - self.xs[1])
+        mu = 0.5 * (a11 + a22)
+        disc = mu * mu - det
+        self.mu, self.real, self.nu = mu, disc >= 0.0, math.sqrt(abs(disc))
+        self.rate = abs(mu) + self.nu  # the fastest mode, 1/s
+
+    def _exp(self, t: float) -> tuple[float, float]:
+        """(e^(μt) C(t), e^(μt) S(t)) with e^(At) = e^(μt) [C I + S (A − μ I)]."""
+        mu, nu = self.mu, self.nu
+        if nu * t < 1e-4:
+            em = math.exp(mu * t)
+            x2 = (nu * t) ** 2 * (1.0 if self.real else -1.0)
+            return em * (1.0 + x2 / 2.0), em * t * (1.0 + x2 / 6.0)
+        if self.real:
+            e1, e2 = math.exp((mu + nu) * t), math.exp((mu - nu) * t)
+            return 0.5 * (e1 + e2), 0.5 * (e1 - e2) / nu
+        em = math.exp(mu * t)
+        return em * math.cos(nu * t), em * math.sin(nu * t) / nu
+
+    def y(self, t: float) -> tuple[float, float]:
+        """x(t) − x*."""
+        ec, es = self._exp(t)
+        a11, a12, a21, a22 = self.a
+        mu = self.mu
+        y1, y2 = self.y0
+        return (ec * y1 + es * ((a11 - mu) * y1 + a12 * y2),
+                ec * y2 + es * (a21 * y1 + (a22 - mu) * y2))
+
+    def state(self, t: float) -> tuple[float, float]:
+        """x(t) = (ω rad/s, i A)."""
+        y1, y2 = self.y(t)
+        return self.xs[0] + y1, self.xs[1] + y2
+
+    def integrals(self, t: float) -> tuple[float, float, float]:
+        """(∫ω dt, ∫ω² dt, ∫ω i dt) over [0, t]."""
+        a11, a12, a21, a22 = self.a
+        det = self.det
+        y1, y2 = self.y(t)
+        u1, u2 = self.y0
+        d1, d2 = y1 - u1, y2 - u2
+        g1 = (a22 * d1 - a12 * d2) / det  # ∫y = A⁻¹ (y(t) − y0)
+        g2 = (a11 * d2 - a21 * d1) / det
+        q11, q12, q22 = y1 * y1 - u1 * u1, y1 * y2 - u1 * u2, y2 * y2 - u2 * u2
+        tr = a11 + a22
+        den = 4.0 * tr * det
+        p11 = (q11 * (2.0 * tr * a22 - 2.0 * a12 * a21)
+               - 2.0 * a12 * (2.0 * a22 * q12 - a12 * q22)) / den
+        p12 = (2.0 * a11 * (2.0 * a22 * q12 - a12 * q22) - 2.0 * a21 * a22 * q11) / den
+        xs1, xs2 = self.xs
+        return (xs1 * t + g1, p11 + 2.0 * g1 * xs1 + xs1 * xs1 * t,
+                p12 + g1 * xs2 + xs1 * g2 + xs1 * xs2 * t)
+
+    def first_root(self, g: Callable[[float, float], float], t_end: float) -> float:
+        """First t in (0, t_end] where g(ω, i) (affine) changes sign, s; inf if none seen.
+
+        g along the solution is a sum of two modes: sampled at steps of 1/(2 × fastest rate)
+        (and a quarter period when oscillating), then refined by bisection.
+        """
+        n = 2 + int(2.0 * self.rate * t_end)
+        if not self.real and self.nu > 0.0:
+            n = max(n, 2 + int(4.0 * self.nu * t_end / math.pi))
+        n = min(n, 400)
+        t_prev, g_prev = 0.0, g(*self.state(0.0))
+        if g_prev == 0.0:  # starting on a boundary, moving into the regime
+            g_prev = 1.0
+        for k in range(1, n + 1):
+            t = t_end * k / n
+            gk = g(*self.state(t))
+            if gk == 0.0 or (gk > 0.0) != (g_prev > 0.0):
+                lo, hi = t_prev, t
+                for _ in range(100):
+                    mid = 0.5 * (lo + hi)
+                    if mid in (lo, hi):
+                        break
+                    if (g(*self.state(mid)) > 0.0) == (g_prev > 0.0):
+                        lo = mid
+                    else:
+                        hi = mid
+                return hi
+            t_prev, g_prev = t, gk
+        return math.inf

@@ -24,7 +24,7 @@ from rw_ros.model.drive import (
     limiter_command,
 )
 from rw_ros.model.friction import sliding_friction_nm, stick_friction_nm
-from rw_ros.model.rotor import ExpSegment, integrate, phi, time_to
+from rw_ros.model.rotor import ExpSegment, Linear2, integrate, phi, time_to
 
 _INF = math.inf
 MAX_SEGMENTS = 32
@@ -307,6 +307,57 @@ def _shifted(seg: ExpSegment, level: float, t0: float, t1: float) -> float:
     return hi
 
 
+def _coupled(st: Step) -> bool:
+    """The overspeed limiter through a lagging driver, no limit clipping: 2-state closed form."""
+    lim = st.lim
+    wl = lim.limiter_speed_rad_s
+    w = st.w
+    aw = abs(w)
+    if (not st.has_motor or st.lam == 0.0 or st.idle or wl == _INF or aw < wl
+            or aw < st.band):
+        return False
+    s = 1.0 if w > 0.0 else -1.0
+    if limited_current(s, aw, s * st.i, lim)[0] != s * st.i:
+        return False  # clamped by a limit: numerical
+    inertia, ks, tau = st.inertia, lim.limiter_gain_as, st.tau_d
+    cf = st.coulomb(aw)
+    a = (-st.b / inertia, st.kt / inertia, -ks / tau, -1.0 / tau)
+    c = ((st.add - s * cf) / inertia - st.alpha, (st.i_c + s * ks * wl) / tau)
+    if aw == wl and s * (a[0] * w + a[1] * st.i + c[0]) <= 0.0:
+        return False  # on the threshold, moving inwards
+    seg = Linear2(a, c, (w, st.i))
+    wmax = st.wmax
+
+    def margin(om: float, i: float) -> float:  # > 0 while this regime holds
+        a_om = s * om
+        j = s * i
+        hi = min(lim.max_current_a, max(0.0, (lim.bus_voltage_v - lim.back_emf_vs * a_om)
+                                        / lim.resistance_ohm))
+        lo = max(-lim.max_current_a, -(lim.bus_voltage_v + lim.back_emf_vs * a_om)
+                 / lim.resistance_ohm)
+        m = min(a_om - wl if aw > wl else 1.0, hi - j, j - lo)
+        return min(m, wmax - a_om) if 0.0 < wmax else m
+
+    t_ev = seg.first_root(margin, st.t_rem)
+    hit = math.isfinite(t_ev)
+    if not hit:
+        t_ev = st.t_rem
+    w_end, i_end = seg.state(t_ev)
+    if hit:  # land exactly on the level or the clamp that ended the segment
+        a_end = s * w_end
+        if abs(a_end - wl) <= 1e-9 * wl:
+            w_end = s * wl
+        elif 0.0 < wmax and abs(a_end - wmax) <= 1e-9 * wmax:
+            w_end = s * wmax
+        else:
+            i_end = s * limited_current(s, a_end, s * i_end, lim)[0]
+    dth, w2, wi = seg.integrals(t_ev)
+    st.flags |= L_SPEED
+    st.finish(t_ev, w_end, dth, w2, st.add * dth + st.kt * wi, s * cf * dth + st.b * w2,
+              st.add + st.kt * i_end, i_end)
+    return True
+
+
 def _lag_free_affine(st: Step) -> bool:
     """A lag-free (or settled, or clamped) current, piecewise affine in |ω|: closed form."""
     s = st.direction()
@@ -390,9 +441,11 @@ REGIMES = (
     Regime('hold', 'at wheel.max_speed while the drive pushes outward', _hold),
     Regime('over', 'above a lowered wheel.max_speed, drive pushing outward (cut)', _over),
     Regime('lagging', 'driver current settling exponentially, no limit clipping it', _lagging),
+    Regime('coupled', 'overspeed limiter through a lagging driver, no limit clipping it',
+           _coupled),
     Regime('affine', 'lag-free current, affine in |ω| between limiter and limit boundaries',
            _lag_free_affine),
-    Regime('numerical', 'Stribeck band; limiter through a lagging driver; clipped lag',
+    Regime('numerical', 'Stribeck band; a lagging current that a limit clips',
            _numerical),
 )
 
