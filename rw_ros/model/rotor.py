@@ -157,19 +157,29 @@ class ExpSegment:
 
     def integrals(self, t_end: float) -> tuple[float, float]:
         """(∫ω² dt, ∫ω e^(−λt) dt) over [0, t_end], by Gauss–Legendre on short pieces."""
-        lam = self.lam
+        k, lam, r, w0 = self.k, self.lam, self.r, self.w0
+        u = self.a0 - r  # ω = ω0 + u φ1(k, t) + r (e^(−kt) − e^(−λt)) / (λ − k)
+        rd = r / self.dk
+        small_k = k * t_end < 1e-3
         w2 = we = 0.0
         t0 = 0.0
         piece = 2.0 / lam
+        exp = math.exp
         while t0 < t_end:
             length = t_end - t0
-            if length > piece and math.exp(-lam * t0) > 1e-18:
+            if length > piece and exp(-lam * t0) > 1e-18:
                 length = piece
             for x, wt in zip(_GL_X, _GL_W, strict=True):
                 t = t0 + x * length
-                om = self.speed(t)
+                ek, el = exp(-k * t), exp(-lam * t)
+                if small_k:
+                    y = k * t
+                    p1 = t * (1.0 - y * (0.5 - y * (1 / 6 - y / 24)))
+                else:
+                    p1 = (1.0 - ek) / k
+                om = w0 + u * p1 + rd * (ek - el)
                 w2 += wt * length * om * om
-                we += wt * length * om * math.exp(-lam * t)
+                we += wt * length * om * el
             t0 += length
         return w2, we
 
@@ -189,20 +199,39 @@ Rhs = Callable[[float, float, float], tuple[float, float, float, float, float]]
 def _dp_step(f: Rhs, t: float, w: float, i: float, dt: float
              ) -> tuple[float, float, tuple[float, float, float, float], float, float]:
     """One Dormand–Prince step: (ω, i, (θ, ∫ω², ∫τ_mω, ∫τ_fω) increments, err ω, err i)."""
-    ks = []
-    for c, row in zip(_DP_C, _DP_A, strict=True):
-        ws = w + dt * sum(a * kk[0] for a, kk in zip(row, ks, strict=False))
-        is_ = i + dt * sum(a * kk[1] for a, kk in zip(row, ks, strict=False))
-        ks.append((*f(t + c * dt, ws, is_), ws))
-    w1 = w + dt * sum(b * kk[0] for b, kk in zip(_DP_B, ks, strict=True))
-    i1 = i + dt * sum(b * kk[1] for b, kk in zip(_DP_B, ks, strict=True))
-    quad = (dt * sum(b * kk[5] for b, kk in zip(_DP_B, ks, strict=True)),
-            dt * sum(b * kk[2] for b, kk in zip(_DP_B, ks, strict=True)),
-            dt * sum(b * kk[3] for b, kk in zip(_DP_B, ks, strict=True)),
-            dt * sum(b * kk[4] for b, kk in zip(_DP_B, ks, strict=True)))
+    (a21,), (a31, a32), (a41, a42, a43), (a51, a52, a53, a54), (a61, a62, a63, a64, a65) = (
+        _DP_A[1:])
+    b1, _, b3, b4, b5, b6 = _DP_B
+    e1, _, e3, e4, e5, e6, e7 = _DP_E
+    c2, c3, c4, c5 = _DP_C[1:5]
+    k1 = f(t, w, i)
+    w2, i2 = w + dt * a21 * k1[0], i + dt * a21 * k1[1]
+    k2 = f(t + c2 * dt, w2, i2)
+    w3 = w + dt * (a31 * k1[0] + a32 * k2[0])
+    i3 = i + dt * (a31 * k1[1] + a32 * k2[1])
+    k3 = f(t + c3 * dt, w3, i3)
+    w4 = w + dt * (a41 * k1[0] + a42 * k2[0] + a43 * k3[0])
+    i4 = i + dt * (a41 * k1[1] + a42 * k2[1] + a43 * k3[1])
+    k4 = f(t + c4 * dt, w4, i4)
+    w5 = w + dt * (a51 * k1[0] + a52 * k2[0] + a53 * k3[0] + a54 * k4[0])
+    i5 = i + dt * (a51 * k1[1] + a52 * k2[1] + a53 * k3[1] + a54 * k4[1])
+    k5 = f(t + c5 * dt, w5, i5)
+    w6 = w + dt * (a61 * k1[0] + a62 * k2[0] + a63 * k3[0] + a64 * k4[0] + a65 * k5[0])
+    i6 = i + dt * (a61 * k1[1] + a62 * k2[1] + a63 * k3[1] + a64 * k4[1] + a65 * k5[1])
+    k6 = f(t + dt, w6, i6)
+    ks = (k1, k3, k4, k5, k6)
+    bs = (b1, b3, b4, b5, b6)
+    w1 = w + dt * sum(b * k[0] for b, k in zip(bs, ks, strict=True))
+    i1 = i + dt * sum(b * k[1] for b, k in zip(bs, ks, strict=True))
+    stage_w = (w, w3, w4, w5, w6)
+    quad = (dt * sum(b * x for b, x in zip(bs, stage_w, strict=True)),
+            dt * sum(b * k[2] for b, k in zip(bs, ks, strict=True)),
+            dt * sum(b * k[3] for b, k in zip(bs, ks, strict=True)),
+            dt * sum(b * k[4] for b, k in zip(bs, ks, strict=True)))
     k7 = f(t + dt, w1, i1)
-    ew = dt * (sum(e * kk[0] for e, kk in zip(_DP_E, ks, strict=False)) + _DP_E[6] * k7[0])
-    ei = dt * (sum(e * kk[1] for e, kk in zip(_DP_E, ks, strict=False)) + _DP_E[6] * k7[1])
+    es = (e1, e3, e4, e5, e6)
+    ew = dt * (sum(e * k[0] for e, k in zip(es, ks, strict=True)) + e7 * k7[0])
+    ei = dt * (sum(e * k[1] for e, k in zip(es, ks, strict=True)) + e7 * k7[1])
     return w1, i1, quad, ew, ei
 
 
