@@ -16,6 +16,7 @@ from typing import NamedTuple
 
 from rw_ros.model.drive import (
     L_CURRENT,
+    L_EMF,
     L_SPEED,
     Limits,
     Piece,
@@ -161,12 +162,11 @@ def _stick(st: Step) -> bool:
     return True
 
 
-def _net(st: Step, s: float, w: float, p: Piece) -> tuple[float, float, float]:
+def _net(st: Step, s: float, w: float, p: Piece, cf: float) -> tuple[float, float, float]:
     """(m0, m1, ω̇) of the affine motor torque m0 + m1 ω of a lag-free piece at ω."""
-    aw = abs(w)
     m0 = st.add + st.kt * s * p.j0
     m1 = st.kt * p.j1
-    return m0, m1, (m0 + m1 * w - s * st.coulomb(aw) - st.b * w) / st.inertia - st.alpha
+    return m0, m1, (m0 + m1 * w - s * cf - st.b * w) / st.inertia - st.alpha
 
 
 def _hold(st: Step) -> bool:
@@ -176,7 +176,7 @@ def _hold(st: Step) -> bool:
         return False
     s = 1.0 if w > 0.0 else -1.0
     p = st.piece(s, st.wmax, True)
-    if s * _net(st, s, w, p)[2] <= 0.0:
+    if s * _net(st, s, w, p, st.coulomb(st.wmax))[2] <= 0.0:
         return False
     tau_f = st.b * w + s * st.coulomb(st.wmax)
     tau_m = tau_f + st.inertia * st.alpha
@@ -188,11 +188,10 @@ def _hold(st: Step) -> bool:
 
 
 def _affine(st: Step, s: float, m0: float, m1: float, inner: float, outer: float,
-            j0: float, j1: float) -> None:
+            j0: float, j1: float, cf: float) -> None:
     """Solve ω̇ = a0 − k (ω − ω0) exactly up to the next event (EVENTS) or the step's end."""
     w = st.w
     aw = abs(w)
-    cf = st.coulomb(aw)
     a0 = (m0 + m1 * w - s * cf - st.b * w) / st.inertia - st.alpha
     k = (st.b - m1) / st.inertia
     t_ev, target = st.t_rem, None
@@ -224,7 +223,7 @@ def _over(st: Step) -> bool:
     if not outward:
         return False  # the drive pulls it in: the other regimes solve that
     st.flags |= L_SPEED
-    _affine(st, s, rest, 0.0, st.wmax, _INF, 0.0, 0.0)
+    _affine(st, s, rest, 0.0, st.wmax, _INF, 0.0, 0.0, st.coulomb(abs(w)))
     return True
 
 
@@ -366,16 +365,18 @@ def _lag_free_affine(st: Step) -> bool:
     if st.has_motor and not st.settled(s, aw):
         return False
     p = st.piece(s, aw, True)
-    m0, m1, a = _net(st, s, w, p)
+    cf = st.coulomb(aw)
+    m0, m1, a = _net(st, s, w, p, cf)
     if aw == p.inner and s * a <= 0.0:  # on a piece boundary, moving inwards
         p = st.piece(s, aw, False)
-        m0, m1, a = _net(st, s, w, p)
+        m0, m1, a = _net(st, s, w, p, cf)
     if not _outside_band(st, s, aw, a):
         return False
-    if st.lam > 0.0 and p.flags & L_SPEED and abs(a) * st.h > 1e-13 * (aw + 1e-300):
-        return False  # the limiter acting through a lagging driver: coupled, numerical
+    if (st.lam > 0.0 and p.flags & (L_SPEED | L_CURRENT | L_EMF) == L_SPEED
+            and abs(a) * st.h > 1e-13 * (aw + 1e-300)):
+        return False  # the limiter acting through a lagging driver, unclamped: not affine
     st.flags |= p.flags
-    _affine(st, s, m0, m1, p.inner, p.outer, p.j0, p.j1)
+    _affine(st, s, m0, m1, p.inner, p.outer, p.j0, p.j1, cf)
     return True
 
 
