@@ -26,14 +26,15 @@ EVERYTHING_ON = {
 }
 
 
-def run_wheel(seconds: float, rate_hz: float) -> tuple[float, int]:
-    """Simulate `seconds` with a spin-up / reversal / coast profile; (wall s, physics steps)."""
+def run_wheel(seconds: float, rate_hz: float) -> tuple[float, int, float]:
+    """Simulate `seconds` with a spin-up / reversal / coast profile; (wall s, steps, CPU s)."""
     config = config_from_flat({**EVERYTHING_ON, 'physics_rate': rate_hz})
     wheel = Wheel(config, '/bench')
     per_cycle = config.steps_per_publish
     cycles = round(seconds * config.publish_rate)
     third = cycles // 3
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for k in range(cycles):
         if k == 0:
             wheel.set_command('torque', 0.05)
@@ -42,7 +43,7 @@ def run_wheel(seconds: float, rate_hz: float) -> tuple[float, int]:
         elif k == 2 * third:
             wheel.set_command('idle', 0.0)
         wheel.advance(per_cycle)
-    return time.perf_counter() - t0, cycles * per_cycle
+    return time.perf_counter() - t0, cycles * per_cycle, time.process_time() - c0
 
 
 def bare_loop(steps: int) -> float:
@@ -63,17 +64,19 @@ def main() -> None:
     args = parser.parse_args()
     best = None
     for _ in range(args.repeat):
-        wall, steps = run_wheel(args.seconds, args.rate)
+        wall, steps, cpu = run_wheel(args.seconds, args.rate)
         base = bare_loop(steps)
         if best is None or wall < best[0]:
-            best = (wall, steps, base)
-    wall, steps, base = best
+            best = (wall, steps, base, cpu)
+    wall, steps, base, cpu = best
     factor = args.seconds / wall
     print(f'core, proposed model, every disturbance on, {args.rate:.0f} Hz physics, '
           f'{args.seconds:.0f} s simulated ({steps} steps)')
     print(f'  wall time            {wall:8.3f} s   ({1e6 * wall / steps:.2f} µs per step)')
     print(f'  real-time factor     {factor:8.1f} ×  (target ≥ 100 ×: '
           f'{"met" if factor >= 100.0 else "NOT met"})')
+    print(f'  CPU time             {cpu:8.3f} s   (real-time factor on CPU time '
+          f'{args.seconds / cpu:.1f} ×: less sensitive to a shared machine)')
     print(f'  bare loop, same steps {base:7.3f} s   → core / bare loop = {wall / base:.0f}')
 
 
