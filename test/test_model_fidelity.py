@@ -176,8 +176,8 @@ def test_lagging_current_with_viscous_drag_against_dop853() -> None:
 # ---------------------------------------------------------------- 5. Stribeck
 @pytest.mark.parametrize('model', ['near_ideal', 'proposed'])
 @pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
-def test_stribeck_breakaway_to_1e6(model: str, rate_hz: float) -> None:
-    """A 0.0031 N·m breakaway over τ_s = 0.003: within 1e-6 relative of DOP853."""
+def test_stribeck_breakaway_to_1e9(model: str, rate_hz: float) -> None:
+    """A 0.0031 N·m breakaway over τ_s = 0.003: within 1e-9 relative of DOP853 (issue: 1e-6)."""
     ts, ws, cmd = 0.003, 0.1, 0.0031
     w = make(model, rate_hz, friction__coulomb=TC_SEED, friction__static=ts,
              friction__stribeck_speed=ws)
@@ -189,7 +189,7 @@ def test_stribeck_breakaway_to_1e6(model: str, rate_hz: float) -> None:
 
     ref = _reference(rhs, [0.0], t)[0]
     assert ref[-1] > 6.0 * ws  # it went through the band and out
-    np.testing.assert_allclose(om[1:], ref[1:], rtol=1e-6)
+    np.testing.assert_allclose(om[1:], ref[1:], rtol=1e-9)
 
 
 @pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
