@@ -175,6 +175,10 @@ def _simulate(args: argparse.Namespace) -> int:
     node_fqn = args.node if args.node.startswith('/') else '/' + args.node
     try:
         config = load_config(args.params_file, node_fqn)
+        from rw_ros.model.sampling import sampling_warning
+        warning = sampling_warning(config)
+        if warning is not None:
+            print(f'rw-ros simulate: warning: {warning}', file=sys.stderr)
         written = _simulate_to(args, config, node_fqn)
         if written:
             print(f'wrote {written}')
