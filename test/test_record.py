@@ -185,7 +185,9 @@ def test_receive_times_on_clock_under_sim_time(probe: Probe, tmp_path: Path) -> 
             time.sleep(0.05)
         probe.publisher('/sim/cmd/torque')
         _wait_subscribed(recorder, ['/sim/cmd/torque'])
-        for _ in range(5):
+        # Subscribed on the recorder's side is not yet matched on both: on a loaded machine the
+        # first samples can miss the reader. Two seconds of samples leave room for matching.
+        for _ in range(20):
             clock.publish(msg)
             probe.send('/sim/cmd/torque', 0.01)
             time.sleep(0.1)
