@@ -5,6 +5,11 @@ namespaces `rw1: wheel_node:`), each with `ros__parameters:`. A bare `wheel_node
 `/wheel_node` in the root namespace. The sections matching the node are merged in file order, as
 rcl does; sections for other nodes are ignored; ROS's own keys are skipped; unknown keys are
 refused by `config_from_flat`.
+
+A file is read defensively, since whatever a rig hands a node must end in one clear refusal:
+it must be at most `MAX_FILE_BYTES` (checked before reading it), UTF-8, nested at most
+`MAX_DEPTH` deep, without anchors or aliases (`&a`, `*a`, `<<: *a`: an alias bomb grows
+exponentially) and without a key given twice in one mapping. It is parsed once.
 """
 
 from __future__ import annotations
@@ -15,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from yaml.constructor import ConstructorError
+from yaml.events import AliasEvent, CollectionStartEvent, ScalarEvent
 
 from rw_ros.model.errors import ParamsFileError
 from rw_ros.model.parameters import WheelConfig, config_from_flat
@@ -24,8 +31,55 @@ ROS_OWN_KEYS = ('use_sim_time', 'start_type_description_service')
 ROS_OWN_PREFIXES = ('qos_overrides.',)
 
 
+MAX_FILE_BYTES = 256 * 1024
+"""Largest params file read: about a hundred times a three-wheel file (a few kB)."""
+
+MAX_DEPTH = 32
+"""Deepest nesting of mappings and lists: a deep namespace with parameter groups needs ~10."""
+
+
 class _RosYamlLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, but reading `1e-6` as a double, as ROS's rcl YAML parser does."""
+    """PyYAML's safe loader reading `1e-6` as a double, as rcl does; refusing aliases, anchors,
+    duplicate keys and nesting beyond MAX_DEPTH, each while composing, before any value is built.
+    """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        """Compose one node, refusing an alias, an anchor or one level too many."""
+        event = self.peek_event()
+        if isinstance(event, AliasEvent):
+            raise ConstructorError(None, None, f'YAML alias *{event.anchor} refused (aliases '
+                                   'and anchors are not allowed in a params file)',
+                                   event.start_mark)
+        if isinstance(event, (ScalarEvent, CollectionStartEvent)) and event.anchor is not None:
+            raise ConstructorError(None, None, f'YAML anchor &{event.anchor} refused (aliases '
+                                   'and anchors are not allowed in a params file)',
+                                   event.start_mark)
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise ConstructorError(None, None, f'nested deeper than {MAX_DEPTH} levels',
+                                       event.start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> dict[Any, Any]:
+        """Build a mapping, refusing a key given twice and a key that is not a scalar."""
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                raise ConstructorError(None, None, 'a mapping key that is not a plain value',
+                                       key_node.start_mark)
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise ConstructorError(None, None, f'key {key!r} given twice in one mapping '
+                                       f'(first {seen[key]})', key_node.start_mark)
+            seen[key] = f'at line {key_node.start_mark.line + 1}'
+        return super().construct_mapping(node, deep=deep)
 
 
 # YAML 1.1 (PyYAML) needs a dot and a signed exponent to call a scalar a float; rcl parses any
@@ -106,20 +160,53 @@ def parameters_for_node(doc: Any, node_fqn: str = DEFAULT_NODE,
             if k not in ROS_OWN_KEYS and not k.startswith(ROS_OWN_PREFIXES)}
 
 
+def _read_text(path: Path) -> str:
+    """The file's text: refused if unreadable, larger than MAX_FILE_BYTES or not UTF-8."""
+    try:
+        with path.open('rb') as f:
+            size = path.stat().st_size
+            data = f.read(MAX_FILE_BYTES + 1) if size <= MAX_FILE_BYTES else b''
+    except OSError as exc:
+        raise ParamsFileError(f'cannot read params file {str(path)!r}: {exc.strerror}') from None
+    if size > MAX_FILE_BYTES or len(data) > MAX_FILE_BYTES:
+        raise ParamsFileError(f'{path}: {max(size, len(data))} bytes or more, over the limit of '
+                              f'{MAX_FILE_BYTES} bytes for a params file')
+    try:
+        return data.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ParamsFileError(f'{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset '
+                              f'{exc.start})') from None
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """Parse one YAML document with the params-file rules; a refusal names `source`."""
+    loader = _RosYamlLoader(text)  # a SafeLoader subclass
+    loader.name = source  # marks in messages name the file, not "<unicode string>"
+    try:
+        return loader.get_single_data()
+    except yaml.YAMLError as exc:
+        raise ParamsFileError(f'{source}: not valid YAML: {exc}') from None
+    except RecursionError:  # a backstop: MAX_DEPTH refuses nesting long before this
+        raise ParamsFileError(f'{source}: nested too deeply') from None
+    finally:
+        loader.dispose()
+
+
 def read_params_file(path: str | Path, node_fqn: str = DEFAULT_NODE) -> dict[str, Any]:
     """Read a ROS parameter YAML file and return the node's flat parameters (not validated)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as exc:
-        raise ParamsFileError(f'cannot read params file {str(path)!r}: {exc.strerror}') from None
-    try:
-        doc = yaml.load(text, Loader=_RosYamlLoader)  # a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        raise ParamsFileError(f'{path}: not valid YAML: {exc}') from None
+    doc = parse_yaml(_read_text(path), str(path))
     if doc is None:
         raise ParamsFileError(f'{path}: the file is empty')
     return parameters_for_node(doc, node_fqn, str(path))
+
+
+def parse_value(text: str, source: str = '-p') -> Any:
+    """A command-line value (`-p name:=VALUE`) read as rcl reads it: one YAML value."""
+    if len(text) > MAX_FILE_BYTES:
+        raise ParamsFileError(f'{source}: a value of {len(text)} characters')
+    value = parse_yaml(text, source)
+    return '' if value is None and text.strip() == '' else value
 
 
 def load_config(path: str | Path, node_fqn: str = DEFAULT_NODE) -> WheelConfig:
