@@ -242,7 +242,9 @@ def test_nan_and_inf_dropped_and_the_node_keeps_publishing(probe: Probe,
     later = w.wait_status(lambda s: int(s['stamp_ns']) >= int(after['stamp_ns']) + 20 * PERIOD_NS)
     assert (int(later['stamp_ns']) - w.t_start_ns()) % PERIOD_NS == 0
     assert math.isfinite(float(later['speed_rad_s']))
-    assert 'refused' in w.proc.output()
+    # the refusals are summarised in one line at most once a second, off the physics thread
+    assert wait_for(lambda: 'refused since the last report: 3 cmd/torque' in w.proc.output()
+                    or 'cmd/torque (last: non-finite' in w.proc.output()), w.proc.output()
 
 
 def test_clipping_flagged_from_a_best_effort_publisher(probe: Probe,

@@ -15,33 +15,44 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import ParameterType as PT
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from rw_ros.model.errors import ParameterError
-from rw_ros.model.parameters import DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamInfo, Spec
+from rw_ros.model.parameters import BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamInfo, Spec
 
 NO_UPPER_BOUND = 1e300
 """The finite stand-in for "no bound" in a ROS floating-point range (ROS needs finite bounds)."""
 
 _INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
 
+STRING_ARRAY = 'string_array'  # the core's kind name (rw_ros.model.specs)
+
 _TYPES = {DOUBLE: PT.PARAMETER_DOUBLE, DOUBLE_ARRAY: PT.PARAMETER_DOUBLE_ARRAY,
-          STRING: PT.PARAMETER_STRING, INTEGER: PT.PARAMETER_INTEGER}
+          STRING: PT.PARAMETER_STRING, STRING_ARRAY: PT.PARAMETER_STRING_ARRAY,
+          INTEGER: PT.PARAMETER_INTEGER, BOOL: PT.PARAMETER_BOOL}
+_PARAMETER_TYPES = {DOUBLE: Parameter.Type.DOUBLE, DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY,
+                    STRING: Parameter.Type.STRING, STRING_ARRAY: Parameter.Type.STRING_ARRAY,
+                    INTEGER: Parameter.Type.INTEGER, BOOL: Parameter.Type.BOOL}
 
 
 def descriptor_for(info: ParamInfo) -> ParameterDescriptor:
-    """Build the ParameterDescriptor of one spec: description with unit, range, read-only."""
+    """Build the ParameterDescriptor of one spec: type, description with unit, range, read-only.
+
+    Every kind maps to its ROS type; the range of a double array is that of each element (the
+    core checks it; rclpy checks ranges of scalars only).
+    """
     spec: Spec = info.spec
     unit = f' [{spec.unit}]' if spec.unit and spec.unit != '-' else ''
     desc = ParameterDescriptor(
         name=info.name,
-        type=_TYPES.get(spec.kind, PT.PARAMETER_BOOL),
+        type=_TYPES[spec.kind],
         description=f'{spec.description}{unit}',
         additional_constraints=spec.allowed(),
         read_only=not spec.runtime,
     )
     if spec.low is None and spec.high is None:
         return desc
-    if spec.kind == DOUBLE:
+    if spec.kind in (DOUBLE, DOUBLE_ARRAY):
         low = -NO_UPPER_BOUND if spec.low is None else float(spec.low)
         high = NO_UPPER_BOUND if spec.high is None else float(spec.high)
         desc.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
@@ -71,6 +82,8 @@ def declare_from_specs(node: Node, specs: Iterable[ParamInfo],
     out: dict[str, Any] = {}
     for info in specs:
         value = values.get(info.name, info.default)
+        if value is None and getattr(info.spec, 'required', False):
+            value = _PARAMETER_TYPES[info.spec.kind]  # declared typed, without a value
         try:
             param = node.declare_parameter(info.name, value, descriptor_for(info))
         except (ParameterException, TypeError, ValueError) as exc:
@@ -107,6 +120,26 @@ def _ros_options(argv: Sequence[str], flags: tuple[str, ...]) -> Iterator[tuple[
 def params_files_from_args(argv: Sequence[str]) -> list[str]:
     """List the `--params-file FILE` arguments inside every `--ros-args` block, in order."""
     return [path for _, path in _ros_options(argv, ('--params-file',))]
+
+
+def overrides_from_args(argv: Sequence[str], node_fqn: str) -> list[tuple[str, str]]:
+    """(name, value text) of each `-p name:=value` for the node, in order, as rcl applies them.
+
+    `-p node:name:=value` applies to the node whose name (or fully qualified name) is `node`.
+    A rule without `:=` is kept with the whole rule as its name, so the check refuses it.
+    """
+    out = []
+    base_name = node_fqn.rsplit('/', 1)[-1]
+    for _, rule in _ros_options(argv, ('-p', '--param')):
+        target, sep, text = rule.partition(':=')
+        if not sep:
+            out.append((rule, ''))
+            continue
+        node, colon, name = target.rpartition(':')
+        if colon and node not in (base_name, node_fqn):
+            continue
+        out.append((name, text))
+    return out
 
 
 def node_name_from_args(argv: Sequence[str], name: str, namespace: str = '/') -> str:

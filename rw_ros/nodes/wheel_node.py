@@ -8,18 +8,14 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import rclpy
-import rclpy.logging
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -27,13 +23,11 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from rw_ros.model.errors import ParameterError, ParamsFileError
-from rw_ros.model.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, read_params_file
 from rw_ros.model.parameters import (
     SPECS,
     WheelConfig,
     config_from_flat,
     config_to_flat,
-    parameter_specs,
     replace_parameters,
 )
 from rw_ros.model.speed_loop import speed_loop_warning
@@ -45,11 +39,14 @@ from rw_ros.nodes.conversions import (
     diagnostic_status,
     time_from_ns,
 )
-from rw_ros.nodes.params import (
-    declare_from_specs,
-    node_name_from_args,
-    params_files_from_args,
-    to_python,
+from rw_ros.nodes.runtime import (
+    ParameterChanges,
+    RefusalCounter,
+    SimClock,
+    StartupError,
+    declare_config,
+    read_files,
+    run_node,
 )
 
 NODE_NAME = 'wheel_node'
@@ -68,24 +65,47 @@ TELEMETRY_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
 PHYSICS_FAULT = 'physics_error'
 """Fault flagged in the cycle where the model failed on its input and the wheel was reset."""
 
+CLOCK_JUMP_FAULT = 'clock_jump'
+"""Fault flagged in the first cycle after /clock jumped back or leapt forward (a new grid)."""
+
 _COMMAND, _BUS, _CONFIG, _RESET = 'command', 'bus', 'config', 'reset'
 
 __all__ = ['STATUS_KEYS', 'StartupError', 'WheelNode', 'main']
 
 
-class StartupError(Exception):
-    """The node refuses to start; the message names the parameter, the value and the rule."""
+class _WheelTable:
+    """The wheel's parameter table over the module functions of rw_ros.model.parameters."""
+
+    specs = SPECS
+
+    @staticmethod
+    def from_flat(values: Mapping[str, Any], source: str = '',
+                  base: WheelConfig | None = None) -> WheelConfig:
+        return config_from_flat(values, source=source, base=base)
+
+    @staticmethod
+    def to_flat(config: WheelConfig) -> dict[str, Any]:
+        return config_to_flat(config)
+
+    @staticmethod
+    def replace(config: WheelConfig, changes: Mapping[str, Any],
+                source: str = 'runtime change') -> WheelConfig:
+        return replace_parameters(config, changes, source)
+
+
+WHEEL = _WheelTable()
 
 
 @dataclass(frozen=True)
 class _Input:
-    """Something for the physics thread, stamped on the loop's time base (ns)."""
+    """Something for the physics thread, stamped on the loop's time base (ns) and clock epoch."""
 
     arrival_ns: int
     kind: str
     mode: str = ''
     value: float = 0.0
     config: WheelConfig | None = None
+    epoch: int = 0
 
 
 class _Inbox:
@@ -100,11 +120,12 @@ class _Inbox:
         with self._lock:
             self._items.append(item)
 
-    def take_until(self, t_ns: int) -> list[_Input]:
-        """Remove and return the inputs that arrived at or before t_ns."""
+    def take_until(self, t_ns: int, epoch: int = 0) -> list[_Input]:
+        """Remove and return the inputs that arrived at or before t_ns, or in an older epoch."""
         with self._lock:
             n = 0
-            while n < len(self._items) and self._items[n].arrival_ns <= t_ns:
+            while n < len(self._items) and (self._items[n].arrival_ns <= t_ns
+                                            or self._items[n].epoch < epoch):
                 n += 1
             taken, self._items = self._items[:n], self._items[n:]
         return taken
@@ -113,25 +134,29 @@ class _Inbox:
 class WheelNode(Node):
     """One reaction wheel: commands in, telemetry out every cycle, parameters to the contract."""
 
-    def __init__(self, params_files: Sequence[str] = ()) -> None:
+    def __init__(self, params_files: Sequence[str] = (),
+                 flat: Mapping[str, Any] | None = None) -> None:
         super().__init__(NODE_NAME)
+        self.refusals = RefusalCounter(self.get_logger())
         try:
-            self._config = self._load_config(params_files)
+            if flat is None:  # made directly, not by main: read the files here
+                flat = read_files(WHEEL, params_files, self.get_fully_qualified_name())
+            self._config = declare_config(self, WHEEL, flat,
+                                          ', '.join(params_files) or 'command line')
         except (ParameterError, ParamsFileError) as err:
             self.destroy_node()
             raise StartupError(str(err)) from None
         c = self._config
         self._warn_speed_loop(c)
-        self._latest_config = c  # the config after every accepted change, not yet applied
-        self._config_lock = threading.Lock()
         self._wheel = Wheel(c, namespace=self.get_namespace())
         self._inbox = _Inbox()
         self._stop = threading.Event()
         self._failed = False
+        self._reset_pending = False
+        self._resets = [0, 0]  # requested, applied (coalesced within a cycle)
+        self._last_error_s = -math.inf
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
-        self._sim_now_ns: int | None = None
-        self._clock_event = threading.Event()
-        self._base_ns: int | None = None  # loop time base at cycle 0 (monotonic or /clock)
+        self._sim_clock = SimClock(self.refusals, self.get_logger())
         self._messages = TelemetryMessages(c.frame_id, c.joint_name,
                                            f'{self.get_fully_qualified_name()}', self._hw_id())
         self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS)
@@ -142,27 +167,14 @@ class WheelNode(Node):
         self.create_subscription(Float64, 'bus_voltage', self._on_bus_voltage, COMMAND_QOS)
         if self._use_sim_time:
             clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-            self.create_subscription(Clock, '/clock', self._on_clock, clock_qos)
+            self.create_subscription(Clock, '/clock', self._sim_clock.on_clock, clock_qos)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._changes = ParameterChanges(self, WHEEL, c, self._accept_change)
         self._thread = threading.Thread(target=self._run, name='wheel_physics', daemon=True)
 
     # ------------------------------------------------------------------ start-up
     def _hw_id(self) -> str:
         return self.get_namespace()
-
-    def _load_config(self, params_files: Sequence[str]) -> WheelConfig:
-        """Validate the params files with the core, declare every parameter, re-validate."""
-        flat = _read_files(params_files, self.get_fully_qualified_name())
-        # What rcl gives the node: the files merged with `-p name:=value`, checked by the core too.
-        overrides = {name: to_python(p.value)
-                     for name, p in getattr(self, '_parameter_overrides', {}).items()
-                     if name not in ROS_OWN_KEYS and not name.startswith(ROS_OWN_PREFIXES)}
-        flat.update(overrides)
-        source = ', '.join(params_files) or 'command line'
-        start = config_from_flat(flat, source=source)
-        declared = declare_from_specs(self, parameter_specs(), config_to_flat(start))
-        return config_from_flat(declared, source=source)
 
     def start(self) -> None:
         """Start the physics and telemetry thread."""
@@ -171,7 +183,7 @@ class WheelNode(Node):
     def stop(self) -> None:
         """Stop the physics thread and wait for it."""
         self._stop.set()
-        self._clock_event.set()
+        self._sim_clock.wake()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
 
@@ -181,45 +193,40 @@ class WheelNode(Node):
         return self._failed
 
     # ------------------------------------------------------------------ inputs (executor thread)
-    def _now_ns(self) -> int:
-        """Now on the loop's time base: monotonic ns, or the last /clock under use_sim_time."""
+    def _now(self) -> tuple[int, int]:
+        """(now, clock epoch) on the loop's time base: monotonic ns, or the last /clock."""
         if self._use_sim_time:
-            return self._sim_now_ns if self._sim_now_ns is not None else -(2**62)
-        return time.monotonic_ns()
+            state = self._sim_clock.state
+            return state if state is not None else (-(2**62), 0)
+        return time.monotonic_ns(), 0
+
+    def _put(self, kind: str, **kw: Any) -> None:
+        now, epoch = self._now()
+        self._inbox.put(_Input(now, kind, epoch=epoch, **kw))
 
     def _command_callback(self, mode: str):  # noqa: ANN202
         def callback(msg: Float64) -> None:
-            self._inbox.put(_Input(self._now_ns(), _COMMAND, mode=mode, value=float(msg.data)))
+            self._put(_COMMAND, mode=mode, value=float(msg.data))
         return callback
 
     def _on_bus_voltage(self, msg: Float64) -> None:
-        self._inbox.put(_Input(self._now_ns(), _BUS, value=float(msg.data)))
-
-    def _on_clock(self, msg: Clock) -> None:
-        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        if self._sim_now_ns is None or t > self._sim_now_ns:
-            self._sim_now_ns = t
-        self._clock_event.set()
+        self._put(_BUS, value=float(msg.data))
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self._inbox.put(_Input(self._now_ns(), _RESET))
+        self._resets[0] += 1
         response.success = True
+        if self._reset_pending:  # one reset per cycle boundary however many are asked for
+            response.message = 'reset at the next cycle boundary (already requested)'
+            return response
+        self._reset_pending = True
+        self._put(_RESET)
         response.message = 'reset at the next cycle boundary'
         return response
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        changes = {p.name: to_python(p.value) for p in params if p.name in SPECS}
-        if not changes:
-            return SetParametersResult(successful=True)
-        with self._config_lock:
-            try:
-                candidate = replace_parameters(self._latest_config, changes)
-            except ParameterError as err:
-                return SetParametersResult(successful=False, reason=str(err))
-            self._warn_speed_loop(candidate, before=self._latest_config)
-            self._latest_config = candidate
-            self._inbox.put(_Input(self._now_ns(), _CONFIG, config=candidate))
-        return SetParametersResult(successful=True)
+    def _accept_change(self, before: WheelConfig, after: WheelConfig) -> None:
+        """Hand an accepted run-time change to the physics thread (at a cycle boundary)."""
+        self._warn_speed_loop(after, before=before)
+        self._put(_CONFIG, config=after)
 
     def _warn_speed_loop(self, config: WheelConfig, before: WheelConfig | None = None) -> None:
         """Log why speed mode would diverge: at start, and when a change causes or alters it."""
@@ -238,10 +245,9 @@ class WheelNode(Node):
             self.get_logger().fatal(f'physics loop failed: {type(exc).__name__}: {exc}')
             self.context.try_shutdown()
         finally:
-            # On SIGINT or SIGTERM rclpy wakes the executor, then shuts the context down. An
-            # executor that woke in between finds the context still valid and waits again, with
-            # no timeout: seen as a node that never exits. This thread sees the dead context
-            # within a cycle, so it wakes the executor once more, which then ends the spin.
+            # A context shut down behind a woken executor (rclpy's own signal handling, when a
+            # program spins the node itself) leaves it waiting with no timeout. This thread sees
+            # the dead context within a cycle, so it wakes the executor once more.
             executor = self.executor
             if executor is not None and not self._stop.is_set():
                 executor.wake()
@@ -250,75 +256,104 @@ class WheelNode(Node):
         """Whether the physics loop should go on: not stopped, and the ROS context alive."""
         return not self._stop.is_set() and self.context.ok()
 
-    def _wait_for_start(self) -> tuple[int, int] | None:
-        """(base_ns, t_start_ns) when the loop starts; None if stopped first."""
+    def _wait_for_start(self) -> tuple[int, int, int] | None:
+        """(base_ns, t_start_ns, epoch) when the loop starts; None if stopped first."""
         if not self._use_sim_time:
             base = time.monotonic_ns()
-            return base, self.get_clock().now().nanoseconds
+            return base, self.get_clock().now().nanoseconds, 0
         while self._running():
-            if self._sim_now_ns is not None and self._sim_now_ns > 0:
-                return self._sim_now_ns, self._sim_now_ns
-            self._clock_event.wait(0.1)
-            self._clock_event.clear()
+            state = self._sim_clock.state
+            if state is not None:
+                return state[0], state[0], state[1]
+            self._wait(0)
         return None
 
     def _loop(self) -> None:
         started = self._wait_for_start()
         if started is None:
             return
-        base, t_start = started
-        self._base_ns = base
+        base, t_start, epoch = started
         rate = self._config.publish_rate
-        self._publish(self._wheel.initial_output(), t_start)
+        self._publish(self._checked(self._wheel.initial_output()), t_start)
         stats = _Stats(time.monotonic())
-        k = 0
+        k = k0 = 0  # cycle, and the cycle at which the grid last started (base, t_start)
+        jumped = False
         while self._running():
-            now = self._now_ns()
+            now, now_epoch = self._now()
+            if now_epoch != epoch:  # /clock jumped: a new grid from the new time on
+                base = t_start = now
+                k0, epoch, jumped = k, now_epoch, True
             due_offset = now - base
-            if cycle_offset_ns(k + 1, rate) > due_offset:
-                self._wait(base + cycle_offset_ns(k + 1, rate))
+            if cycle_offset_ns(k - k0 + 1, rate) > due_offset:
+                self._wait(base + cycle_offset_ns(k - k0 + 1, rate))
                 continue
-            while not self._stop.is_set() and cycle_offset_ns(k + 1, rate) <= due_offset:
+            while not self._stop.is_set() and cycle_offset_ns(k - k0 + 1, rate) <= due_offset:
                 k += 1
-                out = self._safe_cycle(k, base, rate)
-                self._publish(out, t_start + cycle_offset_ns(k, rate))
+                out = self._safe_cycle(k - k0, base, rate, epoch)
+                if jumped:
+                    out = dataclasses.replace(out, faults=(*out.faults, CLOCK_JUMP_FAULT))
+                    jumped = False
+                stamp = t_start + cycle_offset_ns(k - k0, rate)
+                self._publish(out, stamp)
                 stats.cycle(time.monotonic(), 1.0 / rate)
                 if k % max(1, round(rate)) == 0:
-                    self._publish_diagnostics(out, t_start + cycle_offset_ns(k, rate), stats)
+                    self._publish_diagnostics(out, stamp, stats)
 
     def _wait(self, deadline_ns: int) -> None:
         if self._use_sim_time:
-            self._clock_event.wait(0.1)
-            self._clock_event.clear()
+            self._sim_clock.event.wait(0.1)
+            self._sim_clock.event.clear()
             return
         delay = (deadline_ns - time.monotonic_ns()) * 1e-9
         if delay > 0.0:
             self._stop.wait(delay)
 
-    def _safe_cycle(self, k: int, base: int, rate: float) -> Output:
-        """Cycle k; should the model fail on what it was sent, reset it and flag the cycle."""
+    def _safe_cycle(self, j: int, base: int, rate: float, epoch: int) -> Output:
+        """Cycle j of the grid; should the model fail on its input, reset it and flag the cycle."""
         try:
-            out = self._cycle(k, base, rate)
-            if math.isfinite(out.speed_rad_s) and math.isfinite(out.angle_rad):
+            out = self._cycle(j, base, rate, epoch)
+            bad = non_finite_field(out)
+            if bad is None:
                 return out
-            reason = f'non-finite state (speed {out.speed_rad_s!r} rad/s)'
+            reason = f'non-finite {bad}'
         except (ArithmeticError, ValueError) as exc:
             reason = f'{type(exc).__name__}: {exc}'
-        self.get_logger().error(f'physics failed ({reason}); the wheel is reset',
-                                throttle_duration_sec=1.0)
+        self._log_error(f'physics failed ({reason}); the wheel is reset')
         self._wheel.reset()
-        out = self._wheel.initial_output()
-        return dataclasses.replace(out, faults=(*out.faults, PHYSICS_FAULT))
+        return self._checked(self._wheel.initial_output(), PHYSICS_FAULT)
 
-    def _cycle(self, k: int, base: int, rate: float) -> Output:
-        """Advance cycle k: inputs at their physics step, config and reset at its end."""
+    def _checked(self, out: Output, *faults: str) -> Output:
+        """An output with `faults` added; if it is not finite, zeros in its place (never sent)."""
+        bad = non_finite_field(out)
+        if bad is not None:  # an initial state the model cannot represent
+            self._log_error(f'physics failed (non-finite {bad} in the initial state)')
+            out, faults = zero_output(out), (*faults, PHYSICS_FAULT)
+        return dataclasses.replace(out, faults=(*out.faults, *faults)) if faults else out
+
+    def _log_error(self, text: str) -> None:
+        """An ERROR line at most once a second, cheaply (rclpy's throttle costs ~0.6 ms a call)."""
+        now = time.monotonic()
+        if now - self._last_error_s >= 1.0:
+            self._last_error_s = now
+            self.get_logger().error(text)
+
+    def _cycle(self, j: int, base: int, rate: float, epoch: int) -> Output:
+        """Advance cycle j: inputs at their physics step, config and reset at its end."""
         wheel = self._wheel
         n = wheel.config.steps_per_publish
-        start = cycle_offset_ns(k - 1, rate)
-        length = cycle_offset_ns(k, rate) - start
+        start = cycle_offset_ns(j - 1, rate)
+        length = cycle_offset_ns(j, rate) - start
         inputs: list[tuple[int, Callable[[], None]]] = []
-        for item in self._inbox.take_until(base + start + length):
-            if item.kind in (_CONFIG, _RESET) or (inputs and inputs[-1][0] == n):
+        reset = False
+        for item in self._inbox.take_until(base + start + length, epoch):
+            if item.kind == _RESET:
+                self._reset_pending = False
+                if reset:
+                    continue
+                reset = True
+            if item.epoch < epoch:
+                step = 0 if not inputs else inputs[-1][0]  # from before a clock jump: at once
+            elif item.kind in (_CONFIG, _RESET) or (inputs and inputs[-1][0] == n):
                 step = n  # at the boundary, and everything after it, in order
             else:
                 step = min(n, max(0, math.ceil((item.arrival_ns - base - start) * n / length)))
@@ -330,15 +365,14 @@ class WheelNode(Node):
         if item.kind == _COMMAND:
             result = wheel.set_command(item.mode, item.value)
             if not result.accepted:
-                self.get_logger().warn(f'cmd/{item.mode} refused: {result.reason}',
-                                       throttle_duration_sec=1.0)
+                self.refusals.refuse(_COMMAND_KINDS.get(item.mode, item.mode), result.reason)
         elif item.kind == _BUS:
             if not wheel.set_bus_voltage(item.value):
-                self.get_logger().warn(f'bus_voltage refused: {item.value!r} (a finite value '
-                                       '>= 0.0 V)', throttle_duration_sec=1.0)
+                self.refusals.refuse('bus_voltage', f'{item.value!r} (a finite value >= 0.0 V)')
         elif item.kind == _CONFIG and item.config is not None:
             wheel.update_config(item.config)
         elif item.kind == _RESET:
+            self._resets[1] += 1
             wheel.reset()
 
     def _publish(self, out: Output, stamp_ns: int) -> None:
@@ -347,15 +381,43 @@ class WheelNode(Node):
 
     def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: _Stats) -> None:
         rate_hz, worst_ms = stats.report(time.monotonic())
+        refused = self.refusals.counts()
         status = diagnostic_status(out, self.get_fully_qualified_name(), self._hw_id(), extra=(
             ('achieved_rate_hz', f'{rate_hz:.3f}'),
             ('worst_period_error_ms', f'{worst_ms:.3f}'),
             ('publish_rate_hz', repr(self._config.publish_rate)),
             ('model', self._wheel.config.model),
+            ('refused_clock', str(refused.get('clock', 0))),
+            ('callback_errors', str(refused.get('callback', 0))),
+            ('resets_requested', str(self._resets[0])),
+            ('resets_applied', str(self._resets[1])),
         ))
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = time_from_ns(stamp_ns)
         self._diag_pub.publish(msg)
+
+
+_COMMAND_KINDS = {mode: f'cmd/{mode}' for mode in COMMAND_TOPICS.values()}
+
+
+def non_finite_field(out: Output) -> str | None:
+    """The name of the first field of an output that is not finite, or None (all published)."""
+    for f in dataclasses.fields(out):
+        value = getattr(out, f.name)
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                return f'{f.name} ({value!r})'
+        elif isinstance(value, np.ndarray) and not np.isfinite(value).all():
+            return f'{f.name} ({value.tolist()!r})'
+    return None
+
+
+def zero_output(out: Output) -> Output:
+    """The output with every float and vector zeroed (what is published for an unusable state)."""
+    zeros = {f.name: (0.0 if isinstance(getattr(out, f.name), float) else np.zeros(3))
+             for f in dataclasses.fields(out)
+             if isinstance(getattr(out, f.name), (float, np.ndarray))}
+    return dataclasses.replace(out, **zeros)
 
 
 class _Stats:
@@ -382,64 +444,9 @@ class _Stats:
         return rate, worst
 
 
-def _one_line(text: str) -> str:
-    """Collapse a message to one log line."""
-    return ' '.join(text.split())
-
-
-def _read_files(paths: Sequence[str], node_fqn: str) -> dict[str, Any]:
-    """The node's values from the params files merged in order, each file checked by its name."""
-    flat: dict[str, Any] = {}
-    for path in paths:
-        values = read_params_file(path, node_fqn=node_fqn)
-        config_from_flat(values, source=path)  # refuse a file by its own name
-        flat.update(values)
-    return flat
-
-
-def _check_files(argv: Sequence[str], files: Sequence[str]) -> str | None:
-    """Check the params files with the core before rcl reads them; the refusal, or None."""
-    try:
-        _read_files(files, node_name_from_args(argv, NODE_NAME))
-    except (ParameterError, ParamsFileError) as err:
-        return f'refusing to start: {err}'
-    return None
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Run one wheel node until SIGINT or SIGTERM; return the exit status (1: refused to start)."""
-    argv = list(sys.argv if args is None else args)
-    files = params_files_from_args(argv)
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    refusal = _check_files(argv, files)
-    if refusal is not None:
-        logger.fatal(_one_line(refusal))
-        return 1
-    try:
-        rclpy.init(args=argv)
-    except KeyboardInterrupt:
-        return 0
-    except Exception as exc:  # noqa: BLE001 - rcl's errors have no common type; report in a line
-        logger.fatal(_one_line(f'refusing to start: ROS refused the command line: {exc}'))
-        return 1
-    node: WheelNode | None = None
-    status = 0
-    try:
-        node = WheelNode(files)
-        node.start()
-        rclpy.spin(node)
-    except StartupError as err:
-        logger.fatal(_one_line(f'refusing to start: {err}'))
-        status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.stop()
-            status = 1 if node.failed else status
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(NODE_NAME, WHEEL, lambda files, flat: WheelNode(files, flat), args)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,387 @@
+"""The runtime every rw_ros node shares: start-up checks, declaration, refusals, clean stops.
+
+A node module's `main` is `run_node(name, table, factory, args)`. Before ROS starts, every
+params file and every `-p name:=value` of the command line is read and checked with the core's
+parameter table, so that a bad value ends the start in one FATAL line that names the parameter,
+the value, the rule and where the value came from. SIGINT and SIGTERM only ask for a stop
+(`rw_ros.nodes.stopping`): the spin loop notices within a tenth of a second and the node is torn
+down in order, exit status 0, at any moment from the node module's import on.
+
+Hostile input is refused, counted and reported without slowing the loop that refused it:
+`RefusalCounter` counts in O(1) on any thread and logs one summary line a second from the
+executor. A `/clock` that is invalid, jumps back or leaps forward is handled by `SimClock`.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Protocol
+
+import rclpy
+import rclpy.logging
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from rw_ros.model.errors import ParameterError, ParamsFileError
+from rw_ros.model.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, parse_value, read_params_file
+from rw_ros.nodes import stopping
+from rw_ros.nodes.params import (
+    declare_from_specs,
+    node_name_from_args,
+    overrides_from_args,
+    params_files_from_args,
+    to_python,
+)
+
+__all__ = ['CLOCK_JUMP_LIMIT_NS', 'MAX_STAMP_NS', 'SWITCH_INTERVAL_S', 'ParameterChanges',
+           'RefusalCounter', 'SimClock', 'StartupError', 'Table', 'declare_config',
+           'read_files', 'read_start_values', 'run_node', 'usage']
+
+SPIN_POLL_S = 0.1
+"""Longest the executor waits before looking for a stop request."""
+
+SWITCH_INTERVAL_S = 2e-4
+"""Python's GIL switch interval in a node (default 5 ms): a busy executor thread (a service or
+parameter flood) then holds up a physics loop due now by at most this, not by 5 ms."""
+
+CLOCK_JUMP_LIMIT_NS = 10 * 1_000_000_000
+"""A `/clock` leaping forward by more than this is a discontinuity: skipped, not replayed."""
+
+MAX_STAMP_NS = (2**31 - 1) * 1_000_000_000 + 999_999_999
+"""The last time a builtin_interfaces/Time (int32 seconds) can carry."""
+
+
+class StartupError(Exception):
+    """The node refuses to start; the message names the parameter, the value and the rule."""
+
+
+class Table(Protocol):
+    """What the runtime needs of a core parameter table (`rw_ros.model.specs.ParamTable`)."""
+
+    specs: Mapping[str, Any]  # dotted name -> ParamInfo(name, default, spec)
+
+    def from_flat(self, values: Mapping[str, Any], source: str = '',
+                  base: Any = None) -> Any: ...
+
+    def to_flat(self, config: Any) -> dict[str, Any]: ...
+
+    def replace(self, config: Any, changes: Mapping[str, Any],
+                source: str = 'runtime change') -> Any: ...
+
+
+NodeFactory = Callable[[list[str], dict[str, Any]], Node]
+"""`factory(params_files, flat_values) -> node`. The node may have `start()`, `stop()`, a
+`failed` property (exit status 1 when true) and a `refusals` RefusalCounter; all optional."""
+
+
+# ---------------------------------------------------------------------------------- start-up
+def usage(name: str, table: Table) -> str:
+    """The `--help` text: the command line and every parameter with its default and rule."""
+    lines = [f'usage: {name} [--ros-args [--params-file FILE]... [-p NAME:=VALUE]...',
+             '                 [-r __ns:=/NAMESPACE] [-r __node:=NAME]]', '',
+             f'{name}: parameters (default; allowed; "runtime" if changeable while running)']
+    for pname, info in table.specs.items():
+        spec = info.spec
+        runtime = '; runtime' if spec.runtime else ''
+        default = 'required' if getattr(spec, 'required', False) else repr(info.default)
+        lines.append(f'  {pname} = {default}; {spec.allowed()}{runtime}')
+        lines.append(f'      {spec.description}')
+    return '\n'.join(lines) + '\n'
+
+
+def _wants_help(argv: Sequence[str]) -> bool:
+    """Whether `-h` or `--help` is among the program's own arguments (outside --ros-args)."""
+    in_ros = False
+    for arg in argv[1:]:
+        if arg == '--ros-args':
+            in_ros = True
+        elif arg == '--':
+            in_ros = False
+        elif not in_ros and arg in ('-h', '--help'):
+            return True
+    return False
+
+
+def read_start_values(argv: Sequence[str], name: str, table: Table) -> tuple[list[str],
+                                                                             dict[str, Any]]:
+    """(params files, the node's flat values): files in order, then `-p` overrides, as rcl does.
+
+    Each file is checked on its own and refused by its name; the overrides are checked over the
+    files' values and refused as `-p`. Raises ParameterError or ParamsFileError.
+    """
+    files = params_files_from_args(argv)
+    fqn = node_name_from_args(argv, name)
+    flat = read_files(table, files, fqn)
+    base = table.from_flat(flat, source=', '.join(files)) if files else None
+    overrides = {key: parse_value(text, source=f'-p {key}:={text}')
+                 for key, text in overrides_from_args(argv, fqn)}
+    for key in [k for k in overrides if k in ROS_OWN_KEYS or k.startswith(ROS_OWN_PREFIXES)]:
+        value = overrides.pop(key)  # ROS's own: rclpy checks them, but a bool must be a bool
+        if key == 'use_sim_time' and not isinstance(value, bool):
+            raise ParameterError(key, value, 'true or false', '-p')
+    if overrides:
+        table.from_flat(overrides, source='-p', base=base)
+        flat.update(overrides)
+    return files, flat
+
+
+def read_files(table: Table, paths: Sequence[str], node_fqn: str) -> dict[str, Any]:
+    """The node's values from the params files merged in order, each file checked by its name."""
+    flat: dict[str, Any] = {}
+    for path in paths:
+        values = read_params_file(path, node_fqn=node_fqn)
+        table.from_flat(values, source=path)  # refuse a file by its own name
+        flat.update(values)
+    return flat
+
+
+def _one_line(text: str) -> str:
+    """Collapse a message to one log line."""
+    return ' '.join(str(text).split())
+
+
+def run_node(name: str, table: Table, node_factory: NodeFactory,
+             args: Sequence[str] | None = None) -> int:
+    """Run one node until SIGINT or SIGTERM; the exit status (0 stopped, 1 refused or failed)."""
+    stopping.install()
+    argv = list(sys.argv if args is None else args)
+    if _wants_help(argv):
+        sys.stdout.write(usage(name, table))
+        return 0
+    logger = rclpy.logging.get_logger(name)
+    try:
+        files, flat = read_start_values(argv, name, table)
+    except (ParameterError, ParamsFileError) as err:
+        logger.fatal(_one_line(f'refusing to start: {err}'))
+        return 1
+    if stopping.requested():
+        return 0
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl's errors have no common type; report in a line
+        logger.fatal(_one_line(f'refusing to start: ROS refused the command line: {exc}'))
+        return 1
+    try:
+        return _run(name, node_factory, files, flat, logger)
+    finally:
+        rclpy.try_shutdown()
+
+
+def _run(name: str, node_factory: NodeFactory, files: list[str], flat: dict[str, Any],
+         logger: Any) -> int:
+    """Create, start, spin and tear down the node; its exit status."""
+    try:
+        node = node_factory(files, flat)
+    except (StartupError, ParameterError, ParamsFileError) as err:
+        logger.fatal(_one_line(f'refusing to start: {err}'))
+        return 1
+    except Exception as exc:  # noqa: BLE001 - whatever rclpy refuses: one line, not a traceback
+        logger.fatal(_one_line(f'refusing to start: {type(exc).__name__}: {exc}'))
+        return 1
+    executor = SingleThreadedExecutor()
+    try:
+        executor.add_node(node)
+        watch_duplicate_names(node)
+        refusals = getattr(node, 'refusals', None)
+        if isinstance(refusals, RefusalCounter):
+            refusals.start_reporting(node)
+        if hasattr(node, 'start'):
+            node.start()
+        spin_until_stopped(executor, node.context, refusals)
+    finally:
+        if hasattr(node, 'stop'):
+            node.stop()
+        failed = bool(getattr(node, 'failed', False))
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    return 1 if failed else 0
+
+
+def spin_until_stopped(executor: Any, context: Any, refusals: RefusalCounter | None) -> None:
+    """Spin until a stop request or the context's end; a callback that raises is counted."""
+    while not stopping.requested() and context.ok():
+        try:
+            executor.spin_once(timeout_sec=SPIN_POLL_S)
+        except ExternalShutdownException:
+            return
+        except Exception as exc:  # noqa: BLE001 - hostile input must not end the node
+            # e.g. rclpy's own /clock subscription raising on a negative time
+            if not context.ok():
+                return
+            if refusals is None:
+                rclpy.logging.get_logger('rw_ros').error(
+                    _one_line(f'a callback failed: {type(exc).__name__}: {exc}'),
+                    throttle_duration_sec=1.0)
+            else:
+                refusals.refuse('callback', f'{type(exc).__name__}: {exc}')
+
+
+def watch_duplicate_names(node: Node, period_s: float = 1.0) -> Any:
+    """Warn while another node has this node's fully qualified name (both nodes warn)."""
+    me = (node.get_name(), node.get_namespace())
+    seen = [1]
+
+    def check() -> None:
+        n = sum(1 for x in node.get_node_names_and_namespaces() if tuple(x) == me)
+        if n > 1 and n != seen[0]:
+            node.get_logger().warning(
+                f'{n} nodes are named {node.get_fully_qualified_name()}: their topics, services '
+                'and parameters mix; give each its own namespace (-r __ns:=/NAME)')
+        seen[0] = n
+    return node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def declare_config(node: Node, table: Table, flat: Mapping[str, Any], source: str) -> Any:
+    """Declare each spec once with its descriptor and the start value; the validated config."""
+    start = table.from_flat(flat, source=source)
+    declared = declare_from_specs(node, table.specs.values(), table.to_flat(start))
+    return table.from_flat(declared, source=source)
+
+
+# ---------------------------------------------------------------------------------- refusals
+class RefusalCounter:
+    """Refused inputs by kind, counted in O(1) on any thread; a summary line at most once a second.
+
+    `refuse` takes a lock and stores a reason: a microsecond, where a log call costs rclpy about
+    0.6 ms even when throttled. `report` logs what was refused since the last report, from the
+    executor thread (`start_reporting` runs it from a steady-clock timer).
+    """
+
+    def __init__(self, logger: Any) -> None:
+        self._logger = logger
+        self._lock = threading.Lock()
+        self._counts: dict[str, int] = {}
+        self._last: dict[str, str] = {}
+        self._reported: dict[str, int] = {}
+
+    def refuse(self, what: str, reason: str = '') -> None:
+        """Count one refused input of kind `what` (e.g. 'cmd/torque'), keeping the last reason."""
+        with self._lock:
+            self._counts[what] = self._counts.get(what, 0) + 1
+            self._last[what] = reason
+
+    def count(self, what: str | None = None) -> int:
+        """Refusals of kind `what` so far (all kinds if None)."""
+        with self._lock:
+            return sum(self._counts.values()) if what is None else self._counts.get(what, 0)
+
+    def counts(self) -> dict[str, int]:
+        """Refusals so far by kind."""
+        with self._lock:
+            return dict(self._counts)
+
+    def report(self) -> str | None:
+        """Log (WARN) and return a line of what was refused since the last report, or None."""
+        with self._lock:
+            fresh = {k: n - self._reported.get(k, 0) for k, n in self._counts.items()
+                     if n != self._reported.get(k, 0)}
+            last = {k: self._last[k] for k in fresh}
+            self._reported = dict(self._counts)
+        if not fresh:
+            return None
+        parts = [f'{n} {k} (last: {last[k]})' if last[k] else f'{n} {k}'
+                 for k, n in sorted(fresh.items())]
+        line = _one_line('refused since the last report: ' + '; '.join(parts))
+        self._logger.warning(line)
+        return line
+
+    def start_reporting(self, node: Node, period_s: float = 1.0) -> Any:
+        """Report every `period_s` of steady time from the node's executor; the timer."""
+        return node.create_timer(period_s, self.report,
+                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+# ---------------------------------------------------------------------------------- parameters
+class ParameterChanges:
+    """Run-time parameter changes, validated by the table, the accepted config handed on.
+
+    `accept(old, new)` runs in the executor thread under a lock, once per accepted set (an
+    atomic set is one change); a change the table refuses is answered with its reason.
+    Parameters the table does not know (`use_sim_time`, ROS's own) pass untouched.
+    """
+
+    def __init__(self, node: Node, table: Table, config: Any,
+                 accept: Callable[[Any, Any], None]) -> None:
+        self._table = table
+        self._config = config
+        self._accept = accept
+        self._lock = threading.Lock()
+        node.add_on_set_parameters_callback(self._on_set)
+
+    @property
+    def config(self) -> Any:
+        """The config after every accepted change."""
+        return self._config
+
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        changes = {p.name: to_python(p.value) for p in params if p.name in self._table.specs}
+        if not changes:
+            return SetParametersResult(successful=True)
+        with self._lock:
+            try:
+                candidate = self._table.replace(self._config, changes)
+            except ParameterError as err:
+                return SetParametersResult(successful=False, reason=str(err))
+            self._accept(self._config, candidate)
+            self._config = candidate
+        return SetParametersResult(successful=True)
+
+
+# ---------------------------------------------------------------------------------- /clock
+class SimClock:
+    """`/clock` as a node's own loop follows it: invalid times refused, jumps made explicit.
+
+    Refused and counted (kind 'clock'): negative seconds, nanoseconds of a second or more, time
+    zero (ROS's "no time yet") and times past MAX_STAMP_NS, so no stamp can ever wrap. A clock
+    going back, or leaping forward by more than `jump_limit_ns`, starts a new epoch with a WARN:
+    the loop re-bases its cycle grid at the new time instead of freezing or replaying.
+    """
+
+    def __init__(self, refusals: RefusalCounter, logger: Any,
+                 jump_limit_ns: int = CLOCK_JUMP_LIMIT_NS) -> None:
+        self._refusals = refusals
+        self._logger = logger
+        self._jump_limit_ns = jump_limit_ns
+        self._state: tuple[int, int] | None = None  # (now ns, epoch), replaced as a whole
+        self.event = threading.Event()
+        """Set at every accepted clock (and by `wake`)."""
+
+    @property
+    def state(self) -> tuple[int, int] | None:
+        """(now ns, epoch) of the last accepted clock, or None before the first."""
+        return self._state
+
+    def wake(self) -> None:
+        """Wake a loop waiting on `event` (at a stop)."""
+        self.event.set()
+
+    def on_clock(self, msg: Any) -> None:
+        """The /clock subscription's callback (executor thread)."""
+        sec, nsec = int(msg.clock.sec), int(msg.clock.nanosec)
+        t = sec * 1_000_000_000 + nsec
+        if sec < 0 or nsec >= 1_000_000_000 or t == 0 or t > MAX_STAMP_NS:
+            self._refusals.refuse('clock', f'sec={sec} nanosec={nsec}: a time of 1 ns up to '
+                                  'int32 seconds, nanosec < 1e9')
+            return
+        state = self._state
+        if state is None:
+            self._state = (t, 0)
+        else:
+            last, epoch = state
+            jump = t - last
+            if jump < 0 or jump > self._jump_limit_ns:
+                what = 'back' if jump < 0 else 'forward'
+                self._logger.warning(f'/clock jumped {what} by {abs(jump) * 1e-9:.9g} s (from '
+                                     f'{last} ns to {t} ns): the cycle grid restarts at the new '
+                                     'time, flagged clock_jump', throttle_duration_sec=1.0)
+                self._state = (t, epoch + 1)
+            elif jump > 0:
+                self._state = (t, epoch)
+        self.event.set()
