@@ -1,4 +1,4 @@
-"""Helpers for node tests: wheel_node processes, params files, an rclpy probe to talk to them."""
+"""Helpers for node tests: node processes, params files, an rclpy probe to talk to them."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue, SetParametersResult
-from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -40,7 +40,7 @@ WAIT_S = 20.0
 """Upper bound of every wait: generous, since the test machines are shared and noisy."""
 
 NODE_MODULE = 'rw_ros.nodes.wheel_node'
-
+"""The node a NodeProcess runs unless told another (`module=`)."""
 
 
 def params_text(values: dict[str, Any], section: str = '/**') -> str:
@@ -91,7 +91,8 @@ def stop_processes(procs: Iterable[WheelProcess]) -> dict[WheelProcess, int]:
 
 
 class WheelProcess:
-    """A wheel_node in its own process, its output in a file; always stop it (or use `with`).
+    """A node (wheel_node unless `module` names another) in its own process, its output in a
+    file; always stop it (or use `with`).
 
     Whatever a test leaves running is stopped when the test session ends: a node left over
     would go on publishing in a domain ID that a later session may be given.
@@ -101,14 +102,16 @@ class WheelProcess:
 
     def __init__(self, ros_args: Sequence[str], log_path: Path,
                  command: Sequence[str] | None = None,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, module: str = NODE_MODULE,
+                 ros: bool = True) -> None:
         self.log_path = log_path
         self._log = open(log_path, 'wb')
-        cmd = list(command) if command is not None else [sys.executable, '-m', NODE_MODULE]
+        cmd = list(command) if command is not None else [sys.executable, '-m', module]
         # PYTHONFAULTHANDLER: a node that will not stop is sent SIGABRT, and its threads' stacks
         # land in the log for the failing test to show.
         env = dict(env or os.environ, PYTHONFAULTHANDLER='1')
-        self.proc = subprocess.Popen([*cmd, '--ros-args', *ros_args], stdout=self._log,
+        args = ['--ros-args', *ros_args] if ros else list(ros_args)
+        self.proc = subprocess.Popen([*cmd, *args], stdout=self._log,
                                      stderr=subprocess.STDOUT, env=env)
         WheelProcess.running.add(self)
 
@@ -143,11 +146,31 @@ class WheelProcess:
             self.stop(signal.SIGABRT, timeout=5.0)  # the stacks into the log, then the end
             raise
 
+    def signal(self, sig: int) -> None:
+        """Send a signal, leaving the process to end by itself."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+
+    def catches(self, sig: int) -> bool:
+        """Whether the process has a handler installed for `sig` (from /proc/PID/status)."""
+        try:
+            status = Path(f'/proc/{self.proc.pid}/status').read_text(encoding='ascii')
+        except OSError:
+            return False
+        for line in status.splitlines():
+            if line.startswith('SigCgt:'):
+                return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+        return False
+
     def output(self) -> str:
         """Everything the process wrote so far."""
         if not self._log.closed:
             self._log.flush()
         return self.log_path.read_text(encoding='utf-8', errors='replace')
+
+
+NodeProcess = WheelProcess
+"""The same class, for tests of any node (pass `module=`)."""
 
 
 class Collector:
@@ -253,6 +276,12 @@ class Probe:
     def reset(self, node_fqn: str) -> Trigger.Response:
         """Call `<node>/reset`."""
         return self.call(Trigger, f'{node_fqn}/reset', Trigger.Request())
+
+    def get_parameters(self, node_fqn: str, names: Sequence[str]) -> list[Any]:
+        """The values of parameters through the standard service (ParameterValue messages)."""
+        resp = self.call(GetParameters, f'{node_fqn}/get_parameters',
+                         GetParameters.Request(names=list(names)))
+        return list(resp.values)
 
     def set_parameters(self, node_fqn: str, values: dict[str, Any],
                        atomically: bool = False) -> list[SetParametersResult]:

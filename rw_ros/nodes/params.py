@@ -72,12 +72,13 @@ def to_python(value: Any) -> Any:
     return value
 
 
-def declare_from_specs(node: Node, specs: Iterable[ParamInfo],
-                       values: Mapping[str, Any]) -> dict[str, Any]:
+def declare_from_specs(node: Node, specs: Iterable[ParamInfo], values: Mapping[str, Any],
+                       ignore_overrides: bool = False) -> dict[str, Any]:
     """Declare each spec once with its descriptor and value; return the values ROS settled on.
 
-    `values` are the node's starting values (already validated); overrides given to rclpy on the
-    command line still win, as ROS does. A value rclpy refuses raises `ParameterError`.
+    `values` are the node's starting values (already validated). Unless `ignore_overrides`,
+    the values rcl read from the command line (params files, `-p`) win, as ROS does; a value
+    rclpy refuses raises `ParameterError`.
     """
     out: dict[str, Any] = {}
     for info in specs:
@@ -85,7 +86,8 @@ def declare_from_specs(node: Node, specs: Iterable[ParamInfo],
         if value is None and getattr(info.spec, 'required', False):
             value = _PARAMETER_TYPES[info.spec.kind]  # declared typed, without a value
         try:
-            param = node.declare_parameter(info.name, value, descriptor_for(info))
+            param = node.declare_parameter(info.name, value, descriptor_for(info),
+                                           ignore_override=ignore_overrides)
         except (ParameterException, TypeError, ValueError) as exc:
             raise ParameterError(info.name, _override_value(exc), info.spec.allowed(),
                                  'command line') from None

@@ -110,7 +110,7 @@ def _wants_help(argv: Sequence[str]) -> bool:
 
 def read_start_values(argv: Sequence[str], name: str, table: Table) -> tuple[list[str],
                                                                              dict[str, Any]]:
-    """(params files, the node's flat values): files in order, then `-p` overrides, as rcl does.
+    """(params files, the node's flat values): files in order, then `-p` overrides over them.
 
     Each file is checked on its own and refused by its name; the overrides are checked over the
     files' values and refused as `-p`. Raises ParameterError or ParamsFileError.
@@ -238,10 +238,17 @@ def watch_duplicate_names(node: Node, period_s: float = 1.0) -> Any:
     return node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
-def declare_config(node: Node, table: Table, flat: Mapping[str, Any], source: str) -> Any:
-    """Declare each spec once with its descriptor and the start value; the validated config."""
+def declare_config(node: Node, table: Table, flat: Mapping[str, Any], source: str,
+                   checked: bool = True) -> Any:
+    """Declare each spec once with its descriptor and the start value; the validated config.
+
+    `checked`: `flat` is what `read_start_values` read and checked from the command line, and
+    the node runs with exactly that (rcl's own merge of the same files and overrides is not
+    used: with several files it lets a later file beat a `-p`). Otherwise rcl's values win.
+    """
     start = table.from_flat(flat, source=source)
-    declared = declare_from_specs(node, table.specs.values(), table.to_flat(start))
+    declared = declare_from_specs(node, table.specs.values(), table.to_flat(start),
+                                  ignore_overrides=checked)
     return table.from_flat(declared, source=source)
 
 

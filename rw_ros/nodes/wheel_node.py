@@ -139,10 +139,11 @@ class WheelNode(Node):
         super().__init__(NODE_NAME)
         self.refusals = RefusalCounter(self.get_logger())
         try:
+            checked = flat is not None
             if flat is None:  # made directly, not by main: read the files here
                 flat = read_files(WHEEL, params_files, self.get_fully_qualified_name())
             self._config = declare_config(self, WHEEL, flat,
-                                          ', '.join(params_files) or 'command line')
+                                          ', '.join(params_files) or 'command line', checked)
         except (ParameterError, ParamsFileError) as err:
             self.destroy_node()
             raise StartupError(str(err)) from None
