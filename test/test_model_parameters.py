@@ -83,7 +83,8 @@ def test_bad_files_are_refused_by_name(tmp_path: Path, body: str, name: str) -> 
 def test_message_says_expected_versus_got(tmp_path: Path) -> None:
     """The message carries the value given and the rule."""
     path = write(tmp_path, '/**:\n  ros__parameters:\n    wheel: {inertia: -0.5}\n')
-    with pytest.raises(ParameterError, match=r"'wheel.inertia' = -0.5 .*> 0.0 kg·m²"):
+    with pytest.raises(ParameterError,
+                       match=r"'wheel.inertia' = -0.5 .*>= 1e-09 and <= 10.0 kg·m²"):
         load_config(path)
 
 

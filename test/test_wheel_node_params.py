@@ -16,7 +16,8 @@ from rw_ros.model.parameters import parameter_specs
 # name: (file content: dotted values or raw YAML, text the refusal must contain: the parameter
 # and the value; extra ros args)
 BAD: dict[str, tuple[dict[str, Any] | str | None, tuple[str, ...], tuple[str, ...]]] = {
-    'negative_inertia': ({'wheel.inertia': -1.0}, ("'wheel.inertia'", '-1.0', '> 0.0'), ()),
+    'negative_inertia': ({'wheel.inertia': -1.0}, ("'wheel.inertia'", '-1.0', '>= 1e-09'), ()),
+    'huge_inertia': ({'wheel.inertia': 1e200}, ("'wheel.inertia'", '1e+200', '<= 10.0'), ()),
     'integer_for_double': ({'wheel.inertia': 1}, ("'wheel.inertia'", '= 1 ', 'decimal'), ()),
     'string_for_double': ({'friction.coulomb': 'high'}, ("'friction.coulomb'", "'high'"), ()),
     'unknown_key': ({'wheel.inertai': 0.031}, ("'wheel.inertai'", 'unknown'), ()),
@@ -26,7 +27,7 @@ BAD: dict[str, tuple[dict[str, Any] | str | None, tuple[str, ...], tuple[str, ..
     'static_below_coulomb': ({'friction.coulomb': 0.002, 'friction.static': 0.001},
                              ("'friction.static'", '0.001', 'friction.coulomb'), ()),
     'rate_not_a_multiple': ({'publish_rate': 300.0}, ("'physics_rate'", 'multiple'), ()),
-    'zero_publish_rate': ({'publish_rate': 0.0}, ("'publish_rate'", '0.0', '> 0.0'), ()),
+    'zero_publish_rate': ({'publish_rate': 0.0}, ("'publish_rate'", '0.0', '>= 0.001'), ()),
     'unknown_model': ({'model': 'perfect'}, ("'model'", "'perfect'", "'near_ideal'"), ()),
     'negative_seed': ({'random_seed': -1}, ("'random_seed'", '-1', '>= 0'), ()),
     'ripple_of_one': ({'motor.ripple': 1.0}, ("'motor.ripple'", '< 1.0'), ()),
@@ -108,8 +109,11 @@ def test_descriptors_carry_unit_range_and_read_only(described: tuple[Probe, str]
     inertia = d['wheel.inertia']
     assert inertia.type == ParameterType.PARAMETER_DOUBLE
     assert 'kg·m²' in inertia.description and inertia.read_only
-    assert inertia.floating_point_range[0].from_value == 0.0
-    assert inertia.floating_point_range[0].to_value == 1e300
+    # physical bounds, so that every product the model forms stays finite
+    assert inertia.floating_point_range[0].from_value == 1e-9
+    assert inertia.floating_point_range[0].to_value == 10.0
+    assert d['wheel.initial_speed'].floating_point_range[0].to_value == 1e4
+    assert d['wheel.axis'].floating_point_range[0].to_value == 1e3  # per element
     ripple = d['motor.ripple']
     assert ripple.floating_point_range[0].to_value == 1.0 and not ripple.read_only
     assert not d['friction.coulomb'].read_only and 'N·m' in d['friction.coulomb'].description

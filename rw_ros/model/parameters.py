@@ -73,32 +73,36 @@ class WheelParams:
     """The flywheel: inertia, axis and position in the body frame, initial state, hard limits."""
 
     inertia: float = _p(0.031, DOUBLE, 'kg·m²', 'flywheel inertia about the spin axis',
-                        low=0.0, low_open=True)
+                        low=1e-9, high=10.0)
     axis: tuple[float, float, float] = _p(
-        (0.0, 0.0, 1.0), DOUBLE_ARRAY, '-', 'spin axis in the body frame (normalised)')
+        (0.0, 0.0, 1.0), DOUBLE_ARRAY, '-', 'spin axis in the body frame (normalised)',
+        low=-1e3, high=1e3)
     position: tuple[float, float, float] = _p(
-        (0.0, 0.0, 0.0), DOUBLE_ARRAY, 'm', 'wheel centre in the body frame')
-    initial_speed: float = _p(0.0, DOUBLE, 'rad/s', 'wheel speed relative to the body at start')
-    initial_angle: float = _p(0.0, DOUBLE, 'rad', 'wheel angle at start')
+        (0.0, 0.0, 0.0), DOUBLE_ARRAY, 'm', 'wheel centre in the body frame', low=-1e3,
+        high=1e3)
+    initial_speed: float = _p(0.0, DOUBLE, 'rad/s', 'wheel speed relative to the body at start',
+                              low=-1e4, high=1e4)
+    initial_angle: float = _p(0.0, DOUBLE, 'rad', 'wheel angle at start', low=-1e4, high=1e4)
     max_speed: float = _p(0.0, DOUBLE, 'rad/s', 'hard speed limit in every model; 0.0 disables',
-                          low=0.0, runtime=True)
+                          low=0.0, high=1e4, runtime=True)
     max_torque: float = _p(0.0, DOUBLE, 'N·m', 'limit of the commanded motor torque; 0.0 disables',
-                           low=0.0, runtime=True)
+                           low=0.0, high=1e3, runtime=True)
 
 
 @dataclass(frozen=True)
 class FrictionParams:
     """Bearing friction: Coulomb, viscous, breakaway (static) and the Stribeck speed."""
 
-    coulomb: float = _p(0.0, DOUBLE, 'N·m', 'Coulomb friction torque', low=0.0, runtime=True)
-    viscous: float = _p(0.0, DOUBLE, 'N·m·s/rad', 'viscous friction coefficient', low=0.0,
+    coulomb: float = _p(0.0, DOUBLE, 'N·m', 'Coulomb friction torque', low=0.0, high=1e3,
                         runtime=True)
+    viscous: float = _p(0.0, DOUBLE, 'N·m·s/rad', 'viscous friction coefficient', low=0.0,
+                        high=1e3, runtime=True)
     # None means "equal to coulomb"; `breakaway_nm` resolves it.
     static: float | None = _p(None, DOUBLE, 'N·m',
                               'breakaway torque, at least coulomb (default: = coulomb)', low=0.0,
-                              runtime=True)
+                              high=1e3, runtime=True)
     stribeck_speed: float = _p(0.1, DOUBLE, 'rad/s', 'Stribeck speed of the breakaway term',
-                               low=0.0, low_open=True, runtime=True)
+                               low=1e-6, high=1e4, runtime=True)
 
     @property
     def breakaway_nm(self) -> float:
@@ -111,30 +115,34 @@ class MotorParams:
     """Current-mode motor drive of the proposed model (Bialke): constants, limits, disturbances."""
 
     torque_constant: float = _p(0.029, DOUBLE, 'N·m/A', 'motor torque constant K_t',
-                                low=0.0, low_open=True)
-    back_emf_constant: float = _p(0.029, DOUBLE, 'V·s/rad', 'back-EMF constant K_e', low=0.0)
-    resistance: float = _p(1.0, DOUBLE, 'Ω', 'winding resistance R', low=0.0, low_open=True)
+                                low=1e-6, high=100.0)
+    back_emf_constant: float = _p(0.029, DOUBLE, 'V·s/rad', 'back-EMF constant K_e', low=0.0,
+                                  high=100.0)
+    resistance: float = _p(1.0, DOUBLE, 'Ω', 'winding resistance R', low=1e-6, high=1e6)
     max_current: float = _p(0.0, DOUBLE, 'A', 'current limit I_max; 0.0 disables', low=0.0,
+                            high=1e4, runtime=True)
+    bus_voltage: float = _p(28.0, DOUBLE, 'V', 'bus voltage V_bus', low=0.0, high=1e4,
                             runtime=True)
-    bus_voltage: float = _p(28.0, DOUBLE, 'V', 'bus voltage V_bus', low=0.0, runtime=True)
     driver_time_constant: float = _p(0.0, DOUBLE, 's',
                                      'current-loop time constant; 0.0 = instantaneous',
-                                     low=0.0, runtime=True)
+                                     low=0.0, high=1e3, runtime=True)
     speed_limit: float = _p(0.0, DOUBLE, 'rad/s', 'overspeed limiter threshold; 0.0 disables',
-                            low=0.0, runtime=True)
+                            low=0.0, high=1e4, runtime=True)
     speed_limit_gain: float = _p(0.0, DOUBLE, 'A·s/rad', 'overspeed limiter gain', low=0.0,
-                                 runtime=True)
+                                 high=1e3, runtime=True)
     ripple: float = _p(0.0, DOUBLE, '-', 'torque ripple fraction c_r', low=0.0, high=1.0,
                        high_open=True, runtime=True)
-    ripple_harmonic: float = _p(36.0, DOUBLE, 'per rev', 'ripple cycles per revolution', low=0.0)
-    cogging: float = _p(0.0, DOUBLE, 'N·m', 'cogging torque amplitude', low=0.0, runtime=True)
+    ripple_harmonic: float = _p(36.0, DOUBLE, 'per rev', 'ripple cycles per revolution', low=0.0,
+                                high=1e3)
+    cogging: float = _p(0.0, DOUBLE, 'N·m', 'cogging torque amplitude', low=0.0, high=1e3,
+                        runtime=True)
     cogging_harmonic: float = _p(36.0, DOUBLE, 'per rev', 'cogging cycles per revolution',
-                                 low=0.0)
+                                 low=0.0, high=1e3)
     torque_noise: float = _p(0.0, DOUBLE, 'N·m/√Hz',
                              'one-sided amplitude spectral density of white torque noise',
-                             low=0.0, runtime=True)
+                             low=0.0, high=1e3, runtime=True)
     quiescent_power: float = _p(0.0, DOUBLE, 'W', 'electronics power at zero current', low=0.0,
-                                runtime=True)
+                                high=1e4, runtime=True)
     regenerative: bool = _p(False, BOOL, '-', 'whether braking returns power to the bus',
                             runtime=True)
 
@@ -143,12 +151,14 @@ class MotorParams:
 class ImbalanceParams:
     """Flywheel imbalance: static (force) and dynamic (torque), with their rotor phases."""
 
-    static: float = _p(0.0, DOUBLE, 'kg·m', 'static imbalance U_s', low=0.0, runtime=True)
-    dynamic: float = _p(0.0, DOUBLE, 'kg·m²', 'dynamic imbalance U_d', low=0.0, runtime=True)
+    static: float = _p(0.0, DOUBLE, 'kg·m', 'static imbalance U_s', low=0.0, high=1.0,
+                       runtime=True)
+    dynamic: float = _p(0.0, DOUBLE, 'kg·m²', 'dynamic imbalance U_d', low=0.0, high=1.0,
+                        runtime=True)
     static_phase: float = _p(0.0, DOUBLE, 'rad', 'angular position of the static imbalance',
-                             runtime=True)
+                             low=-1e4, high=1e4, runtime=True)
     dynamic_phase: float = _p(0.0, DOUBLE, 'rad', 'angular position of the dynamic imbalance',
-                              runtime=True)
+                              low=-1e4, high=1e4, runtime=True)
 
 
 @dataclass(frozen=True)
@@ -156,9 +166,9 @@ class SpeedControlParams:
     """Gains of the wheel's own speed loop (speed mode)."""
 
     kp: float = _p(12.0, DOUBLE, 'A·s/rad', 'proportional gain of the speed loop', low=0.0,
-                   runtime=True)
+                   high=1e6, runtime=True)
     ki: float = _p(42.0, DOUBLE, 'A/rad', 'integral gain of the speed loop', low=0.0,
-                   runtime=True)
+                   high=1e6, runtime=True)
 
 
 @dataclass(frozen=True)
@@ -167,14 +177,14 @@ class WheelConfig:
 
     model: str = _p('proposed', STRING, '-', 'wheel model: ideal, near_ideal or proposed',
                     choices=MODELS)
-    publish_rate: float = _p(100.0, DOUBLE, 'Hz', 'telemetry rate', low=0.0, low_open=True)
+    publish_rate: float = _p(100.0, DOUBLE, 'Hz', 'telemetry rate', low=1e-3, high=1e4)
     physics_rate: float = _p(1000.0, DOUBLE, 'Hz',
                              'integration rate, an integer multiple of publish_rate',
-                             low=0.0, low_open=True)
+                             low=1e-3, high=1e6)
     frame_id: str = _p('body', STRING, '-', 'header frame of the spacecraft body')
     joint_name: str = _p('wheel', STRING, '-', 'joint name in joint_states')
     command_timeout: float = _p(0.0, DOUBLE, 's', 'idle after this long without a command; '
-                                '0.0 disables', low=0.0, runtime=True)
+                                '0.0 disables', low=0.0, high=1e6, runtime=True)
     random_seed: int = _p(0, INTEGER, '-', 'seed of every random disturbance', low=0,
                           high=2**63 - 1)
     wheel: WheelParams = field(default_factory=WheelParams)
