@@ -1,6 +1,6 @@
 """Declaring ROS 2 parameters from the core's specs; reading params files from the command line.
 
-Reusable by every node whose parameters are described by `rw_ros.model.parameters.Spec`: the
+Reusable by every node whose parameters are described by `rw_ros.model.specs.Spec`: the
 descriptor carries description, unit, inclusive range and read-only flag; the core's own checks
 (open bounds, relations between parameters) stay in the core.
 """
@@ -18,14 +18,21 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rw_ros.model.errors import ParameterError
-from rw_ros.model.parameters import BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamInfo, Spec
+from rw_ros.model.specs import (
+    BOOL,
+    DOUBLE,
+    DOUBLE_ARRAY,
+    INTEGER,
+    STRING,
+    STRING_ARRAY,
+    ParamInfo,
+    Spec,
+)
 
 NO_UPPER_BOUND = 1e300
 """The finite stand-in for "no bound" in a ROS floating-point range (ROS needs finite bounds)."""
 
 _INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
-
-STRING_ARRAY = 'string_array'  # the core's kind name (rw_ros.model.specs)
 
 _TYPES = {DOUBLE: PT.PARAMETER_DOUBLE, DOUBLE_ARRAY: PT.PARAMETER_DOUBLE_ARRAY,
           STRING: PT.PARAMETER_STRING, STRING_ARRAY: PT.PARAMETER_STRING_ARRAY,
@@ -83,7 +90,7 @@ def declare_from_specs(node: Node, specs: Iterable[ParamInfo], values: Mapping[s
     out: dict[str, Any] = {}
     for info in specs:
         value = values.get(info.name, info.default)
-        if value is None and getattr(info.spec, 'required', False):
+        if value is None and info.spec.required:
             value = _PARAMETER_TYPES[info.spec.kind]  # declared typed, without a value
         try:
             param = node.declare_parameter(info.name, value, descriptor_for(info),

@@ -89,7 +89,7 @@ def usage(name: str, table: Table) -> str:
     for pname, info in table.specs.items():
         spec = info.spec
         runtime = '; runtime' if spec.runtime else ''
-        default = 'required' if getattr(spec, 'required', False) else repr(info.default)
+        default = 'required' if spec.required else repr(info.default)
         lines.append(f'  {pname} = {default}; {spec.allowed()}{runtime}')
         lines.append(f'      {spec.description}')
     return '\n'.join(lines) + '\n'

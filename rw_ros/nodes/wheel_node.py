@@ -23,13 +23,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from rw_ros.model.errors import ParameterError, ParamsFileError
-from rw_ros.model.parameters import (
-    SPECS,
-    WheelConfig,
-    config_from_flat,
-    config_to_flat,
-    replace_parameters,
-)
+from rw_ros.model.parameters import WHEEL, WheelConfig
 from rw_ros.model.speed_loop import speed_loop_warning
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.nodes.conversions import (
@@ -71,29 +65,6 @@ CLOCK_JUMP_FAULT = 'clock_jump'
 _COMMAND, _BUS, _CONFIG, _RESET = 'command', 'bus', 'config', 'reset'
 
 __all__ = ['STATUS_KEYS', 'StartupError', 'WheelNode', 'main']
-
-
-class _WheelTable:
-    """The wheel's parameter table over the module functions of rw_ros.model.parameters."""
-
-    specs = SPECS
-
-    @staticmethod
-    def from_flat(values: Mapping[str, Any], source: str = '',
-                  base: WheelConfig | None = None) -> WheelConfig:
-        return config_from_flat(values, source=source, base=base)
-
-    @staticmethod
-    def to_flat(config: WheelConfig) -> dict[str, Any]:
-        return config_to_flat(config)
-
-    @staticmethod
-    def replace(config: WheelConfig, changes: Mapping[str, Any],
-                source: str = 'runtime change') -> WheelConfig:
-        return replace_parameters(config, changes, source)
-
-
-WHEEL = _WheelTable()
 
 
 @dataclass(frozen=True)
