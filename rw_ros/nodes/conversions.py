@@ -23,8 +23,10 @@ def cycle_offset_ns(k: int, publish_rate_hz: float) -> int:
 
 
 def time_from_ns(t_ns: int) -> Time:
-    """A builtin_interfaces/Time from integer nanoseconds."""
+    """A builtin_interfaces/Time from integer nanoseconds (OverflowError past int32 seconds)."""
     sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    if not -(2**31) <= sec < 2**31:  # the message would carry it wrapped, silently
+        raise OverflowError(f'time {t_ns} ns does not fit a builtin_interfaces/Time')
     return Time(sec=sec, nanosec=nsec)
 
 

@@ -14,8 +14,10 @@ executor. A `/clock` that is invalid, jumps back or leaps forward is handled by 
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol
 
@@ -357,8 +359,22 @@ class SimClock:
         self._logger = logger
         self._jump_limit_ns = jump_limit_ns
         self._state: tuple[int, int] | None = None  # (now ns, epoch), replaced as a whole
+        self._warned: dict[str, float] = {}
+        self.jumps = {'back': 0, 'forward': 0}
+        """Jumps so far, by direction."""
         self.event = threading.Event()
         """Set at every accepted clock (and by `wake`)."""
+
+    def _warn_jump(self, what: str, last: int, t: int) -> None:
+        """WARN of a jump, at most once a second per direction (the others are counted)."""
+        self.jumps[what] += 1
+        now = time.monotonic()
+        if now - self._warned.get(what, -math.inf) < 1.0:
+            return
+        self._warned[what] = now
+        self._logger.warning(f'/clock jumped {what} by {abs(t - last) * 1e-9:.9g} s (from '
+                             f'{last} ns to {t} ns; {self.jumps[what]} such jumps so far): the '
+                             'cycle grid restarts at the new time, flagged clock_jump')
 
     @property
     def state(self) -> tuple[int, int] | None:
@@ -384,11 +400,8 @@ class SimClock:
             last, epoch = state
             jump = t - last
             if jump < 0 or jump > self._jump_limit_ns:
-                what = 'back' if jump < 0 else 'forward'
-                self._logger.warning(f'/clock jumped {what} by {abs(jump) * 1e-9:.9g} s (from '
-                                     f'{last} ns to {t} ns): the cycle grid restarts at the new '
-                                     'time, flagged clock_jump', throttle_duration_sec=1.0)
                 self._state = (t, epoch + 1)
+                self._warn_jump('back' if jump < 0 else 'forward', last, t)
             elif jump > 0:
                 self._state = (t, epoch)
         self.event.set()
