@@ -184,8 +184,13 @@ def parse_yaml(text: str, source: str) -> Any:
     loader.name = source  # marks in messages name the file, not "<unicode string>"
     try:
         return loader.get_single_data()
+    except yaml.MarkedYAMLError as exc:  # one line: what, and where (not PyYAML's snippet)
+        mark = exc.problem_mark or exc.context_mark
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        what = '; '.join(str(x) for x in (exc.context, exc.problem) if x)
+        raise ParamsFileError(f'{source}: not valid YAML{where}: {what}') from None
     except yaml.YAMLError as exc:
-        raise ParamsFileError(f'{source}: not valid YAML: {exc}') from None
+        raise ParamsFileError(f'{source}: not valid YAML: {" ".join(str(exc).split())}') from None
     except RecursionError:  # a backstop: MAX_DEPTH refuses nesting long before this
         raise ParamsFileError(f'{source}: nested too deeply') from None
     finally:
