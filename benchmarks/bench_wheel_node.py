@@ -7,8 +7,10 @@ The machine is shared and noisy, so every figure comes with a baseline measured 
   Python process sleeping to absolute deadlines at 1 kHz, reporting the same per second. Also
   the node's CPU share, and whether any cycle was skipped or doubled (stamps and model time).
 - shutdown: seconds from SIGINT / SIGTERM to exit, against a bare rclpy node spinning (baseline).
+- `--flood nan` / `--flood reset`: the loop figures while this process floods the node with NaN
+  torque commands or `~/reset` calls, as fast as it can (issue 14: neither may slow the loop).
 
-    python benchmarks/bench_wheel_node.py [--seconds 10] [--rate 1000] [--repeat 3]
+    python benchmarks/bench_wheel_node.py [--seconds 10] [--rate 1000] [--repeat 3] [--flood KIND]
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 REPO = Path(__file__).resolve().parent.parent
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
@@ -90,7 +94,27 @@ def baseline_loop(rate_hz: float, seconds: float) -> list[tuple[float, float]]:
     return [(float(a), float(b)) for a, b in (line.split() for line in out.splitlines())]
 
 
-def node_loop(rate_hz: float, seconds: float) -> dict[str, object]:
+def _flood(node: object, kind: str, stop: threading.Event, sent: list[int]) -> None:
+    """Flood /bench with NaN torque commands or reset calls until `stop`; count them in `sent`."""
+    if kind == 'nan':
+        pub = node.create_publisher(Float64, '/bench/cmd/torque', 10)
+        while not stop.is_set():
+            for _ in range(20):
+                pub.publish(Float64(data=float('nan')))
+            sent[0] += 20
+            time.sleep(0.001)
+        return
+    client = node.create_client(Trigger, '/bench/wheel_node/reset')
+    client.wait_for_service(timeout_sec=10.0)
+    while not stop.is_set():
+        futures = [client.call_async(Trigger.Request()) for _ in range(8)]  # service depth 10
+        deadline = time.monotonic() + 1.0
+        while not all(f.done() for f in futures) and time.monotonic() < deadline:
+            time.sleep(0.0005)
+        sent[0] += sum(1 for f in futures if f.done())
+
+
+def node_loop(rate_hz: float, seconds: float, flood: str = 'none') -> dict[str, object]:
     """Run wheel_node at `rate_hz` for `seconds`; its per-second diagnostics, CPU and cycles."""
     tmp = Path(tempfile.mkdtemp(prefix='bench_wheel_node_'))
     params = tmp / 'fast.yaml'
@@ -126,9 +150,18 @@ def node_loop(rate_hz: float, seconds: float) -> dict[str, object]:
         deadline = time.monotonic() + 30.0
         while not diags and time.monotonic() < deadline:
             time.sleep(0.05)
+        stop, sent = threading.Event(), [0]
+        flooder = threading.Thread(target=_flood, args=(node, flood, stop, sent), daemon=True)
+        if flood != 'none':
+            flooder.start()
+        n_diags = len(diags)
         cpu0, t0 = cpu_seconds(proc.pid), time.monotonic()
         time.sleep(seconds)
         cpu = (cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - t0)
+        stop.set()
+        if flooder.is_alive():
+            flooder.join(5.0)
+        per_s = sent[0] / (time.monotonic() - t0)
     finally:
         proc.send_signal(signal.SIGINT)
         proc.wait(10.0)
@@ -137,7 +170,8 @@ def node_loop(rate_hz: float, seconds: float) -> dict[str, object]:
     # no cycle skipped or doubled: model time and stamps advance together between reports
     consistent = all(abs((b[0] - a[0]) * 1e-9 - (b[1] - a[1])) < 1e-6
                      for a, b in zip(model_times, model_times[1:], strict=False))
-    return {'diags': diags[1:], 'cpu': cpu, 'consistent': consistent}
+    return {'diags': diags[n_diags + 1:], 'cpu': cpu, 'consistent': consistent,
+            'flood_per_s': per_s}
 
 
 def _spin(ex: SingleThreadedExecutor, ctx: Context) -> None:
@@ -179,10 +213,12 @@ def main() -> None:
     parser.add_argument('--seconds', type=float, default=10.0, help='loop measurement, s')
     parser.add_argument('--rate', type=float, default=1000.0, help='publish rate, Hz')
     parser.add_argument('--repeat', type=int, default=3, help='shutdowns per signal')
+    parser.add_argument('--flood', choices=('none', 'nan', 'reset'), default='none',
+                        help='flood the node during the loop measurement')
     args = parser.parse_args()
 
     base = baseline_loop(args.rate, args.seconds)
-    got = node_loop(args.rate, args.seconds)
+    got = node_loop(args.rate, args.seconds, args.flood)
     diags = got['diags']
     assert isinstance(diags, list) and diags, 'no /diagnostics from the node'
     b_rate = statistics.median(r for r, _ in base)
@@ -195,7 +231,12 @@ def main() -> None:
           f'CPU {100 * float(got["cpu"]):.1f} % of a core')
     print(f'  ratio node/bare: rate {n_rate / b_rate:.4f}, worst period error '
           f'{n_worst / b_worst:.2f}')
-    print(f'  cycles skipped or doubled: {"none" if got["consistent"] else "YES"}')
+    if args.flood == 'reset':  # every reset restarts model time: no check of the cycles
+        print('  cycles skipped or doubled: not checked (resets restart model time)')
+    else:
+        print(f'  cycles skipped or doubled: {"none" if got["consistent"] else "YES"}')
+    if args.flood != 'none':
+        print(f'  during a flood of {float(got["flood_per_s"]):.0f} {args.flood} per second')
 
     node_cmd = [sys.executable, '-m', 'rw_ros.nodes.wheel_node', '--ros-args', '--params-file',
                 str(REPO / 'config' / 'wheel.yaml'), '-r', '__ns:=/bench_stop']
