@@ -90,15 +90,18 @@ def declare_from_specs(node: Node, specs: Iterable[ParamInfo], values: Mapping[s
     out: dict[str, Any] = {}
     for info in specs:
         value = values.get(info.name, info.default)
-        if value is None and info.spec.required:
-            value = _PARAMETER_TYPES[info.spec.kind]  # declared typed, without a value
+        empty = isinstance(value, (list, tuple)) and not value
+        if (value is None and info.spec.required) or empty:
+            # Typed, without a value: rclpy would type an empty list as a byte array.
+            value = _PARAMETER_TYPES[info.spec.kind]
         try:
             param = node.declare_parameter(info.name, value, descriptor_for(info),
                                            ignore_override=ignore_overrides)
         except (ParameterException, TypeError, ValueError) as exc:
             raise ParameterError(info.name, _override_value(exc), info.spec.allowed(),
                                  'command line') from None
-        out[info.name] = to_python(param.value)
+        got = to_python(param.value)
+        out[info.name] = [] if empty and got is None else got
     return out
 
 
