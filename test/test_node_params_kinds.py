@@ -80,9 +80,9 @@ def test_every_kind_has_its_ros_type_and_range() -> None:
 def test_declared_with_their_types_empty_arrays_included(node: Node) -> None:
     config = declare_config(node, TABLE, {'wheels': ['/rw1', '/rw2']}, 'test')
     assert config.wheels == ('/rw1', '/rw2') and config.group.names == ()
+    # group.names, empty, is declared as strings (typed, not set), not as rclpy's guess (bytes)
     for name, kind in TYPES.items():
         assert node.describe_parameter(name).type == kind, name
-    # the empty array is declared as strings (typed, not set), not as rclpy's guess (bytes)
 
 
 def test_a_required_parameter_no_file_gave_is_declared_typed_without_a_value(node: Node) -> None:
