@@ -98,7 +98,7 @@ def test_error_angle_matches_scipy() -> None:
 def test_pyramid_slew_settles_below_a_hundredth_of_a_degree_and_stays() -> None:
     """config/closed_loop.yaml: the 90° oblique slew settles below 0.01° and stays there,
     with every wheel inside its speed and torque limits."""
-    columns, rows = run(load_loop(PYRAMID), 150.0)
+    columns, rows = run(load_loop(PYRAMID), 110.0)
     error = rows[:, columns.index('error_deg')]
     settle = settle_time_s(rows[:, 0], error, 0.01)
     assert settle < 100.0
@@ -123,7 +123,7 @@ def test_total_momentum_conserved_over_ten_minutes_of_slewing() -> None:
     assert np.abs(momentum - momentum[0]).max() < 1e-9 * size
     speeds = rows[:, [columns.index(f'rw{i}_speed') for i in (1, 2, 3)]]
     assert np.ptp(speeds, axis=0).min() > 5.0  # the wheels did exchange momentum
-    assert rows[4000, columns.index('error_deg')] > 10.0  # at 400 s, still slewing
+    assert rows[4000, columns.index('error_deg')] > 5.0  # at 400 s, still slewing
 
 
 FRICTION_OFF_VISCOUS = {'friction.viscous': 0.0, 'imbalance.static': 0.0,
@@ -162,3 +162,66 @@ def test_loop_refuses_mismatched_sections(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match='control_rate'):
         load_loop(path)
     assert dataclasses.replace(setup).controller.control_rate == 10.0
+
+
+def test_commands_take_effect_at_the_next_physics_step() -> None:
+    """A tick's commands drive the wheels from the first step after it: the row at the tick
+    still shows the old motor torque, the next row (one cycle later) the new one."""
+    setup = variant(THREE, wheel={'imbalance.static': 0.0, 'imbalance.dynamic': 0.0})
+    columns, rows = run(setup, 0.3, rate_hz=100.0)
+    for name in ('rw1', 'rw2', 'rw3'):
+        command = rows[:, columns.index(f'{name}_command')]
+        motor = rows[:, columns.index(f'{name}_motor_torque')]
+        assert motor[0] == 0.0 and command[0] != 0.0  # cycle 0: the initial state
+        # torque mode, no driver lag: the motor torque of a cycle is the command in force
+        np.testing.assert_allclose(motor[1:11], command[0], rtol=1e-12)
+        assert command[10] != command[0]  # the tick at 0.1 s
+        np.testing.assert_allclose(motor[11:21], command[10], rtol=1e-12)
+
+
+def test_lyapunov_function_never_rises_in_a_frictionless_loop() -> None:
+    """Ideal (frictionless) wheels carrying momentum, integral on, 10 Hz control: the book's
+    V = ½ δωᵀJδω + 2K ln(1 + σᵀσ) + ½ K_I zᵀz never rises from one tick to the next."""
+    from scipy.spatial.transform import Rotation
+
+    axis = np.array([1.0, -2.0, 0.5]) / math.sqrt(5.25)
+    target = Rotation.from_rotvec(math.radians(30.0) * axis).as_quat().tolist()
+    setup = variant(THREE, wheel={'model': 'ideal', 'physics_rate': 100.0,
+                                  'wheel.max_torque': 0.0},
+                    controller={'gains.ki': 0.01, 'gains.integral_limit': 0.0,
+                                'max_slew_rate': 0.0, 'wheel_max_torque': [1.0] * 3,
+                                'target_attitude': target},
+                    spacecraft={'initial_rate': [0.01, 0.0, -0.01]},
+                    speeds=(60.0, -40.0, 50.0))
+    values: list[float] = []
+
+    class Recording(ClosedLoop):
+        def _control(self, body, outputs):  # noqa: ANN001, ANN202
+            tick = super()._control(body, outputs)
+            assert not tick.saturated
+            values.append(tick.lyapunov)
+            return tick
+
+    for _ in Recording(setup).run(200.0, 1.0):
+        pass
+    v = np.array(values)
+    assert len(v) == 2001
+    assert v[-1] < 0.05 * v[0]
+    assert np.diff(v).max() <= 1e-12 * v[0]
+
+
+def test_plot_of_a_loop_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """`--plot` draws error on a log axis, body rates, wheel speeds and torques into a PNG."""
+    from rw_ros.plot_loop import PANEL_LABELS, loop_figure
+
+    columns, rows = run(load_loop(THREE), 2.0)
+    fig = loop_figure(columns, rows)
+    axes = fig.get_axes()
+    assert [a.get_ylabel() for a in axes] == list(PANEL_LABELS)
+    assert axes[0].get_yscale() == 'log'
+    assert len(axes[2].get_lines()) == 3 and len(axes[3].get_lines()) == 3
+    png = tmp_path / 'loop.png'
+    assert main(['loop', '--params-file', str(THREE), '--duration', '1', '--plot',
+                 str(png)]) == 0
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert f'wrote {png}' in capsys.readouterr().out

@@ -14,6 +14,7 @@ from rw_ros.model.attitude import (
     GainParams,
     feedback_torque,
     lyapunov,
+    mrp_angle_deg,
     slew_profile,
 )
 from rw_ros.model.spacecraft import SPACECRAFT, Spacecraft
@@ -196,6 +197,7 @@ def test_a_270_degree_error_is_corrected_the_short_way() -> None:
         run = fly(ctl, J_DIAG, Rotation.identity(), 200.0, rate_hz=10.0)
         assert run[0][2].error_deg == pytest.approx(90.0)
         assert np.linalg.norm(run[0][2].sigma_br) <= 1.0
+        assert mrp_angle_deg(run[0][2].sigma_br) == pytest.approx(90.0)
         turned_deg = np.degrees(np.cumsum([r[2] for _, r, _ in run]) * 0.1)  # about z
         assert turned_deg.min() == pytest.approx(-90.0, abs=10.0)  # −90°, the short way
         assert turned_deg.max() < 1.0  # never the long way round (+270°)
@@ -265,3 +267,19 @@ def test_lyapunov_value() -> None:
                  np.array([1.0, 0.0, 0.0]))
     z = np.array([0.4, 0.1, 0.0])
     assert v == pytest.approx(0.5 * 10 * 1e-4 + 0.8 * math.log1p(0.01) + 0.05 * z @ z)
+
+
+def test_runtime_changes_keep_a_target_from_a_message() -> None:
+    """A gain change keeps the target set by a message; structural changes are refused."""
+    ctl = controller()
+    target = Rotation.from_rotvec([0.0, 0.3, 0.0])
+    assert ctl.set_target(target.as_quat().tolist())
+    assert not ctl.set_target([0.0, 0.0, 0.0, 0.0]) and not ctl.set_target([float('nan')] * 4)
+    ctl.update_config(CONTROLLER.replace(ctl.config, {'gains.k': 0.8}))
+    assert (ctl.target.inv() * target).magnitude() < 1e-12 and ctl.config.gains.k == 0.8
+    new = Rotation.from_rotvec([0.1, 0.0, 0.0])
+    ctl.update_config(CONTROLLER.replace(ctl.config, {'target_attitude':
+                                                      new.as_quat().tolist()}))
+    assert (ctl.target.inv() * new).magnitude() < 1e-12
+    with pytest.raises(Exception, match='read-only'):
+        CONTROLLER.replace(ctl.config, {'control_rate': 20.0})
