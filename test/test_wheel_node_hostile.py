@@ -191,6 +191,14 @@ def test_clock_abuse_never_stops_freezes_replays_or_wraps(probe: Probe, tmp_path
         clock.publish(Clock(clock=time_from_ns(t_ns)))
         time.sleep(0.003)
 
+    def until(predicate, t_ns: int) -> bool:  # noqa: ANN001
+        """Publish t_ns again (the same time: no jump) until predicate holds.
+
+        /clock is best effort: a lost first time after a jump or a lost last one would
+        change the grid or the count, and the node must not be blamed for that.
+        """
+        return bool(wait_for(lambda: predicate() or tick(t_ns), interval=0.1))
+
     def stamps_after(t_ns: int) -> list[dict[str, str]]:
         return [s for s in statuses(status) if t_ns < int(s['stamp_ns']) < t_a]
 
@@ -204,42 +212,42 @@ def test_clock_abuse_never_stops_freezes_replays_or_wraps(probe: Probe, tmp_path
         assert _start_clock(clock, t_a, status), proc.output()
         for k in range(21):
             tick(t_a + cycle_offset_ns(k, 100.0))
-        assert wait_for(lambda: len(status.snapshot()) == 21), (len(status.snapshot()),
-                                                                proc.output())
+        assert until(lambda: len(status.snapshot()) == 21, t_a + 20 * PERIOD_NS), \
+            (len(status.snapshot()), proc.output())
         got = [int(s['stamp_ns']) for s in statuses(status)]
         assert got == [t_a + k * PERIOD_NS for k in range(21)] and max(got) <= MAX_STAMP_NS
         torque.publish(Float64(data=0.0031))
         # invalid clocks: refused, counted, the node runs on
-        for bad in (_clock(-5), _clock(7, 1_500_000_000), _clock(0, 0)):
-            clock.publish(bad)
-            time.sleep(0.01)
-        assert wait_for(lambda: _summed(proc.output(), 'clock') == 3, 5.0), proc.output()
+        for i, bad in enumerate((_clock(-5), _clock(7, 1_500_000_000), _clock(0, 0))):
+            assert wait_for(lambda i=i, bad=bad: _summed(proc.output(), 'clock') > i
+                            or clock.publish(bad), interval=0.25), proc.output()
+        assert len(status.snapshot()) == 21  # none of them moved the wheel
         assert proc.proc.poll() is None, proc.output()
         model_before = float(statuses(status)[-1]['model_time_s'])
         # back to 1000 s: a WARN, a new grid from there, flagged; the wheel carries on
         t_b = 1000 * 10**9
-        for k in range(21):
+        assert until(lambda: 'jumped back' in proc.output(), t_b), proc.output()
+        for k in range(1, 21):
             tick(t_b + cycle_offset_ns(k, 100.0))
-        assert wait_for(lambda: len([s for s in statuses(status)
-                                     if int(s['stamp_ns']) < t_a]) == 20), proc.output()
+        assert until(lambda: len([s for s in statuses(status) if int(s['stamp_ns']) < t_a])
+                     == 20, t_b + 20 * PERIOD_NS), proc.output()
         after_b = [s for s in statuses(status) if int(s['stamp_ns']) < t_a]
         assert [int(s['stamp_ns']) for s in after_b] == [t_b + k * PERIOD_NS
                                                          for k in range(1, 21)]
         assert 'clock_jump' in after_b[0]['faults'].split(',')
         assert all('clock_jump' not in s['faults'] for s in after_b[1:])
         assert float(after_b[0]['model_time_s']) == pytest.approx(model_before + 0.01)
-        assert 'jumped back' in proc.output()
         # forward by 1e6 s: skipped to, flagged, not replayed
         t_c = t_b + 10**15
-        for k in range(11):
+        assert until(lambda: 'jumped forward' in proc.output(), t_c), proc.output()
+        for k in range(1, 11):
             tick(t_c + cycle_offset_ns(k, 100.0))
-        assert wait_for(lambda: len(stamps_after(t_c)) == 10), (stamps_after(t_c),
-                                                                proc.output())
+        assert until(lambda: len(stamps_after(t_c)) == 10, t_c + 10 * PERIOD_NS), \
+            (stamps_after(t_c), proc.output())
         assert len(stamps_after(t_b + 20 * PERIOD_NS)) == 10  # nothing in between
         first_c = stamps_after(t_c)[0]
         assert int(first_c['stamp_ns']) == t_c + PERIOD_NS
         assert 'clock_jump' in first_c['faults'].split(',')
-        assert 'jumped forward' in proc.output()
         assert proc.stop() == 0, proc.output()
     assert 'Traceback' not in proc.output()
 
@@ -262,7 +270,10 @@ def test_a_reset_storm_is_coalesced_into_one_reset_per_cycle(probe: Probe,
         for k in range(6):
             clock.publish(Clock(clock=time_from_ns(t0 + cycle_offset_ns(k, 100.0))))
             time.sleep(0.003)
-        assert wait_for(lambda: len(status.snapshot()) == 6), proc.output()
+        last = Clock(clock=time_from_ns(t0 + cycle_offset_ns(5, 100.0)))
+        # /clock is best effort: the last time is sent again (no jump) until it has arrived
+        assert wait_for(lambda: len(status.snapshot()) == 6 or clock.publish(last),
+                        interval=0.1), proc.output()
         # the clock stands still: all of them arrive within one cycle, answered one by one
         answers = [probe.reset(f'{ns}/wheel_node') for _ in range(201)]
         assert all(a.success for a in answers)
@@ -272,7 +283,8 @@ def test_a_reset_storm_is_coalesced_into_one_reset_per_cycle(probe: Probe,
             time.sleep(0.003)
         mine = lambda: [m for m in diag.snapshot()  # noqa: E731
                         if m.status[0].hardware_id == ns]
-        assert wait_for(mine), proc.output()
+        last = Clock(clock=time_from_ns(t0 + cycle_offset_ns(100, 100.0)))
+        assert wait_for(lambda: mine() or clock.publish(last), interval=0.1), proc.output()
         values = {kv.key: kv.value for kv in mine()[-1].status[0].values}
         assert values['resets_requested'] == '201'
         assert values['resets_applied'] == '1'
