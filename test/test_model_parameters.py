@@ -86,7 +86,8 @@ def test_bad_files_are_refused_by_name(tmp_path: Path, body: str, name: str) -> 
 def test_message_says_expected_versus_got(tmp_path: Path) -> None:
     """The message carries the value given and the rule."""
     path = write(tmp_path, '/**:\n  ros__parameters:\n    wheel: {inertia: -0.5}\n')
-    with pytest.raises(ParameterError, match=r"'wheel.inertia' = -0.5 .*> 0.0 kg·m²"):
+    with pytest.raises(ParameterError,
+                       match=r"'wheel.inertia' = -0.5 .*>= 1e-09 and <= 10.0 kg·m²"):
         load_config(path)
 
 
@@ -268,7 +269,8 @@ def test_core_imports_no_ros() -> None:
 # changed default in the code must fail here, since flight software and rigs depend on them.
 CONTRACT_DEFAULTS = {
     'model': 'proposed', 'publish_rate': 100.0, 'physics_rate': 1000.0, 'frame_id': 'body',
-    'joint_name': 'wheel', 'command_timeout': 0.0, 'random_seed': 0, 'wheel.inertia': 0.031,
+    'joint_name': 'wheel', 'body_accel_topic': '', 'command_timeout': 0.0, 'random_seed': 0,
+    'wheel.inertia': 0.031,
     'wheel.axis': [0.0, 0.0, 1.0], 'wheel.position': [0.0, 0.0, 0.0],
     'wheel.initial_speed': 0.0, 'wheel.initial_angle': 0.0, 'wheel.max_speed': 0.0,
     'wheel.max_torque': 0.0, 'friction.coulomb': 0.0, 'friction.viscous': 0.0,

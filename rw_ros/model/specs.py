@@ -48,6 +48,7 @@ class Spec:
     choices: tuple[str, ...] = ()
     length: int | None = None
     required: bool = False
+    empty_ok: bool = False  # a STRING that may be '' (an optional name, '' for none)
 
     def allowed(self) -> str:
         """Describe the allowed values in words, for error messages."""
@@ -59,7 +60,7 @@ class Spec:
         what = {
             DOUBLE: 'a double (written with a decimal point, e.g. 1.0)',
             DOUBLE_ARRAY: self._list_of('doubles') + self._example(),
-            STRING: 'a non-empty string',
+            STRING: "a string ('' for none)" if self.empty_ok else 'a non-empty string',
             STRING_ARRAY: self._list_of('non-empty strings') + ", e.g. ['/rw1', '/rw2']",
             INTEGER: 'an integer',
             BOOL: 'true or false',
@@ -246,7 +247,7 @@ def _scalar_ok(kind: str, spec: Spec, value: Any) -> bool:
         return (not isinstance(value, bool) and isinstance(value, float)
                 and math.isfinite(value) and in_range(value, spec))
     if kind == STRING:
-        return isinstance(value, str) and bool(value) and (not spec.choices
+        return isinstance(value, str) and (bool(value) or spec.empty_ok) and (not spec.choices
                                                             or value in spec.choices)
     if kind == INTEGER:
         return not isinstance(value, bool) and isinstance(value, int) and in_range(value, spec)

@@ -1,6 +1,6 @@
 """Declaring ROS 2 parameters from the core's specs; reading params files from the command line.
 
-Reusable by every node whose parameters are described by `rw_ros.model.parameters.Spec`: the
+Reusable by every node whose parameters are described by `rw_ros.model.specs.Spec`: the
 descriptor carries description, unit, inclusive range and read-only flag; the core's own checks
 (open bounds, relations between parameters) stay in the core.
 """
@@ -15,9 +15,19 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import ParameterType as PT
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from rw_ros.model.errors import ParameterError
-from rw_ros.model.parameters import DOUBLE, DOUBLE_ARRAY, INTEGER, STRING, ParamInfo, Spec
+from rw_ros.model.specs import (
+    BOOL,
+    DOUBLE,
+    DOUBLE_ARRAY,
+    INTEGER,
+    STRING,
+    STRING_ARRAY,
+    ParamInfo,
+    Spec,
+)
 
 NO_UPPER_BOUND = 1e300
 """The finite stand-in for "no bound" in a ROS floating-point range (ROS needs finite bounds)."""
@@ -25,23 +35,31 @@ NO_UPPER_BOUND = 1e300
 _INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
 
 _TYPES = {DOUBLE: PT.PARAMETER_DOUBLE, DOUBLE_ARRAY: PT.PARAMETER_DOUBLE_ARRAY,
-          STRING: PT.PARAMETER_STRING, INTEGER: PT.PARAMETER_INTEGER}
+          STRING: PT.PARAMETER_STRING, STRING_ARRAY: PT.PARAMETER_STRING_ARRAY,
+          INTEGER: PT.PARAMETER_INTEGER, BOOL: PT.PARAMETER_BOOL}
+_PARAMETER_TYPES = {DOUBLE: Parameter.Type.DOUBLE, DOUBLE_ARRAY: Parameter.Type.DOUBLE_ARRAY,
+                    STRING: Parameter.Type.STRING, STRING_ARRAY: Parameter.Type.STRING_ARRAY,
+                    INTEGER: Parameter.Type.INTEGER, BOOL: Parameter.Type.BOOL}
 
 
 def descriptor_for(info: ParamInfo) -> ParameterDescriptor:
-    """Build the ParameterDescriptor of one spec: description with unit, range, read-only."""
+    """Build the ParameterDescriptor of one spec: type, description with unit, range, read-only.
+
+    Every kind maps to its ROS type; the range of a double array is that of each element (the
+    core checks it; rclpy checks ranges of scalars only).
+    """
     spec: Spec = info.spec
     unit = f' [{spec.unit}]' if spec.unit and spec.unit != '-' else ''
     desc = ParameterDescriptor(
         name=info.name,
-        type=_TYPES.get(spec.kind, PT.PARAMETER_BOOL),
+        type=_TYPES[spec.kind],
         description=f'{spec.description}{unit}',
         additional_constraints=spec.allowed(),
         read_only=not spec.runtime,
     )
     if spec.low is None and spec.high is None:
         return desc
-    if spec.kind == DOUBLE:
+    if spec.kind in (DOUBLE, DOUBLE_ARRAY):
         low = -NO_UPPER_BOUND if spec.low is None else float(spec.low)
         high = NO_UPPER_BOUND if spec.high is None else float(spec.high)
         desc.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
@@ -61,22 +79,29 @@ def to_python(value: Any) -> Any:
     return value
 
 
-def declare_from_specs(node: Node, specs: Iterable[ParamInfo],
-                       values: Mapping[str, Any]) -> dict[str, Any]:
+def declare_from_specs(node: Node, specs: Iterable[ParamInfo], values: Mapping[str, Any],
+                       ignore_overrides: bool = False) -> dict[str, Any]:
     """Declare each spec once with its descriptor and value; return the values ROS settled on.
 
-    `values` are the node's starting values (already validated); overrides given to rclpy on the
-    command line still win, as ROS does. A value rclpy refuses raises `ParameterError`.
+    `values` are the node's starting values (already validated). Unless `ignore_overrides`,
+    the values rcl read from the command line (params files, `-p`) win, as ROS does; a value
+    rclpy refuses raises `ParameterError`.
     """
     out: dict[str, Any] = {}
     for info in specs:
         value = values.get(info.name, info.default)
+        empty = isinstance(value, (list, tuple)) and not value
+        if (value is None and info.spec.required) or empty:
+            # Typed, without a value: rclpy would type an empty list as a byte array.
+            value = _PARAMETER_TYPES[info.spec.kind]
         try:
-            param = node.declare_parameter(info.name, value, descriptor_for(info))
+            param = node.declare_parameter(info.name, value, descriptor_for(info),
+                                           ignore_override=ignore_overrides)
         except (ParameterException, TypeError, ValueError) as exc:
             raise ParameterError(info.name, _override_value(exc), info.spec.allowed(),
                                  'command line') from None
-        out[info.name] = to_python(param.value)
+        got = to_python(param.value)
+        out[info.name] = [] if empty and got is None else got
     return out
 
 
@@ -107,6 +132,26 @@ def _ros_options(argv: Sequence[str], flags: tuple[str, ...]) -> Iterator[tuple[
 def params_files_from_args(argv: Sequence[str]) -> list[str]:
     """List the `--params-file FILE` arguments inside every `--ros-args` block, in order."""
     return [path for _, path in _ros_options(argv, ('--params-file',))]
+
+
+def overrides_from_args(argv: Sequence[str], node_fqn: str) -> list[tuple[str, str]]:
+    """(name, value text) of each `-p name:=value` for the node, in order, as rcl applies them.
+
+    `-p node:name:=value` applies to the node whose name (or fully qualified name) is `node`.
+    A rule without `:=` is kept with the whole rule as its name, so the check refuses it.
+    """
+    out = []
+    base_name = node_fqn.rsplit('/', 1)[-1]
+    for _, rule in _ros_options(argv, ('-p', '--param')):
+        target, sep, text = rule.partition(':=')
+        if not sep:
+            out.append((rule, ''))
+            continue
+        node, colon, name = target.rpartition(':')
+        if colon and node not in (base_name, node_fqn):
+            continue
+        out.append((name, text))
+    return out
 
 
 def node_name_from_args(argv: Sequence[str], name: str, namespace: str = '/') -> str:
