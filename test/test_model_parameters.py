@@ -58,7 +58,8 @@ BAD = [
     ('physics_rate: -1000.0', 'physics_rate'),
     ('{publish_rate: 300.0, physics_rate: 1000.0}', 'physics_rate'),
     ('wheel: {inertai: 0.031}', 'wheel.inertai'),
-    ('wheel: {inertia: 1}', 'wheel.inertia'),  # an integer crashes ROS start-up
+    ('wheel: {inertia: 11}', 'wheel.inertia'),  # an integer is its double, range and all
+    ('wheel: {inertia: true}', 'wheel.inertia'),  # a bool is not a number here
     ("model: 'perfect'", 'model'),
     ('motor: {ripple: 1.5}', 'motor.ripple'),
     ('motor: {resistance: .nan}', 'motor.resistance'),
@@ -170,6 +171,21 @@ def test_exponent_without_dot_is_a_double(tmp_path: Path) -> None:
     """`1e-6` is a double for ROS's parser; PyYAML alone would read a string."""
     path = write(tmp_path, '/**:\n  ros__parameters:\n    friction: {viscous: 1e-6}\n')
     assert load_config(path).friction.viscous == 1e-6
+
+
+def test_integers_are_the_doubles_they_mean(tmp_path: Path) -> None:
+    """`inertia: 1` and `axis: [0, 0, 1]` load as 1.0 and (0.0, 0.0, 1.0), floats; a
+    `random_seed` stays an integer (1.5 is refused there, see BAD)."""
+    path = write(tmp_path, '/**:\n  ros__parameters:\n    command_timeout: 2\n'
+                 '    wheel: {inertia: 1, axis: [0, 0, 1]}\n    random_seed: 3\n')
+    config = load_config(path)
+    assert config.wheel.inertia == 1.0 and type(config.wheel.inertia) is float
+    assert config.wheel.axis == (0.0, 0.0, 1.0)
+    assert all(type(x) is float for x in config.wheel.axis)
+    assert type(config.command_timeout) is float and config.command_timeout == 2.0
+    assert config.random_seed == 3 and type(config.random_seed) is int
+    with pytest.raises(ParameterError, match='wheel.inertia'):
+        WHEEL.from_flat({'wheel.inertia': 10**400})  # beyond the doubles
 
 
 def _wheel_nodes(path: Path) -> list[str]:

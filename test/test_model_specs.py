@@ -49,7 +49,7 @@ def test_arrays_of_any_length_string_arrays_and_per_element_ranges() -> None:
     assert c.names == ('a', 'b') and c.values == (0.0, 2.5, 3.0)
     assert TABLE.to_flat(c) == {'names': ['a', 'b'], 'values': [0.0, 2.5, 3.0],
                                 'pair': [0.0, 1.0], 'group.gain': 1.0}
-    for bad in ({'values': [1.0, -1.0]}, {'values': [1.0, 2]}, {'pair': [1.0]},
+    for bad in ({'values': [1.0, -1.0]}, {'values': [1.0, True]}, {'pair': [1.0]},
                 {'names': ['a', '']}, {'names': 'ab'}, {'names': [1.0]}, {'group.gain': 0.0},
                 {'nope': 1.0}):
         name = next(iter(bad))

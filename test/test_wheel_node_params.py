@@ -18,7 +18,10 @@ from rw_ros.model.parameters import parameter_specs
 BAD: dict[str, tuple[dict[str, Any] | str | None, tuple[str, ...], tuple[str, ...]]] = {
     'negative_inertia': ({'wheel.inertia': -1.0}, ("'wheel.inertia'", '-1.0', '>= 1e-09'), ()),
     'huge_inertia': ({'wheel.inertia': 1e200}, ("'wheel.inertia'", '1e+200', '<= 10.0'), ()),
-    'integer_for_double': ({'wheel.inertia': 1}, ("'wheel.inertia'", '= 1 ', 'decimal'), ()),
+    'integer_above_range': ({'wheel.inertia': 11}, ("'wheel.inertia'", '= 11 ', '<= 10.0'),
+                            ()),
+    'bool_for_double': ({'wheel.inertia': True}, ("'wheel.inertia'", '= True ', 'a double'),
+                        ()),
     'string_for_double': ({'friction.coulomb': 'high'}, ("'friction.coulomb'", "'high'"), ()),
     'unknown_key': ({'wheel.inertai': 0.031}, ("'wheel.inertai'", 'unknown'), ()),
     'unknown_top_key': ({'publsh_rate': 100.0}, ("'publsh_rate'", 'unknown'), ()),
@@ -31,7 +34,9 @@ BAD: dict[str, tuple[dict[str, Any] | str | None, tuple[str, ...], tuple[str, ..
     'unknown_model': ({'model': 'perfect'}, ("'model'", "'perfect'", "'near_ideal'"), ()),
     'negative_seed': ({'random_seed': -1}, ("'random_seed'", '-1', '>= 0'), ()),
     'ripple_of_one': ({'motor.ripple': 1.0}, ("'motor.ripple'", '< 1.0'), ()),
-    'integer_harmonic': ({'motor.ripple_harmonic': 36}, ("'motor.ripple_harmonic'", '36'), ()),
+    'integer_override_out_of_range': ({'wheel.inertia': 0.031},
+                                      ("'command_timeout'", '-1', '(in -p)'),
+                                      ('-p', 'command_timeout:=-1')),
     'negative_current_limit': ({'motor.max_current': -2.0}, ("'motor.max_current'", '-2.0'),
                                ()),
     'initial_speed_above_max': ({'wheel.max_speed': 100.0, 'wheel.initial_speed': 200.0},
@@ -83,10 +88,12 @@ def test_bad_params_refused_by_name(refusals: dict[str, tuple[int, str]], case: 
 @pytest.fixture(scope='module')
 def described(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Probe, str]]:
     tmp = tmp_path_factory.mktemp('descriptors')
-    path = write_params(tmp, 'ok.yaml', {'friction.coulomb': 0.002})
+    # integers where doubles are meant, as users write them: `inertia: 1`, `-p ...:=2`
+    path = write_params(tmp, 'ok.yaml', {'friction.coulomb': 0.002, 'wheel.inertia': 1,
+                                         'wheel.axis': [0, 1, 0]})
     probe = Probe('test_descriptors_probe')
-    with WheelProcess(['--params-file', str(path), '-r', '__ns:=/t_desc'],
-                      Path(tmp, 'node.log')) as proc:
+    with WheelProcess(['--params-file', str(path), '-r', '__ns:=/t_desc',
+                       '-p', 'command_timeout:=2'], Path(tmp, 'node.log')) as proc:
         assert wait_for(lambda: '/t_desc/wheel_node/describe_parameters'
                         in dict(probe.node.get_service_names_and_types())), proc.output()
         yield probe, '/t_desc/wheel_node'
@@ -149,3 +156,20 @@ def test_unstable_speed_loop_warned_at_start_and_on_change(tmp_path: Path) -> No
             assert 'speed_control.kp = 12.0 ' in last and 'wheel.inertia = 0.0001 ' in last
     finally:
         probe.close()
+
+
+def test_integers_for_doubles_are_the_doubles_they_mean(described: tuple[Probe, str]) -> None:
+    """From the file, from `-p` and set at run time, an integer is declared as its double."""
+    probe, fqn = described
+    inertia, axis, timeout = probe.get_parameters(fqn, ['wheel.inertia', 'wheel.axis',
+                                                        'command_timeout'])
+    assert (inertia.type, inertia.double_value) == (ParameterType.PARAMETER_DOUBLE, 1.0)
+    assert axis.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert list(axis.double_array_value) == [0.0, 1.0, 0.0]
+    assert (timeout.type, timeout.double_value) == (ParameterType.PARAMETER_DOUBLE, 2.0)
+    (result,) = probe.set_parameters(fqn, {'command_timeout': 3})  # an INTEGER value
+    assert result.successful, result.reason
+    (timeout,) = probe.get_parameters(fqn, ['command_timeout'])
+    assert (timeout.type, timeout.double_value) == (ParameterType.PARAMETER_DOUBLE, 3.0)
+    (refused,) = probe.set_parameters(fqn, {'command_timeout': -1})  # still validated
+    assert not refused.successful and '-1.0' in refused.reason

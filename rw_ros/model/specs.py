@@ -58,7 +58,7 @@ class Spec:
                 what = f'{self._list_of("strings")}, each {what}'
             return self._required_prefix() + what
         what = {
-            DOUBLE: 'a double (written with a decimal point, e.g. 1.0)',
+            DOUBLE: 'a double (e.g. 1.0; an integer such as 1 means 1.0)',
             DOUBLE_ARRAY: self._list_of('doubles') + self._example(),
             STRING: "a string ('' for none)" if self.empty_ok else 'a non-empty string',
             STRING_ARRAY: self._list_of('non-empty strings') + ", e.g. ['/rw1', '/rw2']",
@@ -175,7 +175,7 @@ class ParamTable(Generic[C]):
         if info is None:
             known = ', '.join(list(self.specs)[:3])
             raise ParameterError(name, value, 'unknown parameter; the known ones are listed in '
-                                 f'INTERFACE.md (e.g. {known})', source)
+                                 f'doc/interface.md and by --help (e.g. {known})', source)
         return check_spec(info.spec, name, value, source)
 
     def from_flat(self, values: Mapping[str, Any], source: str = '', base: C | None = None) -> C:
@@ -217,7 +217,8 @@ class ParamTable(Generic[C]):
 
 
 def check_spec(spec: Spec, name: str, value: Any, source: str = '') -> Any:
-    """Check a value against a spec (strict types: a double is a float); return it canonical."""
+    """Check a value against a spec; return it canonical (an integer given for a double is the
+    double it means, as users write `inertia: 1` or `-p command_timeout:=1`; a bool is not)."""
     bad = ParameterError(name, value, spec.allowed(), source)
     if spec.kind in (DOUBLE_ARRAY, STRING_ARRAY):
         if isinstance(value, (str, bytes, Mapping)):
@@ -244,8 +245,13 @@ def check_spec(spec: Spec, name: str, value: Any, source: str = '') -> Any:
 def _scalar_ok(kind: str, spec: Spec, value: Any) -> bool:
     """Whether one scalar (or array element) is of `kind` and within the spec's range/choices."""
     if kind == DOUBLE:
-        return (not isinstance(value, bool) and isinstance(value, float)
-                and math.isfinite(value) and in_range(value, spec))
+        if isinstance(value, bool) or not isinstance(value, (float, int)):
+            return False
+        try:
+            x = float(value)
+        except OverflowError:  # an integer beyond the doubles
+            return False
+        return math.isfinite(x) and in_range(x, spec)
     if kind == STRING:
         return isinstance(value, str) and (bool(value) or spec.empty_ok) and (not spec.choices
                                                             or value in spec.choices)

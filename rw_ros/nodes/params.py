@@ -13,11 +13,12 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType as PT
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from rw_ros.model.errors import ParameterError
+from rw_ros.model.errors import ParameterError, ParamsFileError
+from rw_ros.model.loader import parse_value
 from rw_ros.model.specs import (
     BOOL,
     DOUBLE,
@@ -27,6 +28,7 @@ from rw_ros.model.specs import (
     STRING_ARRAY,
     ParamInfo,
     Spec,
+    check_spec,
 )
 
 NO_UPPER_BOUND = 1e300
@@ -97,12 +99,42 @@ def declare_from_specs(node: Node, specs: Iterable[ParamInfo], values: Mapping[s
         try:
             param = node.declare_parameter(info.name, value, descriptor_for(info),
                                            ignore_override=ignore_overrides)
+        except InvalidParameterTypeException as exc:
+            # rcl typed an override `1` as an integer: declare the double it means instead.
+            param = _declare_override_as_double(node, info, _override_value(exc))
         except (ParameterException, TypeError, ValueError) as exc:
             raise ParameterError(info.name, _override_value(exc), info.spec.allowed(),
                                  'command line') from None
         got = to_python(param.value)
         out[info.name] = [] if empty and got is None else got
     return out
+
+
+def _declare_override_as_double(node: Node, info: ParamInfo, text: object) -> Parameter:
+    """Declare a double (array) parameter from the text of an override rcl typed otherwise."""
+    refused = ParameterError(info.name, text, info.spec.allowed(), 'command line')
+    if info.spec.kind not in (DOUBLE, DOUBLE_ARRAY) or not isinstance(text, str):
+        raise refused
+    try:
+        value = check_spec(info.spec, info.name, parse_value(text), 'command line')
+    except ParamsFileError:
+        raise refused from None
+    value = list(value) if isinstance(value, tuple) else value
+    return node.declare_parameter(info.name, value, descriptor_for(info), ignore_override=True)
+
+
+def as_declared_kind(param: Parameter, spec: Spec) -> Parameter:
+    """The parameter as its spec's kind when an integer (array) was given for a double (array).
+
+    rcl types a value `1` as an integer and would refuse it for a double parameter before any
+    validation of ours; a user writing `ros2 param set ... command_timeout 1` means 1.0.
+    """
+    value = param.value
+    if spec.kind == DOUBLE and param.type_ == Parameter.Type.INTEGER:
+        return Parameter(param.name, Parameter.Type.DOUBLE, float(value))
+    if spec.kind == DOUBLE_ARRAY and param.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(param.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in value])
+    return param
 
 
 def _override_value(exc: Exception) -> object:

@@ -34,6 +34,7 @@ from rw_ros.model.errors import ParameterError, ParamsFileError
 from rw_ros.model.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, parse_value, read_params_file
 from rw_ros.nodes import stopping
 from rw_ros.nodes.params import (
+    as_declared_kind,
     declare_from_specs,
     node_name_from_args,
     overrides_from_args,
@@ -313,7 +314,9 @@ class ParameterChanges:
 
     `accept(old, new)` runs in the executor thread under a lock, once per accepted set (an
     atomic set is one change); a change the table refuses is answered with its reason.
-    Parameters the table does not know (`use_sim_time`, ROS's own) pass untouched.
+    Parameters the table does not know (`use_sim_time`, ROS's own) pass untouched. An integer
+    set on a double parameter is first made the double it means (a pre-set callback: rclpy's
+    own type check would refuse it before validation).
     """
 
     def __init__(self, node: Node, table: Table, config: Any,
@@ -322,7 +325,13 @@ class ParameterChanges:
         self._config = config
         self._accept = accept
         self._lock = threading.Lock()
+        node.add_pre_set_parameters_callback(self._as_declared_kinds)
         node.add_on_set_parameters_callback(self._on_set)
+
+    def _as_declared_kinds(self, params: list[Parameter]) -> list[Parameter]:
+        specs = self._table.specs
+        return [as_declared_kind(p, specs[p.name].spec) if p.name in specs else p
+                for p in params]
 
     @property
     def config(self) -> Any:
