@@ -392,14 +392,20 @@ def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config:
     from std_msgs.msg import Float64
 
     from rw_ros.bags import COMMAND_QOS, TELEMETRY_QOS, BagWriter, quiet_message_support
-    from rw_ros.nodes.conversions import TelemetryMessages, cycle_offset_ns
+    from rw_ros.nodes.conversions import (
+        TelemetryMessages,
+        cycle_offset_ns,
+        hardware_id,
+        status_name,
+    )
     from rw_ros.telemetry import FLOAT64, WHEEL_TELEMETRY
 
     quiet_message_support()
     rate = config.physics_rate / steps_per_row(config, rate_hz)
     namespace = namespace_of(node_fqn)
     prefix = namespace.rstrip('/')
-    builder = TelemetryMessages(config.frame_id, config.joint_name, node_fqn, namespace)
+    builder = TelemetryMessages(config.frame_id, config.joint_name, status_name(node_fqn),
+                                hardware_id(namespace))
     pending = sorted(commands, key=lambda c: c.time_s)
     cycles = 0
     with BagWriter(path) as bag:

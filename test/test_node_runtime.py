@@ -72,8 +72,9 @@ def fatal_lines(output: str) -> list[str]:
     return [line for line in output.splitlines() if '[FATAL]' in line]
 
 
-def test_help_exits_0_with_usage(case: NodeCase) -> None:
-    out = subprocess.run([sys.executable, '-m', case.module, '--help'], capture_output=True,
+@pytest.mark.parametrize('flag', ['--help', '-h'])
+def test_help_exits_0_with_usage(case: NodeCase, flag: str) -> None:
+    out = subprocess.run([sys.executable, '-m', case.module, flag], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith(f'usage: {case.name}')

@@ -60,10 +60,21 @@ def status_values(out: Output) -> list[tuple[str, str]]:
     ]
 
 
+def status_name(node_fqn: str) -> str:
+    """The `name` of a wheel's DiagnosticStatus, "<node>: <component>" as aggregators group it."""
+    return f'{node_fqn}: wheel'
+
+
+def hardware_id(namespace: str) -> str:
+    """The `hardware_id` of a wheel's DiagnosticStatus: the simulated unit, by its namespace."""
+    return f'rw_ros simulated wheel {namespace}'
+
+
 def status_level(out: Output) -> tuple[bytes, str]:
-    """Diagnostic level and message of an output: WARN on a fault, a limit or a clipped command."""
+    """Diagnostic level and message of an output: ERROR on a fault, WARN on a limit or a
+    clipped command, else OK (the diagnostics conventions: a fault is an error)."""
     if out.faults:
-        return DiagnosticStatus.WARN, 'fault: ' + ','.join(out.faults)
+        return DiagnosticStatus.ERROR, 'fault: ' + ','.join(out.faults)
     if out.command_clipped:
         return DiagnosticStatus.WARN, 'command clipped'
     if out.limits:

@@ -88,7 +88,8 @@ def usage(name: str, table: Table) -> str:
     """The `--help` text: the command line and every parameter with its default and rule."""
     lines = [f'usage: {name} [--ros-args [--params-file FILE]... [-p NAME:=VALUE]...',
              '                 [-r __ns:=/NAMESPACE] [-r __node:=NAME]]', '',
-             f'{name}: parameters (default; allowed; "runtime" if changeable while running)']
+             'Topics, units and the parameters below: doc/interface.md of the rw_ros sources.',
+             '', f'{name}: parameters (default; allowed; "runtime" if changeable while running)']
     for pname, info in table.specs.items():
         spec = info.spec
         runtime = '; runtime' if spec.runtime else ''

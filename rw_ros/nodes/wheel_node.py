@@ -1,4 +1,4 @@
-"""The reaction wheel on ROS 2: a thin node over the physics core, speaking INTERFACE.md."""
+"""The reaction wheel on ROS 2: a thin node over the physics core (topics: doc/interface.md)."""
 
 from __future__ import annotations
 
@@ -32,6 +32,8 @@ from rw_ros.nodes.conversions import (
     TelemetryMessages,
     cycle_offset_ns,
     diagnostic_status,
+    hardware_id,
+    status_name,
     time_from_ns,
 )
 from rw_ros.nodes.runtime import (
@@ -132,27 +134,39 @@ class WheelNode(Node):
         self._last_error_s = -math.inf
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self._sim_clock = SimClock(self.refusals, self.get_logger())
-        self._messages = TelemetryMessages(c.frame_id, c.joint_name,
-                                           f'{self.get_fully_qualified_name()}', self._hw_id())
+        self._status_name = status_name(self.get_fully_qualified_name())
+        self._hardware_id = hardware_id(self.get_namespace())
+        self._messages = TelemetryMessages(c.frame_id, c.joint_name, self._status_name,
+                                           self._hardware_id)
         self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS)
                       for name, kind in TELEMETRY_TOPICS.items()}
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', TELEMETRY_QOS)
-        for topic, mode in COMMAND_TOPICS.items():
-            self.create_subscription(Float64, topic, self._command_callback(mode), COMMAND_QOS)
-        self.create_subscription(Float64, 'bus_voltage', self._on_bus_voltage, COMMAND_QOS)
+        subs = [self.create_subscription(Float64, topic, self._command_callback(mode),
+                                         COMMAND_QOS) for topic, mode in COMMAND_TOPICS.items()]
+        subs.append(self.create_subscription(Float64, 'bus_voltage', self._on_bus_voltage,
+                                             COMMAND_QOS))
         if c.body_accel_topic:  # body coupling: follow the spacecraft's angular acceleration
-            self.create_subscription(AccelStamped, c.body_accel_topic, self._on_body_accel,
-                                     COMMAND_QOS)
+            subs.append(self.create_subscription(AccelStamped, c.body_accel_topic,
+                                                 self._on_body_accel, COMMAND_QOS))
         if self._use_sim_time:
             clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
             self.create_subscription(Clock, '/clock', self._sim_clock.on_clock, clock_qos)
-        self.create_service(Trigger, '~/reset', self._on_reset)
+        reset = self.create_service(Trigger, '~/reset', self._on_reset)
         self._changes = ParameterChanges(self, WHEEL, c, self._accept_change)
         self._thread = threading.Thread(target=self._run, name='wheel_physics', daemon=True)
+        self.get_logger().info(self._start_line(params_files, subs, reset.service_name))
 
     # ------------------------------------------------------------------ start-up
-    def _hw_id(self) -> str:
-        return self.get_namespace()
+    def _start_line(self, params_files: Sequence[str], subs: Sequence[Any], reset: str) -> str:
+        """The one INFO line at start: namespace, model, rates, params files and topics."""
+        c = self._config
+        clock = '/clock (use_sim_time)' if self._use_sim_time else 'the wall clock'
+        telemetry = [p.topic_name for p in (*self._pubs.values(), self._diag_pub)]
+        return (f'started in namespace {self.get_namespace()}: model {c.model}, telemetry at '
+                f'{c.publish_rate:g} Hz, physics at {c.physics_rate:g} Hz on {clock}; params '
+                f'files: {", ".join(params_files) or "none (defaults)"}; commands in: '
+                f'{", ".join(sub.topic_name for sub in subs)}; telemetry out: '
+                f'{", ".join(telemetry)}; service: {reset}')
 
     def start(self) -> None:
         """Start the physics and telemetry thread."""
@@ -263,8 +277,10 @@ class WheelNode(Node):
             return
         base, t_start, epoch = started
         rate = self._config.publish_rate
+        # From the grid's start (wall clock: `base` itself), so the first report covers a full
+        # second of cycles: cycle `rate` is not due before then.
+        stats = _Stats(time.monotonic() if self._use_sim_time else base * 1e-9)
         self._publish(self._checked(self._wheel.initial_output()), t_start)
-        stats = _Stats(time.monotonic())
         k = k0 = 0  # cycle, and the cycle at which the grid last started (base, t_start)
         jumped = False
         while self._running():
@@ -374,7 +390,7 @@ class WheelNode(Node):
     def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: _Stats) -> None:
         rate_hz, worst_ms = stats.report(time.monotonic())
         refused = self.refusals.counts()
-        status = diagnostic_status(out, self.get_fully_qualified_name(), self._hw_id(), extra=(
+        status = diagnostic_status(out, self._status_name, self._hardware_id, extra=(
             ('achieved_rate_hz', f'{rate_hz:.3f}'),
             ('worst_period_error_ms', f'{worst_ms:.3f}'),
             ('publish_rate_hz', repr(self._config.publish_rate)),

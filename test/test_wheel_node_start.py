@@ -1,0 +1,95 @@
+"""wheel_node as a ROS user first meets it: the start line, /diagnostics conventions, levels."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from node_helpers import Probe, WheelProcess, status_values, wait_for, write_params
+
+NS = '/t_start'
+FQN = f'{NS}/wheel_node'
+RATE = 100.0
+
+
+@pytest.fixture(scope='module')
+def started(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Probe, WheelProcess,
+                                                                         Path, dict]]:
+    """One wheel with a short command timeout, /diagnostics and status collected from before
+    its start."""
+    tmp = tmp_path_factory.mktemp('start')
+    params = write_params(tmp, 'wheel.yaml', {'model': 'near_ideal', 'wheel.inertia': 0.031,
+                                              'wheel.max_torque': 0.02,
+                                              'command_timeout': 0.2})
+    probe = Probe('test_wheel_node_start_probe')
+    topics = {'diag': probe.collect('/diagnostics', DiagnosticArray),
+              'status': probe.collect(f'{NS}/status', DiagnosticArray)}
+    # A participant made this instant misses the first seconds of a node started right after it
+    # (measured: reports 1.0 and 2.0 lost); one second later it hears cycle 0. A heuristic, as
+    # Probe.send's pause is.
+    time.sleep(1.0)
+    proc = WheelProcess(['--params-file', str(params), '-r', f'__ns:={NS}'], tmp / 'node.log')
+    try:
+        yield probe, proc, params, topics
+    finally:
+        proc.stop()
+        probe.close()
+
+
+def _ours(diag: list[DiagnosticArray]) -> list[DiagnosticStatus]:
+    return [m.status[0] for m in diag if m.status and m.status[0].name == f'{FQN}: wheel']
+
+
+def test_one_info_line_says_what_started(started: tuple) -> None:
+    """Namespace, model, rates, the params file and every topic, in one INFO line."""
+    _, proc, params, _ = started
+    assert wait_for(lambda: 'started in namespace' in proc.output()), proc.output()
+    lines = [x for x in proc.output().splitlines() if 'started in namespace' in x]
+    assert len(lines) == 1 and '[INFO]' in lines[0], lines
+    line = lines[0]
+    for text in (f'namespace {NS}:', 'model near_ideal', '100 Hz', '1000 Hz', str(params),
+                 f'{NS}/cmd/torque', f'{NS}/cmd/speed', f'{NS}/bus_voltage',
+                 f'{NS}/joint_states', f'{NS}/wrench', f'{NS}/status', '/diagnostics',
+                 f'{FQN}/reset'):
+        assert text in line, (text, line)
+
+
+def test_first_report_covers_a_second_and_names_the_unit(started: tuple) -> None:
+    """The first /diagnostics report counts cycle 1 to 100 over at least a second of the grid:
+    its rate is at most publish_rate. Name "<node>: wheel"; hardware_id names the unit."""
+    _, proc, _, topics = started
+
+    def first() -> DiagnosticStatus | None:
+        return next((s for s in _ours(topics['diag'].snapshot())
+                     if dict((kv.key, kv.value) for kv in s.values)['model_time_s'] == '1.0'),
+                    None)
+    report = wait_for(first)
+    assert report is not None, proc.output()
+    values = {kv.key: kv.value for kv in report.values}
+    assert 0.0 < float(values['achieved_rate_hz']) <= RATE, values['achieved_rate_hz']
+    assert report.hardware_id == f'rw_ros simulated wheel {NS}'
+    assert report.level == DiagnosticStatus.OK and report.message == 'idle'
+
+
+def test_a_fault_is_an_error_and_a_clipped_command_a_warning(started: tuple) -> None:
+    """A clipped torque is WARN; the command timeout that follows is a fault: ERROR."""
+    probe, proc, _, topics = started
+    assert wait_for(lambda: len(topics['status'].snapshot()) > 5), proc.output()
+
+    def level_when(predicate) -> int | None:  # noqa: ANN001
+        for msg in topics['status'].snapshot():
+            if predicate(status_values(msg)):
+                return msg.status[0].level
+        return None
+    clipped = wait_for(lambda: (probe.send(f'{NS}/cmd/torque', 0.05),
+                                level_when(lambda s: s['command_clipped'] == 'true'))[1]
+                       is not None)
+    assert clipped, proc.output()
+    assert level_when(lambda s: s['command_clipped'] == 'true') == DiagnosticStatus.WARN
+    assert wait_for(lambda: level_when(lambda s: s['faults'] == 'command_timeout') is not None)
+    assert level_when(lambda s: s['faults'] == 'command_timeout') == DiagnosticStatus.ERROR
+    status = topics['status'].last().status[0]
+    assert status.name == f'{FQN}: wheel'
