@@ -4,25 +4,36 @@
   <name>rw_ros</name>
   <version>0.1.0</version>
   <description>
-    Simulated satellite reaction wheel for ROS 2: the ideal, near-ideal and proposed wheel
-    models as nodes that take torque, current or speed commands and publish wheel telemetry
-    and the wrench on the spacecraft, plus a spacecraft attitude node, an attitude controller
-    and a ROS-free command line.
+    Simulated satellite reaction wheel for hardware-in-the-loop tests of attitude-control flight
+    software. wheel_node runs the ideal, near-ideal or proposed wheel model of Fakhari Mehrjardi
+    et al. (IconSpace 2015): it takes torque, current or speed commands and publishes joint
+    states, momentum, reaction torque, imbalance, the wrench on the spacecraft and status. The
+    rw-ros command line runs the same model without ROS, the offline closed loop with a
+    spacecraft and an attitude controller, records rosbag2 (MCAP) bags and plots runs.
   </description>
   <maintainer email="maintainers@users.noreply.rwros.example">Rwros maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every package the code imports (test/test_packaging.py checks the list). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rosidl_generator_py</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-catkin-pkg</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import subprocess
@@ -18,10 +19,39 @@ import rw_ros
 SOURCE_ROOT = Path(rw_ros.__file__).resolve().parent.parent
 VENV_BIN = Path(sys.executable).parent
 
-EXEC_DEPENDS = {
-    'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'std_srvs',
-    'python3-numpy', 'python3-scipy', 'python3-yaml',
-}
+# rosdep keys of the Python modules that are not ROS packages of the same name.
+ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+               'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags',
+               'catkin_pkg': 'python3-catkin-pkg', 'pytest': 'python3-pytest'}
+# ROS packages whose Python module has the package's name.
+ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
+                'sensor_msgs', 'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs',
+                'rosidl_generator_py', 'ament_index_python'}
+# Test tools the venv brings that have no rosdep key of their own (colcon runs the tests).
+NOT_ROSDEP = {'ruff', 'colcon_core'}
+
+
+def imported_modules(root: Path) -> set[str]:
+    """Top-level modules imported anywhere in the .py files under root (function-local too)."""
+    names: set[str] = set()
+    for path in root.glob('**/*.py'):
+        for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+            if isinstance(node, ast.Import):
+                names.update(a.name.split('.')[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split('.')[0])
+    return names - set(sys.stdlib_module_names) - {'rw_ros', '__future__'}
+
+
+def _key(module: str) -> str:
+    if module in ROSDEP_KEYS:
+        return ROSDEP_KEYS[module]
+    assert module in ROS_PACKAGES, f'{module}: imported, but neither a known ROS package nor ' \
+        'in ROSDEP_KEYS: declare it in package.xml and name its rosdep key here'
+    return module
+
+
+EXEC_DEPENDS = {_key(m) for m in imported_modules(SOURCE_ROOT / 'rw_ros')}
 # Console scripts that setup.py installs once their module exists (see setup.py).
 CONSOLE_SCRIPTS = {
     'wheel_node': 'rw_ros/nodes/wheel_node.py',
@@ -48,7 +78,9 @@ def test_package_xml_parses_without_warnings() -> None:
     assert package.version == rw_ros.__version__
     assert [str(lic) for lic in package.licenses] == ['Apache-2.0']
     assert {d.name for d in package.exec_depends} == EXEC_DEPENDS
-    assert {d.name for d in package.test_depends} == {'python3-pytest'}
+    local = {p.stem for p in (SOURCE_ROOT / 'test').glob('*.py')}
+    test_only = {_key(m) for m in imported_modules(SOURCE_ROOT / 'test') - local - NOT_ROSDEP}
+    assert {d.name for d in package.test_depends} == test_only - EXEC_DEPENDS
 
 
 def run(args: list[str], cwd: Path, env: dict[str, str], timeout: float = 300.0):
@@ -124,7 +156,8 @@ def test_installed_rw_ros_answers_help(workspace: Workspace) -> None:
 
 
 PROBE = textwrap.dedent("""
-    import json
+    import ast
+import json
     from ament_index_python.packages import get_package_share_directory
     import rw_ros
     from rw_ros import resources
