@@ -156,7 +156,7 @@ def test_installed_rw_ros_answers_help(workspace: Workspace) -> None:
 
 
 PROBE = textwrap.dedent("""
-    import ast
+    import json
 import json
     from ament_index_python.packages import get_package_share_directory
     import rw_ros
