@@ -157,7 +157,6 @@ def test_installed_rw_ros_answers_help(workspace: Workspace) -> None:
 
 PROBE = textwrap.dedent("""
     import json
-import json
     from ament_index_python.packages import get_package_share_directory
     import rw_ros
     from rw_ros import resources
