@@ -1,12 +1,12 @@
 # The seed paper's test case: M. Fakhari Mehrjardi, H. Sanusi, M. A. Mohd Ali, "Developing a
 # Proposed Satellite Reaction Wheel Model with Current Mode Control", IEEE IconSpace 2015,
 # doi:10.1109/IconSpace.2015.7283839, §VI. The paper gives the flywheel inertia, Coulomb friction
-# and the two imbalances (printed without units; the SI reading of MODEL.md §1 is used). Every
+# and the two imbalances (printed without units; the SI reading of doc/model.md §1 is used). Every
 # other value is an assumption, labelled with where it comes from.
 /**:
   ros__parameters:
     model: proposed
-    publish_rate: 100.0           # Hz; assumption (a typical telemetry rate, MODEL.md §8)
+    publish_rate: 100.0           # Hz; assumption (a typical telemetry rate, doc/model.md §8)
     physics_rate: 1000.0          # Hz; assumption
     wheel:
       inertia: 0.031              # kg·m², seed §VI

@@ -1,6 +1,6 @@
 # rw_ros default wheel: the proposed model (current-mode drive, friction, disturbances) with the
 # seed paper's flywheel (Fakhari Mehrjardi et al., IconSpace 2015) and Ithaco-style motor
-# constants (Bialke 1997, via MODEL.md §7). Values the seed paper does not give are assumptions,
+# constants (Bialke 1997, via doc/model.md §7). Values the seed paper does not give are assumptions,
 # marked "assumption" with their source. Units in trailing comments; every number is a double.
 /**:
   ros__parameters:

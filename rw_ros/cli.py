@@ -1,4 +1,4 @@
-"""The ``rw-ros`` command line: simulate, plot and demo (INTERFACE.md, "rw-ros command line")."""
+"""The ``rw-ros`` command line: simulate, loop, plot, record and demo (doc/interface.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The closed loop offline, in one process and without ROS (`rw-ros loop`, INTERFACE.md).
+"""The closed loop offline, in one process and without ROS (`rw-ros loop`, doc/interface.md).
 
 One params file describes the spacecraft: a `/rwN/wheel_node` section per wheel (or shared ones),
 `/spacecraft_node` and `/attitude_controller_node`. The loop runs the same core classes as the
@@ -6,7 +6,7 @@ live nodes, with their timing:
 
 - every wheel advances one telemetry cycle (`physics_rate / publish_rate` physics steps) and
   reports its `wrench` and `momentum` stamped at the cycle's end, `round(k·1e9/publish_rate)` ns;
-- the spacecraft integrates that period from them (MODEL.md §9) and publishes `imu` at its
+- the spacecraft integrates that period from them (doc/model.md §9) and publishes `imu` at its
   `publish_rate`;
 - the controller ticks at `control_rate` on the latest `imu` sample, with the wheels' latest
   momentum and speeds; its commands reach the wheels at their next physics step, the first of
@@ -128,7 +128,7 @@ def _feed_body_acceleration(wheels: list[Wheel], body: BodyState) -> None:
 
     Body coupling (`Wheel.set_body_acceleration`, SHARED_API §3, off by default as wheel_node's
     `body_accel_topic`) is not wired yet: the wheels integrate their speed relative to the body
-    without `I â·ω̇` (MODEL.md §9, the stated approximation). This is the one place to wire it,
+    without `I â·ω̇` (doc/model.md §9, the stated approximation). This is the one place to wire it,
     with `body.accel_body_rad_s2`, the mean ω̇ over the period just integrated.
     """
     del wheels, body

@@ -6,7 +6,7 @@ No ROS and no argparse here, so tests and benchmarks call it directly:
     rows = simulate(config, Profile.constant('torque', 0.05), duration_s=10.0)
     write_csv(rows, 'out/run.csv')
 
-Semantics (INTERFACE.md, "rw-ros command line"): the first row is the initial state at time 0,
+Semantics (doc/interface.md, "rw-ros command line"): the first row is the initial state at time 0,
 then one row every ``1/rate_hz`` s; ``rate_hz`` (default ``publish_rate``) must divide
 ``physics_rate``. A profile holds each value from its time until the next; before its first time
 the wheel is idle. A profile time that is not on a physics step takes effect at the first step at

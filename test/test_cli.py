@@ -279,7 +279,7 @@ def test_demo_simulates_the_seed_case(tmp_path: Path, capsys: pytest.CaptureFixt
     speed = {round(float(r['time']), 6): float(r['speed']) for r in rows}
     (t0, tau_up), (t1, _), (t2, tau_down) = DEMO_PROFILE
     coulomb = 0.002  # N·m, the seed test case
-    w1 = (tau_up - coulomb) * (t1 - t0) / INERTIA  # spin-up (MODEL.md §6 case 2)
+    w1 = (tau_up - coulomb) * (t1 - t0) / INERTIA  # spin-up (doc/model.md §6 case 2)
     assert speed[t1] == pytest.approx(w1, rel=1e-9)
     w2 = w1 - coulomb * (t2 - t1) / INERTIA  # coast on Coulomb friction
     assert speed[t2] == pytest.approx(w2, rel=1e-9)

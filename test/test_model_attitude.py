@@ -1,4 +1,4 @@
-"""The attitude controller (MODEL.md §10): the law's closed forms, allocation, slew, shadow set."""
+"""The attitude controller (doc/model.md §10): closed forms, allocation, slew, shadow set."""
 
 from __future__ import annotations
 
@@ -75,7 +75,7 @@ def test_linearised_frequency_and_damping(k: float, p: float) -> None:
 
 
 def test_contract_gains_are_critically_damped_at_0_1_rad_s() -> None:
-    """K = 0.4, P = 2.0, J = 10 (MODEL.md §10): 0.1 rad/s, critically damped."""
+    """K = 0.4, P = 2.0, J = 10 (doc/model.md §10): 0.1 rad/s, critically damped."""
     g = CONTROLLER.config_cls().gains
     assert (g.k, g.p) == (0.4, 2.0)
     assert math.sqrt(g.k / (4 * 10.0)) == pytest.approx(0.1)

@@ -1,4 +1,4 @@
-"""The physics core against the closed-form cases of MODEL.md §6, by model and physics rate."""
+"""The physics core against the closed-form cases of doc/model.md §6, by model and physics rate."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The proposed model's drive, commands, disturbances and noise streams (MODEL.md §4)."""
+"""The proposed model's drive, commands, disturbances and noise streams (doc/model.md §4)."""
 
 from __future__ import annotations
 

@@ -227,7 +227,7 @@ GUESSING_PRESETS = ('bct_rwp015', 'nanoavionics_rw0', 'sinclair_rw0_06', 'ithaco
 
 
 def test_presets_label_their_sources() -> None:
-    """Every preset of MODEL.md §7 names its source and labels its guesses."""
+    """Every preset of doc/model.md §7 names its source and labels its guesses."""
     presets = {p.stem: p.read_text(encoding='utf-8')
                for p in (REPO / 'config' / 'presets').glob('*.yaml')}
     assert set(presets) >= {'ithaco_type_a', 'honeywell_hr16_100', 'honeywell_hr12_12',
@@ -281,7 +281,7 @@ def test_core_imports_no_ros() -> None:
     assert out.stdout.strip() == ''
 
 
-# The parameter table of the interface contract (INTERFACE.md), copied on purpose: a rename or a
+# The parameter table of the interface (doc/interface.md), copied on purpose: a rename or a
 # changed default in the code must fail here, since flight software and rigs depend on them.
 CONTRACT_DEFAULTS = {
     'model': 'proposed', 'publish_rate': 100.0, 'physics_rate': 1000.0, 'frame_id': 'body',

@@ -1,4 +1,4 @@
-"""The spacecraft rigid body (MODEL.md §9): closed forms (a)–(c), momentum, silent wheels."""
+"""The spacecraft rigid body (doc/model.md §9): closed forms (a)–(c), momentum, silent wheels."""
 
 from __future__ import annotations
 

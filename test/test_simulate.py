@@ -172,7 +172,7 @@ def test_reaction_torque_times_period_is_minus_delta_momentum() -> None:
     period_s = 1.0 / 50.0
     np.testing.assert_allclose(tau[1:] * period_s, -(h[1:] - h[:-1]), rtol=0.0,
                                atol=1e-15 * np.abs(h).max())
-    # Over the run: Σ τ T = −ΔH (MODEL.md §6 case 7).
+    # Over the run: Σ τ T = −ΔH (doc/model.md §6 case 7).
     np.testing.assert_allclose(tau.sum(axis=0) * period_s, -(h[-1] - h[0]), atol=1e-13)
 
 
@@ -247,7 +247,7 @@ def test_idle_before_the_first_time_coasts_on_friction() -> None:
 def test_no_profile_leaves_the_wheel_idle() -> None:
     config = make_config('near_ideal', friction__coulomb=COULOMB, wheel__initial_speed=0.1)
     rows = list(simulate(config, None, 3.0))
-    t_stop = 0.1 * INERTIA / COULOMB  # 1.55 s, MODEL.md §6 case 3 (Coulomb only)
+    t_stop = 0.1 * INERTIA / COULOMB  # 1.55 s, doc/model.md §6 case 3 (Coulomb only)
     for row in rows:
         expected = max(0.0, 0.1 - COULOMB * row['time'] / INERTIA)
         assert row['speed'] == pytest.approx(expected, abs=1e-12)

@@ -1,5 +1,5 @@
 # Ithaco Type A reaction wheel, the current-mode model of B. Bialke (Ithaco), 1997/1998, as
-# MODEL.md §7 gives it from secondary tables: K_t = K_e = 0.029, driver gain 0.19 A/V, limiter
+# doc/model.md §7 gives it from secondary tables: K_t = K_e = 0.029, driver gain 0.19 A/V, limiter
 # gain 95 V/(rad/s) × 0.19 A/V = 18.05 A·s/rad, overspeed limiter at ≈ 680 rad/s.
 # Assumptions, labelled: 36 motor poles taken as N_r = N_c = 36; the 2 Ω input-filter resistance
 # used as the winding R; I_max, V_bus and the viscous drag are not given (guesses below).

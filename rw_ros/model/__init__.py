@@ -29,9 +29,10 @@
 - `speed_loop`: `speed_loop_radius(config)`, the growth per physics step of the discrete speed
   loop (stable below 1), and `speed_loop_warning(config)`, why it diverges, or None.
 - `spacecraft`: `SpacecraftConfig`, `SPACECRAFT`, `Spacecraft(config)`, the rigid body of
-  MODEL.md §9 fed with each wheel's `wrench` and `momentum` (`advance(t)` returns a `BodyState`).
+  doc/model.md §9 fed with each wheel's `wrench` and `momentum` (`advance(t)` returns a
+  `BodyState`).
 - `attitude`: `ControllerConfig`, `CONTROLLER`, `AttitudeController(config)`, the MRP law,
-  allocation and slew guidance of MODEL.md §10 (`tick(...)` returns a `ControlOutput`).
+  allocation and slew guidance of doc/model.md §10 (`tick(...)` returns a `ControlOutput`).
 - `floatvec`: the spacecraft integrator's vector and quaternion algebra on float tuples.
 - `imbalance`: the rotating radial frame and the imbalance wrench.
 """

@@ -1,9 +1,9 @@
-"""The attitude controller of MODEL.md §10, no ROS: MRP feedback, allocation, slew guidance.
+"""The attitude controller of doc/model.md §10, no ROS: MRP feedback, allocation, slew guidance.
 
 `ControllerConfig` and its table `CONTROLLER` are attitude_controller_node's parameters
-(INTERFACE.md); `AttitudeController.tick(...)` turns one imu sample (and the wheels' momentum and
-speeds) into one command per wheel. Attitude algebra goes through scipy's `Rotation` (MRPs,
-quaternions): at the control rate its cost does not matter.
+(doc/interface.md); `AttitudeController.tick(...)` turns one imu sample (and the wheels'
+momentum and speeds) into one command per wheel. Attitude algebra goes through scipy's
+`Rotation` (MRPs, quaternions): at the control rate its cost does not matter.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ class NullSpaceParams:
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Every parameter of attitude_controller_node, validated; see INTERFACE.md."""
+    """Every parameter of attitude_controller_node, validated; see doc/interface.md."""
 
     wheels: tuple[str, ...] = param(
         (), STRING_ARRAY, '-', 'wheel namespaces, in the order of wheel_axes', required=True)
@@ -217,7 +217,7 @@ def slew_profile(angle_rad: float, max_rate: float, max_accel: float,
 
 
 class AttitudeController:
-    """MRP feedback with integral and gyroscopic terms (MODEL.md §10), allocated to N wheels."""
+    """MRP feedback with integral and gyroscopic terms (doc/model.md §10), allocated to wheels."""
 
     def __init__(self, config: ControllerConfig) -> None:
         self._apply_config(config)
@@ -368,7 +368,7 @@ class AttitudeController:
 def feedback_torque(gains: GainParams, inertia: NDArray[np.float64], sigma: Vector,
                     rate_body: Vector, rate_ref_body: Vector, accel_ref_body: Vector,
                     wheel_momentum_body: Vector, integral: Vector) -> Vector:
-    """L_r of MODEL.md §10, N·m, body frame (all inputs body frame, SI; integral ∫σ dt, s)."""
+    """L_r of doc/model.md §10, N·m, body frame (all inputs body frame, SI; integral ∫σ dt, s)."""
     delta = rate_body - rate_ref_body
     z = gains.k * integral + inertia @ delta
     # α = ω_R − K_I z, with the MINUS sign: the Lyapunov rate V̇ = (δω + K_I z)ᵀ(J δω̇ + K σ)

@@ -1,4 +1,4 @@
-"""The proposed model's current-mode drive (MODEL.md §4), as functions of speed the rotor can use.
+"""The proposed model's current-mode drive (doc/model.md §4), as functions of speed for the rotor.
 
 Per physics step the drive's electronics act once: the command (torque, current or the PI speed
 loop) becomes a command current `i_c`, held over the step. Everything after it is continuous in

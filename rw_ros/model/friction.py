@@ -1,4 +1,4 @@
-"""Bearing friction (MODEL.md §3): viscous, Coulomb and Stribeck terms, with true stiction.
+"""Bearing friction (doc/model.md §3): viscous, Coulomb and Stribeck terms, with true stiction.
 
 These are the only friction formulas of the core. The wheel's closed-form segments use
 `sliding_friction_nm` frozen over a segment only outside `stribeck_band_rad_s`, where the

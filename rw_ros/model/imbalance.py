@@ -1,4 +1,4 @@
-"""Flywheel imbalance geometry (MODEL.md §5): the rotating radial frame and the imbalance wrench.
+"""Flywheel imbalance geometry (doc/model.md §5): the rotating radial frame and its wrench.
 
 `û(θ) = cos θ e1 + sin θ e2`, where `e1` is the body x axis projected onto the plane normal to
 the spin axis `â` (the body y axis when `â` is along x) and `e2 = â × e1`, so `û` turns

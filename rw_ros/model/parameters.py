@@ -141,7 +141,7 @@ class SpeedControlParams:
 
 @dataclass(frozen=True)
 class WheelConfig:
-    """Every parameter of one wheel simulation, validated; see INTERFACE.md for the contract."""
+    """Every parameter of one wheel simulation, validated; doc/interface.md lists them."""
 
     model: str = _p('proposed', STRING, '-', 'wheel model: ideal, near_ideal or proposed',
                     choices=MODELS)

@@ -1,6 +1,6 @@
-"""The spacecraft rigid body under its wheels' wrench and momentum (MODEL.md §9), no ROS.
+"""The spacecraft rigid body under its wheels' wrench and momentum (doc/model.md §9), no ROS.
 
-`SpacecraftConfig` and its table `SPACECRAFT` are spacecraft_node's parameters (INTERFACE.md);
+`SpacecraftConfig` and its table `SPACECRAFT` are spacecraft_node's parameters (doc/interface.md);
 `Spacecraft` integrates the attitude from every wheel's `wrench` and `momentum` messages. The
 checks shared with the controller (inertia matrix, quaternion, wheel namespaces) live here.
 """
@@ -54,7 +54,7 @@ class ClockParams:
 
 @dataclass(frozen=True)
 class SpacecraftConfig:
-    """Every parameter of spacecraft_node, validated; see INTERFACE.md for the contract."""
+    """Every parameter of spacecraft_node, validated; see doc/interface.md for the contract."""
 
     inertia: tuple[float, ...] = param(
         (), DOUBLE_ARRAY, 'kg·m²', 'inertia about the centre of mass, wheels included, nine '
@@ -203,7 +203,7 @@ _EPS_S = 1e-9  # stamps come in whole nanoseconds: closer than this is the same 
 
 
 class Spacecraft:
-    """The rigid body of MODEL.md §9 with N wheels, stepped at the wheels' period.
+    """The rigid body of doc/model.md §9 with N wheels, stepped at the wheels' period.
 
     State: attitude q (body in inertial) and the total angular momentum H of body and wheels.
     It is kept in inertial components, `H_N = R(q) H_B`, which the equations conserve exactly

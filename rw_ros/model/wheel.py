@@ -1,4 +1,4 @@
-"""One reaction wheel: the seed paper's ideal, near-ideal and proposed models (MODEL.md §2–§5).
+"""One reaction wheel: the seed paper's ideal, near-ideal and proposed models (doc/model.md §2–§5).
 
 `Wheel.advance(n)` integrates n physics steps and returns the interval's `Output`. Per step the
 drive's electronics act once (the command current, one noise draw, ripple and cogging as their
