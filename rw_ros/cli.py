@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import math
+import os
+import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -282,6 +284,22 @@ def _record(args: argparse.Namespace) -> int:
     return record_main(args)
 
 
+def command_name(argv0: str | None = None) -> str:
+    """How to type this program here: `rw-ros` when PATH finds this very script, else its path
+    (`.venv/bin/rw-ros` before `source .venv/bin/activate`), else `python -m rw_ros.cli`."""
+    argv0 = sys.argv[0] if argv0 is None else argv0
+    script = Path(argv0)
+    on_path = shutil.which('rw-ros')
+    if script.name != 'rw-ros' or not script.is_file():
+        return f'{Path(sys.executable).name} -m rw_ros.cli'
+    if on_path is not None and Path(on_path).resolve() == script.resolve():
+        return 'rw-ros'
+    try:
+        return os.path.relpath(script)
+    except ValueError:  # another drive
+        return str(script)
+
+
 def _demo_simulation(out_dir: Path) -> int:
     """Run the seed test case through spin-up, coast and reversal; write CSV, profile and PNG."""
     from rw_ros.model.errors import ParameterError, ParamsFileError
@@ -314,10 +332,14 @@ def _demo_simulation(out_dir: Path) -> int:
           + ', '.join(f'{v:g} N·m from {t:g} s' for t, v in DEMO_PROFILE))
     print(f'  {rows} rows: {csv_path}')
     print(f'  plot:    {png_path}')
+    prog = command_name()
     print('  the same by hand:')
-    print(f'    rw-ros simulate --params-file {params} --duration {DEMO_DURATION_S:g} '
+    print(f'    {prog} simulate --params-file {params} --duration {DEMO_DURATION_S:g} '
           f'--profile {profile_csv} --out {csv_path}')
-    print(f'    rw-ros plot {csv_path} --out {png_path}')
+    print(f'    {prog} plot {csv_path} --out {png_path}')
+    venv = Path(prog).parent.parent
+    if prog != 'rw-ros' and (venv / 'pyvenv.cfg').is_file():
+        print(f'  (or `source {venv}/bin/activate` first, then type `rw-ros ...`)')
     return 0
 
 

@@ -331,3 +331,20 @@ def test_simulate_warns_when_ripple_is_under_sampled(tmp_path: Path,
                       encoding='utf-8')
     assert main(simulate_args(params, out, '--idle')) == 0
     assert 'warning' not in capsys.readouterr().err
+
+
+def test_the_demo_shows_commands_as_they_can_be_typed_here(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """`rw-ros` only when PATH finds this script; else its path, as `make demo` runs it."""
+    from rw_ros.cli import command_name
+
+    script = tmp_path / 'venv' / 'bin' / 'rw-ros'
+    script.parent.mkdir(parents=True)
+    script.write_text('#!/bin/sh\n')
+    script.chmod(0o755)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv('PATH', '/nonexistent')
+    assert command_name(str(script)) == 'venv/bin/rw-ros'
+    monkeypatch.setenv('PATH', str(script.parent))
+    assert command_name(str(script)) == 'rw-ros'
+    assert command_name('/some/where/cli.py').endswith(' -m rw_ros.cli')
