@@ -185,10 +185,9 @@ def test_simulate_rows_equal_the_outputs_rows() -> None:
     assert len(rows) == 51 and rows[0]['time'] == 0.0
 
 
-def test_readme_reads_a_bag_in_five_lines_and_shows_a_live_spectrum(
+def test_doc_reads_a_bag_in_five_lines_and_shows_a_live_spectrum(
         run: tuple[Path, Path], repo_root: Path) -> None:
-    readme = (repo_root / 'README.md').read_text(encoding='utf-8')
-    section = readme[readme.index('## Bags: recording and analysing runs'):]
+    section = (repo_root / 'doc' / 'bags.md').read_text(encoding='utf-8')
     code = section[section.index('```python\n') + 10:]
     code = code[:code.index('```')]
     assert len(code.strip().splitlines()) == 5
@@ -196,8 +195,9 @@ def test_readme_reads_a_bag_in_five_lines_and_shows_a_live_spectrum(
     scope: dict = {}
     exec(code.replace('out/session', str(bag_dir)), scope)  # noqa: S102
     assert len(scope['speeds']) == 301
-    image = 'test/data/live_sweep_spectrum.png'
+    image = '../test/data/live_sweep_spectrum.png'
     assert f']({image})' in section
+    assert (repo_root / 'doc' / image).is_file()
     assert (repo_root / image).read_bytes().startswith(b'\x89PNG\r\n\x1a\n')
 
 
