@@ -197,8 +197,7 @@ def test_doc_reads_a_bag_in_five_lines_and_shows_a_live_spectrum(
     assert len(scope['speeds']) == 301
     image = '../test/data/live_sweep_spectrum.png'
     assert f']({image})' in section
-    assert (repo_root / 'doc' / image).is_file()
-    assert (repo_root / image).read_bytes().startswith(b'\x89PNG\r\n\x1a\n')
+    assert (repo_root / 'doc' / image).read_bytes().startswith(b'\x89PNG\r\n\x1a\n')
 
 
 def test_rows_are_the_cycles_every_topic_has(tmp_path: Path) -> None:
