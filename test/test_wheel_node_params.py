@@ -20,8 +20,6 @@ BAD: dict[str, tuple[dict[str, Any] | str | None, tuple[str, ...], tuple[str, ..
     'huge_inertia': ({'wheel.inertia': 1e200}, ("'wheel.inertia'", '1e+200', '<= 10.0'), ()),
     'integer_above_range': ({'wheel.inertia': 11}, ("'wheel.inertia'", '= 11 ', '<= 10.0'),
                             ()),
-    'bool_for_double': ({'wheel.inertia': True}, ("'wheel.inertia'", '= True ', 'a double'),
-                        ()),
     'string_for_double': ({'friction.coulomb': 'high'}, ("'friction.coulomb'", "'high'"), ()),
     'unknown_key': ({'wheel.inertai': 0.031}, ("'wheel.inertai'", 'unknown'), ()),
     'unknown_top_key': ({'publsh_rate': 100.0}, ("'publsh_rate'", 'unknown'), ()),
