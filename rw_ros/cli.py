@@ -70,6 +70,14 @@ def _finite_float(text: str) -> float:
     return value
 
 
+def _positive_float(text: str) -> float:
+    """Parse a finite float > 0 (argparse type)."""
+    value = _finite_float(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f'{text!r}: expected a number > 0')
+    return value
+
+
 def _error(command: str, message: object) -> int:
     print(f'rw-ros {command}: error: {message}', file=sys.stderr)
     return USAGE_ERROR
@@ -146,6 +154,30 @@ def _plot(args: argparse.Namespace) -> int:
         return _error('plot', f'cannot write {exc.filename!r}: {exc.strerror}')
     print(f'wrote {png}')
     return 0
+
+
+def _command_available(parser: argparse.ArgumentParser, name: str) -> bool:
+    """Whether `rw-ros NAME` exists and is implemented (another branch may add it later)."""
+    choice = (parser.get_default('subcommands') or {}).get(name)
+    return choice is not None and choice.get_default('handler') not in (None, _not_implemented)
+
+
+def _launch(args: argparse.Namespace) -> int:
+    from rw_ros import launch_runner
+
+    extra = []
+    if args.record is not None:
+        if not _command_available(build_parser(), 'record'):
+            print('rw-ros launch: --record: not yet (rw-ros record is not implemented)',
+                  file=sys.stderr)
+            return NOT_IMPLEMENTED
+        extra.append(('rw-ros record', [sys.executable, '-m', 'rw_ros.cli', 'record',
+                                        '--out', args.record]))
+    try:
+        nodes = launch_runner.plan(args.file, controller=not args.no_controller)
+    except launch_runner.LaunchError as exc:
+        return _error('launch', exc)
+    return launch_runner.run(nodes, duration_s=args.duration, extra=extra)
 
 
 def _demo_simulation(out_dir: Path) -> int:
@@ -265,6 +297,25 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument('--title', help='figure title (default: the input file name)')
     plot.set_defaults(handler=_plot)
 
+    launch = commands.add_parser(
+        'launch', help='start the closed loop\'s nodes as processes, as the launch file does',
+        description='Start one wheel_node per namespace of the spacecraft section\'s wheels '
+        'list, spacecraft_node and attitude_controller_node, each as its own process with '
+        '--ros-args -r __ns:=NS --params-file FILE (and use_sim_time when clock.publish); stop '
+        'them all on SIGINT or SIGTERM or after --duration. Exit status 1 if any node failed.',
+    )
+    launch.add_argument('file', metavar='FILE', help='closed-loop params file '
+                        '(e.g. config/closed_loop.yaml)')
+    launch.add_argument('--duration', type=_positive_float, metavar='S',
+                        help='stop every node after S wall-clock seconds (default: run until '
+                        'SIGINT or SIGTERM)')
+    launch.add_argument('--record', metavar='DIR',
+                        help='also record the topics to a bag in DIR (rw-ros record)')
+    launch.add_argument('--no-controller', action='store_true',
+                        help='leave attitude_controller_node out: flight software publishes the '
+                        'wheel commands instead')
+    launch.set_defaults(handler=_launch)
+
     demo = commands.add_parser(
         'demo', help='show what rw_ros is, and simulate and plot the seed test case',
         description='Print what rw_ros is and how far it is, then simulate the seed test case '
@@ -276,6 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--no-simulation', action='store_true',
                       help='only print what rw_ros is and how far it is')
     demo.set_defaults(handler=_demo)
+    parser.set_defaults(subcommands=commands.choices)  # name -> subparser, for _command_available
     return parser
 
 
