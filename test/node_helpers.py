@@ -1,4 +1,4 @@
-"""Helpers for node tests: wheel_node processes, params files, an rclpy probe to talk to them."""
+"""Helpers for node tests: node processes, params files, an rclpy probe to talk to them."""
 
 from __future__ import annotations
 
@@ -40,7 +40,8 @@ WAIT_S = 20.0
 """Upper bound of every wait: generous, since the test machines are shared and noisy."""
 
 NODE_MODULE = 'rw_ros.nodes.wheel_node'
-
+SPACECRAFT_MODULE = 'rw_ros.nodes.spacecraft_node'
+CONTROLLER_MODULE = 'rw_ros.nodes.attitude_controller_node'
 
 
 def params_text(values: dict[str, Any], section: str = '/**') -> str:
@@ -91,7 +92,9 @@ def stop_processes(procs: Iterable[WheelProcess]) -> dict[WheelProcess, int]:
 
 
 class WheelProcess:
-    """A wheel_node in its own process, its output in a file; always stop it (or use `with`).
+    """A node (wheel_node unless `module` says) in its own process, its output in a file.
+
+    Always stop it (or use `with`).
 
     Whatever a test leaves running is stopped when the test session ends: a node left over
     would go on publishing in a domain ID that a later session may be given.
@@ -99,16 +102,17 @@ class WheelProcess:
 
     running: set[WheelProcess] = set()
 
-    def __init__(self, ros_args: Sequence[str], log_path: Path,
+    def __init__(self, ros_args: Sequence[str] | None, log_path: Path,
                  command: Sequence[str] | None = None,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, module: str = NODE_MODULE) -> None:
         self.log_path = log_path
         self._log = open(log_path, 'wb')
-        cmd = list(command) if command is not None else [sys.executable, '-m', NODE_MODULE]
+        cmd = list(command) if command is not None else [sys.executable, '-m', module]
         # PYTHONFAULTHANDLER: a node that will not stop is sent SIGABRT, and its threads' stacks
         # land in the log for the failing test to show.
         env = dict(env or os.environ, PYTHONFAULTHANDLER='1')
-        self.proc = subprocess.Popen([*cmd, '--ros-args', *ros_args], stdout=self._log,
+        args = [*cmd, '--ros-args', *ros_args] if ros_args is not None else cmd
+        self.proc = subprocess.Popen(args, stdout=self._log,
                                      stderr=subprocess.STDOUT, env=env)
         WheelProcess.running.add(self)
 

@@ -1,0 +1,204 @@
+"""The attitude controller on ROS 2: a thin node over `rw_ros.model.attitude.AttitudeController`.
+
+Ticks at `control_rate` on the node clock (sim time capable): tick n is due at `t_0 + n /
+control_rate`, `t_0` the stamp of the first `imu` heard, and answers the first `imu` stamped at
+or after that time, so that a run on a paced `/clock` is the same run however the processes are
+scheduled. Should that imu not come within a further period of the node clock, the tick runs on
+the latest one (counted as late). Each tick publishes one command per wheel (`<wheel
+ns>/cmd/torque`, or `cmd/current`), `control_torque` and `attitude_error` stamped with the imu
+time it answers, and `status` (whose `next_tick_ns` tells a pacing spacecraft_node which imu the
+next tick answers). A non-finite `imu`, wheel `momentum`, `joint_states` or `target_attitude` is
+dropped and counted; nothing a publisher sends stops the node.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64
+
+from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControlOutput, ControllerConfig
+from rw_ros.nodes.loop_conversions import (
+    BODY,
+    is_finite,
+    quaternion_of,
+    stamp_of,
+    status_array,
+    vector3_stamped,
+    vector_of,
+)
+from rw_ros.nodes.runtime import ParameterChanges, RefusalCounter, declare_config, run_node
+
+NODE_NAME = 'attitude_controller_node'
+NEXT_TICK_KEY = 'next_tick_ns'
+MISSING_AFTER_S = 0.5
+"""A wheel whose telemetry is older than this (imu time) counts as missing."""
+
+RELIABLE = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE)
+
+
+class AttitudeControllerNode(Node):
+    """MRP feedback allocated to the wheels: imu and wheel telemetry in, wheel commands out."""
+
+    def __init__(self, files: Sequence[str], flat: dict[str, Any]) -> None:
+        super().__init__(NODE_NAME)
+        self.refusals = RefusalCounter(self.get_logger())
+        c: ControllerConfig = declare_config(self, CONTROLLER, flat, ', '.join(files) or '-p')
+        self._core = AttitudeController(c)
+        self._changes = ParameterChanges(self, CONTROLLER, c, self._accept)
+        self._wheels = c.wheels
+        self._period_ns = round(1e9 / c.control_rate)
+        n = len(c.wheels)
+        self._momentum = [(0.0, 0.0, 0.0)] * n
+        self._speed = [0.0] * n
+        self._heard_ns = [-1] * n  # stamp of each wheel's latest joint_states
+        self._imu: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
+        self._t0_ns: int | None = None
+        self._next_tick_ns: int | None = None
+        self._ticks = 0
+        self._late_ticks = 0
+        self._last: ControlOutput | None = None
+        command = 'cmd/torque' if c.command_mode == 'torque' else 'cmd/current'
+        self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', 10)
+                          for ns in c.wheels]
+        self._torque_pub = self.create_publisher(Vector3Stamped, 'control_torque', RELIABLE)
+        self._error_pub = self.create_publisher(Vector3Stamped, 'attitude_error', RELIABLE)
+        self._status_pub = self.create_publisher(DiagnosticArray, 'status', RELIABLE)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
+        self.create_subscription(Imu, 'imu', self._on_imu, RELIABLE)
+        self.create_subscription(QuaternionStamped, 'target_attitude', self._on_target, RELIABLE)
+        for i, ns in enumerate(c.wheels):
+            self.create_subscription(Vector3Stamped, f'{ns}/momentum', self._on_momentum(i),
+                                     RELIABLE)
+            self.create_subscription(JointState, f'{ns}/joint_states', self._on_joints(i),
+                                     RELIABLE)
+        self.create_timer(1.0 / c.control_rate, self._on_timer)  # node clock: sim time capable
+        self.create_timer(1.0, self._publish_diagnostics,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
+
+    # ------------------------------------------------------------------ inputs
+    def _accept(self, old: ControllerConfig, new: ControllerConfig) -> None:
+        self._core.update_config(new)
+
+    def _on_momentum(self, i: int):  # noqa: ANN202
+        def callback(msg: Vector3Stamped) -> None:
+            h = vector_of(msg.vector)
+            if not is_finite(h):
+                self.refusals.refuse('momentum', f'{self._wheels[i]}: {h!r} (finite N·m·s)')
+                return
+            self._momentum[i] = h
+        return callback
+
+    def _on_joints(self, i: int):  # noqa: ANN202
+        def callback(msg: JointState) -> None:
+            speed = float(msg.velocity[0]) if len(msg.velocity) else float('nan')
+            if not is_finite((speed,)):
+                self.refusals.refuse('joint_states', f'{self._wheels[i]}: velocity '
+                                     f'{list(msg.velocity)!r} (one finite speed, rad/s)')
+                return
+            self._speed[i] = speed
+            self._heard_ns[i] = stamp_of(msg)
+        return callback
+
+    def _on_target(self, msg: QuaternionStamped) -> None:
+        q = quaternion_of(msg.quaternion)
+        if not self._core.set_target(q):
+            self.refusals.refuse('target_attitude', f'{q!r}: a finite non-zero quaternion '
+                                 'x, y, z, w')
+
+    def _on_imu(self, msg: Imu) -> None:
+        stamp = stamp_of(msg)
+        q = quaternion_of(msg.orientation)
+        rate = vector_of(msg.angular_velocity)
+        if not is_finite(q + rate) or sum(x * x for x in q) < 1e-18:
+            self.refusals.refuse('imu', f'orientation {q!r}, angular_velocity {rate!r}: finite, '
+                                 'a non-zero quaternion')
+            return
+        if self._imu is not None and stamp <= self._imu[0]:
+            return  # the same sample again (a pacing spacecraft repeats the first) or older
+        self._imu = (stamp, q, rate)
+        if self._t0_ns is None:
+            self._t0_ns = self._next_tick_ns = stamp
+        if stamp >= self._next_tick_ns:
+            self._tick()
+
+    def _on_timer(self) -> None:
+        """The node clock's tick: run it on the latest imu if the imu of its time is late."""
+        if self._imu is None or self._next_tick_ns is None:
+            return
+        if self.get_clock().now().nanoseconds >= self._next_tick_ns + self._period_ns:
+            self._late_ticks += 1
+            self._tick()
+
+    # ------------------------------------------------------------------ a tick
+    def _tick(self) -> None:
+        assert self._imu is not None and self._t0_ns is not None
+        stamp, q, rate = self._imu
+        h = [sum(m[k] for m in self._momentum) for k in range(3)]
+        out = self._core.tick((stamp - self._t0_ns) * 1e-9, q, rate, h, self._speed)
+        for pub, value in zip(self._cmd_pubs, out.commands, strict=True):
+            pub.publish(Float64(data=float(value)))
+        self._torque_pub.publish(vector3_stamped(stamp, BODY, out.control_torque_body))
+        self._error_pub.publish(vector3_stamped(stamp, BODY, out.sigma_br))
+        n = (stamp - self._t0_ns) // self._period_ns + 1
+        self._next_tick_ns = max(self._t0_ns + n * self._period_ns, stamp + 1)
+        self._ticks += 1
+        self._last = out
+        self._status_pub.publish(self._status(stamp, out))
+
+    def _missing(self, stamp: int) -> list[str]:
+        limit = stamp - round(MISSING_AFTER_S * 1e9)
+        return [ns for ns, heard in zip(self._wheels, self._heard_ns, strict=True)
+                if heard < limit]
+
+    def _status(self, stamp: int, out: ControlOutput,
+                extra: Sequence[tuple[str, object]] = ()) -> DiagnosticArray:
+        missing = self._missing(stamp)
+        warn = missing or out.saturated or out.integral_clamped
+        flags = [f for f, on in (('saturated', out.saturated),
+                                 ('integral clamped', out.integral_clamped)) if on]
+        message = ', '.join(([f'wheels missing: {",".join(missing)}'] if missing else [])
+                            + flags) or 'ok'
+        pairs: list[tuple[str, object]] = [
+            ('error_deg', float(out.error_deg)),
+            ('saturated', out.saturated),
+            ('integral_clamped', out.integral_clamped),
+            ('wheels_missing', ','.join(missing)),
+            ('tick_time_s', (stamp - (self._t0_ns or 0)) * 1e-9),
+            (NEXT_TICK_KEY, self._next_tick_ns),
+            ('control_rate_hz', self._core.config.control_rate),
+            ('ticks', self._ticks), ('late_ticks', self._late_ticks),
+            ('refused_inputs', self.refusals.count()),
+            ('lyapunov', float(out.lyapunov)),
+        ]
+        level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+        return status_array(stamp, self.get_fully_qualified_name(), self.get_namespace(), level,
+                            message, [*pairs, *extra])
+
+    def _publish_diagnostics(self) -> None:
+        if self._last is None or self._imu is None:
+            return
+        self._diag_pub.publish(self._status(self._imu[0], self._last,
+                                            (('wall_time_s', time.time()),)))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run attitude_controller_node until SIGINT or SIGTERM; the exit status (1: refused)."""
+    return run_node(NODE_NAME, CONTROLLER,
+                    lambda files, flat: AttitudeControllerNode(files, flat), args)
+
+
+if __name__ == '__main__':
+    import sys
+
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""Messages of the closed loop to and from plain values: imu, vectors, quaternions, status.
+
+The attitude is the orientation of `body` in `inertial` as x, y, z, w (ROS and scipy order);
+vectors are three floats in the frame named by the header. Nothing here knows the physics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, Quaternion, Vector3, Vector3Stamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Header
+
+from rw_ros.nodes.conversions import fmt_float, time_from_ns, vector3
+
+BODY = 'body'
+INERTIAL = 'inertial'
+
+__all__ = ['BODY', 'INERTIAL', 'accel_msg', 'clock_msg', 'fmt_float', 'imu_msg', 'is_finite',
+           'quaternion_of', 'stamp_of', 'status_array', 'vector3_stamped', 'vector_of']
+
+
+def stamp_of(msg: object) -> int:
+    """The header stamp of a stamped message, integer ns."""
+    stamp: Time = msg.header.stamp  # type: ignore[attr-defined]
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def header(stamp_ns: int, frame_id: str) -> Header:
+    """A header stamped `stamp_ns` (ns) in `frame_id`."""
+    return Header(stamp=time_from_ns(stamp_ns), frame_id=frame_id)
+
+
+def vector_of(v: Vector3) -> tuple[float, float, float]:
+    """The three components of a Vector3."""
+    return (float(v.x), float(v.y), float(v.z))
+
+
+def quaternion_of(q: Quaternion) -> tuple[float, float, float, float]:
+    """The components of a Quaternion, x, y, z, w."""
+    return (float(q.x), float(q.y), float(q.z), float(q.w))
+
+
+def is_finite(values: Iterable[float]) -> bool:
+    """Whether every value is a finite float."""
+    return all(math.isfinite(x) for x in values)
+
+
+def vector3_stamped(stamp_ns: int, frame_id: str, v: Sequence[float]) -> Vector3Stamped:
+    """A Vector3Stamped of three floats in `frame_id`."""
+    return Vector3Stamped(header=header(stamp_ns, frame_id), vector=vector3(v))
+
+
+def imu_msg(stamp_ns: int, q_xyzw: Sequence[float], rate_body_rad_s: Sequence[float],
+            frame_id: str = BODY) -> Imu:
+    """An Imu: attitude (body in inertial, x y z w), body rates (rad/s), no acceleration."""
+    msg = Imu(header=header(stamp_ns, frame_id))
+    msg.orientation = Quaternion(x=float(q_xyzw[0]), y=float(q_xyzw[1]), z=float(q_xyzw[2]),
+                                 w=float(q_xyzw[3]))
+    msg.angular_velocity = vector3(rate_body_rad_s)
+    msg.linear_acceleration_covariance[0] = -1.0  # linear acceleration not given
+    return msg
+
+
+def accel_msg(stamp_ns: int, accel_body_rad_s2: Sequence[float],
+              frame_id: str = BODY) -> AccelStamped:
+    """An AccelStamped carrying the body's angular acceleration (rad/s², body frame)."""
+    msg = AccelStamped(header=header(stamp_ns, frame_id))
+    msg.accel.angular = vector3(accel_body_rad_s2)
+    return msg
+
+
+def clock_msg(t_ns: int) -> Clock:
+    """A /clock message at t_ns."""
+    return Clock(clock=time_from_ns(t_ns))
+
+
+def _text(value: object) -> str:
+    """A status value as text: floats exact, booleans as ROS writes them."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return fmt_float(value)
+    return str(value)
+
+
+def status_array(stamp_ns: int, name: str, hardware_id: str, level: bytes, message: str,
+                 pairs: Sequence[tuple[str, object]], frame_id: str = BODY) -> DiagnosticArray:
+    """A DiagnosticArray with one status; floats written so that they read back exactly."""
+    values = [KeyValue(key=k, value=_text(v)) for k, v in pairs]
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                              values=values)
+    return DiagnosticArray(header=header(stamp_ns, frame_id), status=[status])

@@ -1,0 +1,369 @@
+"""The spacecraft on ROS 2: a thin node over the rigid-body core, pacing `/clock` if asked.
+
+Each wheel's `wrench` and `momentum` go to `rw_ros.model.spacecraft.Spacecraft`, which applies
+every message once over the period ending at its stamp; the node publishes the body as `imu`,
+`angular_momentum`, `accel` and `status` (INTERFACE.md, "spacecraft_node").
+
+Without `clock.publish` the body follows the node clock: every 1/publish_rate it is integrated
+up to the latest time every wheel has been heard to (a wheel silent for `wheel_timeout` no longer
+holds it back). With `clock.publish` the node owns time. It publishes `/clock` one period
+(1/publish_rate) at a time and advances only when every wheel has answered the period (its
+`wrench` and `momentum` stamped at the period's end) and, when the controller has a tick at that
+time, the controller has answered the `imu` (its `control_torque` stamped with the imu's time and
+its `status` naming its next tick). `clock.speed` bounds the pace to that many simulated seconds
+per wall second (0.0: none). A wheel or controller that does not answer within `wheel_timeout`
+of wall time is flagged and no longer waited for; a wheel then exerts nothing until it is heard
+again. At the start the clock is held at its first period until everyone answered, at most
+STARTUP_WAIT_S of wall time, so a slow process start does not lose the beginning of a run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+
+from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
+from rw_ros.nodes.loop_conversions import (
+    BODY,
+    INERTIAL,
+    accel_msg,
+    clock_msg,
+    imu_msg,
+    stamp_of,
+    status_array,
+    vector3_stamped,
+    vector_of,
+)
+from rw_ros.nodes.runtime import (
+    ParameterChanges,
+    RefusalCounter,
+    declare_config,
+    run_node,
+)
+
+NODE_NAME = 'spacecraft_node'
+CLOCK_START_NS = 1_000_000_000
+"""The first `/clock` (model time 0): wheel_node waits for a non-zero clock; 1 s keeps every
+controller grid of a whole number of Hz on whole model-time periods."""
+STARTUP_WAIT_S = 30.0
+"""Longest wall time the clock holds at its start for the wheels and the controller."""
+CONTROLLER_GRACE_S = 5.0
+"""At the start, how long (wall) the clock waits for a controller that has no publisher yet."""
+REJOIN_PERIODS = 10
+"""A wheel given up on is waited for again once it answers within this many periods of the clock."""
+CONTROLLER_NAME = 'attitude_controller_node'
+NEXT_TICK_KEY = 'next_tick_ns'
+"""The controller's status key giving the stamp of the imu its next tick answers."""
+
+RELIABLE = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE)
+BEST_EFFORT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def _steady() -> RosClock:
+    return RosClock(clock_type=ClockType.STEADY_TIME)
+
+
+class SpacecraftNode(Node):
+    """The rigid body of the closed loop: wheel wrenches in, attitude and momentum out."""
+
+    def __init__(self, files: Sequence[str], flat: dict[str, Any]) -> None:
+        super().__init__(NODE_NAME)
+        self.refusals = RefusalCounter(self.get_logger())
+        c: SpacecraftConfig = declare_config(self, SPACECRAFT, flat, ', '.join(files) or '-p')
+        self._config = c
+        self._body = Spacecraft(c)
+        self._changes = ParameterChanges(self, SPACECRAFT, c, self._accept)
+        self._period_ns = round(1e9 / c.publish_rate)
+        self._paced = c.clock.publish
+        self._t0_ns: int | None = CLOCK_START_NS if self._paced else None
+        # Per wheel: the latest stamp (ns) of its wrench and of its momentum.
+        self._stamps = {ns: [-1, -1] for ns in c.wheels}
+        self._silent: set[str] = set()
+        self._state: BodyState = self._body.state()
+        self._pubs = {name: self.create_publisher(kind, name, RELIABLE) for name, kind in (
+            ('imu', Imu), ('angular_momentum', Vector3Stamped), ('accel', AccelStamped),
+            ('status', DiagnosticArray))}
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
+        self._subs = []
+        for ns in c.wheels:
+            self._subs.append(self.create_subscription(
+                WrenchStamped, f'{ns}/wrench', self._on_wheel(ns, 0), RELIABLE))
+            self._subs.append(self.create_subscription(
+                Vector3Stamped, f'{ns}/momentum', self._on_wheel(ns, 1), RELIABLE))
+        self.create_subscription(Vector3Stamped, 'external_torque', self._on_external, RELIABLE)
+        self._steps = 0
+        self._diag_steps = 0
+        self._diag_wall = time.monotonic()
+        self.create_timer(1.0, self._publish_diagnostics, clock=_steady())
+        if self._paced:
+            self._pacer = _Pacer(self, c)
+        else:
+            self._pacer = None
+            self.create_timer(1.0 / c.publish_rate, self._follow_node_clock)
+
+    # ------------------------------------------------------------------ inputs
+    def _accept(self, old: SpacecraftConfig, new: SpacecraftConfig) -> None:
+        self._body.update_config(new)
+        self._config = new
+
+    def _on_wheel(self, ns: str, slot: int):  # noqa: ANN202
+        take = self._body.wheel_wrench if slot == 0 else self._body.wheel_momentum
+        topic = f'{ns}/{"wrench" if slot == 0 else "momentum"}'
+
+        def callback(msg: Any) -> None:
+            stamp = stamp_of(msg)
+            values = vector_of(msg.wrench.torque if slot == 0 else msg.vector)
+            if self._t0_ns is None:
+                self._t0_ns = stamp  # real time: model time 0 at the first wheel message
+            if not take(ns, (stamp - self._t0_ns) * 1e-9, values):
+                self.refusals.refuse(topic, f'stamp {stamp} ns, {values!r}: a finite vector '
+                                     'stamped after the last one applied')
+                return
+            stamps = self._stamps[ns]
+            stamps[slot] = max(stamps[slot], stamp)
+            if self._pacer is not None:
+                self._pacer.poll()
+        return callback
+
+    def _on_external(self, msg: Vector3Stamped) -> None:
+        values = vector_of(msg.vector)
+        if not self._body.set_external_torque(values):
+            self.refusals.refuse('external_torque', f'{values!r}: a finite vector, N·m')
+
+    def answered_ns(self, ns: str) -> int:
+        """The latest stamp up to which wheel `ns` has sent both its wrench and momentum."""
+        return min(self._stamps[ns])
+
+    # ------------------------------------------------------------------ integration
+    def _follow_node_clock(self) -> None:
+        """Real time: integrate up to what every wheel has covered, publish if it moved."""
+        now_ns = self.get_clock().now().nanoseconds
+        if self._t0_ns is None:
+            self._t0_ns = now_ns
+        ready = self._body.ready_time_s((now_ns - self._t0_ns) * 1e-9)
+        if ready > self._body.time_s:
+            self.step_to(self._t0_ns + round(ready * 1e9))
+
+    def step_to(self, t_ns: int) -> BodyState:
+        """Integrate the body to t_ns (node time base) and publish it stamped t_ns."""
+        assert self._t0_ns is not None
+        target_s = (t_ns - self._t0_ns) * 1e-9
+        if target_s > self._body.time_s:
+            self._state = self._body.advance(target_s)
+        s = self._state
+        self._pubs['imu'].publish(imu_msg(t_ns, s.attitude_xyzw, s.rate_body_rad_s, BODY))
+        self._pubs['angular_momentum'].publish(
+            vector3_stamped(t_ns, INERTIAL, s.momentum_inertial))
+        self._pubs['accel'].publish(accel_msg(t_ns, s.accel_body_rad_s2, BODY))
+        self._pubs['status'].publish(self._status(t_ns, s))
+        self._steps += 1
+        return s
+
+    def republish_imu(self, t_ns: int) -> None:
+        """Publish the imu of the body at t_ns again (the state already published)."""
+        s = self._state
+        self._pubs['imu'].publish(imu_msg(t_ns, s.attitude_xyzw, s.rate_body_rad_s, BODY))
+
+    def _timed_out(self, s: BodyState) -> list[str]:
+        return sorted(set(s.wheels_timed_out) | self._silent)
+
+    def _status(self, t_ns: int, s: BodyState, extra: Sequence[tuple[str, object]] = ()) -> Any:
+        timed_out = self._timed_out(s)
+        level = DiagnosticStatus.WARN if timed_out else DiagnosticStatus.OK
+        message = f'wheels timed out: {",".join(timed_out)}' if timed_out else 'ok'
+        pairs: list[tuple[str, object]] = [
+            ('model_time_s', s.time_s),
+            ('wheels_heard', ','.join(s.wheels_heard)),
+            ('wheels_timed_out', ','.join(timed_out)),
+            ('rejected_messages', s.rejected_messages),
+            ('refused_inputs', self.refusals.count()),
+            ('rate_x', float(s.rate_body_rad_s[0])), ('rate_y', float(s.rate_body_rad_s[1])),
+            ('rate_z', float(s.rate_body_rad_s[2])),
+        ]
+        if self._pacer is not None:
+            pairs += self._pacer.status_pairs()
+        return status_array(t_ns, self.get_fully_qualified_name(), self.get_namespace(), level,
+                            message, [*pairs, *extra])
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        span = now - self._diag_wall
+        rate = (self._steps - self._diag_steps) / span if span > 0 else 0.0
+        self._diag_wall, self._diag_steps = now, self._steps
+        t_ns = (self._t0_ns or 0) + round(self._state.time_s * 1e9)
+        self._diag_pub.publish(self._status(t_ns, self._state, (('achieved_rate_hz', rate),)))
+
+
+class _Pacer:
+    """`/clock` one period at a time, never past what every wheel and the controller answered."""
+
+    def __init__(self, node: SpacecraftNode, c: SpacecraftConfig) -> None:
+        self.node = node
+        self.clock_ns = CLOCK_START_NS
+        self.started = False
+        self.published = False  # whether the body was published at clock_ns
+        self.start_wall = time.monotonic()
+        self.pace_wall: float | None = None  # wall time of model time 0, for clock.speed
+        self.waiting_since = time.monotonic()
+        self.next_tick_ns: int | None = None  # the controller's next tick, once heard
+        self.answered_tick_ns = -1  # the latest imu stamp the controller answered
+        self.status_tick_ns = -1  # the latest tick its status described
+        self.controller_state = 'not heard'
+        self._last_send = 0.0
+        self.clock_pub = node.create_publisher(Clock, '/clock', RELIABLE)
+        node.create_subscription(Vector3Stamped, 'control_torque', self._on_control, RELIABLE)
+        node.create_subscription(DiagnosticArray, 'status', self._on_controller_status, RELIABLE)
+        node.create_timer(0.02, self.poll, clock=_steady())
+
+    # ------------------------------------------------------------------ the controller
+    def _on_control(self, msg: Vector3Stamped) -> None:
+        self.answered_tick_ns = max(self.answered_tick_ns, stamp_of(msg))
+        self.poll()
+
+    def _on_controller_status(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if not status.name.endswith(CONTROLLER_NAME):
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                nxt = int(values[NEXT_TICK_KEY])
+            except (KeyError, ValueError):
+                self.node.refusals.refuse('status', f'controller status without {NEXT_TICK_KEY}')
+                continue
+            self.status_tick_ns = max(self.status_tick_ns, stamp_of(msg))
+            self.next_tick_ns = nxt if self.next_tick_ns is None else max(self.next_tick_ns, nxt)
+            self.controller_state = 'answering'
+        self.poll()
+
+    def _controller_due(self) -> bool:
+        """Whether the controller still owes an answer to the imu at clock_ns."""
+        t = self.clock_ns
+        if self.next_tick_ns is None:  # not heard: wait for it at the start, if it is coming
+            return not self.started and self.controller_state == 'not heard' and (
+                self.node.count_publishers('control_torque') > 0
+                or time.monotonic() - self.start_wall < CONTROLLER_GRACE_S)
+        if self.next_tick_ns > t:
+            return False
+        return self.answered_tick_ns < t or self.status_tick_ns < t
+
+    # ------------------------------------------------------------------ the wheels
+    def _wheels_due(self) -> list[str]:
+        """Wheels that have not answered clock_ns and are not given up on.
+
+        A wheel given up on is waited for again once it has answered a recent period (a node
+        that came back and caught up with the clock).
+        """
+        node = self.node
+        due = []
+        for ns in node._config.wheels:
+            answered = node.answered_ns(ns)
+            if ns in node._silent:
+                if answered < self.clock_ns - REJOIN_PERIODS * node._period_ns:
+                    continue
+                node._silent.discard(ns)
+                node.get_logger().info(f'wheel {ns} heard again')
+            if answered < self.clock_ns:
+                due.append(ns)
+        return due
+
+    def _give_up(self, wheels: list[str], controller: bool) -> None:
+        """After the wait allowed: flag what did not answer and go on without it."""
+        node = self.node
+        waited = time.monotonic() - self.waiting_since
+        if wheels:
+            node._silent.update(wheels)
+            node.get_logger().warn(f'no answer from {", ".join(wheels)} for {waited:.1f} s of '
+                                   'wall time: flagged timed out, exerting nothing; the clock '
+                                   'goes on without it')
+        if controller:
+            node.get_logger().warn(f'no answer from the controller for {waited:.1f} s of wall '
+                                   'time: flagged; the clock goes on without it until it is '
+                                   'heard again')
+            self.controller_state = 'timed out' if self.next_tick_ns is not None else 'absent'
+            self.next_tick_ns = None
+
+    # ------------------------------------------------------------------ the clock
+    def poll(self) -> None:
+        """Advance as far as the answers allow (called on every input and by a wall timer)."""
+        node = self.node
+        for _ in range(1000):  # bounded: a callback never spins for ever
+            if not self.started and not self._subscriptions_matched():
+                return
+            if not self.published:
+                wheels = self._wheels_due()
+                if wheels and not self._may_give_up():
+                    self._republish_clock()
+                    return
+                self._give_up(wheels, False)
+                node.step_to(self.clock_ns)
+                self.published = True
+                self.waiting_since = time.monotonic()
+            if self._controller_due():
+                if not self._may_give_up():
+                    if not self.started:  # a controller that starts late missed the first imu
+                        self._republish_clock(imu=True)
+                    return
+                self._give_up([], True)
+            if not self._paced_ok():
+                return
+            self.started = True
+            self.clock_ns += node._period_ns
+            self.published = False
+            self.waiting_since = time.monotonic()
+            self.clock_pub.publish(clock_msg(self.clock_ns))
+
+    def _subscriptions_matched(self) -> bool:
+        """Whether every wheel topic has a publisher (else the first answers could be lost)."""
+        return all(s.get_publisher_count() > 0 for s in self.node._subs) or \
+            time.monotonic() - self.start_wall > STARTUP_WAIT_S
+
+    def _may_give_up(self) -> bool:
+        allowed = STARTUP_WAIT_S if not self.started else self.node._config.wheel_timeout
+        return time.monotonic() - self.waiting_since > allowed
+
+    def _republish_clock(self, imu: bool = False) -> None:
+        """Send the clock (and the imu) again while waiting: a late subscriber has missed it."""
+        now = time.monotonic()
+        if now - self._last_send >= 0.1:
+            self._last_send = now
+            self.clock_pub.publish(clock_msg(self.clock_ns))
+            if imu:
+                self.node.republish_imu(self.clock_ns)
+
+    def _paced_ok(self) -> bool:
+        """Whether clock.speed lets the clock take its next step now."""
+        speed = self.node._config.clock.speed
+        now = time.monotonic()
+        if self.pace_wall is None or not self.started:
+            self.pace_wall = now
+        if speed <= 0.0:
+            return True
+        model_next_s = (self.clock_ns + self.node._period_ns - CLOCK_START_NS) * 1e-9
+        return now >= self.pace_wall + model_next_s / speed
+
+    def status_pairs(self) -> list[tuple[str, object]]:
+        """The pacing's status values."""
+        return [('clock_s', self.clock_ns * 1e-9), ('controller', self.controller_state)]
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run spacecraft_node until SIGINT or SIGTERM; the exit status (1: refused to start)."""
+    return run_node(NODE_NAME, SPACECRAFT, lambda files, flat: SpacecraftNode(files, flat), args)
+
+
+if __name__ == '__main__':
+    import sys
+
+    sys.exit(main())
