@@ -26,7 +26,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
-from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControlOutput, ControllerConfig
+from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.nodes.loop_conversions import (
     BODY,
     is_finite,

@@ -60,7 +60,7 @@ STARTUP_WAIT_S = 30.0
 CONTROLLER_GRACE_S = 5.0
 """At the start, how long (wall) the clock waits for a controller that has no publisher yet."""
 REJOIN_PERIODS = 10
-"""A wheel given up on is waited for again once it answers within this many periods of the clock."""
+"""A wheel given up on is waited for again once it answers within this many periods."""
 CONTROLLER_NAME = 'attitude_controller_node'
 NEXT_TICK_KEY = 'next_tick_ns'
 """The controller's status key giving the stamp of the imu its next tick answers."""
