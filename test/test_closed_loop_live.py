@@ -1,0 +1,321 @@
+"""The closed loop live: wheel, spacecraft and controller nodes as real processes over DDS.
+
+Every run here is on the spacecraft's paced `/clock` at clock.speed 0.0, so simulated minutes
+take wall seconds and the result does not depend on how the machine schedules the processes.
+Waits are bounded by wall time; nothing asserts a wall-clock timing.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from node_helpers import (
+    CONTROLLER_MODULE,
+    NODE_MODULE,
+    SPACECRAFT_MODULE,
+    Probe,
+    WheelProcess,
+    stop_processes,
+    wait_for,
+)
+from rosgraph_msgs.msg import Clock
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import Imu
+
+from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
+
+RUN_WAIT_S = 240.0
+"""Wall-time bound of one live run (generous: the machine is shared and slow)."""
+
+AXIS = (1.0, 1.0, 1.0)
+ANGLE_DEG = 30.0
+TARGET = tuple(float(x) for x in Rotation.from_rotvec(
+    [a / math.sqrt(3.0) * math.radians(ANGLE_DEG) for a in AXIS]).as_quat())
+WHEELS = ('/rw1', '/rw2', '/rw3')
+
+# Three orthogonal ideal wheels on a 10 kg·m² body; K = 4 N·m and P = sqrt(K J) N·m·s make each
+# axis critically damped at sqrt(K / 4J) = 0.32 rad/s. Telemetry at 20 Hz keeps the number of
+# periods (each a round trip between six processes) small.
+LOOP_YAML = """\
+/**/wheel_node:
+  ros__parameters:
+    model: ideal
+    publish_rate: 20.0
+    physics_rate: 1000.0
+    wheel:
+      inertia: 0.031
+      max_torque: 0.5
+/rw1/wheel_node:
+  ros__parameters:
+    wheel:
+      axis: [1.0, 0.0, 0.0]
+/rw2/wheel_node:
+  ros__parameters:
+    wheel:
+      axis: [0.0, 1.0, 0.0]
+/rw3/wheel_node:
+  ros__parameters:
+    wheel:
+      axis: [0.0, 0.0, 1.0]
+/spacecraft_node:
+  ros__parameters:
+    inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
+    wheels: ['/rw1', '/rw2', '/rw3']
+    publish_rate: 20.0
+    wheel_timeout: {timeout}
+    clock:
+      publish: true
+      speed: 0.0
+/attitude_controller_node:
+  ros__parameters:
+    wheels: ['/rw1', '/rw2', '/rw3']
+    wheel_axes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    wheel_max_torque: [0.5, 0.5, 0.5]
+    inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
+    gains:
+      k: 4.0
+      p: 6.324555320336759
+    control_rate: 10.0
+    target_attitude: [{target}]
+"""
+
+
+def loop_yaml(timeout_s: float = 3.0) -> str:
+    """The test spacecraft's params file text."""
+    return LOOP_YAML.format(timeout=repr(timeout_s), target=', '.join(repr(x) for x in TARGET))
+
+
+def error_deg(msg: Imu) -> float:
+    """Principal angle between the imu's attitude and the target, degrees."""
+    q = msg.orientation
+    body = Rotation.from_quat([q.x, q.y, q.z, q.w])
+    return math.degrees((Rotation.from_quat(TARGET).inv() * body).magnitude())
+
+
+def model_time_s(msg: Any) -> float:
+    """Model time of a stamped message on the paced clock, s."""
+    stamp = msg.header.stamp
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec - CLOCK_START_NS) * 1e-9
+
+
+class Loop:
+    """The nodes of one closed loop, each its own process, and a probe listening to them."""
+
+    def __init__(self, tmp_path: Path, yaml_text: str) -> None:
+        self.dir = tmp_path
+        self.params = tmp_path / 'loop.yaml'
+        self.params.write_text(yaml_text, encoding='utf-8')
+        self.probe = Probe('loop_probe')
+        self.imu = self.probe.collect('/imu', Imu, depth=10000)
+        self.status = self.probe.collect('/status', DiagnosticArray, depth=10000)
+        self.clock = self.probe.collect('/clock', Clock, depth=10, reliable=False)
+        self.procs: dict[str, WheelProcess] = {}
+
+    def start(self, label: str, module: str, namespace: str = '/') -> WheelProcess:
+        """Start one node of the loop (again, if it was started before)."""
+        log = self.dir / f'{label.strip("/").replace("/", "_")}.{time.monotonic_ns()}.log'
+        proc = WheelProcess(['-r', f'__ns:={namespace}', '--params-file', str(self.params),
+                             '-p', 'use_sim_time:=true'], log, module=module)
+        self.procs[label] = proc
+        return proc
+
+    def start_all(self) -> None:
+        """Every wheel, then the spacecraft and the controller."""
+        for ns in WHEELS:
+            self.start(ns, NODE_MODULE, ns)
+        self.start('spacecraft', SPACECRAFT_MODULE)
+        self.start('controller', CONTROLLER_MODULE)
+
+    def model_time(self) -> float:
+        """The latest model time of the spacecraft's imu, s (-1 before the first)."""
+        return max((model_time_s(m) for m in self.imu.snapshot()[-5:]), default=-1.0)
+
+    def spacecraft_imu(self) -> list[Imu]:
+        """The spacecraft's imu messages so far (not those a test sent, stamped 0)."""
+        return [m for m in self.imu.snapshot() if model_time_s(m) >= 0.0]
+
+    def run_until(self, t_s: float) -> None:
+        """Wait until the body has been integrated to t_s of model time."""
+        reached = wait_for(lambda: self.model_time() >= t_s, RUN_WAIT_S, interval=0.2)
+        assert reached, f'model time {self.model_time():.2f} s of {t_s} s\n{self.logs()}'
+
+    def spacecraft_status(self) -> list[dict[str, str]]:
+        """Every status of the spacecraft so far, with its model time."""
+        out = []
+        for msg in self.status.snapshot():
+            for s in msg.status:
+                if s.name == '/spacecraft_node':
+                    values = {kv.key: kv.value for kv in s.values}
+                    values['t'] = str(model_time_s(msg))
+                    out.append(values)
+        return out
+
+    def errors(self) -> list[tuple[float, float]]:
+        """(model time s, error deg) of every imu so far."""
+        return [(model_time_s(m), error_deg(m)) for m in self.spacecraft_imu()]
+
+    def logs(self) -> str:
+        """The last lines of every node's output."""
+        return '\n'.join(f'--- {k}\n' + '\n'.join(p.output().splitlines()[-8:])
+                         for k, p in self.procs.items())
+
+    def close(self) -> dict[str, int]:
+        """Stop every node, then the probe; the exit status of each node."""
+        statuses = stop_processes(self.procs.values())
+        self.probe.close()
+        return {k: statuses[p] for k, p in self.procs.items()}
+
+
+@pytest.fixture
+def loop(tmp_path: Path) -> Iterator[Loop]:
+    lp = Loop(tmp_path, loop_yaml())
+    try:
+        yield lp
+    finally:
+        lp.close()
+
+
+def settle_time_s(errors: list[tuple[float, float]], band_deg: float) -> float:
+    """The last time the error was outside band_deg (0.0 if never), s."""
+    outside = [t for t, e in errors if e > band_deg]
+    return max(outside) if outside else 0.0
+
+
+def test_the_slew_converges_live(loop: Loop) -> None:
+    loop.start_all()
+    loop.run_until(60.0)
+    errors = loop.errors()
+    assert errors[0] == (0.0, pytest.approx(ANGLE_DEG, abs=1e-9))
+    # one imu per period, none skipped or doubled, whatever the processes' scheduling (the
+    # first is repeated while the clock holds at the start for a controller to hear it)
+    times = [t for t, _ in errors if t > 0.0]
+    assert times == pytest.approx([k / 20.0 for k in range(1, len(times) + 1)], abs=1e-9)
+    assert errors[-1][1] < 0.05, errors[-20:]
+    assert settle_time_s(errors, 1.0) < 40.0
+    # every wheel was heard in every period and none timed out
+    statuses = [s for s in loop.spacecraft_status() if float(s['t']) > 0.0]
+    assert statuses and all(s['wheels_heard'] == ','.join(WHEELS) for s in statuses)
+    assert all(s['wheels_timed_out'] == '' for s in statuses)
+    statuses = loop.close()
+    assert statuses == dict.fromkeys(statuses, 0)
+
+
+def test_a_wheel_killed_mid_slew_is_flagged_and_the_loop_converges_after_its_restart(
+        loop: Loop) -> None:
+    loop.start_all()
+    loop.run_until(3.0)
+    loop.procs['/rw2'].proc.kill()
+    loop.procs['/rw2'].wait()
+
+    def flagged() -> dict[str, str] | None:
+        return next((s for s in reversed(loop.spacecraft_status())
+                     if '/rw2' in s['wheels_timed_out'].split(',')), None)
+    assert wait_for(flagged, RUN_WAIT_S), loop.logs()
+    flagged_at = float(flagged()['t'])
+    loop.run_until(flagged_at + 2.0)  # the clock goes on without it
+    loop.start('/rw2', NODE_MODULE, '/rw2')
+    back = wait_for(lambda: next((s for s in reversed(loop.spacecraft_status())
+                                  if float(s['t']) > flagged_at + 2.0
+                                  and s['wheels_timed_out'] == ''
+                                  and '/rw2' in s['wheels_heard']), None), RUN_WAIT_S)
+    assert back, loop.logs()
+    loop.run_until(float(back['t']) + 60.0)
+    assert loop.errors()[-1][1] < 0.05, loop.errors()[-10:]
+
+
+def test_nothing_a_publisher_sends_stops_a_node(loop: Loop) -> None:
+    from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
+    loop.start_all()
+    loop.run_until(1.0)
+    bad_imu = Imu()
+    bad_imu.orientation.x = math.nan
+    zero_target = QuaternionStamped()
+    zero_target.quaternion.w = 0.0
+    bad_momentum = Vector3Stamped()
+    bad_momentum.vector.x = math.inf
+    for topic, msg in (('/imu', bad_imu), ('/target_attitude', zero_target),
+                       ('/rw1/momentum', bad_momentum), ('/external_torque', bad_momentum)):
+        pub = loop.probe.publisher(topic, type(msg))
+        listeners = 2 if topic == '/imu' else 1  # the probe itself listens to /imu
+        assert wait_for(lambda p=pub, n=listeners: p.get_subscription_count() >= n)
+        time.sleep(0.3)
+        for _ in range(5):
+            pub.publish(msg)
+    loop.run_until(loop.model_time() + 5.0)
+    for label, proc in loop.procs.items():
+        assert proc.proc.poll() is None, f'{label} ended\n{loop.logs()}'
+    controller = [s for m in loop.status.snapshot() for s in m.status
+                  if s.name == '/attitude_controller_node']
+    refused = int({kv.key: kv.value for kv in controller[-1].values}['refused_inputs'])
+    assert refused >= 15  # imu, target and momentum, five each
+    assert int(loop.spacecraft_status()[-1]['refused_inputs']) >= 5
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int) -> None:
+    import re
+    import sys
+    params = tmp_path / 'loop.yaml'
+    params.write_text(loop_yaml(), encoding='utf-8')
+    probe = Probe('launch_probe')
+    imu = probe.collect('/imu', Imu, depth=100)
+    launch = WheelProcess(None, tmp_path / 'launch.log',
+                          command=[sys.executable, '-m', 'rw_ros.cli', 'launch', str(params)])
+    pids: list[int] = []
+    try:
+        assert wait_for(lambda: len(imu.snapshot()) > 10, RUN_WAIT_S), launch.output()
+        pids = [int(p) for p in re.findall(r'started \S+ \(pid (\d+)\)', launch.output())]
+        assert len(pids) == 5
+        status = launch.stop(sig, timeout=60.0)
+        out = launch.output()
+        assert status == 0, out
+        assert 'all 5 processes stopped cleanly' in out
+        for pid in pids:
+            assert not Path(f'/proc/{pid}').exists() or \
+                'zombie' in Path(f'/proc/{pid}/status').read_text()
+    finally:
+        launch.stop(signal.SIGKILL)
+        for pid in pids:
+            try:
+                import os
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        probe.close()
+
+
+BAD_FILES = [
+    (SPACECRAFT_MODULE, 'inertia', 'inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n'
+     '    wheels', 'inertia: [10.0, 1.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n    wheels'),
+    (SPACECRAFT_MODULE, 'inertia', 'inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n'
+     '    wheels', 'inertia: [10.0, 0.0, 0.0, 0.0, -10.0, 0.0, 0.0, 0.0, 10.0]\n    wheels'),
+    (SPACECRAFT_MODULE, 'wheels', "    wheels: ['/rw1', '/rw2', '/rw3']\n    publish_rate",
+     '    publish_rate'),
+    (SPACECRAFT_MODULE, 'initial_attitude', '    wheel_timeout:',
+     '    initial_attitude: [0.0, 0.0, 0.0, 0.0]\n    wheel_timeout:'),
+    (CONTROLLER_MODULE, 'wheel_axes', 'wheel_axes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]',
+     'wheel_axes: [1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]'),
+    (CONTROLLER_MODULE, 'wheel_max_torque', 'wheel_max_torque: [0.5, 0.5, 0.5]',
+     'wheel_max_torque: [0.5, 0.5]'),
+]
+
+
+@pytest.mark.parametrize('module, name, old, new', BAD_FILES)
+def test_a_bad_file_is_refused_at_start_in_one_line(tmp_path: Path, module: str, name: str,
+                                                    old: str, new: str) -> None:
+    text = loop_yaml()
+    assert old in text
+    params = tmp_path / 'bad.yaml'
+    params.write_text(text.replace(old, new, 1), encoding='utf-8')
+    proc = WheelProcess(['--params-file', str(params)], tmp_path / 'node.log', module=module)
+    status = proc.wait(60.0)
+    out = proc.output().strip().splitlines()
+    assert status == 1 and len(out) == 1, out
+    assert name in out[0] and str(params) in out[0], out
