@@ -40,6 +40,10 @@ from rw_ros.nodes.runtime import ParameterChanges, RefusalCounter, declare_confi
 
 NODE_NAME = 'attitude_controller_node'
 NEXT_TICK_KEY = 'next_tick_ns'
+COMMAND_MATCH_WAIT_S = 10.0
+"""Longest wall time the first tick waits for every wheel's command subscriber."""
+TELEMETRY_WAIT_S = 0.5
+"""Longest wall time a tick waits for the wheels' telemetry of its imu time."""
 MISSING_AFTER_S = 0.5
 """A wheel whose telemetry is older than this (imu time) counts as missing."""
 
@@ -62,8 +66,11 @@ class AttitudeControllerNode(Node):
         self._momentum = [(0.0, 0.0, 0.0)] * n
         self._speed = [0.0] * n
         self._heard_ns = [-1] * n  # stamp of each wheel's latest joint_states
+        self._momentum_ns = [-1] * n  # and of its latest momentum
+        self._pending_wall = 0.0  # wall time the due tick's imu arrived
         self._imu: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
         self._t0_ns: int | None = None
+        self._first_imu_wall = 0.0
         self._next_tick_ns: int | None = None
         self._ticks = 0
         self._late_ticks = 0
@@ -83,8 +90,9 @@ class AttitudeControllerNode(Node):
             self.create_subscription(JointState, f'{ns}/joint_states', self._on_joints(i),
                                      RELIABLE)
         self.create_timer(1.0 / c.control_rate, self._on_timer)  # node clock: sim time capable
-        self.create_timer(1.0, self._publish_diagnostics,
-                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.create_timer(0.1, self._try_tick, clock=steady)  # the wall bound of a waiting tick
 
     # ------------------------------------------------------------------ inputs
     def _accept(self, old: ControllerConfig, new: ControllerConfig) -> None:
@@ -97,6 +105,8 @@ class AttitudeControllerNode(Node):
                 self.refusals.refuse('momentum', f'{self._wheels[i]}: {h!r} (finite N·m·s)')
                 return
             self._momentum[i] = h
+            self._momentum_ns[i] = stamp_of(msg)
+            self._try_tick()
         return callback
 
     def _on_joints(self, i: int):  # noqa: ANN202
@@ -108,6 +118,7 @@ class AttitudeControllerNode(Node):
                 return
             self._speed[i] = speed
             self._heard_ns[i] = stamp_of(msg)
+            self._try_tick()
         return callback
 
     def _on_target(self, msg: QuaternionStamped) -> None:
@@ -124,13 +135,47 @@ class AttitudeControllerNode(Node):
             self.refusals.refuse('imu', f'orientation {q!r}, angular_velocity {rate!r}: finite, '
                                  'a non-zero quaternion')
             return
-        if self._imu is not None and stamp <= self._imu[0]:
-            return  # the same sample again (a pacing spacecraft repeats the first) or older
+        if self._imu is not None and (stamp < self._imu[0]
+                                      or (stamp == self._imu[0] and self._ticks > 0)):
+            return  # older, or the same sample again (a pacing spacecraft repeats the first)
         self._imu = (stamp, q, rate)
         if self._t0_ns is None:
             self._t0_ns = self._next_tick_ns = stamp
+            self._first_imu_wall = time.monotonic()
         if stamp >= self._next_tick_ns:
+            self._pending_wall = time.monotonic()
+        self._try_tick()
+
+    def _try_tick(self) -> None:
+        """Run the due tick once the wheels' telemetry of its imu time is in (or late).
+
+        The imu at t is published once the wheels' messages stamped t reached the spacecraft;
+        their `joint_states` and `momentum` reach this node on other paths, so the tick waits
+        for them (at most TELEMETRY_WAIT_S of wall time, not for missing wheels) to answer the
+        same sample however the processes are scheduled.
+        """
+        if self._imu is None or self._next_tick_ns is None or self._imu[0] < self._next_tick_ns:
+            return
+        stamp = self._imu[0]
+        missing = set(self._missing(stamp))
+        waiting = [ns for ns, heard, h_ns in zip(self._wheels, self._heard_ns, self._momentum_ns,
+                                                  strict=True)
+                   if ns not in missing and min(heard, h_ns) < stamp]
+        if waiting and time.monotonic() - self._pending_wall < TELEMETRY_WAIT_S:
+            return
+        if self._may_command():
             self._tick()
+
+    def _may_command(self) -> bool:
+        """Whether the first tick may go out: every wheel's command subscriber matched.
+
+        Commands are sent best effort, as wheel_node listens; one sent before the wheel has been
+        discovered is lost, so the first tick waits (at most COMMAND_MATCH_WAIT_S of wall time)
+        for a pacing spacecraft to repeat the first imu.
+        """
+        if self._ticks > 0 or all(p.get_subscription_count() > 0 for p in self._cmd_pubs):
+            return True
+        return time.monotonic() - self._first_imu_wall > COMMAND_MATCH_WAIT_S
 
     def _on_timer(self) -> None:
         """The node clock's tick: run it on the latest imu if the imu of its time is late."""
