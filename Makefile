@@ -44,7 +44,7 @@ export AMENT_PREFIX_PATH
 
 help:
 	@echo 'make test       build $(VENV) on first use, then run the test suite (ROS 2 $(ROS_DISTRO))'
-	@echo 'make demo       simulate the seed test case offline (CSV and plot in out/demo/)'
+	@echo 'make demo       the closed-loop slew offline and live (CSVs and plots in out/demo/)'
 	@echo 'make bench      run benchmarks/*.py'
 	@echo 'make venv       only build $(VENV) and install rw_ros into it'
 	@echo 'make clean      remove build output (colcon, pip, caches, out/); distclean: also venvs'
@@ -88,7 +88,7 @@ $(INSTALL_STAMP): $(VENV_STAMP) $(INSTALL_INPUTS)
 test: $(INSTALL_STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-# The demo grows with the project: add its steps (simulate, plot into out/) below this one.
+# The closed-loop slew offline and live through the nodes; `rw-ros demo --seed` is the seed case.
 demo: $(INSTALL_STAMP)
 	$(VENV)/bin/rw-ros demo
 

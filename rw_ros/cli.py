@@ -266,6 +266,75 @@ def _demo_simulation(out_dir: Path) -> int:
     return 0
 
 
+LOOP_DEMO_CONFIG = 'closed_loop.yaml'
+LOOP_DEMO_DURATION_S = 100.0
+
+
+def _loop_report(label: str, columns: Sequence[str], rows: object) -> tuple[float, float]:
+    """Print and return (settle time s, final error deg) of a loop run's rows."""
+    from rw_ros.loop import settle_time_s
+
+    error = rows[:, columns.index('error_deg')]  # type: ignore[index]
+    settle = settle_time_s(rows[:, 0], error, LOOP_SETTLE_DEG)  # type: ignore[index]
+    when = f'{settle:.2f} s' if math.isfinite(settle) else 'never'
+    print(f'  {label}: settled below {LOOP_SETTLE_DEG:g}° from {when}, final error '
+          f'{error[-1]:.3g}°')
+    return settle, float(error[-1])
+
+
+def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
+    """The 90° slew of config/closed_loop.yaml offline and live; a CSV and a PNG each."""
+    import time
+
+    from rw_ros.loop import LoopError, run_loop, write_csv
+    from rw_ros.loop_demo import DEMO_RATE_HZ, demo_params, loop_columns, run_live
+    from rw_ros.loop_plot import plot_loop_csv
+    from rw_ros.model.errors import ParameterError, ParamsFileError
+
+    duration = LOOP_DEMO_DURATION_S
+    try:
+        source = config_path(LOOP_DEMO_CONFIG)
+        params = demo_params(source, out_dir / 'closed_loop_demo.yaml')
+        start = time.perf_counter()
+        columns, rows = run_loop(params, duration)
+        offline_s = time.perf_counter() - start
+        write_csv(columns, rows, out_dir / 'loop_offline.csv')
+        plot_loop_csv(out_dir / 'loop_offline.csv', out_dir / 'loop_offline.png',
+                      title=f'rw_ros: 90° slew, four wheels, offline (rw-ros loop, '
+                      f'{DEMO_RATE_HZ:g} Hz telemetry)')
+        print()
+        print(f'Closed loop ({source}, telemetry at {DEMO_RATE_HZ:g} Hz: {params}): a 90° slew '
+              f'about (1, 1, 1)/√3 with four wheels, {duration:g} s')
+        print(f'  offline: {offline_s:.1f} s of wall time: {out_dir / "loop_offline.csv"}, '
+              'loop_offline.png')
+        result = [_loop_report('offline', columns, rows)]
+        if live:
+            start = time.perf_counter()
+            wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
+            live_rows = run_live(params, duration, out_dir / 'logs')
+            live_s = time.perf_counter() - start
+            live_columns = loop_columns(['/' + w for w in wheels])
+            write_csv(live_columns, live_rows, out_dir / 'loop_live.csv')
+            plot_loop_csv(out_dir / 'loop_live.csv', out_dir / 'loop_live.png',
+                          title='rw_ros: 90° slew, four wheels, live (six processes on a paced '
+                          '/clock)')
+            print(f'  live, through the nodes on a paced /clock: {live_s:.1f} s of wall time '
+                  f'({duration / live_s:.1f}× real time): {out_dir / "loop_live.csv"}, '
+                  'loop_live.png')
+            result.append(_loop_report('live', live_columns, live_rows))
+    except (FileNotFoundError, ParameterError, ParamsFileError, LoopError) as exc:
+        return _error('demo', exc)
+    except RuntimeError as exc:
+        return _error('demo', f'live run: {exc}')
+    except OSError as exc:
+        return _error('demo', f'cannot write {exc.filename!r}: {exc.strerror}')
+    print('  the same by hand:')
+    print(f'    rw-ros loop --params-file {params} --duration {duration:g} --out loop.csv')
+    print(f'    rw-ros launch {params}   (the clock holds until clock.speed is set to 0.0)')
+    print('  the seed paper\'s Fig. 4 case: rw-ros demo --seed')
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     print(f'rw_ros {__version__}')
     print()
@@ -284,7 +353,9 @@ def _demo(args: argparse.Namespace) -> int:
         print(f'      {name}')
     if args.no_simulation:
         return 0
-    return _demo_simulation(Path(args.out_dir))
+    if args.seed:
+        return _demo_simulation(Path(args.out_dir))
+    return _demo_closed_loop(Path(args.out_dir), live=not args.offline)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -382,11 +453,16 @@ def build_parser() -> argparse.ArgumentParser:
     launch.set_defaults(handler=_launch)
 
     demo = commands.add_parser(
-        'demo', help='show what rw_ros is, and simulate and plot the seed test case',
-        description='Print what rw_ros is and how far it is, then simulate the seed test case '
-        f'(config/{DEMO_CONFIG}) through a spin-up, a coast and a reversal and write the CSV and '
-        'the plot.',
+        'demo', help='show what rw_ros is, and run the closed-loop slew offline and live',
+        description='Print what rw_ros is and how far it is, then run the 90° slew of '
+        f'config/{LOOP_DEMO_CONFIG} offline (rw-ros loop) and live through the nodes on a paced '
+        '/clock, and write a CSV and a plot of each. With --seed: simulate the seed test case '
+        f'(config/{DEMO_CONFIG}) through a spin-up, a coast and a reversal instead.',
     )
+    demo.add_argument('--seed', action='store_true',
+                      help="the seed paper's Fig. 4 case instead of the closed loop")
+    demo.add_argument('--offline', action='store_true',
+                      help='the closed loop offline only, without the nodes')
     demo.add_argument('--out-dir', default='out/demo', metavar='DIR',
                       help='where the CSV and the plot go (default: out/demo)')
     demo.add_argument('--no-simulation', action='store_true',

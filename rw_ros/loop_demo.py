@@ -10,7 +10,10 @@ per period, finishes in seconds of wall time.
 
 from __future__ import annotations
 
+import fcntl
 import math
+import os
+import tempfile
 import threading
 import time
 from dataclasses import dataclass
@@ -22,7 +25,7 @@ import yaml
 
 from rw_ros.loop import BODY_COLUMNS, WHEEL_COLUMNS, column_name, error_angle_deg, load_loop
 
-DEMO_RATE_HZ = 20.0
+DEMO_RATE_HZ = 10.0
 """Telemetry and imu rate of the demo's runs, Hz (the file's 100 Hz, lowered for wall time)."""
 HELD_SPEED = 1e-9
 """clock.speed of the derived file: the clock holds at its start until the demo releases it."""
@@ -189,10 +192,42 @@ def loop_columns(wheels: list[str]) -> tuple[str, ...]:
     return BODY_COLUMNS + tuple(f'{column_name(ns)}_{c}' for ns in wheels for c in WHEEL_COLUMNS)
 
 
+_DOMAIN_LOCK_DIR = Path(tempfile.gettempdir(), 'rw_ros_test_domains')
+_domain_lock: Any = None
+
+
+def claim_domain_id() -> int | None:
+    """Keep ROS_DOMAIN_ID if set; else claim one no rw_ros test session or demo holds.
+
+    Two demos, or a demo and a test session, on one domain would hear each other's /clock.
+    The locks are those test/conftest.py takes (one file per domain ID 1-101, released by the
+    operating system when the process ends). None if every one is held.
+    """
+    global _domain_lock
+    if 'ROS_DOMAIN_ID' in os.environ:
+        return int(os.environ['ROS_DOMAIN_ID'])
+    _DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
+    for i in range(101):
+        domain_id = 1 + (os.getpid() + i) % 101
+        lock = open(_DOMAIN_LOCK_DIR / f'{domain_id}.lock', 'w')  # noqa: SIM115 - held
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            continue
+        _domain_lock = lock
+        os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        return domain_id
+    return None
+
+
 def run_live(params: Path, duration_s: float, log_dir: Path) -> np.ndarray:
     """Launch the loop's nodes, record until duration_s of model time, stop them; the rows."""
     from rw_ros.launch_runner import Launch, plan
     from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
+
+    claim_domain_id()  # before rclpy starts: the nodes inherit it
 
     setup = load_loop(params)
     wheels = list(setup.spacecraft.wheels)
@@ -217,8 +252,9 @@ def run_live(params: Path, duration_s: float, log_dir: Path) -> np.ndarray:
         failed = launch.failures(statuses)
         recorder.close()
     if recorder.latest_stamp() < end_ns:
-        raise RuntimeError(f'the live loop reached {(recorder.latest_stamp() - CLOCK_START_NS) * 1e-9:.1f} s '
-                           f'of {duration_s:g} s ({"; ".join(failed) or "too slow"}); logs in '
-                           f'{log_dir}')
+        reached_s = (recorder.latest_stamp() - CLOCK_START_NS) * 1e-9
+        why = '; '.join(failed) or 'too slow'
+        raise RuntimeError(f'the live loop reached {reached_s:.1f} s of {duration_s:g} s '
+                           f'({why}); logs in {log_dir}')
     target = list(setup.controller.target_attitude)
     return recorder.rows(CLOCK_START_NS, target, duration_s)

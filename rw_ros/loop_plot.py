@@ -1,4 +1,4 @@
-"""The closed loop's figure from a CSV of `rw-ros loop` columns: error, rates, wheel speeds, torques.
+"""The closed loop's figure from a `rw-ros loop` CSV: error, body rates, wheel speeds, torques.
 
 matplotlib's object API with the Agg canvas (no pyplot, no display), as rw_ros/plot.py does. The
 CSV is the one `rw-ros loop` writes, or the demo's record of the live nodes in the same columns.

@@ -232,7 +232,7 @@ def test_plot_errors(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
 # ------------------------------------------------------------------- demo
 def test_demo_simulates_the_seed_case(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out_dir = tmp_path / 'demo'
-    assert main(['demo', '--out-dir', str(out_dir)]) == 0
+    assert main(['demo', '--seed', '--out-dir', str(out_dir)]) == 0
     printed = capsys.readouterr().out
     csv_path, png_path = out_dir / 'seed_2015.csv', out_dir / 'seed_2015.png'
     assert str(csv_path) in printed and str(png_path) in printed

@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from node_helpers import (
@@ -319,3 +320,29 @@ def test_a_bad_file_is_refused_at_start_in_one_line(tmp_path: Path, module: str,
     out = proc.output().strip().splitlines()
     assert status == 1 and len(out) == 1, out
     assert name in out[0] and str(params) in out[0], out
+
+
+def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
+    """The demo's 90° slew with four wheels: settle time and final error within 5 %."""
+    from rw_ros.cli import LOOP_DEMO_DURATION_S, LOOP_SETTLE_DEG
+    from rw_ros.loop import run_loop
+    from rw_ros.loop import settle_time_s as loop_settle_time_s
+    from rw_ros.loop_demo import demo_params, loop_columns, run_live
+    from rw_ros.resources import config_path
+
+    params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')
+    columns, offline = run_loop(params, LOOP_DEMO_DURATION_S)
+    wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
+    live = run_live(params, LOOP_DEMO_DURATION_S, tmp_path / 'logs')
+    assert loop_columns(['/' + w for w in wheels]) == columns
+    assert live.shape == offline.shape
+    assert live[:, 0] == pytest.approx(offline[:, 0], abs=1e-9)
+    e = columns.index('error_deg')
+    settle = [loop_settle_time_s(r[:, 0], r[:, e], LOOP_SETTLE_DEG) for r in (offline, live)]
+    assert math.isfinite(settle[0]) and settle[1] == pytest.approx(settle[0], rel=0.05)
+    assert live[-1, e] == pytest.approx(offline[-1, e], rel=0.05)
+    # with the integral on it settles below 0.01° and stays there
+    assert offline[-1, e] < LOOP_SETTLE_DEG and settle[0] < LOOP_DEMO_DURATION_S - 10.0
+    # and not only there: the whole error history (identical in the runs seen so far; a command
+    # that reaches a wheel after the next /clock would act a period late, a small difference)
+    assert np.max(np.abs(live[:, e] - offline[:, e])) < 0.01
