@@ -267,7 +267,7 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int) -> None:
     params.write_text(loop_yaml(), encoding='utf-8')
     probe = Probe('launch_probe')
     imu = probe.collect('/imu', Imu, depth=100)
-    launch = WheelProcess(None, tmp_path / 'launch.log',
+    launch = WheelProcess([], tmp_path / 'launch.log', ros=False,
                           command=[sys.executable, '-m', 'rw_ros.cli', 'launch', str(params)])
     pids: list[int] = []
     try:

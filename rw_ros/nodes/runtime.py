@@ -14,8 +14,10 @@ executor. A `/clock` that is invalid, jumps back or leaps forward is handled by 
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol
 
@@ -89,7 +91,7 @@ def usage(name: str, table: Table) -> str:
     for pname, info in table.specs.items():
         spec = info.spec
         runtime = '; runtime' if spec.runtime else ''
-        default = 'required' if getattr(spec, 'required', False) else repr(info.default)
+        default = 'required' if spec.required else repr(info.default)
         lines.append(f'  {pname} = {default}; {spec.allowed()}{runtime}')
         lines.append(f'      {spec.description}')
     return '\n'.join(lines) + '\n'
@@ -110,7 +112,7 @@ def _wants_help(argv: Sequence[str]) -> bool:
 
 def read_start_values(argv: Sequence[str], name: str, table: Table) -> tuple[list[str],
                                                                              dict[str, Any]]:
-    """(params files, the node's flat values): files in order, then `-p` overrides, as rcl does.
+    """(params files, the node's flat values): files in order, then `-p` overrides over them.
 
     Each file is checked on its own and refused by its name; the overrides are checked over the
     files' values and refused as `-p`. Raises ParameterError or ParamsFileError.
@@ -238,10 +240,17 @@ def watch_duplicate_names(node: Node, period_s: float = 1.0) -> Any:
     return node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
-def declare_config(node: Node, table: Table, flat: Mapping[str, Any], source: str) -> Any:
-    """Declare each spec once with its descriptor and the start value; the validated config."""
+def declare_config(node: Node, table: Table, flat: Mapping[str, Any], source: str,
+                   checked: bool = True) -> Any:
+    """Declare each spec once with its descriptor and the start value; the validated config.
+
+    `checked`: `flat` is what `read_start_values` read and checked from the command line, and
+    the node runs with exactly that (rcl's own merge of the same files and overrides is not
+    used: with several files it lets a later file beat a `-p`). Otherwise rcl's values win.
+    """
     start = table.from_flat(flat, source=source)
-    declared = declare_from_specs(node, table.specs.values(), table.to_flat(start))
+    declared = declare_from_specs(node, table.specs.values(), table.to_flat(start),
+                                  ignore_overrides=checked)
     return table.from_flat(declared, source=source)
 
 
@@ -350,8 +359,22 @@ class SimClock:
         self._logger = logger
         self._jump_limit_ns = jump_limit_ns
         self._state: tuple[int, int] | None = None  # (now ns, epoch), replaced as a whole
+        self._warned: dict[str, float] = {}
+        self.jumps = {'back': 0, 'forward': 0}
+        """Jumps so far, by direction."""
         self.event = threading.Event()
         """Set at every accepted clock (and by `wake`)."""
+
+    def _warn_jump(self, what: str, last: int, t: int) -> None:
+        """WARN of a jump, at most once a second per direction (the others are counted)."""
+        self.jumps[what] += 1
+        now = time.monotonic()
+        if now - self._warned.get(what, -math.inf) < 1.0:
+            return
+        self._warned[what] = now
+        self._logger.warning(f'/clock jumped {what} by {abs(t - last) * 1e-9:.9g} s (from '
+                             f'{last} ns to {t} ns; {self.jumps[what]} such jumps so far): the '
+                             'cycle grid restarts at the new time, flagged clock_jump')
 
     @property
     def state(self) -> tuple[int, int] | None:
@@ -377,11 +400,8 @@ class SimClock:
             last, epoch = state
             jump = t - last
             if jump < 0 or jump > self._jump_limit_ns:
-                what = 'back' if jump < 0 else 'forward'
-                self._logger.warning(f'/clock jumped {what} by {abs(jump) * 1e-9:.9g} s (from '
-                                     f'{last} ns to {t} ns): the cycle grid restarts at the new '
-                                     'time, flagged clock_jump', throttle_duration_sec=1.0)
                 self._state = (t, epoch + 1)
+                self._warn_jump('back' if jump < 0 else 'forward', last, t)
             elif jump > 0:
                 self._state = (t, epoch)
         self.event.set()
