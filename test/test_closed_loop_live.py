@@ -119,20 +119,22 @@ class Loop:
         self.clock = self.probe.collect('/clock', Clock, depth=10, reliable=False)
         self.procs: dict[str, WheelProcess] = {}
 
-    def start(self, label: str, module: str, namespace: str = '/') -> WheelProcess:
+    def start(self, label: str, module: str, namespace: str = '/',
+              sim_time: bool = True) -> WheelProcess:
         """Start one node of the loop (again, if it was started before)."""
         log = self.dir / f'{label.strip("/").replace("/", "_")}.{time.monotonic_ns()}.log'
-        proc = WheelProcess(['-r', f'__ns:={namespace}', '--params-file', str(self.params),
-                             '-p', 'use_sim_time:=true'], log, module=module)
+        args = ['-r', f'__ns:={namespace}', '--params-file', str(self.params)]
+        proc = WheelProcess(args + (['-p', 'use_sim_time:=true'] if sim_time else []), log,
+                            module=module)
         self.procs[label] = proc
         return proc
 
-    def start_all(self) -> None:
+    def start_all(self, sim_time: bool = True) -> None:
         """Every wheel, then the spacecraft and the controller."""
         for ns in WHEELS:
-            self.start(ns, NODE_MODULE, ns)
-        self.start('spacecraft', SPACECRAFT_MODULE)
-        self.start('controller', CONTROLLER_MODULE)
+            self.start(ns, NODE_MODULE, ns, sim_time)
+        self.start('spacecraft', SPACECRAFT_MODULE, sim_time=sim_time)
+        self.start('controller', CONTROLLER_MODULE, sim_time=sim_time)
 
     def model_time(self) -> float:
         """The latest model time of the spacecraft's imu, s (-1 before the first)."""
@@ -190,9 +192,24 @@ def settle_time_s(errors: list[tuple[float, float]], band_deg: float) -> float:
 
 
 def test_the_slew_converges_live(loop: Loop) -> None:
+    from geometry_msgs.msg import AccelStamped
+    accel = loop.probe.collect('/accel', AccelStamped, depth=10000)
     loop.start_all()
     loop.run_until(60.0)
     errors = loop.errors()
+    # accel is the mean angular acceleration over the period ending at its stamp
+    rates = {round(model_time_s(m) * 20): (m.angular_velocity.x, m.angular_velocity.y,
+                                           m.angular_velocity.z) for m in loop.spacecraft_imu()}
+    checked = 0
+    for m in accel.snapshot():
+        k = round(model_time_s(m) * 20)
+        if k >= 1 and k - 1 in rates and k in rates:
+            a = (m.accel.angular.x, m.accel.angular.y, m.accel.angular.z)
+            for i in range(3):
+                assert a[i] == pytest.approx((rates[k][i] - rates[k - 1][i]) * 20.0,
+                                             abs=1e-12)
+            checked += 1
+    assert checked > 1000
     assert errors[0] == (0.0, pytest.approx(ANGLE_DEG, abs=1e-9))
     # one imu per period, none skipped or doubled, whatever the processes' scheduling (the
     # first is repeated while the clock holds at the start for a controller to hear it)
@@ -205,6 +222,34 @@ def test_the_slew_converges_live(loop: Loop) -> None:
     assert statuses and all(s['wheels_heard'] == ','.join(WHEELS) for s in statuses)
     assert all(s['wheels_timed_out'] == '' for s in statuses)
     statuses = loop.close()
+    assert statuses == dict.fromkeys(statuses, 0)
+
+
+def test_without_a_paced_clock_the_loop_runs_on_the_wall_clock(tmp_path: Path) -> None:
+    from geometry_msgs.msg import AccelStamped
+    lp = Loop(tmp_path, loop_yaml().replace('publish: true', 'publish: false'))
+    accel = lp.probe.collect('/accel', AccelStamped, depth=10000)
+    diagnostics = lp.probe.collect('/diagnostics', DiagnosticArray, depth=1000)
+    try:
+        lp.start_all(sim_time=False)
+        assert wait_for(lambda: len(lp.spacecraft_imu()) > 100, RUN_WAIT_S), lp.logs()
+        first = lp.spacecraft_imu()[0]
+        assert wait_for(lambda: model_time_s(lp.spacecraft_imu()[-1]) - model_time_s(first)
+                        > 5.0, RUN_WAIT_S)
+        imu = lp.spacecraft_imu()
+        stamps = [model_time_s(m) for m in imu]
+        assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+        # wall-clock stamps, not the paced clock's (which starts at 1 s)
+        assert imu[0].header.stamp.sec > 1_000_000
+        assert error_deg(imu[-1]) < error_deg(imu[0])  # slewing
+        assert wait_for(lambda: any(s['wheels_heard'] == ','.join(WHEELS)
+                                    for s in lp.spacecraft_status()), RUN_WAIT_S)
+        assert accel.snapshot()
+        names = {s.name for m in diagnostics.snapshot() for s in m.status}
+        assert wait_for(lambda: {'/spacecraft_node', '/attitude_controller_node'} <= {
+            s.name for m in diagnostics.snapshot() for s in m.status}, RUN_WAIT_S), names
+    finally:
+        statuses = lp.close()
     assert statuses == dict.fromkeys(statuses, 0)
 
 
