@@ -20,7 +20,7 @@ VENV_BIN = Path(sys.executable).parent
 
 EXEC_DEPENDS = {
     'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs', 'std_srvs',
-    'python3-numpy', 'python3-scipy', 'python3-yaml',
+    'rosgraph_msgs', 'launch', 'launch_ros', 'python3-numpy', 'python3-scipy', 'python3-yaml',
 }
 # Console scripts that setup.py installs once their module exists (see setup.py).
 CONSOLE_SCRIPTS = {
