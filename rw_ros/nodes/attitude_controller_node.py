@@ -178,10 +178,16 @@ class AttitudeControllerNode(Node):
         return time.monotonic() - self._first_imu_wall > COMMAND_MATCH_WAIT_S
 
     def _on_timer(self) -> None:
-        """The node clock's tick: run it on the latest imu if the imu of its time is late."""
+        """The node clock's tick: run it on the latest imu if the imu of its time is late.
+
+        An imu older than MISSING_AFTER_S is stale: no tick then, so that the wheels' own
+        command_timeout can act rather than commands computed from an old attitude.
+        """
         if self._imu is None or self._next_tick_ns is None:
             return
-        if self.get_clock().now().nanoseconds >= self._next_tick_ns + self._period_ns:
+        now = self.get_clock().now().nanoseconds
+        stale = now - self._imu[0] > round(MISSING_AFTER_S * 1e9)
+        if now >= self._next_tick_ns + self._period_ns and not stale:
             self._late_ticks += 1
             self._tick()
 
