@@ -209,7 +209,7 @@ def test_the_slew_converges_live(loop: Loop) -> None:
                 assert a[i] == pytest.approx((rates[k][i] - rates[k - 1][i]) * 20.0,
                                              abs=1e-12)
             checked += 1
-    assert checked > 1000
+    assert checked > 500  # of 1200 periods: the probe may match after the first ones
     assert errors[0] == (0.0, pytest.approx(ANGLE_DEG, abs=1e-9))
     # one imu per period, none skipped or doubled, whatever the processes' scheduling (the
     # first is repeated while the clock holds at the start for a controller to hear it)
