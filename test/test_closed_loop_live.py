@@ -391,3 +391,18 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     # and not only there: the whole error history (identical in the runs seen so far; a command
     # that reaches a wheel after the next /clock would act a period late, a small difference)
     assert np.max(np.abs(live[:, e] - offline[:, e])) < 0.01
+
+
+def test_rw_ros_launch_fails_when_a_node_refuses_to_start(tmp_path: Path) -> None:
+    import sys
+    params = tmp_path / 'loop.yaml'
+    params.write_text(loop_yaml().replace('wheel_max_torque: [0.5, 0.5, 0.5]',
+                                          'wheel_max_torque: [0.5, 0.5]'), encoding='utf-8')
+    launch = WheelProcess([], tmp_path / 'launch.log', ros=False,
+                          command=[sys.executable, '-m', 'rw_ros.cli', 'launch', str(params)])
+    status = launch.wait(RUN_WAIT_S)
+    out = launch.output()
+    assert status == 1, out
+    assert '/attitude_controller_node ended: stopping every node' in out
+    assert 'wheel_max_torque' in out  # the node's own one-line refusal, on the same terminal
+    assert '/attitude_controller_node exited with status 1' in out
