@@ -16,6 +16,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rw_ros.model.errors import ParameterError
+from rw_ros.model.floatvec import (
+    M3,
+    Q4,
+    V3,
+    ZERO,
+    add,
+    mat_t_vec,
+    mat_vec,
+    quat_matrix,
+    quat_rate,
+    sub,
+)
 from rw_ros.model.specs import (
     BOOL,
     DOUBLE,
@@ -112,57 +124,6 @@ SPACECRAFT: ParamTable[SpacecraftConfig] = ParamTable(SpacecraftConfig, _check_r
 """spacecraft_node's parameter table."""
 
 
-# ----------------------------------------------------------------- vector algebra (hot loop)
-# scipy's Rotation builds and compares attitudes where it is cheap (start, outputs); inside the
-# integrator it would cost about 20 µs a call (object construction and checks), and numpy about
-# 1 µs per operation on 3-vectors, which at four stages per step would dominate `rw-ros loop`.
-# The integrator therefore works on tuples of floats with the same algebra (x y z w,
-# v_inertial = R(q) v_body, as scipy and ROS).
-V3 = tuple[float, float, float]
-M3 = tuple[float, float, float, float, float, float, float, float, float]  # row-major
-Q4 = tuple[float, float, float, float]
-_ZERO: V3 = (0.0, 0.0, 0.0)
-
-
-def quat_matrix(q: Q4) -> M3:
-    """Rotation matrix R(q), row-major, of a unit quaternion x y z w (body to inertial)."""
-    x, y, z, w = q
-    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
-            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
-            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
-
-
-def mat_vec(m: M3, v: V3) -> V3:
-    """m v for a row-major 3×3 matrix."""
-    a, b, c = v
-    return (m[0] * a + m[1] * b + m[2] * c, m[3] * a + m[4] * b + m[5] * c,
-            m[6] * a + m[7] * b + m[8] * c)
-
-
-def mat_t_vec(m: M3, v: V3) -> V3:
-    """mᵀ v for a row-major 3×3 matrix."""
-    a, b, c = v
-    return (m[0] * a + m[3] * b + m[6] * c, m[1] * a + m[4] * b + m[7] * c,
-            m[2] * a + m[5] * b + m[8] * c)
-
-
-def quat_rate(q: Q4, rate_body: V3) -> Q4:
-    """dq/dt = ½ q ⊗ (ω, 0) for body rates ω (rad/s, body frame), x y z w."""
-    x, y, z, w = q
-    a, b, c = rate_body
-    return (0.5 * (w * a + y * c - z * b), 0.5 * (w * b + z * a - x * c),
-            0.5 * (w * c + x * b - y * a), -0.5 * (x * a + y * b + z * c))
-
-
-def _add(u: V3, v: V3, s: float = 1.0) -> V3:
-    """u + s v."""
-    return (u[0] + s * v[0], u[1] + s * v[1], u[2] + s * v[2])
-
-
-def _sub(u: V3, v: V3) -> V3:
-    return (u[0] - v[0], u[1] - v[1], u[2] - v[2])
-
-
 @dataclass(frozen=True)
 class BodyState:
     """The spacecraft at `time_s` (SI; vectors numpy shape (3,), quaternion x y z w)."""
@@ -209,7 +170,7 @@ class _Track:
         self.segments: list[_Segment] = []
         self.pending: dict[int, list[V3 | None]] = {}  # stamp ns -> [wrench, momentum]
         self.last_stamp_s = -math.inf  # stamp of the last segment formed
-        self.h_now: V3 = _ZERO  # momentum at the integrator's time
+        self.h_now: V3 = ZERO  # momentum at the integrator's time
         self.heard = False
 
     def h_at(self, t: float) -> V3:
@@ -225,12 +186,12 @@ class _Track:
 
     def impulse(self, t0: float, t1: float) -> V3:
         """∫ wrench torque dt over [t0, t1], N·m·s, body frame (fresh starts exert nothing)."""
-        total = _ZERO
+        total = ZERO
         for seg in self.segments:
             if seg.wrench is not None:
                 overlap = min(seg.end, t1) - max(seg.start, t0)
                 if overlap > 0.0:
-                    total = _add(total, seg.wrench, overlap)
+                    total = add(total, seg.wrench, overlap)
         return total
 
     def covered_until(self) -> float:
@@ -288,8 +249,8 @@ class Spacecraft:
         self._t = 0.0
         self._tracks = [_Track() for _ in c.wheels]
         self._h_inertial = mat_vec(quat_matrix(self._q), mat_vec(self._j, c.initial_rate))
-        self._accel: V3 = _ZERO
-        self._ext: V3 = _ZERO
+        self._accel: V3 = ZERO
+        self._ext: V3 = ZERO
         self._rejected = 0
         self._heard: tuple[str, ...] = ()
         self._timed_out: tuple[str, ...] = ()
@@ -315,6 +276,23 @@ class Spacecraft:
     def wheel_momentum(self, wheel: str, stamp_s: float, momentum_body: Sequence[float]) -> bool:
         """Take a wheel's `momentum` h at its stamp (N·m·s, body frame); False if refused."""
         return self._receive(wheel, stamp_s, momentum_body, 1)
+
+    def wheel_telemetry(self, wheel: str, stamp_s: float, torque_body: Sequence[float],
+                        momentum_body: Sequence[float]) -> bool:
+        """Take a wheel's `wrench` torque and `momentum` of one stamp at once (as the offline
+        loop has them); the same as the two calls, False (counted) if either is refused."""
+        index = self._index.get(wheel)
+        wrench, h = _vector3(torque_body), _vector3(momentum_body)
+        track = self._tracks[index] if index is not None else None
+        if (track is None or wrench is None or h is None or not math.isfinite(stamp_s)
+                or stamp_s <= track.last_stamp_s + _EPS_S / 2
+                or round(stamp_s * 1e9) in track.pending):
+            self._rejected += 1
+            return False
+        if track.pending:
+            track.pending.clear()  # older halves: they will never pair
+        self._add_segment(track, stamp_s, wrench, h)
+        return True
 
     def set_external_torque(self, torque_body: Sequence[float]) -> bool:
         """Hold an external torque (N·m, body frame) from now on; False if non-finite."""
@@ -357,8 +335,8 @@ class Spacecraft:
         if not fresh:
             track.segments.append(_Segment(last, stamp_s, track.h_at(last), h, wrench))
         elif stamp_s <= self._t + _EPS_S:  # at or before the integrator's time: join H now
-            jump = mat_vec(quat_matrix(self._q), _sub(h, track.h_now))
-            self._h_inertial = _add(self._h_inertial, jump)
+            jump = mat_vec(quat_matrix(self._q), sub(h, track.h_now))
+            self._h_inertial = add(self._h_inertial, jump)
             track.h_now = h
             track.segments.clear()
         else:
@@ -380,14 +358,44 @@ class Spacecraft:
         return min(times)
 
     def _wheel_h(self, t: float) -> V3:
-        total = _ZERO
+        total = ZERO
         for tr in self._tracks:
-            total = _add(total, tr.h_at(t))
+            total = add(total, tr.h_at(t))
         return total
+
+    def _wheel_terms(self, t0: float, t1: float) -> tuple[V3, V3, V3, V3]:
+        """Σ h at t0, mid-step and t1, and the mean torque on H over [t0, t1] (body frame).
+
+        The torque is `τ_ext + Σ (impulse_i + Δh_i) / dt`: the wrench's reaction part cancels
+        the momentum change, what remains is the imbalance (and a restarted wheel's jump).
+        """
+        dt = t1 - t0
+        tm = t0 + 0.5 * dt
+        x0 = y0 = z0 = xm = ym = zm = x1 = y1 = z1 = ix = iy = iz = 0.0
+        for tr in self._tracks:
+            segs = tr.segments
+            if len(segs) == 1 and segs[0].start == t0 and segs[0].end == t1:
+                seg = segs[0]  # the usual case: one wheel period, aligned with the step
+                a, b = seg.h0, seg.h1
+                ha, hm, hb = a, ((a[0] + b[0]) * 0.5, (a[1] + b[1]) * 0.5,
+                                 (a[2] + b[2]) * 0.5), b
+                if seg.wrench is not None:
+                    w = seg.wrench
+                    ix, iy, iz = ix + w[0] * dt, iy + w[1] * dt, iz + w[2] * dt
+            else:
+                ha, hm, hb = tr.h_now, tr.h_at(tm), tr.h_at(t1)
+                ix, iy, iz = add((ix, iy, iz), tr.impulse(t0, t1))
+            x0, y0, z0 = x0 + ha[0], y0 + ha[1], z0 + ha[2]
+            xm, ym, zm = xm + hm[0], ym + hm[1], zm + hm[2]
+            x1, y1, z1 = x1 + hb[0], y1 + hb[1], z1 + hb[2]
+        e = self._ext
+        torque = (e[0] + (ix + x1 - x0) / dt, e[1] + (iy + y1 - y0) / dt,
+                  e[2] + (iz + z1 - z0) / dt)
+        return (x0, y0, z0), (xm, ym, zm), (x1, y1, z1), torque
 
     def _rate_from(self, q: Q4, h_inertial: V3, h: V3) -> V3:
         """ω = J⁻¹ (R(q)ᵀ H_N − h), rad/s, body frame."""
-        return mat_vec(self._j_inv, _sub(mat_t_vec(quat_matrix(q), h_inertial), h))
+        return mat_vec(self._j_inv, sub(mat_t_vec(quat_matrix(q), h_inertial), h))
 
     def advance(self, t_end_s: float) -> BodyState:
         """Integrate from `time_s` to `t_end_s` in one RK4 step with what has been received.
@@ -398,13 +406,9 @@ class Spacecraft:
         dt = t_end_s - t0
         if dt <= 0.0:
             return self.state()
-        h0 = self._wheel_h(t0)
-        h1 = self._wheel_h(t_end_s)
-        torque = _add(self._ext, _sub(h1, h0), 1.0 / dt)
-        for tr in self._tracks:
-            torque = _add(torque, tr.impulse(t0, t_end_s), 1.0 / dt)
+        h0, h_mid, h1, torque = self._wheel_terms(t0, t_end_s)
         rate0 = self._rate_from(self._q, self._h_inertial, h0)
-        hs = (h0, self._wheel_h(t0 + 0.5 * dt), h1)
+        hs = (h0, h_mid, h1)
         q, big_h = self._rk4(self._q, self._h_inertial, torque, hs, dt)
         norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         self._q = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
@@ -423,12 +427,12 @@ class Spacecraft:
 
         def f(qs: Q4, hn: V3, h: V3) -> tuple[Q4, V3]:
             r = quat_matrix(qs)
-            rate = mat_vec(j_inv, _sub(mat_t_vec(r, hn), h))
+            rate = mat_vec(j_inv, sub(mat_t_vec(r, hn), h))
             return quat_rate(qs, rate), mat_vec(r, torque_body)
 
         def at(s: float, dq: Q4, dh: V3) -> tuple[Q4, V3]:
             return ((q[0] + s * dq[0], q[1] + s * dq[1], q[2] + s * dq[2], q[3] + s * dq[3]),
-                    _add(big_h, dh, s))
+                    add(big_h, dh, s))
 
         k1 = f(q, big_h, hs[0])
         k2 = f(*at(0.5 * dt, *k1), hs[1])
@@ -471,7 +475,10 @@ class Spacecraft:
 def _vector3(values: Sequence[float]) -> V3 | None:
     """A finite 3-vector as a tuple of floats, or None."""
     try:
-        a, b, c = (float(v) for v in values)
+        if isinstance(values, np.ndarray):
+            values = values.tolist()
+        a, b, c = values
+        a, b, c = float(a), float(b), float(c)
     except (TypeError, ValueError):
         return None
     if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
