@@ -267,7 +267,7 @@ def _demo_simulation(out_dir: Path) -> int:
 
 
 LOOP_DEMO_CONFIG = 'closed_loop.yaml'
-LOOP_DEMO_DURATION_S = 100.0
+LOOP_DEMO_DURATION_S = 90.0
 
 
 def _loop_report(label: str, columns: Sequence[str], rows: object) -> tuple[float, float]:
