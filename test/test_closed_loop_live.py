@@ -73,7 +73,7 @@ LOOP_YAML = """\
     wheel_timeout: {timeout}
     clock:
       publish: true
-      speed: 0.0
+      speed: 1.0e-9
 /attitude_controller_node:
   ros__parameters:
     wheels: ['/rw1', '/rw2', '/rw3']
@@ -130,11 +130,20 @@ class Loop:
         return proc
 
     def start_all(self, sim_time: bool = True) -> None:
-        """Every wheel, then the spacecraft and the controller."""
+        """Every wheel, then the spacecraft and the controller.
+
+        The file's clock holds at its start (clock.speed 1e-9) until the probe hears the
+        spacecraft; then it is released to 0.0, as fast as the nodes answer.
+        """
         for ns in WHEELS:
             self.start(ns, NODE_MODULE, ns, sim_time)
         self.start('spacecraft', SPACECRAFT_MODULE, sim_time=sim_time)
         self.start('controller', CONTROLLER_MODULE, sim_time=sim_time)
+        if sim_time:
+            assert wait_for(lambda: self.imu.snapshot() and self.status.snapshot(), RUN_WAIT_S), \
+                self.logs()
+            (result,) = self.probe.set_parameters('/spacecraft_node', {'clock.speed': 0.0})
+            assert result.successful, result.reason
 
     def model_time(self) -> float:
         """The latest model time of the spacecraft's imu, s (-1 before the first)."""

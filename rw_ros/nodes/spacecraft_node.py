@@ -317,6 +317,8 @@ class _Pacer:
                     return
                 self._give_up([], True)
             if not self._paced_ok():
+                if not self.started:  # held at the start: a late subscriber gets the first imu
+                    self._republish_clock(imu=True)
                 return
             self.started = True
             self.clock_ns += node._period_ns
