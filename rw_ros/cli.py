@@ -294,8 +294,8 @@ def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
 
     from rw_ros.loop import LoopError, run_loop, write_csv
     from rw_ros.loop_demo import DEMO_RATE_HZ, demo_params, loop_columns, run_live
-    from rw_ros.loop_plot import plot_loop_csv
     from rw_ros.model.errors import ParameterError, ParamsFileError
+    from rw_ros.plot_loop import plot_loop
 
     duration = LOOP_DEMO_DURATION_S
     try:
@@ -305,9 +305,9 @@ def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
         columns, rows = run_loop(params, duration)
         offline_s = time.perf_counter() - start
         write_csv(columns, rows, out_dir / 'loop_offline.csv')
-        plot_loop_csv(out_dir / 'loop_offline.csv', out_dir / 'loop_offline.png',
-                      title=f'rw_ros: 90° slew, four wheels, offline (rw-ros loop, '
-                      f'{DEMO_RATE_HZ:g} Hz telemetry)')
+        plot_loop(columns, rows, out_dir / 'loop_offline.png',
+                  title=f'rw_ros: 90° slew, four wheels, offline (rw-ros loop, '
+                  f'{DEMO_RATE_HZ:g} Hz telemetry)')
         print()
         print(f'Closed loop ({source}, telemetry at {DEMO_RATE_HZ:g} Hz: {params}): a 90° slew '
               f'about (1, 1, 1)/√3 with four wheels, {duration:g} s')
@@ -321,9 +321,9 @@ def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
             live_s = time.perf_counter() - start
             live_columns = loop_columns(['/' + w for w in wheels])
             write_csv(live_columns, live_rows, out_dir / 'loop_live.csv')
-            plot_loop_csv(out_dir / 'loop_live.csv', out_dir / 'loop_live.png',
-                          title='rw_ros: 90° slew, four wheels, live (six processes on a paced '
-                          '/clock)')
+            plot_loop(live_columns, live_rows, out_dir / 'loop_live.png',
+                      title='rw_ros: 90° slew, four wheels, live (six processes on a paced '
+                      '/clock)')
             print(f'  live, through the nodes on a paced /clock: {live_s:.1f} s of wall time '
                   f'({duration / live_s:.1f}× real time): {out_dir / "loop_live.csv"}, '
                   'loop_live.png')
