@@ -313,6 +313,25 @@ def test_nothing_a_publisher_sends_stops_a_node(loop: Loop) -> None:
     assert int(loop.spacecraft_status()[-1]['refused_inputs']) >= 5
 
 
+def test_a_target_attitude_message_replaces_the_target(loop: Loop) -> None:
+    from geometry_msgs.msg import QuaternionStamped
+    loop.start_all()
+    loop.run_until(20.0)  # most of the way to TARGET
+    back = QuaternionStamped()
+    back.quaternion.w = 1.0  # back to the start attitude
+    pub = loop.probe.publisher('/target_attitude', QuaternionStamped)
+    assert wait_for(lambda: pub.get_subscription_count() > 0)
+    time.sleep(0.3)
+    pub.publish(back)
+    sent_at = loop.model_time()
+    loop.run_until(sent_at + 60.0)
+    last = loop.spacecraft_imu()[-1]
+    q = last.orientation
+    angle_to_start = math.degrees(Rotation.from_quat([q.x, q.y, q.z, q.w]).magnitude())
+    assert angle_to_start < 0.05
+    assert error_deg(last) == pytest.approx(ANGLE_DEG, abs=0.05)
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int) -> None:
     import re
