@@ -53,8 +53,10 @@ TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
 # A best-effort subscription connects to reliable and best-effort publishers alike.
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
-# Deep enough to hold the burst of cycles published when the loop catches up after a late wake-up.
-TELEMETRY_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+# Deep enough to hold the burst of cycles published when the loop catches up after a late wake-up,
+# and a second of a 1 kHz wheel's cycles for a reliable subscriber (a recorder) that stalls: the
+# writer keeps the last `depth` samples until they are acknowledged, and drops the oldest beyond.
+TELEMETRY_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE)
 
 PHYSICS_FAULT = 'physics_error'
