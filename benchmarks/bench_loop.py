@@ -3,7 +3,9 @@
 Issue 8's target: four wheels at 1 kHz physics, 100 Hz telemetry, 10 Hz control (the shipped
 config/closed_loop.yaml) at least 50× faster than real time. The machine is shared and noisy,
 so the run reports CPU time as well as wall time, and times the four wheels alone over the same
-cycles (a baseline in the same run: the part of the loop that is the wheels' physics).
+cycles (a baseline in the same run: the part of the loop that is the wheels' physics), and the
+loop with the wheel core's fast path switched off (every step through the regime walk, the
+code before the fast path) as the before-figure of the same run.
 
     python benchmarks/bench_loop.py [--seconds 300] [--repeat 3]
 """
@@ -19,9 +21,12 @@ from rw_ros.loop import ClosedLoop, load_loop
 CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'closed_loop.yaml'
 
 
-def run_loop(seconds: float) -> tuple[float, float, int]:
+def run_loop(seconds: float, fast: bool = True) -> tuple[float, float, int]:
     """The whole loop, rows at 100 Hz kept in memory; (wall s, CPU s, rows)."""
     loop = ClosedLoop(load_loop(CONFIG))
+    if not fast:
+        for wheel in loop.wheels:
+            wheel._fast_steps = lambda count, jf: 0  # the regime walk for every step
     wall, cpu = time.perf_counter(), time.process_time()
     rows = sum(1 for _ in loop.run(seconds))
     return time.perf_counter() - wall, time.process_time() - cpu, rows
@@ -46,7 +51,10 @@ def main() -> None:
     parser.add_argument('--seconds', type=float, default=300.0, help='simulated time, s')
     parser.add_argument('--repeat', type=int, default=3, help='runs; the best is reported')
     args = parser.parse_args()
-    loop_best = min((run_loop(args.seconds) for _ in range(args.repeat)), key=lambda r: r[1])
+    runs = [(run_loop(args.seconds), run_loop(args.seconds, fast=False))
+            for _ in range(args.repeat)]  # interleaved, so that both see the same load
+    loop_best = min((r[0] for r in runs), key=lambda r: r[1])
+    walk_best = min((r[1] for r in runs), key=lambda r: r[1])
     wheels_best = min((run_wheels(args.seconds) for _ in range(args.repeat)),
                       key=lambda r: r[1])
     wall, cpu, rows = loop_best
@@ -56,6 +64,9 @@ def main() -> None:
         factor = args.seconds / seconds
         print(f'  {what:4} time {seconds:8.2f} s   real-time factor {factor:6.1f} ×  (target ≥ 50 '
               f'×: {"met" if factor >= 50.0 else "NOT met"})')
+    print(f'  without the fast path (regime walk every step): CPU {walk_best[1]:.2f} s '
+          f'({args.seconds / walk_best[1]:.1f} ×), wall {walk_best[0]:.2f} s; '
+          f'fast path {walk_best[1] / cpu:.2f} × faster on CPU')
     w_wall, w_cpu = wheels_best
     print(f'  the four wheels alone: CPU {w_cpu:.2f} s ({args.seconds / w_cpu:.1f} ×), '
           f'{100.0 * w_cpu / cpu:.0f} % of the loop; the rest (spacecraft, controller, rows) '

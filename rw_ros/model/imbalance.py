@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 Vector = NDArray[np.float64]
+V3 = tuple[float, float, float]
 
 # Below this |â·x| is taken as 1: the x axis is then (anti)parallel to â and e1 comes from y.
 _PARALLEL = 1.0 - 1e-12
@@ -51,13 +52,30 @@ def cross(a: Vector, b: Vector) -> Vector:
 
 def imbalance_wrench(speed_rad_s: float, angle_rad: float, static_kgm: float,
                      dynamic_kgm2: float, static_phase_rad: float, dynamic_phase_rad: float,
-                     e1: Vector, e2: Vector, position_m: Vector) -> tuple[Vector, Vector]:
-    """Instantaneous imbalance force (N) and torque incl. r × F (N·m), body frame, shape (3,)."""
+                     e1: V3, e2: V3, position_m: V3) -> tuple[V3, V3]:
+    """Instantaneous imbalance force (N) and torque incl. r × F (N·m), body frame, 3-tuples.
+
+    Plain floats (e1, e2 and the position as tuples): the wheel calls it on every output, where
+    numpy's per-call cost on 3-vectors is many times the arithmetic.
+    """
     w2 = speed_rad_s * speed_rad_s
     fs = static_kgm * w2
     td = dynamic_kgm2 * w2
     cf, sf = math.cos(angle_rad + static_phase_rad), math.sin(angle_rad + static_phase_rad)
     ct, st = math.cos(angle_rad + dynamic_phase_rad), math.sin(angle_rad + dynamic_phase_rad)
-    force = fs * (cf * e1 + sf * e2)
-    torque = td * (ct * e1 + st * e2) + cross(position_m, force)
-    return force, torque
+    force = plane_vector(fs, cf, sf, e1, e2)
+    torque = plane_vector(td, ct, st, e1, e2)
+    return force, add_cross(torque, position_m, force)
+
+
+def plane_vector(scale: float, c: float, s: float, e1: V3, e2: V3) -> V3:
+    """scale · (c e1 + s e2) for 3-tuples, as numpy evaluates it element by element."""
+    return (scale * (c * e1[0] + s * e2[0]), scale * (c * e1[1] + s * e2[1]),
+            scale * (c * e1[2] + s * e2[2]))
+
+
+def add_cross(v: V3, a: V3, b: V3) -> V3:
+    """v + a × b for 3-tuples, as numpy evaluates it element by element."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return (v[0] + (a1 * b2 - a2 * b1), v[1] + (a2 * b0 - a0 * b2), v[2] + (a0 * b1 - a1 * b0))

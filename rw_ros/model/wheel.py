@@ -36,13 +36,15 @@ from rw_ros.model.friction import (
 )
 from rw_ros.model.imbalance import (
     Vector,
-    cross,
+    add_cross,
     imbalance_wrench,
     normalised,
+    plane_vector,
     radial_basis,
     rotate_plane,
 )
 from rw_ros.model.parameters import WheelConfig
+from rw_ros.model.rotor import phi
 from rw_ros.model.segments import Step, run_step
 
 MODES = ('idle', 'torque', 'current', 'speed')
@@ -55,6 +57,10 @@ _NOISE_BLOCK = 4096
 IMPLAUSIBLE = 1e9
 
 _LIMIT_BITS = (L_CURRENT, L_EMF, L_TORQUE, L_SPEED)
+# the names of the limits active, by their OR-ed bits
+_LIMIT_SETS = tuple(tuple(n for n, bit in zip(LIMIT_NAMES, _LIMIT_BITS, strict=True) if f & bit)
+                    for f in range(16))
+_array = np.array
 
 
 def wrap_angle(angle_rad: float) -> float:
@@ -138,6 +144,8 @@ class Wheel:
         self._axis = normalised(c.wheel.axis)
         self._e1, self._e2 = radial_basis(self._axis)
         self._position = np.asarray(c.wheel.position, dtype=np.float64)
+        self._frame = tuple(tuple(float(x) for x in v)  # plain floats for `_output`
+                            for v in (self._e1, self._e2, self._axis, self._position))
         self._noise_sigma = c.motor.torque_noise * math.sqrt(c.physics_rate / 2.0)
         m = c.motor
         self._kt = m.torque_constant
@@ -324,19 +332,23 @@ class Wheel:
         averages still cover the whole interval; index n runs after the output is taken.
         """
         w_start = self._w
-        jf_c = jf_s = 0.0  # ∫ ω² û dt in (e1, e2) coordinates
-        flags = 0
+        jf = [0.0, 0.0, 0]  # ∫ ω² û dt in (e1, e2) coordinates, limit flags
         j = 0
         n_inputs = len(inputs)
-        for step in range(n_steps):
+        step = 0
+        while step < n_steps:
             while j < n_inputs and inputs[j][0] <= step:
                 inputs[j][1]()
                 j += 1
-            flags |= self._step_once()
-            w2i, c_m, s_m = self._step_w2, self._step_c, self._step_s
-            jf_c += w2i * c_m
-            jf_s += w2i * s_m
-        out = self._output(n_steps * self._dt, w_start, jf_c, jf_s, flags)
+            stop = min(inputs[j][0], n_steps) if j < n_inputs else n_steps
+            step += self._fast_steps(stop - step, jf)  # as many steps as the fast path takes
+            if step < stop:
+                jf[2] |= self._step_once()
+                w2i = self._step_w2
+                jf[0] += w2i * self._step_c
+                jf[1] += w2i * self._step_s
+                step += 1
+        out = self._output(n_steps * self._dt, w_start, jf[0], jf[1], jf[2])
         for _, action in inputs[j:]:
             action()
         return out
@@ -397,6 +409,122 @@ class Wheel:
         self._step_s = sinc * math.sin(th_mid)
         return st.flags
 
+    def _fast_steps(self, count: int, jf: list) -> int:
+        """Up to `count` steps of the one-segment affine regime on a fast path; steps taken.
+
+        It applies where a step is certain to be one `affine` segment of `segments` with no
+        event (no ripple, cogging, noise, lag, speed loop; away from zero, the Stribeck band,
+        every drive piece boundary and wheel.max_speed; the timeout not due) and evaluates the
+        same formulas in the same order, so the state is the step-by-step walk's bit for bit
+        (test_model_fast_path). Any other step is left to `_step_once`; `jf` accumulates
+        ∫ω² û dt (two components) and the limit flags as `advance` does.
+        """
+        mode = self._mode
+        if count <= 0 or mode == 'speed':
+            return 0
+        st = self._st
+        has_motor = self._has_motor
+        if has_motor and (self._noise_sigma != 0.0 or self._angle_terms[0]
+                          or self._angle_terms[2] or (st.lam != 0.0 and mode != 'idle')):
+            return 0
+        w = self._w
+        if w == 0.0:
+            return 0
+        s = 1.0 if w > 0.0 else -1.0
+        idle = mode == 'idle'
+        if has_motor:
+            i_c, cmd_flags = self._command_current()
+            st.idle, st.i_c, st.lim, st.kt = idle, i_c, self._limits_now, self._kt
+            add = 0.0 + 0.0  # cogging and noise are off: st.add as _step_once makes it
+        else:
+            cmd_flags = 0
+            st.idle = idle
+            add = self._cmd if mode == 'torque' else 0.0
+        p = st.piece(s, abs(w), True)
+        kt, b, inertia, alpha, h = st.kt, st.b, st.inertia, self._alpha, self._dt
+        j0, j1 = p.j0, p.j1
+        m0 = add + kt * s * j0
+        m1 = kt * j1
+        k = (b - m1) / inertia
+        if not k >= 0.0:
+            return 0
+        cf = st.tc
+        scf = s * cf
+        wmax = st.wmax
+        lo = max(p.inner, 0.0, st.band)  # the event levels below and above |ω| (EVENTS)
+        hi = min(p.outer, wmax) if wmax > 0.0 else p.outer
+        phi1, phi2, psi = phi(k, h)
+        kk = self._k
+        count = min(count, self._steps_before_timeout(kk, idle))
+        th = self._th
+        jf_c, jf_s = jf[0], jf[1]
+        mwork, fwork = self._motor_work, self._friction_work
+        sin, cos = math.sin, math.cos
+        done = 0
+        w_prev = self._w_before
+        while done < count:
+            aw = s * w
+            a0 = (m0 + m1 * w - scf - b * w) / inertia - alpha
+            margin = 2.0 * abs(a0) * h
+            if aw - lo <= margin or hi - aw <= margin:
+                break
+            w_end = w + a0 * phi1
+            dth = w * h + a0 * phi2
+            w2 = w * w * h + 2.0 * w * a0 * phi2 + a0 * a0 * psi
+            mwork += 0.0 + (m0 * dth + m1 * w2)  # 0.0 + : the Step's sums start at 0.0
+            fwork += 0.0 + (scf * dth + b * w2)
+            dth = 0.0 + dth
+            w2 = 0.0 + w2
+            half = 0.5 * dth
+            sinc = sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0
+            th_mid = th + half
+            th = th + dth
+            jf_c += w2 * (sinc * cos(th_mid))
+            jf_s += w2 * (sinc * sin(th_mid))
+            w_prev = w
+            w = w_end
+            done += 1
+        if done == 0:
+            return 0
+        kk += done
+        tau_m = m0 + m1 * w
+        i_end = s * (j0 + j1 * abs(w))
+        self._w_before = w_prev
+        self._k = kk
+        self._w = w
+        self._th = th
+        self._i = i_end
+        if has_motor:
+            self._consume_noise(done)
+        self._tau_m_now = tau_m
+        self._tau_f_now = b * w + s * cf
+        self._i_now = i_end
+        self._motor_work, self._friction_work = mwork, fwork
+        jf[0], jf[1] = jf_c, jf_s
+        jf[2] |= cmd_flags | p.flags
+        return done
+
+    def _steps_before_timeout(self, k: int, idle: bool) -> int:
+        """Steps from step k on before `_step_once`'s command-timeout test fires (or a bound)."""
+        timeout = self._config.command_timeout
+        if timeout <= 0.0 or idle:
+            return 1 << 62
+        rate, last, due = self._config.physics_rate, self._last_cmd_time, timeout - 1e-12
+        k_due = max(k, math.ceil((last + due) * rate) - 2)
+        while k_due / rate - last < due:  # the same test as _step_once, from just below
+            k_due += 1
+        return k_due - k
+
+    def _consume_noise(self, n: int) -> None:
+        """Skip n draws of the noise stream, as n calls of `_next_noise` would."""
+        while n > 0:
+            if self._noise_pos >= len(self._noise):
+                self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+                self._noise_pos = 0
+            take = min(n, len(self._noise) - self._noise_pos)
+            self._noise_pos += take
+            n -= take
+
     def _command_current(self) -> tuple[float, int]:
         """The step's command current (torque limit, speed loop), A, and limit bits."""
         mode = self._mode
@@ -434,10 +562,6 @@ class Wheel:
         p = m.quiescent_power + i * i * m.resistance + m.back_emf_constant * i * w
         return (p if m.regenerative else max(p, m.quiescent_power)), p
 
-    def _limits(self, flags: int) -> tuple[str, ...]:
-        return tuple(n for n, bit in zip(LIMIT_NAMES, _LIMIT_BITS, strict=True)
-                     if flags & bit)
-
     def initial_output(self) -> Output:
         """The state at the current instant with zero interval averages (telemetry cycle 0)."""
         return self._output(0.0, self._w, 0.0, 0.0, 0)
@@ -451,32 +575,32 @@ class Wheel:
         active = self._has_motor  # imbalance is part of the proposed model
         us = im.static if active else 0.0
         ud = im.dynamic if active else 0.0
+        e1, e2, ax, pos = self._frame
         force, torque = imbalance_wrench(w, th, us, ud, im.static_phase, im.dynamic_phase,
-                                         self._e1, self._e2, self._position)
-        momentum = inertia * w * self._axis
-        zero = np.zeros(3)
+                                         e1, e2, pos)
+        hw = inertia * w
+        momentum = (hw * ax[0], hw * ax[1], hw * ax[2])
         if length_s > 0.0:
-            reaction = (-inertia * (w - w_start) / length_s) * self._axis
+            r = -inertia * (w - w_start) / length_s
+            reaction = (r * ax[0], r * ax[1], r * ax[2])
             fc, fs = rotate_plane(jf_c, jf_s, im.static_phase)
             tc, ts = rotate_plane(jf_c, jf_s, im.dynamic_phase)
-            f_avg = (us / length_s) * (fc * self._e1 + fs * self._e2)
-            t_avg = (ud / length_s) * (tc * self._e1 + ts * self._e2)
-            wrench_force = f_avg
-            wrench_torque = reaction + t_avg + cross(self._position, f_avg)
+            wrench_force = plane_vector(us / length_s, fc, fs, e1, e2)
+            t_avg = plane_vector(ud / length_s, tc, ts, e1, e2)
+            wrench_torque = add_cross((reaction[0] + t_avg[0], reaction[1] + t_avg[1],
+                                       reaction[2] + t_avg[2]), pos, wrench_force)
         else:
-            reaction = zero
-            wrench_force = zero.copy()
-            wrench_torque = zero.copy()
+            reaction = wrench_force = wrench_torque = (0.0, 0.0, 0.0)
         p, p_raw = self._power(self._i_now, w)
         return Output(
             time_s=self.time_s, speed_rad_s=w, angle_rad=wrap_angle(th),
             motor_torque_nm=self._tau_m_now, friction_torque_nm=self._tau_f_now,
             current_a=self._i_now, bus_voltage_v=self._bus_voltage_v if self._has_motor else 0.0,
-            bus_power_w=p, bus_power_regen_w=p_raw, momentum_body=momentum,
-            reaction_torque_body=reaction, imbalance_force_body=force,
-            imbalance_torque_body=torque, wrench_force_body=wrench_force,
-            wrench_torque_body=wrench_torque, mode=self._mode, command=self._cmd,
-            command_clipped=self._cmd_clipped, limits=self._limits(flags),
+            bus_power_w=p, bus_power_regen_w=p_raw, momentum_body=_array(momentum),
+            reaction_torque_body=_array(reaction), imbalance_force_body=_array(force),
+            imbalance_torque_body=_array(torque), wrench_force_body=_array(wrench_force),
+            wrench_torque_body=_array(wrench_torque), mode=self._mode, command=self._cmd,
+            command_clipped=self._cmd_clipped, limits=_LIMIT_SETS[flags & 15],
             faults=('command_timeout',) if self._timed_out else (),
             rejected_commands=self._rejected, clipped_commands=self._clipped,
             motor_work_j=self._motor_work, friction_work_j=self._friction_work,

@@ -1,0 +1,99 @@
+"""The wheel core's fast path gives the regime walk's state bit for bit, wherever it applies.
+
+`Wheel._fast_steps` takes the steps that are certain to be one event-free `affine` segment and
+evaluates the same formulas; every other step goes through `segments.run_step`. Each case runs
+the same wheel twice, once with the fast path switched off, and compares every output field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+
+import numpy as np
+import pytest
+from test_model_invariants import random_case
+
+from rw_ros.model import Wheel, config_from_flat
+from rw_ros.model.wheel import Output
+
+SEED_WHEEL = {'model': 'proposed', 'physics_rate': 1000.0, 'publish_rate': 100.0,
+              'wheel.inertia': 0.031, 'wheel.max_speed': 680.0, 'wheel.max_torque': 0.08,
+              'friction.coulomb': 0.002, 'friction.viscous': 1e-6, 'friction.static': 0.003,
+              'motor.torque_constant': 0.029, 'motor.back_emf_constant': 0.029,
+              'motor.resistance': 2.0, 'motor.max_current': 3.0, 'motor.bus_voltage': 28.0,
+              'motor.speed_limit': 600.0, 'motor.speed_limit_gain': 18.05,
+              'imbalance.static': 15e-6, 'imbalance.dynamic': 4e-6, 'command_timeout': 0.35,
+              'wheel.initial_speed': 3.0}
+
+
+def _slow(wheel: Wheel) -> Wheel:
+    wheel._fast_steps = lambda count, jf: 0  # the regime walk only
+    return wheel
+
+
+def _same(a: Output, b: Output) -> None:
+    for f in dataclasses.fields(Output):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            assert x.tobytes() == y.tobytes(), f.name
+        else:
+            assert x == y, (f.name, x, y)
+
+
+def _run(flat: dict, script: list[tuple[str, float, int]], alpha: float = 0.0,
+         inputs: bool = False) -> int:
+    """Both wheels through the script; every cycle's outputs compared; fast steps taken."""
+    config = config_from_flat(flat)
+    fast, slow = Wheel(config, '/rw'), _slow(Wheel(config, '/rw'))
+    taken = [0]
+    fast_steps = fast._fast_steps
+
+    def counting(count: int, jf: list) -> int:
+        n = fast_steps(count, jf)
+        taken[0] += n
+        return n
+
+    fast._fast_steps = counting
+    n = config.steps_per_publish
+    for k, (mode, value, cycles) in enumerate(script):
+        for wheel in (fast, slow):
+            wheel.set_body_acceleration([0.0, 0.0, alpha * (-1) ** k])
+            if not inputs:
+                wheel.set_command(mode, value)
+        for _ in range(cycles):
+            if inputs:  # a command in the middle of the interval
+                outs = [w.advance(n, [(n // 2, lambda w=w, m=mode, v=value: w.set_command(m, v))])
+                        for w in (fast, slow)]
+            else:
+                outs = [w.advance(n) for w in (fast, slow)]
+            _same(*outs)
+    return taken[0]
+
+
+def test_seed_wheel_through_every_event() -> None:
+    """Breakaway, the Stribeck band, zero crossings, the EMF and limiter pieces, the timeout."""
+    script = [('torque', 0.05, 60), ('torque', -0.08, 120), ('idle', 0.0, 30),
+              ('current', 2.5, 1500), ('torque', -0.02, 50), ('current', 0.0, 50)]
+    assert _run(SEED_WHEEL, script) > 10000
+
+
+def test_on_an_accelerating_body_and_with_inputs_inside_intervals() -> None:
+    """A held body acceleration, commands at step 5 of 10."""
+    assert _run(SEED_WHEEL, [('torque', 0.03, 40), ('torque', -0.05, 40)], alpha=0.02,
+                inputs=True) > 500
+
+
+@pytest.mark.parametrize('model', ['ideal', 'near_ideal'])
+def test_models_without_a_motor(model: str) -> None:
+    """The torque is the command itself."""
+    flat = {k: v for k, v in SEED_WHEEL.items() if not k.startswith(('motor', 'imbalance'))}
+    assert _run(dict(flat, model=model), [('torque', 0.05, 30), ('torque', -0.05, 60),
+                                           ('idle', 0.0, 20)]) > 500
+
+
+@pytest.mark.parametrize('seed', range(20))
+def test_random_wheels(seed: int) -> None:
+    """The invariants' random wheels and command sequences (lag, noise, ripple: walk only)."""
+    cfg, commands = random_case(random.Random(seed))
+    _run(cfg, commands, alpha=0.01 * (seed % 3))
