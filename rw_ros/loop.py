@@ -10,7 +10,14 @@ live nodes, with their timing:
   `publish_rate`;
 - the controller ticks at `control_rate` on the latest `imu` sample, with the wheels' latest
   momentum and speeds; its commands reach the wheels at their next physics step, the first of
-  the next cycle.
+  the next cycle;
+- body coupling (MODEL.md §9, issue 9): each wheel integrates `I (Ω̇ + â·ω̇) = τ_m − τ_f`
+  with the body's angular acceleration held over the cycle. The wheels step before the body,
+  so the cycle's ω̇ is predicted: the last cycle's mean ω̇ plus the deficit, what the body's
+  rate has changed by so far minus what the wheels have been fed (`BodyCoupling`). The
+  acceleration the wheels have integrated then equals the body's rate change up to the last
+  cycle's prediction error (no lag accumulates), and total momentum is conserved whatever
+  the prediction, since the spacecraft integrates H = J ω + h.
 
 Everything is deterministic: the same file gives the same rows, bit for bit.
 """
@@ -123,21 +130,48 @@ def error_angle_deg(target_xyzw: list[float], attitude_xyzw: list[float]) -> flo
     return math.degrees(2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w)))
 
 
-def _feed_body_acceleration(wheels: list[Wheel], body: BodyState) -> None:
-    """Where the body's angular acceleration reaches the wheels before each cycle.
+class BodyCoupling:
+    """The body's angular acceleration fed to the wheels each cycle, and what it missed (SI).
 
-    Body coupling (`Wheel.set_body_acceleration`, SHARED_API §3, off by default as wheel_node's
-    `body_accel_topic`) is not wired yet: the wheels integrate their speed relative to the body
-    without `I â·ω̇` (MODEL.md §9, the stated approximation). This is the one place to wire it,
-    with `body.accel_body_rad_s2`, the mean ω̇ over the period just integrated.
+    Before a cycle the wheels get `next_accel()`: the last cycle's mean ω̇ plus the deficit
+    ∫(ω̇_body − α_fed) dt over the cycles so far, spread over one cycle. After the body has
+    integrated the cycle, `account` books its mean ω̇. The deficit is then the acceleration
+    integral the wheels have not yet seen: one cycle's change of ω̇ times the cycle; its
+    largest magnitude (rad/s, body frame) is kept as the coupling's error bound.
     """
-    del wheels, body
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._last = (0.0, 0.0, 0.0)  # mean ω̇ of the last cycle, rad/s², body frame
+        self._fed = (0.0, 0.0, 0.0)
+        self.deficit_rad_s = (0.0, 0.0, 0.0)
+        self.max_deficit_rad_s = 0.0
+
+    def next_accel(self) -> tuple[float, float, float]:
+        """The acceleration to hold over the next cycle, rad/s², body frame."""
+        a, d, t = self._last, self.deficit_rad_s, self.period_s
+        self._fed = (a[0] + d[0] / t, a[1] + d[1] / t, a[2] + d[2] / t)
+        return self._fed
+
+    def account(self, accel_rad_s2: tuple[float, float, float], dt_s: float) -> None:
+        """Book the body's mean ω̇ over the cycle just integrated (length dt_s, s)."""
+        f, d, t = self._fed, self.deficit_rad_s, self.period_s
+        self.deficit_rad_s = d = (d[0] + accel_rad_s2[0] * dt_s - f[0] * t,
+                                  d[1] + accel_rad_s2[1] * dt_s - f[1] * t,
+                                  d[2] + accel_rad_s2[2] * dt_s - f[2] * t)
+        self.max_deficit_rad_s = max(self.max_deficit_rad_s,
+                                     math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
+        self._last = accel_rad_s2
 
 
 class ClosedLoop:
-    """N wheels, the spacecraft and the controller, stepped with the live nodes' timing."""
+    """N wheels, the spacecraft and the controller, stepped with the live nodes' timing.
 
-    def __init__(self, setup: LoopSetup) -> None:
+    `body_coupling=False` runs the wheels on a fixed base (no `I â·ω̇`), as wheel_node without
+    `body_accel_topic`.
+    """
+
+    def __init__(self, setup: LoopSetup, body_coupling: bool = True) -> None:
         self.setup = setup
         self.names = tuple(setup.spacecraft.wheels)
         self.wheels = [Wheel(setup.wheels[ns], ns) for ns in self.names]
@@ -153,6 +187,8 @@ class ClosedLoop:
         self.commands = np.zeros(len(self.names))  # per wheel, spacecraft order
         self.mode = setup.controller.command_mode
         self._target: tuple[object, list[float]] = (None, [])
+        self.coupling = BodyCoupling(first.steps_per_publish / first.physics_rate) \
+            if body_coupling else None
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -175,10 +211,17 @@ class ClosedLoop:
         body = self._feed(0, outputs)
         control = self._control(body, outputs)
         yield self._row(body, control, outputs)
+        coupling = self.coupling
         for k in range(1, cycles + 1):
-            _feed_body_acceleration(self.wheels, body)
+            if coupling is not None:
+                accel = coupling.next_accel()
+                for w in self.wheels:
+                    w.set_body_acceleration(accel)
             outputs = [w.advance(w.config.steps_per_publish) for w in self.wheels]
+            t0 = body.time_s
             body = self._feed(k, outputs)
+            if coupling is not None:
+                coupling.account(tuple(body.accel_body_rad_s2.tolist()), body.time_s - t0)
             if k % self._control_every == 0:
                 control = self._control(body, outputs)
             if k % every == 0:

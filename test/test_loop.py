@@ -225,3 +225,46 @@ def test_plot_of_a_loop_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> No
                  str(png)]) == 0
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert f'wrote {png}' in capsys.readouterr().out
+
+
+class _SpinOneWheel(ClosedLoop):
+    """The free-body case: the controller's commands replaced by 0.05 N·m on rw3 (body z)."""
+
+    def _control(self, body, outputs):  # noqa: ANN001, ANN202
+        control = super()._control(body, outputs)
+        for i, wheel in enumerate(self.wheels):
+            wheel.set_command('torque', 0.05 if i == 2 else 0.0)
+        return control
+
+
+@pytest.mark.parametrize('coupled', [True, False])
+def test_body_coupling_on_a_free_body_against_the_coupled_equations(coupled: bool) -> None:
+    """Issue 9 (7): the seed wheel at 0.05 N·m for 60 s on a free 10 kg·m² body (the other two
+    wheels at rest): Basilisk's 93.1018 rad/s coupled, 92.8134 on a fixed base, and DOP853 of
+    the coupled equations I (Ω̇ + ω̇_z) = τ − τ_c − bΩ, J ω̇_z = −I Ω̇."""
+    from scipy.integrate import solve_ivp
+
+    inertia, tc, b, tau, j_body = 0.031, 0.002, 1e-6, 0.05, 10.0
+    setup = variant(THREE, wheel={'model': 'near_ideal', 'friction.coulomb': tc,
+                                  'friction.static': tc, 'friction.viscous': b,
+                                  'wheel.initial_speed': 0.0, 'command_timeout': 0.0},
+                    spacecraft={'inertia': [j_body, 0.0, 0.0, 0.0, j_body, 0.0, 0.0, 0.0,
+                                            j_body]})
+    loop = _SpinOneWheel(setup, body_coupling=coupled)
+    rows = np.array(list(loop.run(60.0, 10.0)))
+    columns = loop.columns
+    speed = rows[-1, columns.index('rw3_speed')]
+    rate_z = rows[-1, columns.index('rate_z')]
+    gain = j_body / (j_body - inertia) if coupled else 1.0
+
+    def rhs(_t: float, y: list) -> list:
+        return [(tau - tc - b * y[0]) / inertia * gain]
+
+    sol = solve_ivp(rhs, (0.0, 60.0), [0.0], method='DOP853', rtol=1e-12, atol=1e-14)
+    ref = sol.y[0][-1]
+    assert ref == pytest.approx(93.1018 if coupled else 92.8134, abs=2e-4)
+    assert speed == pytest.approx(ref, rel=1e-9)
+    # the body turns the other way, H = J ω + I Ω = 0
+    assert rate_z == pytest.approx(-inertia * speed / j_body, rel=1e-9)
+    if coupled:  # what the wheels had not yet integrated at the end: about nothing
+        assert loop.coupling.max_deficit_rad_s < 1e-6 * ref

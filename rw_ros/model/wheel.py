@@ -126,7 +126,7 @@ class Wheel:
         self._namespace = namespace
         self._bus_voltage_v = config.motor.bus_voltage
         self._alpha = 0.0
-        self._accel_body = np.zeros(3)
+        self._accel_body = (0.0, 0.0, 0.0)
         self._apply_config(config)
         self.reset()
 
@@ -285,15 +285,19 @@ class Wheel:
         body; zero (the default) is a fixed base. A non-finite or absurd vector is refused.
         """
         try:
-            a = np.asarray(accel_body_rad_s2, dtype=np.float64).reshape(3)
+            if isinstance(accel_body_rad_s2, np.ndarray):
+                accel_body_rad_s2 = accel_body_rad_s2.tolist()
+            x, y, z = accel_body_rad_s2  # plain floats: the offline loop feeds it every cycle
+            x, y, z = float(x), float(y), float(z)
         except (TypeError, ValueError):
             self._rejected += 1
             return False
-        if not np.all(np.isfinite(a)) or float(np.max(np.abs(a))) > IMPLAUSIBLE:
-            self._rejected += 1
+        if not (abs(x) <= IMPLAUSIBLE and abs(y) <= IMPLAUSIBLE and abs(z) <= IMPLAUSIBLE):
+            self._rejected += 1  # also NaN
             return False
-        self._accel_body = a
-        self._alpha = float(a @ self._axis)
+        self._accel_body = (x, y, z)
+        ax = self._frame[2]
+        self._alpha = x * ax[0] + y * ax[1] + z * ax[2]
         return True
 
     # ----------------------------------------------------------------- physics helpers
@@ -312,7 +316,7 @@ class Wheel:
     @property
     def body_acceleration_body(self) -> Vector:
         """The body's angular acceleration in force (body frame), rad/s²."""
-        return self._accel_body.copy()
+        return np.array(self._accel_body)
 
     def _next_noise(self) -> float:
         if self._noise_pos >= len(self._noise):
