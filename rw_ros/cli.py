@@ -206,31 +206,38 @@ LOOP_SETTLE_DEG = 0.01
 def _loop(args: argparse.Namespace) -> int:
     import time
 
+    from rw_ros.bags import BagError
     from rw_ros.loop import LoopError, run_loop, settle_time_s, write_csv
     from rw_ros.model.errors import ParameterError, ParamsFileError
     from rw_ros.simulate import ProgressBar
 
     out = args.out
-    if out is not None and out != '-' and (Path(out).is_dir() or Path(out).suffix != '.csv'):
-        return _error('loop', f'--out {out!r} is not a .csv file: writing a bag directory of the '
-                      "live nodes' topics is not there yet; pass --out FILE.csv")
+    bag = out is not None and out != '-' and (Path(out).is_dir() or Path(out).suffix != '.csv')
+    if bag and Path(out).exists():
+        return _error('loop', f'--out {out!r} exists already: a bag is written into a new '
+                      'directory (or pass --out FILE.csv)')
     if args.duration <= 0.0:
         return _error('loop', f'--duration {args.duration!r}: expected a positive time, s')
     start = time.perf_counter()
     try:
         bar = ProgressBar(label='closed loop')
         try:
-            columns, rows = run_loop(args.params_file, args.duration, args.rate,
-                                     progress=bar)
+            if bag:
+                from rw_ros.loop_bag import write_loop_bag
+                columns, rows, count = write_loop_bag(args.params_file, args.duration, out,
+                                                      args.rate, progress=bar)
+            else:
+                columns, rows = run_loop(args.params_file, args.duration, args.rate,
+                                         progress=bar)
         finally:
             bar.close()
-        if out is not None:
+        if out is not None and not bag:
             write_csv(columns, rows, sys.stdout if out == '-' else out)
         if args.plot is not None:
             from rw_ros.plot_loop import plot_loop
             png = plot_loop(columns, rows, args.plot,
                             title=f'rw_ros closed loop: {Path(args.params_file).name}')
-    except (ParameterError, ParamsFileError, LoopError) as exc:
+    except (ParameterError, ParamsFileError, LoopError, BagError) as exc:
         return _error('loop', exc)
     except OSError as exc:
         return _error('loop', f'cannot write {exc.filename!r}: {exc.strerror}')
@@ -241,7 +248,10 @@ def _loop(args: argparse.Namespace) -> int:
     error = rows[:, columns.index('error_deg')]
     settle = settle_time_s(rows[:, 0], error, LOOP_SETTLE_DEG)
     report = sys.stderr if out == '-' else sys.stdout
-    if out not in (None, '-'):
+    if bag:
+        print(f'wrote {out} ({count} messages; rw-ros plot {out} --out FILE.png draws it)',
+              file=report)
+    elif out not in (None, '-'):
         print(f'wrote {out} ({len(rows)} rows)', file=report)
     if args.plot is not None:
         print(f'wrote {png}', file=report)
@@ -395,7 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.set_defaults(handler=_simulate)
 
     loop = commands.add_parser(
-        'loop', help='run the closed loop (wheels, spacecraft, controller) offline, to a CSV',
+        'loop', help='run the closed loop (wheels, spacecraft, controller) offline, to a CSV '
+        'or a bag',
         description='Run the closed loop of one params file in one process without ROS: one '
         'wheel per /rwN/wheel_node section, spacecraft_node and attitude_controller_node, on '
         'the core classes the nodes use, with their timing. Deterministic: the same file gives '
@@ -405,8 +416,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help='closed-loop params file (e.g. config/closed_loop.yaml)')
     loop.add_argument('--duration', required=True, type=_finite_float, metavar='S',
                       help='simulated time, s')
-    loop.add_argument('--out', metavar='FILE.csv',
-                      help="output CSV ('-' for stdout); a bag directory is not there yet")
+    loop.add_argument('--out', metavar='FILE.csv | DIR',
+                      help="output CSV ('-' for stdout), or a new directory: a rosbag2 (MCAP) "
+                      "bag of the topics and stamps the live nodes would publish")
     loop.add_argument('--plot', metavar='FILE.png',
                       help='also draw attitude error (log axis), body rates, wheel speeds and '
                       'wheel torques')

@@ -50,6 +50,10 @@ BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'e
 WHEEL_COLUMNS = ('speed', 'command', 'motor_torque')
 
 
+Recorder = Callable[[int, str, object], None]
+"""`record(stamp_ns, what, value)` of `ClosedLoop.run`: what the live nodes would publish."""
+
+
 class LoopError(ValueError):
     """A params file whose sections do not make one closed loop (rates, wheel lists)."""
 
@@ -200,16 +204,23 @@ class ClosedLoop:
         """Stamp of wheel cycle k, s: whole nanoseconds, as wheel_node stamps it."""
         return round(k * 1e9 / self._rate_hz) * 1e-9
 
-    def run(self, duration_s: float, rate_hz: float | None = None) -> Iterator[list[float]]:
+    def run(self, duration_s: float, rate_hz: float | None = None,
+            record: Recorder | None = None) -> Iterator[list[float]]:
         """Yield one row (values in `columns` order) every 1/rate s from time 0 to duration.
 
         `rate_hz` (default: spacecraft publish_rate) must divide the wheels' publish rate.
+        `record(stamp_ns, what, value)`, if given, sees what the live nodes publish, as they
+        stamp it: every cycle `'wheels'` (the outputs, spacecraft order), at the spacecraft's
+        publish rate `'body'` (its `BodyState`), at each tick `'control'` (the `ControlOutput`
+        and the commands sent, spacecraft order).
         """
         every = self._row_every(rate_hz)
         cycles = round(duration_s * self._rate_hz)
         outputs = [w.initial_output() for w in self.wheels]
         body = self._feed(0, outputs)
         control = self._control(body, outputs)
+        if record is not None:
+            self._record(record, 0, outputs, body, control)
         yield self._row(body, control, outputs)
         coupling = self.coupling
         for k in range(1, cycles + 1):
@@ -222,10 +233,22 @@ class ClosedLoop:
             body = self._feed(k, outputs)
             if coupling is not None:
                 coupling.account(tuple(body.accel_body_rad_s2.tolist()), body.time_s - t0)
-            if k % self._control_every == 0:
+            tick = k % self._control_every == 0
+            if tick:
                 control = self._control(body, outputs)
+            if record is not None:
+                self._record(record, k, outputs, body, control if tick else None)
             if k % every == 0:
                 yield self._row(body, control, outputs)
+
+    def _record(self, record: Recorder, k: int, outputs: list[Output], body: BodyState,
+                control: ControlOutput | None) -> None:
+        stamp_ns = round(k * 1e9 / self._rate_hz)
+        record(stamp_ns, 'wheels', outputs)
+        if k % self._imu_every == 0:
+            record(stamp_ns, 'body', body)
+        if control is not None:
+            record(stamp_ns, 'control', (control, self.commands.tolist()))
 
     def _row_every(self, rate_hz: float | None) -> int:
         rate = self.setup.spacecraft.publish_rate if rate_hz is None else rate_hz

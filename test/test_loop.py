@@ -67,7 +67,7 @@ def test_columns_are_the_contracts_and_runs_are_bit_identical(tmp_path: Path,
 
 
 def test_rate_option_and_refusals(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    """--rate sets the rows; a bag directory is not there yet; bad rates and files exit 2."""
+    """--rate sets the rows; an existing directory, bad rates and files exit 2."""
     out = tmp_path / 'slow.csv'
     assert main(['loop', '--params-file', str(THREE), '--duration', '2', '--rate', '10',
                  '--out', str(out)]) == 0
@@ -75,7 +75,7 @@ def test_rate_option_and_refusals(tmp_path: Path, capsys: pytest.CaptureFixture)
     capsys.readouterr()
     assert main(['loop', '--params-file', str(THREE), '--duration', '1',
                  '--out', str(tmp_path)]) == 2
-    assert 'not there yet' in capsys.readouterr().err
+    assert 'exists already' in capsys.readouterr().err
     assert main(['loop', '--params-file', str(THREE), '--duration', '1', '--rate', '30',
                  '--out', str(out)]) == 2
     assert 'must divide' in capsys.readouterr().err
@@ -268,3 +268,69 @@ def test_body_coupling_on_a_free_body_against_the_coupled_equations(coupled: boo
     assert rate_z == pytest.approx(-inertia * speed / j_body, rel=1e-9)
     if coupled:  # what the wheels had not yet integrated at the end: about nothing
         assert loop.coupling.max_deficit_rad_s < 1e-6 * ref
+
+
+def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """`--out DIR`: the live nodes' topics and types, stamped as live, read back with rosbags;
+    counts and values as the CSV of the same file; `rw-ros plot DIR` draws the loop."""
+    from rw_ros.bags import open_bag
+    from rw_ros.telemetry import WHEEL_TELEMETRY, stamp_ns
+
+    csv_path, bag_path = tmp_path / 'loop.csv', tmp_path / 'bag'
+    for out in (csv_path, bag_path):
+        assert main(['loop', '--params-file', str(THREE), '--duration', '2',
+                     '--out', str(out)]) == 0
+    assert 'messages' in capsys.readouterr().out
+    columns = csv_path.read_text(encoding='utf-8').splitlines()[0].split(',')
+    rows = np.loadtxt(csv_path, delimiter=',', skiprows=1)
+    col = {c: rows[:, i] for i, c in enumerate(columns)}
+    bag = open_bag(bag_path)
+    stamps = [round(k * 1e7) for k in range(201)]  # 100 Hz, 0 to 2 s
+    ticks = stamps[::10]  # 10 Hz control
+    expected = {'/imu': 'sensor_msgs/msg/Imu', '/angular_momentum':
+                'geometry_msgs/msg/Vector3Stamped', '/accel': 'geometry_msgs/msg/AccelStamped',
+                '/control_torque': 'geometry_msgs/msg/Vector3Stamped',
+                '/attitude_error': 'geometry_msgs/msg/Vector3Stamped'}
+    for ns in ('/rw1', '/rw2', '/rw3'):
+        expected.update({f'{ns}/{t}': m for t, m in WHEEL_TELEMETRY.items()})
+        expected[f'{ns}/cmd/torque'] = 'std_msgs/msg/Float64'
+    assert bag.types == expected
+    assert bag.has_closed_loop() and bag.wheels() == ['/rw1', '/rw2', '/rw3']
+    for topic, msgs in bag.messages.items():
+        times = [t for t, _ in msgs]
+        assert times == (ticks if topic.endswith(('cmd/torque', 'control_torque',
+                                                   'attitude_error')) else stamps), topic
+        if not topic.endswith('cmd/torque'):  # received at their stamps
+            assert [stamp_ns(m) for _, m in msgs] == times, topic
+
+    def series(topic: str, value) -> np.ndarray:  # noqa: ANN001
+        return np.array([value(m) for _, m in bag.messages[topic]])
+
+    for a in 'xyz':
+        np.testing.assert_array_equal(series('/imu', lambda m, a=a: getattr(m.orientation, a)),
+                                      col[f'q{a}'])
+        np.testing.assert_array_equal(series('/imu', lambda m, a=a: getattr(
+            m.angular_velocity, a)), col[f'rate_{a}'])
+        np.testing.assert_array_equal(series('/angular_momentum', lambda m, a=a: getattr(
+            m.vector, a)), col[f'momentum_{a}'])
+        np.testing.assert_array_equal(series('/control_torque', lambda m, a=a: getattr(
+            m.vector, a)), col[f'control_torque_{a}'][::10])
+        np.testing.assert_array_equal(series('/attitude_error', lambda m, a=a: getattr(
+            m.vector, a)), col[f'sigma_{a}'][::10])
+    np.testing.assert_array_equal(series('/imu', lambda m: m.orientation.w), col['qw'])
+    assert bag.messages['/imu'][0][1].header.frame_id == 'body'
+    assert bag.messages['/angular_momentum'][0][1].header.frame_id == 'inertial'
+    for ns in ('rw1', 'rw2', 'rw3'):
+        np.testing.assert_array_equal(series(f'/{ns}/joint_states', lambda m: m.velocity[0]),
+                                      col[f'{ns}_speed'])
+        np.testing.assert_array_equal(series(f'/{ns}/joint_states', lambda m: m.effort[0]),
+                                      col[f'{ns}_motor_torque'])
+        np.testing.assert_array_equal(series(f'/{ns}/cmd/torque', lambda m: m.data),
+                                      col[f'{ns}_command'][::10])
+    # the body's mean angular acceleration: the rate change over each 10 ms period
+    accel_x = series('/accel', lambda m: m.accel.angular.x)
+    np.testing.assert_allclose(accel_x[1:], np.diff(col['rate_x']) / 0.01, rtol=1e-6,
+                               atol=1e-12)
+    png = tmp_path / 'bag.png'
+    assert main(['plot', str(bag_path), '--out', str(png)]) == 0
+    assert (tmp_path / 'bag_loop.png').read_bytes()[:4] == b'\x89PNG'

@@ -1,0 +1,128 @@
+"""`rw-ros loop --out DIR`: the offline closed loop as a bag of the live nodes' topics.
+
+Every wheel's six telemetry topics with wheel_node's own messages (`TelemetryMessages`), each
+wheel's `cmd/torque` (or `cmd/current`) at the control ticks, and the spacecraft's `imu`,
+`angular_momentum`, `accel` and the controller's `control_torque`, `attitude_error`, stamped as
+the live nodes stamp them and received at their stamps (commands: at the tick). `rw-ros plot
+DIR` draws it as it draws a recording of the live loop.
+
+The spacecraft and controller messages are built here (`LoopMessages`) because the live nodes'
+conversions for them are not on this branch: a small stand-in, to be replaced by theirs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rw_ros.loop import ClosedLoop, load_loop, wheel_node_name
+from rw_ros.model.attitude import ControlOutput
+from rw_ros.model.spacecraft import BodyState
+
+BODY_FRAME = 'body'
+INERTIAL_FRAME = 'inertial'
+
+
+class LoopMessages:
+    """imu, angular_momentum, accel, control_torque and attitude_error as the nodes fill them."""
+
+    def __init__(self) -> None:
+        from geometry_msgs.msg import AccelStamped, Quaternion, Vector3Stamped
+        from sensor_msgs.msg import Imu
+        from std_msgs.msg import Header
+
+        from rw_ros.nodes.conversions import time_from_ns, vector3
+
+        self._types = (AccelStamped, Quaternion, Vector3Stamped, Imu, Header)
+        self._time, self._vector3 = time_from_ns, vector3
+
+    def _header(self, stamp_ns: int, frame: str) -> Any:
+        return self._types[4](stamp=self._time(stamp_ns), frame_id=frame)
+
+    def body(self, stamp_ns: int, body: BodyState) -> dict[str, Any]:
+        """The spacecraft's messages of one imu sample, by topic name."""
+        accel_stamped, quaternion, vector3_stamped, imu_type, _ = self._types
+        x, y, z, w = body.attitude_xyzw.tolist()
+        imu = imu_type(header=self._header(stamp_ns, BODY_FRAME),
+                       orientation=quaternion(x=x, y=y, z=z, w=w),
+                       angular_velocity=self._vector3(body.rate_body_rad_s))
+        imu.linear_acceleration_covariance[0] = -1.0  # no linear acceleration
+        accel = accel_stamped(header=self._header(stamp_ns, BODY_FRAME))
+        accel.accel.angular = self._vector3(body.accel_body_rad_s2)
+        momentum = vector3_stamped(header=self._header(stamp_ns, INERTIAL_FRAME),
+                                   vector=self._vector3(body.momentum_inertial))
+        return {'imu': imu, 'angular_momentum': momentum, 'accel': accel}
+
+    def control(self, stamp_ns: int, control: ControlOutput) -> dict[str, Any]:
+        """The controller's messages of one tick, stamped with the imu time it answers."""
+        vector3_stamped = self._types[2]
+        return {'control_torque': vector3_stamped(header=self._header(stamp_ns, BODY_FRAME),
+                                                  vector=self._vector3(
+                                                      control.control_torque_body)),
+                'attitude_error': vector3_stamped(header=self._header(stamp_ns, BODY_FRAME),
+                                                  vector=self._vector3(control.sigma_br))}
+
+
+def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
+                 rate_hz: float | None = None,
+                 progress: Callable[[int, int], None] | None = None
+                 ) -> Iterator[tuple[str, int, Any]]:
+    """Run the loop; yield (topic, receive time ns, message) as the nodes publish, in time order.
+
+    The CSV rows of the same run are appended to `rows` as they come; `progress(done_ms,
+    total_ms)` is called on every row.
+    """
+    from std_msgs.msg import Float64
+
+    from rw_ros.nodes.conversions import TelemetryMessages
+
+    builders = []
+    for ns in loop.names:
+        config = loop.setup.wheels[ns]
+        builders.append(TelemetryMessages(config.frame_id, config.joint_name,
+                                          wheel_node_name(ns), ns))
+    prefixes = [ns.rstrip('/') for ns in loop.names]
+    command = f'cmd/{loop.mode}'
+    messages = LoopMessages()
+    pending: list[tuple[str, int, Any]] = []
+
+    def record(stamp_ns: int, what: str, value: object) -> None:
+        if what == 'wheels':
+            for prefix, builder, out in zip(prefixes, builders, value, strict=True):
+                for topic, msg in builder.build(out, stamp_ns).items():
+                    pending.append((f'{prefix}/{topic}', stamp_ns, msg))
+        elif what == 'body':
+            pending.extend((f'/{t}', stamp_ns, m)
+                           for t, m in messages.body(stamp_ns, value).items())
+        else:
+            control, commands = value
+            pending.extend((f'/{t}', stamp_ns, m)
+                           for t, m in messages.control(stamp_ns, control).items())
+            pending.extend((f'{prefix}/{command}', stamp_ns, Float64(data=float(c)))
+                           for prefix, c in zip(prefixes, commands, strict=True))
+
+    total_ms = round(duration_s * 1e3)
+    for row in loop.run(duration_s, rate_hz, record):
+        rows.append(row)
+        if progress is not None:
+            progress(round(row[0] * 1e3), total_ms)
+        yield from pending
+        pending.clear()
+    yield from pending
+
+
+def write_loop_bag(params_file: str | Path, duration_s: float, path: str | Path,
+                   rate_hz: float | None = None,
+                   progress: Callable[[int, int], None] | None = None
+                   ) -> tuple[tuple[str, ...], NDArray[np.float64], int]:
+    """Run the closed loop of a params file into a bag at `path`; (columns, rows, messages)."""
+    from rw_ros.bags import write_messages
+
+    loop = ClosedLoop(load_loop(params_file))
+    rows: list[list[float]] = []
+    count = write_messages(path, loop_records(loop, duration_s, rows, rate_hz, progress))
+    return loop.columns, np.array(rows, dtype=np.float64), count
