@@ -127,6 +127,8 @@ class Wheel:
         self._bus_voltage_v = config.motor.bus_voltage
         self._alpha = 0.0
         self._accel_body = (0.0, 0.0, 0.0)
+        self._fast_key: tuple | None = None  # the fast path's constants and what they are for
+        self._fast_const: tuple | None = None
         self._apply_config(config)
         self.reset()
 
@@ -436,28 +438,15 @@ class Wheel:
             return 0
         s = 1.0 if w > 0.0 else -1.0
         idle = mode == 'idle'
-        if has_motor:
-            i_c, cmd_flags = self._command_current()
-            st.idle, st.i_c, st.lim, st.kt = idle, i_c, self._limits_now, self._kt
-            add = 0.0 + 0.0  # cogging and noise are off: st.add as _step_once makes it
-        else:
-            cmd_flags = 0
-            st.idle = idle
-            add = self._cmd if mode == 'torque' else 0.0
-        p = st.piece(s, abs(w), True)
-        kt, b, inertia, alpha, h = st.kt, st.b, st.inertia, self._alpha, self._dt
-        j0, j1 = p.j0, p.j1
-        m0 = add + kt * s * j0
-        m1 = kt * j1
-        k = (b - m1) / inertia
-        if not k >= 0.0:
+        key = (mode, self._cmd, s, self._limits_now, self._config)
+        const = self._fast_const if key == self._fast_key else None
+        if const is None or not const[0] < s * w < const[1]:
+            const = self._fast_constants(s, abs(w), idle)
+            self._fast_key, self._fast_const = key, const
+        if const is None:
             return 0
-        cf = st.tc
-        scf = s * cf
-        wmax = st.wmax
-        lo = max(p.inner, 0.0, st.band)  # the event levels below and above |ω| (EVENTS)
-        hi = min(p.outer, wmax) if wmax > 0.0 else p.outer
-        phi1, phi2, psi = phi(k, h)
+        _, _, lo, hi, m0, m1, scf, j0, j1, phi1, phi2, psi, cmd_flags = const
+        b, inertia, alpha, h = st.b, st.inertia, self._alpha, self._dt
         kk = self._k
         count = min(count, self._steps_before_timeout(kk, idle))
         th = self._th
@@ -501,12 +490,40 @@ class Wheel:
         if has_motor:
             self._consume_noise(done)
         self._tau_m_now = tau_m
-        self._tau_f_now = b * w + s * cf
+        self._tau_f_now = b * w + scf
         self._i_now = i_end
         self._motor_work, self._friction_work = mwork, fwork
         jf[0], jf[1] = jf_c, jf_s
-        jf[2] |= cmd_flags | p.flags
+        jf[2] |= cmd_flags
         return done
+
+    def _fast_constants(self, s: float, aw: float, idle: bool) -> tuple | None:
+        """The fast path's constants for one command, direction and drive piece (or None).
+
+        (piece inner, outer, event levels lo, hi, m0, m1, s·τ_c, j0, j1, φ1, φ2, ψ, flags),
+        computed as `_step_once` and `segments` compute them.
+        """
+        st = self._st
+        if self._has_motor:
+            i_c, cmd_flags = self._command_current()
+            st.idle, st.i_c, st.lim, st.kt = idle, i_c, self._limits_now, self._kt
+            add = 0.0 + 0.0  # cogging and noise are off: st.add as _step_once makes it
+        else:
+            cmd_flags = 0
+            st.idle = idle
+            add = self._cmd if self._mode == 'torque' else 0.0
+        p = st.piece(s, aw, True)
+        kt = st.kt
+        m0 = add + kt * s * p.j0
+        m1 = kt * p.j1
+        k = (st.b - m1) / st.inertia
+        if not k >= 0.0:
+            return None
+        wmax = st.wmax
+        lo = max(p.inner, 0.0, st.band)  # the event levels below and above |ω| (EVENTS)
+        hi = min(p.outer, wmax) if wmax > 0.0 else p.outer
+        return (p.inner, p.outer, lo, hi, m0, m1, s * st.tc, p.j0, p.j1, *phi(k, self._dt),
+                cmd_flags | p.flags)
 
     def _steps_before_timeout(self, k: int, idle: bool) -> int:
         """Steps from step k on before `_step_once`'s command-timeout test fires (or a bound)."""
