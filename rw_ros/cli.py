@@ -225,10 +225,10 @@ def _loop(args: argparse.Namespace) -> int:
             if bag:
                 from rw_ros.loop_bag import write_loop_bag
                 columns, rows, count = write_loop_bag(args.params_file, args.duration, out,
-                                                      args.rate, progress=bar)
+                                                      args.rate, bar, not args.fixed_base)
             else:
-                columns, rows = run_loop(args.params_file, args.duration, args.rate,
-                                         progress=bar)
+                columns, rows = run_loop(args.params_file, args.duration, args.rate, bar,
+                                         not args.fixed_base)
         finally:
             bar.close()
         if out is not None and not bag:
@@ -425,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     loop.add_argument('--rate', type=_finite_float, metavar='HZ',
                       help="row rate, must divide the wheels' publish_rate (default: "
                       'spacecraft_node publish_rate)')
+    loop.add_argument('--fixed-base', action='store_true',
+                      help='wheels without the body\'s angular acceleration (as wheel_node '
+                      'without body_accel_topic); default: coupled to the body')
     loop.set_defaults(handler=_loop)
 
     plot = commands.add_parser(

@@ -294,13 +294,13 @@ class ClosedLoop:
 
 
 def run_loop(path: str | Path, duration_s: float, rate_hz: float | None = None,
-             progress: Callable[[int, int], None] | None = None
+             progress: Callable[[int, int], None] | None = None, body_coupling: bool = True
              ) -> tuple[tuple[str, ...], NDArray[np.float64]]:
     """Run the closed loop of a params file; (columns, rows as an array (n_rows, n_columns)).
 
     `progress(done_ms, total_ms)` is called on every row with the simulated time.
     """
-    loop = ClosedLoop(load_loop(path))
+    loop = ClosedLoop(load_loop(path), body_coupling)
     rows = []
     total_ms = round(duration_s * 1e3)
     for row in loop.run(duration_s, rate_hz):

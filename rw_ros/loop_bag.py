@@ -117,12 +117,13 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
 
 def write_loop_bag(params_file: str | Path, duration_s: float, path: str | Path,
                    rate_hz: float | None = None,
-                   progress: Callable[[int, int], None] | None = None
+                   progress: Callable[[int, int], None] | None = None,
+                   body_coupling: bool = True
                    ) -> tuple[tuple[str, ...], NDArray[np.float64], int]:
     """Run the closed loop of a params file into a bag at `path`; (columns, rows, messages)."""
     from rw_ros.bags import write_messages
 
-    loop = ClosedLoop(load_loop(params_file))
+    loop = ClosedLoop(load_loop(params_file), body_coupling)
     rows: list[list[float]] = []
     count = write_messages(path, loop_records(loop, duration_s, rows, rate_hz, progress))
     return loop.columns, np.array(rows, dtype=np.float64), count

@@ -334,3 +334,17 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
     png = tmp_path / 'bag.png'
     assert main(['plot', str(bag_path), '--out', str(png)]) == 0
     assert (tmp_path / 'bag_loop.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def test_fixed_base_option(tmp_path: Path) -> None:
+    """`--fixed-base` runs the wheels without the body's acceleration: the wheel speeds move
+    apart from the coupled run's by the small I â·ω̇ term."""
+    rows = {}
+    for name, extra in (('coupled', []), ('fixed', ['--fixed-base'])):
+        out = tmp_path / f'{name}.csv'
+        assert main(['loop', '--params-file', str(THREE), '--duration', '5', '--out', str(out),
+                     *extra]) == 0
+        rows[name] = np.loadtxt(out, delimiter=',', skiprows=1)
+    speeds = slice(18, None, 3)  # rwN_speed
+    diff = np.abs(rows['coupled'][:, speeds] - rows['fixed'][:, speeds]).max()
+    assert 1e-7 < diff < 1e-2
