@@ -13,10 +13,10 @@ live nodes, with their timing:
   the next cycle;
 - body coupling (MODEL.md §9, issue 9): each wheel integrates `I (Ω̇ + â·ω̇) = τ_m − τ_f`
   with the body's angular acceleration held over the cycle. The wheels step before the body,
-  so the cycle's ω̇ is predicted: the last cycle's mean ω̇ plus the deficit, what the body's
-  rate has changed by so far minus what the wheels have been fed (`BodyCoupling`). The
-  acceleration the wheels have integrated then equals the body's rate change up to the last
-  cycle's prediction error (no lag accumulates), and total momentum is conserved whatever
+  so the cycle's ω̇ is predicted: the last two cycles' mean ω̇ extrapolated, plus the deficit,
+  what the body's rate has changed by so far minus what the wheels have been fed
+  (`BodyCoupling`). The acceleration the wheels have integrated then equals the body's rate
+  change up to the last cycle's prediction error, and total momentum is conserved whatever
   the prediction, since the spacecraft integrates H = J ω + h.
 
 Everything is deterministic: the same file gives the same rows, bit for bit.
@@ -137,24 +137,27 @@ def error_angle_deg(target_xyzw: list[float], attitude_xyzw: list[float]) -> flo
 class BodyCoupling:
     """The body's angular acceleration fed to the wheels each cycle, and what it missed (SI).
 
-    Before a cycle the wheels get `next_accel()`: the last cycle's mean ω̇ plus the deficit
-    ∫(ω̇_body − α_fed) dt over the cycles so far, spread over one cycle. After the body has
-    integrated the cycle, `account` books its mean ω̇. The deficit is then the acceleration
-    integral the wheels have not yet seen: one cycle's change of ω̇ times the cycle; its
-    largest magnitude (rad/s, body frame) is kept as the coupling's error bound.
+    Before a cycle the wheels get `next_accel()`: the mean ω̇ of the last two cycles extrapolated
+    linearly to this one, plus the deficit ∫(ω̇_body − α_fed) dt over the cycles so far, spread
+    over one cycle. After the body has integrated the cycle, `account` books its mean ω̇. The
+    deficit is then the acceleration integral the wheels have not yet seen, only the last
+    cycle's prediction error times the cycle (nothing accumulates); its largest magnitude
+    (rad/s, body frame) is kept as the coupling's error bound.
     """
 
     def __init__(self, period_s: float) -> None:
         self.period_s = period_s
         self._last = (0.0, 0.0, 0.0)  # mean ω̇ of the last cycle, rad/s², body frame
+        self._before = (0.0, 0.0, 0.0)  # and of the cycle before it
         self._fed = (0.0, 0.0, 0.0)
         self.deficit_rad_s = (0.0, 0.0, 0.0)
         self.max_deficit_rad_s = 0.0
 
     def next_accel(self) -> tuple[float, float, float]:
         """The acceleration to hold over the next cycle, rad/s², body frame."""
-        a, d, t = self._last, self.deficit_rad_s, self.period_s
-        self._fed = (a[0] + d[0] / t, a[1] + d[1] / t, a[2] + d[2] / t)
+        a, b, d, t = self._last, self._before, self.deficit_rad_s, self.period_s
+        self._fed = (2.0 * a[0] - b[0] + d[0] / t, 2.0 * a[1] - b[1] + d[1] / t,
+                     2.0 * a[2] - b[2] + d[2] / t)
         return self._fed
 
     def account(self, accel_rad_s2: tuple[float, float, float], dt_s: float) -> None:
@@ -165,7 +168,7 @@ class BodyCoupling:
                                   d[2] + accel_rad_s2[2] * dt_s - f[2] * t)
         self.max_deficit_rad_s = max(self.max_deficit_rad_s,
                                      math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
-        self._last = accel_rad_s2
+        self._before, self._last = self._last, accel_rad_s2
 
 
 class ClosedLoop:
