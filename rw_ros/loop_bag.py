@@ -6,8 +6,8 @@ wheel's `cmd/torque` (or `cmd/current`) at the control ticks, and the spacecraft
 the live nodes stamp them and received at their stamps (commands: at the tick). `rw-ros plot
 DIR` draws it as it draws a recording of the live loop.
 
-The spacecraft and controller messages are built here (`LoopMessages`) because the live nodes'
-conversions for them are not on this branch: a small stand-in, to be replaced by theirs.
+Every message is built by the live nodes' own conversions (`TelemetryMessages` of wheel_node,
+`body_messages` and `control_messages` of spacecraft_node and attitude_controller_node).
 """
 
 from __future__ import annotations
@@ -20,51 +20,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rw_ros.loop import ClosedLoop, load_loop, wheel_node_name
-from rw_ros.model.attitude import ControlOutput
-from rw_ros.model.spacecraft import BodyState
-
-BODY_FRAME = 'body'
-INERTIAL_FRAME = 'inertial'
-
-
-class LoopMessages:
-    """imu, angular_momentum, accel, control_torque and attitude_error as the nodes fill them."""
-
-    def __init__(self) -> None:
-        from geometry_msgs.msg import AccelStamped, Quaternion, Vector3Stamped
-        from sensor_msgs.msg import Imu
-        from std_msgs.msg import Header
-
-        from rw_ros.nodes.conversions import time_from_ns, vector3
-
-        self._types = (AccelStamped, Quaternion, Vector3Stamped, Imu, Header)
-        self._time, self._vector3 = time_from_ns, vector3
-
-    def _header(self, stamp_ns: int, frame: str) -> Any:
-        return self._types[4](stamp=self._time(stamp_ns), frame_id=frame)
-
-    def body(self, stamp_ns: int, body: BodyState) -> dict[str, Any]:
-        """The spacecraft's messages of one imu sample, by topic name."""
-        accel_stamped, quaternion, vector3_stamped, imu_type, _ = self._types
-        x, y, z, w = body.attitude_xyzw.tolist()
-        imu = imu_type(header=self._header(stamp_ns, BODY_FRAME),
-                       orientation=quaternion(x=x, y=y, z=z, w=w),
-                       angular_velocity=self._vector3(body.rate_body_rad_s))
-        imu.linear_acceleration_covariance[0] = -1.0  # no linear acceleration
-        accel = accel_stamped(header=self._header(stamp_ns, BODY_FRAME))
-        accel.accel.angular = self._vector3(body.accel_body_rad_s2)
-        momentum = vector3_stamped(header=self._header(stamp_ns, INERTIAL_FRAME),
-                                   vector=self._vector3(body.momentum_inertial))
-        return {'imu': imu, 'angular_momentum': momentum, 'accel': accel}
-
-    def control(self, stamp_ns: int, control: ControlOutput) -> dict[str, Any]:
-        """The controller's messages of one tick, stamped with the imu time it answers."""
-        vector3_stamped = self._types[2]
-        return {'control_torque': vector3_stamped(header=self._header(stamp_ns, BODY_FRAME),
-                                                  vector=self._vector3(
-                                                      control.control_torque_body)),
-                'attitude_error': vector3_stamped(header=self._header(stamp_ns, BODY_FRAME),
-                                                  vector=self._vector3(control.sigma_br))}
 
 
 def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
@@ -79,6 +34,7 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
     from std_msgs.msg import Float64
 
     from rw_ros.nodes.conversions import TelemetryMessages
+    from rw_ros.nodes.loop_conversions import body_messages, control_messages
 
     builders = []
     for ns in loop.names:
@@ -87,7 +43,6 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
                                           wheel_node_name(ns), ns))
     prefixes = [ns.rstrip('/') for ns in loop.names]
     command = f'cmd/{loop.mode}'
-    messages = LoopMessages()
     pending: list[tuple[str, int, Any]] = []
 
     def record(stamp_ns: int, what: str, value: object) -> None:
@@ -97,11 +52,11 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
                     pending.append((f'{prefix}/{topic}', stamp_ns, msg))
         elif what == 'body':
             pending.extend((f'/{t}', stamp_ns, m)
-                           for t, m in messages.body(stamp_ns, value).items())
+                           for t, m in body_messages(stamp_ns, value).items())
         else:
             control, commands = value
             pending.extend((f'/{t}', stamp_ns, m)
-                           for t, m in messages.control(stamp_ns, control).items())
+                           for t, m in control_messages(stamp_ns, control).items())
             pending.extend((f'{prefix}/{command}', stamp_ns, Float64(data=float(c)))
                            for prefix, c in zip(prefixes, commands, strict=True))
 

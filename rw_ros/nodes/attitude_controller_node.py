@@ -28,12 +28,11 @@ from std_msgs.msg import Float64
 
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.nodes.loop_conversions import (
-    BODY,
+    control_messages,
     is_finite,
     quaternion_of,
     stamp_of,
     status_array,
-    vector3_stamped,
     vector_of,
 )
 from rw_ros.nodes.runtime import ParameterChanges, RefusalCounter, declare_config, run_node
@@ -199,8 +198,9 @@ class AttitudeControllerNode(Node):
         out = self._core.tick((stamp - self._t0_ns) * 1e-9, q, rate, h, self._speed)
         for pub, value in zip(self._cmd_pubs, out.commands, strict=True):
             pub.publish(Float64(data=float(value)))
-        self._torque_pub.publish(vector3_stamped(stamp, BODY, out.control_torque_body))
-        self._error_pub.publish(vector3_stamped(stamp, BODY, out.sigma_br))
+        messages = control_messages(stamp, out)
+        self._torque_pub.publish(messages['control_torque'])
+        self._error_pub.publish(messages['attitude_error'])
         n = (stamp - self._t0_ns) // self._period_ns + 1
         self._next_tick_ns = max(self._t0_ns + n * self._period_ns, stamp + 1)
         self._ticks += 1

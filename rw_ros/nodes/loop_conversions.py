@@ -21,8 +21,9 @@ from rw_ros.nodes.conversions import fmt_float, time_from_ns, vector3
 BODY = 'body'
 INERTIAL = 'inertial'
 
-__all__ = ['BODY', 'INERTIAL', 'accel_msg', 'clock_msg', 'fmt_float', 'imu_msg', 'is_finite',
-           'quaternion_of', 'stamp_of', 'status_array', 'vector3_stamped', 'vector_of']
+__all__ = ['BODY', 'INERTIAL', 'accel_msg', 'body_messages', 'clock_msg', 'control_messages',
+           'fmt_float', 'imu_msg', 'is_finite', 'quaternion_of', 'stamp_of', 'status_array',
+           'vector3_stamped', 'vector_of']
 
 
 def stamp_of(msg: object) -> int:
@@ -73,6 +74,19 @@ def accel_msg(stamp_ns: int, accel_body_rad_s2: Sequence[float],
     msg = AccelStamped(header=header(stamp_ns, frame_id))
     msg.accel.angular = vector3(accel_body_rad_s2)
     return msg
+
+
+def body_messages(stamp_ns: int, state: object) -> dict[str, object]:
+    """spacecraft_node's imu, angular_momentum and accel of one `BodyState`, by topic name."""
+    return {'imu': imu_msg(stamp_ns, state.attitude_xyzw, state.rate_body_rad_s, BODY),
+            'angular_momentum': vector3_stamped(stamp_ns, INERTIAL, state.momentum_inertial),
+            'accel': accel_msg(stamp_ns, state.accel_body_rad_s2, BODY)}
+
+
+def control_messages(stamp_ns: int, out: object) -> dict[str, object]:
+    """attitude_controller_node's control_torque and attitude_error of one `ControlOutput`."""
+    return {'control_torque': vector3_stamped(stamp_ns, BODY, out.control_torque_body),
+            'attitude_error': vector3_stamped(stamp_ns, BODY, out.sigma_br)}
 
 
 def clock_msg(t_ns: int) -> Clock:

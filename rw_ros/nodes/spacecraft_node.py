@@ -35,13 +35,11 @@ from sensor_msgs.msg import Imu
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.nodes.loop_conversions import (
     BODY,
-    INERTIAL,
-    accel_msg,
+    body_messages,
     clock_msg,
     imu_msg,
     stamp_of,
     status_array,
-    vector3_stamped,
     vector_of,
 )
 from rw_ros.nodes.runtime import (
@@ -163,10 +161,8 @@ class SpacecraftNode(Node):
         if target_s > self._body.time_s:
             self._state = self._body.advance(target_s)
         s = self._state
-        self._pubs['imu'].publish(imu_msg(t_ns, s.attitude_xyzw, s.rate_body_rad_s, BODY))
-        self._pubs['angular_momentum'].publish(
-            vector3_stamped(t_ns, INERTIAL, s.momentum_inertial))
-        self._pubs['accel'].publish(accel_msg(t_ns, s.accel_body_rad_s2, BODY))
+        for topic, msg in body_messages(t_ns, s).items():
+            self._pubs[topic].publish(msg)
         self._pubs['status'].publish(self._status(t_ns, s))
         self._steps += 1
         return s
