@@ -41,6 +41,8 @@ WAIT_S = 20.0
 
 NODE_MODULE = 'rw_ros.nodes.wheel_node'
 """The node a NodeProcess runs unless told another (`module=`)."""
+SPACECRAFT_MODULE = 'rw_ros.nodes.spacecraft_node'
+CONTROLLER_MODULE = 'rw_ros.nodes.attitude_controller_node'
 
 
 def params_text(values: dict[str, Any], section: str = '/**') -> str:

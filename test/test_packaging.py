@@ -26,7 +26,7 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
 # ROS packages whose Python module has the package's name.
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
                 'sensor_msgs', 'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs',
-                'rosidl_generator_py', 'ament_index_python'}
+                'rosidl_generator_py', 'ament_index_python', 'launch', 'launch_ros'}
 # Test tools the venv brings that have no rosdep key of their own (colcon runs the tests).
 NOT_ROSDEP = {'ruff', 'colcon_core'}
 
@@ -51,7 +51,8 @@ def _key(module: str) -> str:
     return module
 
 
-EXEC_DEPENDS = {_key(m) for m in imported_modules(SOURCE_ROOT / 'rw_ros')}
+EXEC_DEPENDS = {_key(m) for m in imported_modules(SOURCE_ROOT / 'rw_ros')
+                | imported_modules(SOURCE_ROOT / 'launch')}
 # Console scripts that setup.py installs once their module exists (see setup.py).
 CONSOLE_SCRIPTS = {
     'wheel_node': 'rw_ros/nodes/wheel_node.py',
