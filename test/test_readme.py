@@ -5,7 +5,8 @@ until a block runs `source .venv/bin/activate`, and later blocks build on the fi
 wrote (`out/...`). A block that cannot run here is preceded by an explicit marker,
 `<!-- readme-test: skip (reason) -->`: one that needs a ROS 2 install, runs until stopped, or is
 the set-up itself. The rclpy example (`<!-- readme-test: with wheel_node in /rw1, stopped by
-Ctrl-C -->`) runs against a live wheel and must end cleanly on SIGINT.
+Ctrl-C -->`) runs against the README's own wheel_node command (marked as its wheel), and both
+must end cleanly on SIGINT.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from node_helpers import WheelProcess, stop_processes, wait_for
 REPO_ROOT = Path(__file__).resolve().parent.parent
 README = REPO_ROOT / 'README.md'
 WITH_WHEEL = 'with wheel_node in /rw1, stopped by Ctrl-C'
+THE_WHEEL = 'the wheel of the rclpy example below, stopped by Ctrl-C'
 MAX_SKIPPED = 8
 """Blocks that may be skipped: the few that cannot run here. More is a README that lies."""
 
@@ -76,10 +78,12 @@ def test_every_block_runs_or_says_why_not() -> None:
     assert BLOCKS, 'no sh or python blocks found in README.md'
     skipped = [b for b in BLOCKS if b.marker.startswith('skip')]
     for b in BLOCKS:
-        assert b.marker in ('', WITH_WHEEL) or re.fullmatch(r'skip \(.+\)', b.marker), \
+        assert b.marker in ('', WITH_WHEEL, THE_WHEEL) or re.fullmatch(r'skip \(.+\)',
+                                                                      b.marker), \
             f'{b}: unknown marker {b.marker!r}'
     assert len(skipped) <= MAX_SKIPPED, [str(b) for b in skipped]
     assert sum(b.marker == WITH_WHEEL for b in BLOCKS) == 1
+    assert sum(b.marker == THE_WHEEL for b in BLOCKS) == 1
 
 
 def test_the_blocks_run_as_shown_in_order(checkout: Path) -> None:
@@ -105,10 +109,13 @@ def test_the_blocks_run_as_shown_in_order(checkout: Path) -> None:
 
 def test_the_rclpy_example_prints_the_speed_and_stops_cleanly_on_ctrl_c(
         checkout: Path, tmp_path: Path) -> None:
-    """Against a live wheel in /rw1: speed lines once a second, then exit 0 on SIGINT."""
+    """The README's wheel in /rw1 and its rclpy example: speed lines once a second, then both
+    exit 0 on SIGINT (Ctrl-C), without a traceback."""
     (block,) = [b for b in BLOCKS if b.marker == WITH_WHEEL]
-    wheel = WheelProcess(['-r', '__ns:=/rw1', '--params-file',
-                          str(REPO_ROOT / 'config' / 'wheel.yaml')], tmp_path / 'wheel.log')
+    (wheel_block,) = [b for b in BLOCKS if b.marker == THE_WHEEL]
+    script = f'cd {checkout}\nsource .venv/bin/activate\nexec {wheel_block.body.strip()}'
+    wheel = WheelProcess([], tmp_path / 'wheel.log', command=['bash', '-c', script],
+                         env=fresh_shell_env(), ros=False)
     out_path = tmp_path / 'example.out'
     try:
         with open(out_path, 'w') as out:
@@ -125,7 +132,9 @@ def test_the_rclpy_example_prints_the_speed_and_stops_cleanly_on_ctrl_c(
                 example.kill()
                 example.wait()
     finally:
-        stop_processes([wheel])
+        codes = stop_processes([wheel])
+    assert codes[wheel] == 0, wheel.output()
+    assert 'started in namespace /rw1' in wheel.output()
     text = out_path.read_text()
     assert code == 0, text
     assert 'Traceback' not in text, text
