@@ -174,8 +174,9 @@ class BodyCoupling:
 class ClosedLoop:
     """N wheels, the spacecraft and the controller, stepped with the live nodes' timing.
 
-    `body_coupling=False` runs the wheels on a fixed base (no `I â·ω̇`), as wheel_node without
-    `body_accel_topic`.
+    A wheel is coupled to the body (`I â·ω̇`) when its section names a `body_accel_topic`, as the
+    live wheel_node then follows the spacecraft's `accel`: one file, the same physics live and
+    offline. `body_coupling=False` puts every wheel on a fixed base.
     """
 
     def __init__(self, setup: LoopSetup, body_coupling: bool = True) -> None:
@@ -194,8 +195,10 @@ class ClosedLoop:
         self.commands = np.zeros(len(self.names))  # per wheel, spacecraft order
         self.mode = setup.controller.command_mode
         self._target: tuple[object, list[float]] = (None, [])
+        self._coupled = [w for ns, w in zip(self.names, self.wheels, strict=True)
+                         if body_coupling and setup.wheels[ns].body_accel_topic]
         self.coupling = BodyCoupling(first.steps_per_publish / first.physics_rate) \
-            if body_coupling else None
+            if self._coupled else None
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -229,7 +232,7 @@ class ClosedLoop:
         for k in range(1, cycles + 1):
             if coupling is not None:
                 accel = coupling.next_accel()
-                for w in self.wheels:
+                for w in self._coupled:
                     w.set_body_acceleration(accel)
             outputs = [w.advance(w.config.steps_per_publish) for w in self.wheels]
             t0 = body.time_s

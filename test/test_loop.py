@@ -237,6 +237,23 @@ class _SpinOneWheel(ClosedLoop):
         return control
 
 
+@pytest.mark.parametrize('topic', ['/accel', ''])
+def test_a_wheel_is_coupled_offline_when_its_section_names_body_accel_topic(topic: str) -> None:
+    """One file, the same physics: a wheel that would follow the spacecraft's accel live is
+    coupled offline, and one without body_accel_topic runs on a fixed base as it would live."""
+    setup = variant(THREE, wheel={'model': 'near_ideal', 'friction.coulomb': 0.002,
+                                  'wheel.initial_speed': 0.0, 'body_accel_topic': topic})
+    coupled = _SpinOneWheel(setup)
+    fixed = _SpinOneWheel(setup, body_coupling=False)
+    speed = [np.array(list(loop.run(5.0, 10.0)))[-1, loop.columns.index('rw3_speed')]
+             for loop in (coupled, fixed)]
+    assert (coupled.coupling is not None) is bool(topic)
+    if topic:
+        assert speed[0] > speed[1] * (1.0 + 1e-4)  # I/J ≈ 0.3 % faster against the body
+    else:
+        assert speed[0] == speed[1]
+
+
 @pytest.mark.parametrize('coupled', [True, False])
 def test_body_coupling_on_a_free_body_against_the_coupled_equations(coupled: bool) -> None:
     """Issue 9 (7): the seed wheel at 0.05 N·m for 60 s on a free 10 kg·m² body (the other two
