@@ -38,6 +38,23 @@ STOP_GRACE_S = 15.0
 """How long a node may take to end after the stop signal before it is killed (and failed)."""
 
 
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the launcher dies (Linux prctl PR_SET_PDEATHSIG).
+
+    The standard library has no call for it; ctypes reaches libc's prctl. Elsewhere: nothing.
+    The signal follows the thread that started the child: start nodes from a thread that lives
+    as long as they should (the launcher's main thread does).
+    """
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
 class LaunchError(Exception):
     """The params file cannot be launched; the message says which value and why."""
 
@@ -108,8 +125,10 @@ class NodeProcess:
     def __init__(self, label: str, command: Sequence[str], out: IO[bytes] | None) -> None:
         self.label = label
         # A session of its own: a terminal's Ctrl-C reaches the launcher only, which passes it on.
+        # A launcher that dies without passing anything on (SIGKILL) takes its children along.
         self.proc = subprocess.Popen(list(command), stdout=out, stderr=subprocess.STDOUT
-                                     if out is not None else None, start_new_session=True)
+                                     if out is not None else None, start_new_session=True,
+                                     preexec_fn=_die_with_parent)
         self.killed = False
 
     @property

@@ -370,6 +370,8 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
             assert not Path(f'/proc/{pid}').exists() or \
                 'zombie' in Path(f'/proc/{pid}/status').read_text()
     finally:
+        pids = pids or [int(p) for p in re.findall(r'started .+? \(pid (\d+)\)',
+                                                   launch.output())]
         launch.stop(signal.SIGKILL)
         for pid in pids:
             try:
