@@ -382,6 +382,40 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
         probe.close()
 
 
+def test_rw_ros_launch_killed_takes_its_nodes_along(tmp_path: Path) -> None:
+    """A launcher that dies by SIGKILL (no chance to pass a signal on) leaves no node running."""
+    import os
+    import re
+    import sys
+    params = tmp_path / 'loop.yaml'
+    params.write_text(loop_yaml(), encoding='utf-8')
+    launch = WheelProcess([], tmp_path / 'launch.log', ros=False,
+                          command=[sys.executable, '-m', 'rw_ros.cli', 'launch', str(params)])
+    pids: list[int] = []
+
+    def started() -> list[int]:
+        return [int(p) for p in re.findall(r'started .+? \(pid (\d+)\)', launch.output())]
+
+    def alive(pid: int) -> bool:
+        try:
+            return 'zombie' not in Path(f'/proc/{pid}/status').read_text()
+        except FileNotFoundError:
+            return False
+
+    try:
+        assert wait_for(lambda: len(started()) == 5, RUN_WAIT_S), launch.output()
+        pids = started()
+        launch.stop(signal.SIGKILL)
+        assert wait_for(lambda: not any(alive(p) for p in pids), 30.0), \
+            [p for p in pids if alive(p)]
+    finally:
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
 BAD_FILES = [
     (SPACECRAFT_MODULE, 'inertia', 'inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n'
      '    wheels', 'inertia: [10.0, 1.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n    wheels'),
