@@ -7,7 +7,6 @@
 # chosen here, not taken from a source.
 /**/wheel_node:
   ros__parameters:
-    body_accel_topic: /accel       # follow the spacecraft's angular acceleration (I â·ω̇)
     model: proposed
     publish_rate: 100.0           # Hz, the spacecraft integrates at this period
     physics_rate: 1000.0          # Hz, an integer multiple of publish_rate

@@ -264,7 +264,8 @@ def test_body_coupling_on_a_free_body_against_the_coupled_equations(coupled: boo
     inertia, tc, b, tau, j_body = 0.031, 0.002, 1e-6, 0.05, 10.0
     setup = variant(THREE, wheel={'model': 'near_ideal', 'friction.coulomb': tc,
                                   'friction.static': tc, 'friction.viscous': b,
-                                  'wheel.initial_speed': 0.0, 'command_timeout': 0.0},
+                                  'wheel.initial_speed': 0.0, 'command_timeout': 0.0,
+                                  'body_accel_topic': '/accel'},
                     spacecraft={'inertia': [j_body, 0.0, 0.0, 0.0, j_body, 0.0, 0.0, 0.0,
                                             j_body]})
     loop = _SpinOneWheel(setup, body_coupling=coupled)
@@ -356,11 +357,16 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
 def test_fixed_base_option(tmp_path: Path) -> None:
     """`--fixed-base` runs the wheels without the body's acceleration: the wheel speeds move
     apart from the coupled run's by the small I â·ω̇ term."""
+    text = THREE.read_text(encoding='utf-8').replace(
+        '/**/wheel_node:\n  ros__parameters:\n',
+        '/**/wheel_node:\n  ros__parameters:\n    body_accel_topic: /accel\n', 1)
+    coupled_file = tmp_path / 'coupled.yaml'
+    coupled_file.write_text(text, encoding='utf-8')
     rows = {}
     for name, extra in (('coupled', []), ('fixed', ['--fixed-base'])):
         out = tmp_path / f'{name}.csv'
-        assert main(['loop', '--params-file', str(THREE), '--duration', '5', '--out', str(out),
-                     *extra]) == 0
+        assert main(['loop', '--params-file', str(coupled_file), '--duration', '5', '--out',
+                     str(out), *extra]) == 0
         rows[name] = np.loadtxt(out, delimiter=',', skiprows=1)
     speeds = slice(18, None, 3)  # rwN_speed
     diff = np.abs(rows['coupled'][:, speeds] - rows['fixed'][:, speeds]).max()
