@@ -115,6 +115,7 @@ def _simulate_inputs(args: argparse.Namespace, config: WheelConfig,
 
 def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -> str:
     """Run the simulation into the CSV or bag of ``--out``; return what was written."""
+    from rw_ros.model.inputs import load_scenario
     from rw_ros.simulate import (
         ProgressBar,
         is_csv_target,
@@ -127,8 +128,10 @@ def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -
     commands, duration_s, strict = _simulate_inputs(args, config, node_fqn)
     if args.bus_voltage is not None:
         commands = [c for c in commands if c.kind != 'bus_voltage']
+    scenario = load_scenario(args.scenario, config) if args.scenario is not None else ()
     outputs = simulate_outputs(config, commands, duration_s, args.rate, args.bus_voltage,
-                               node_fqn, progress=(bar := ProgressBar()), strict=strict)
+                               node_fqn, progress=(bar := ProgressBar()), strict=strict,
+                               scenario=scenario)
     try:
         if not is_csv_target(args.out):
             cycles = write_bag(outputs, args.out, config, node_fqn, commands, args.rate)
@@ -158,6 +161,7 @@ def _write_csv_whole(rows: object, path: Path) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     from rw_ros.bags import BagError
     from rw_ros.model.errors import ParameterError, ParamsFileError
+    from rw_ros.model.inputs import ScheduleError
     from rw_ros.model.loader import load_config
     from rw_ros.simulate import SimulationError, is_csv_target
 
@@ -165,6 +169,10 @@ def _simulate(args: argparse.Namespace) -> int:
                    None)
     if implied is not None and args.mode is not None and args.mode != implied:
         return _error('simulate', f'--{implied} sets mode {implied}, but --mode is {args.mode}')
+    sources = ('torque', 'current', 'speed', 'profile', 'replay')
+    if not args.idle and args.scenario is None and all(getattr(args, a) is None for a in sources):
+        return _error('simulate', 'one of the arguments --torque --current --speed --profile '
+                      '--idle --replay --scenario is required')
     if args.duration is None and args.replay is None:
         return _error('simulate', '--duration S is needed (only --replay takes the bag\'s)')
     if args.plot is not None and args.out == '-':
@@ -189,7 +197,7 @@ def _simulate(args: argparse.Namespace) -> int:
     except BrokenPipeError:  # `rw-ros simulate --out - | head`: the reader has had enough
         _quiet_stdout()
         return 0
-    except (ParameterError, ParamsFileError, SimulationError, BagError) as exc:
+    except (ParameterError, ParamsFileError, SimulationError, ScheduleError, BagError) as exc:
         return _error('simulate', exc)
     except OSError as exc:
         return _error('simulate', f'cannot write {exc.filename!r}: {exc.strerror}')
@@ -368,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument('--mode', choices=('torque', 'current', 'speed'),
                           help='mode the profile drives (default torque); implied by --torque, '
                           '--current, --speed')
-    command = simulate.add_mutually_exclusive_group(required=True)
+    command = simulate.add_mutually_exclusive_group()
     command.add_argument('--torque', type=_finite_float, metavar='N·m',
                          help='constant motor torque command')
     command.add_argument('--current', type=_finite_float, metavar='A',
@@ -383,6 +391,10 @@ def build_parser() -> argparse.ArgumentParser:
     command.add_argument('--replay', metavar='BAG',
                          help="rerun a recorded session: the commands of --node's wheel in BAG "
                          'at their receive times (deterministic)')
+    simulate.add_argument('--scenario', metavar='YAML',
+                          help='timeline of parameter changes, faults and commands, e.g. '
+                          '[{time: 120.0, parameter: fault.friction_factor, value: 3.0}], played '
+                          'as wheel_node plays its scenario_file (alone, the wheel starts idle)')
     simulate.add_argument('--bus-voltage', type=_finite_float, metavar='V',
                           help='bus voltage (default: motor.bus_voltage)')
     simulate.add_argument('--rate', type=_finite_float, metavar='HZ',

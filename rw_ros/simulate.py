@@ -19,7 +19,6 @@ instantaneous at the row's time.
 from __future__ import annotations
 
 import csv
-import functools
 import math
 import sys
 import time
@@ -28,6 +27,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from rw_ros.model.inputs import (
+    BusVoltageInput,
+    CommandInput,
+    Schedule,
+    ScheduleError,
+    Timed,
+    apply_input,
+    check_inputs,
+)
 from rw_ros.model.loader import namespace_of
 from rw_ros.model.parameters import WheelConfig
 from rw_ros.model.wheel import Output, Wheel
@@ -78,6 +86,12 @@ class Command:
     time_s: float
     kind: str
     value: float
+
+    def timed(self) -> Timed:
+        """The core's typed input of this command at its time."""
+        item = (BusVoltageInput(self.value) if self.kind == 'bus_voltage'
+                else CommandInput(self.kind, self.value))
+        return Timed(self.time_s, item)
 
 
 Row = dict[str, Any]
@@ -185,15 +199,6 @@ def row_count(duration_s: float, rate_hz: float) -> int:
     return math.floor(x + _STEP_TOLERANCE * max(1.0, x))
 
 
-def _event_steps(commands: Sequence[Command], physics_rate_hz: float) -> list[tuple[int, Command]]:
-    """(physics step index, command) of each input: the first step at or after its time."""
-    out: list[tuple[int, Command]] = []
-    for c in sorted(commands, key=lambda c: c.time_s):
-        x = c.time_s * physics_rate_hz
-        out.append((max(0, math.ceil(x - _STEP_TOLERANCE * max(1.0, abs(x)))), c))
-    return out
-
-
 def check_request(config: WheelConfig, profile: Profile | None,
                   bus_voltage_v: float | None = None) -> None:
     """Refuse commands the model cannot take (current/speed without the motor), bad voltages."""
@@ -233,15 +238,18 @@ def output_row(time_s: float, out: Output) -> Row:
 def simulate(config: WheelConfig, profile: Profile | None, duration_s: float,
              rate_hz: float | None = None, bus_voltage_v: float | None = None,
              node_fqn: str = '/wheel_node',
-             progress: Callable[[int, int], None] | None = None) -> Iterator[Row]:
+             progress: Callable[[int, int], None] | None = None,
+             scenario: Sequence[Timed] = ()) -> Iterator[Row]:
     """Yield the rows of a run: time 0 (initial state), then every 1/rate_hz s to duration_s.
 
     ``profile`` None leaves the wheel idle (coasting on friction). ``bus_voltage_v`` (V) replaces
     ``motor.bus_voltage``. ``progress(rows_done, rows_total)`` is called after each row.
+    ``scenario``: timed inputs (`rw_ros.model.inputs.load_scenario`) played with the profile.
     Raises SimulationError (before the first row) for a request that cannot run.
     """
     outputs = simulate_outputs(config, profile.commands() if profile is not None else [],
-                               duration_s, rate_hz, bus_voltage_v, node_fqn, progress)
+                               duration_s, rate_hz, bus_voltage_v, node_fqn, progress,
+                               scenario=scenario)
     return (output_row(t, out) for t, out in outputs)
 
 
@@ -249,11 +257,14 @@ def simulate_outputs(config: WheelConfig, commands: Sequence[Command], duration_
                      rate_hz: float | None = None, bus_voltage_v: float | None = None,
                      node_fqn: str = '/wheel_node',
                      progress: Callable[[int, int], None] | None = None,
-                     strict: bool = True) -> Iterator[tuple[float, Output]]:
-    """Yield (time s, Output) of a run driven by timed ``commands`` (see `simulate`).
+                     strict: bool = True,
+                     scenario: Sequence[Timed] = ()) -> Iterator[tuple[float, Output]]:
+    """Yield (time s, Output) of a run driven by timed ``commands`` and a ``scenario``.
 
-    ``strict``: a refused command ends the run (a profile); otherwise it is counted in the
-    outputs' ``rejected_commands``, as the node does (a replayed session).
+    The scenario's entries and the commands form one `Schedule` (at the same physics step, the
+    scenario's first, as on the node). ``strict``: the whole schedule is validated before the
+    first row and a refusal is a SimulationError; otherwise refusals are counted in the outputs'
+    ``rejected_commands``, as the node does (a replayed session).
     """
     n_row = steps_per_row(config, rate_hz)
     rate = config.physics_rate / n_row if rate_hz is None else float(rate_hz)
@@ -261,44 +272,34 @@ def simulate_outputs(config: WheelConfig, commands: Sequence[Command], duration_
     for mode in {c.kind for c in commands} & {'current', 'speed'}:
         check_request(config, Profile.constant(mode, 0.0))
     check_request(config, None, bus_voltage_v)
-    return _run(config, commands, rate, n_row, total_rows, bus_voltage_v, node_fqn, progress,
-                strict)
+    timed = [*scenario, *(c.timed() for c in commands)]
+    if strict:
+        try:
+            check_inputs(config, timed, 'profile and scenario')
+        except ScheduleError as exc:
+            raise SimulationError(str(exc)) from None
+    return _run(config, Schedule(timed, config.physics_rate), rate, n_row, total_rows,
+                bus_voltage_v, node_fqn, progress)
 
 
-def _run(config: WheelConfig, commands: Sequence[Command], rate_hz: float, n_row: int,
+def _run(config: WheelConfig, schedule: Schedule, rate_hz: float, n_row: int,
          total_rows: int, bus_voltage_v: float | None, node_fqn: str,
-         progress: Callable[[int, int], None] | None,
-         strict: bool) -> Iterator[tuple[float, Output]]:
+         progress: Callable[[int, int], None] | None) -> Iterator[tuple[float, Output]]:
     """The stepping loop of `simulate_outputs`, after its checks."""
     wheel = Wheel(config, namespace_of(node_fqn))
     if bus_voltage_v is not None:
         wheel.set_bus_voltage(bus_voltage_v)
-    events = _event_steps(commands, config.physics_rate)
+
+    def action(item: object) -> Callable[[], None]:
+        return lambda: apply_input(wheel, item)  # type: ignore[arg-type]
+
     yield 0.0, wheel.initial_output()
-    e = 0  # next event
     for k in range(1, total_rows + 1):
-        row_start, row_end = (k - 1) * n_row, k * n_row
-        inputs = []
-        while e < len(events) and events[e][0] < row_end:
-            inputs.append((max(0, events[e][0] - row_start),
-                           functools.partial(_apply, wheel, events[e][1], strict)))
-            e += 1
+        inputs = [(step, action(item)) for step, item in schedule.take((k - 1) * n_row, n_row)]
         out = wheel.advance(n_row, inputs)
         yield k / rate_hz, out
         if progress is not None:
             progress(k, total_rows)
-
-
-def _apply(wheel: Wheel, command: Command, strict: bool) -> None:
-    """Apply one timed input; with ``strict`` a refusal ends the run with the core's reason."""
-    if command.kind == 'bus_voltage':
-        if not wheel.set_bus_voltage(command.value) and strict:
-            raise SimulationError(f'bus voltage {command.value!r} V refused: expected a finite '
-                                  'number >= 0')
-        return
-    result = wheel.set_command(command.kind, command.value)
-    if not result.accepted and strict:
-        raise SimulationError(f'command {command.value!r} refused: {result.reason}')
 
 
 def _cell(value: Any) -> Any:

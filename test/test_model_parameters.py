@@ -283,6 +283,10 @@ CONTRACT_DEFAULTS = {
     'motor.quiescent_power': 0.0, 'motor.regenerative': False, 'imbalance.static': 0.0,
     'imbalance.dynamic': 0.0, 'imbalance.static_phase': 0.0, 'imbalance.dynamic_phase': 0.0,
     'speed_control.kp': 12.0, 'speed_control.ki': 42.0,
+    # "Faults, sensor model and scenarios"
+    'fault.friction_factor': 1.0, 'fault.seized': False, 'fault.torque_constant_factor': 1.0,
+    'fault.bus_voltage': -1.0, 'fault.command_loss': False, 'fault.overspeed_latch_speed': 0.0,
+    'scenario_file': '',
 }
 
 

@@ -153,3 +153,18 @@ def speed_loop_current(error_rad_s: float, integral_rad: float, h_s: float, kp: 
         integral_rad = max(-bound, min(bound, integral_rad))
     out = kp * error_rad_s + ki * integral_rad
     return (max(-limit_a, min(limit_a, out)) if math.isfinite(limit_a) else out), integral_rad
+
+
+def derated_constants(torque_constant: float, back_emf_constant: float,
+                      factor: float) -> tuple[float, float]:
+    """Motor derating: (K_t N·m/A, K_e V·s/rad) of the winding, both multiplied by one factor.
+
+    The drive's electronics still convert a torque command with the nominal K_t, so a derated
+    motor delivers `factor` times the commanded torque, and its back-EMF falls with it.
+    """
+    return torque_constant * factor, back_emf_constant * factor
+
+
+def bus_in_force(bus_voltage_v: float, forced_bus_voltage_v: float) -> float:
+    """The bus voltage the drive sees, V: a bus-undervoltage fault (≥ 0) takes precedence."""
+    return forced_bus_voltage_v if forced_bus_voltage_v >= 0.0 else bus_voltage_v

@@ -43,3 +43,9 @@ def stribeck_band_rad_s(coulomb_nm: float, breakaway_nm: float,
     if ds <= 0.0:
         return 0.0
     return stribeck_speed_rad_s * math.sqrt(math.log(ds / (STRIBECK_NEGLIGIBLE * breakaway_nm)))
+
+
+def degraded_friction(coulomb_nm: float, viscous_nms: float, breakaway_nm: float,
+                      factor: float) -> tuple[float, float, float]:
+    """Bearing degradation: (τ_c, b, τ_s) all multiplied by one factor (N·m, N·m·s/rad, N·m)."""
+    return coulomb_nm * factor, viscous_nms * factor, breakaway_nm * factor

@@ -139,6 +139,30 @@ class SpeedControlParams:
                    high=1e6, runtime=True)
 
 
+TACHOMETER_FAULTS = ('none', 'frozen', 'bias', 'noise')
+
+
+@dataclass(frozen=True)
+class FaultParams:
+    """Injected faults (INTERFACE.md, "Faults, sensor model and scenarios"); defaults: none."""
+
+    friction_factor: float = _p(1.0, DOUBLE, '-', 'bearing degradation: Coulomb, static and '
+                                'viscous friction multiplied by this; 1.0: healthy', low=0.0,
+                                low_open=True, high=1e3, runtime=True)
+    seized: bool = _p(False, BOOL, '-', 'rotor seized: stopped within one step, then no exchange '
+                      'torque', runtime=True)
+    torque_constant_factor: float = _p(1.0, DOUBLE, '-', 'motor derating: K_t and K_e multiplied '
+                                       'by this; 1.0: healthy', low=0.0, low_open=True, high=1.0,
+                                       runtime=True)
+    bus_voltage: float = _p(-1.0, DOUBLE, 'V', 'bus undervoltage: bus voltage forced to this '
+                            'value; negative: off', low=-1e4, high=1e4, runtime=True)
+    command_loss: bool = _p(False, BOOL, '-', 'commands ignored as if the link were cut',
+                            runtime=True)
+    overspeed_latch_speed: float = _p(0.0, DOUBLE, 'rad/s', 'above this speed the drive trips to '
+                                      'idle until ~/clear_faults; 0.0 disables', low=0.0,
+                                      high=1e4, runtime=True)
+
+
 @dataclass(frozen=True)
 class WheelConfig:
     """Every parameter of one wheel simulation, validated; see INTERFACE.md for the contract."""
@@ -163,6 +187,10 @@ class WheelConfig:
     motor: MotorParams = field(default_factory=MotorParams)
     imbalance: ImbalanceParams = field(default_factory=ImbalanceParams)
     speed_control: SpeedControlParams = field(default_factory=SpeedControlParams)
+    fault: FaultParams = field(default_factory=FaultParams)
+    scenario_file: str = _p('', STRING, '-', "YAML timeline of timed parameter changes, faults "
+                            "and commands played from model time 0 (wheel_node); '' = none",
+                            empty_ok=True)
 
     @property
     def steps_per_publish(self) -> int:

@@ -25,11 +25,14 @@ from rw_ros.model.drive import (
     L_SPEED,
     L_TORQUE,
     Limits,
+    bus_in_force,
+    derated_constants,
     speed_loop_current,
     swept_mean_sin,
 )
 from rw_ros.model.errors import ParameterError
 from rw_ros.model.friction import (
+    degraded_friction,
     slip_friction_nm,
     stick_friction_nm,
     stribeck_band_rad_s,
@@ -47,6 +50,9 @@ from rw_ros.model.segments import Step, run_step
 
 MODES = ('idle', 'torque', 'current', 'speed')
 LIMIT_NAMES = ('current', 'emf', 'torque', 'speed')
+INJECTED_FAULTS = ('bearing_degradation', 'seized', 'motor_derating', 'bus_undervoltage',
+                   'command_loss', 'overspeed_latch')
+"""Names of the injected faults (parameters `fault.*`) in `Output.faults`, while active."""
 
 _TWO_PI = 2.0 * math.pi
 _NOISE_BLOCK = 4096
@@ -77,6 +83,7 @@ class CommandResult:
     applied: float
     clipped: bool
     reason: str = ''
+    lost: bool = False  # dropped by fault.command_loss, as if never sent
 
 
 @dataclass(frozen=True)
@@ -140,7 +147,11 @@ class Wheel:
         self._position = np.asarray(c.wheel.position, dtype=np.float64)
         self._noise_sigma = c.motor.torque_noise * math.sqrt(c.physics_rate / 2.0)
         m = c.motor
-        self._kt = m.torque_constant
+        fault = c.fault
+        self._kt, self._ke = derated_constants(m.torque_constant, m.back_emf_constant,
+                                               fault.torque_constant_factor)
+        self._seized = fault.seized
+        self._latch_speed = fault.overspeed_latch_speed
         self._angle_terms = (m.ripple, m.ripple_harmonic, m.cogging, m.cogging_harmonic)
         st = self._st = getattr(self, '_st', None) or Step()
         st.h = self._dt
@@ -149,8 +160,10 @@ class Wheel:
         st.has_friction = self._has_friction
         st.has_motor = self._has_motor
         fr = c.friction
-        st.tc, st.b, st.ts, st.ws = ((fr.coulomb, fr.viscous, fr.breakaway_nm, fr.stribeck_speed)
-                                     if self._has_friction else (0.0, 0.0, 0.0, 1.0))
+        st.tc, st.b, st.ts = (degraded_friction(fr.coulomb, fr.viscous, fr.breakaway_nm,
+                                                fault.friction_factor)
+                              if self._has_friction else (0.0, 0.0, 0.0))
+        st.ws = fr.stribeck_speed if self._has_friction else 1.0
         st.band = stribeck_band_rad_s(st.tc, st.ts, st.ws)
         st.tau_d = c.motor.driver_time_constant
         st.lam = 1.0 / st.tau_d if st.tau_d > 0.0 else 0.0
@@ -159,8 +172,8 @@ class Wheel:
     def _update_limits(self) -> None:
         m = self._config.motor
         self._limits_now = Limits(
-            m.max_current if m.max_current > 0.0 else math.inf, self._bus_voltage_v,
-            m.back_emf_constant, m.resistance,
+            m.max_current if m.max_current > 0.0 else math.inf, self.bus_voltage_v,
+            self._ke, m.resistance,
             m.speed_limit if m.speed_limit > 0.0 and m.speed_limit_gain > 0.0 else math.inf,
             m.speed_limit_gain)
 
@@ -193,6 +206,7 @@ class Wheel:
         self._timed_out = False
         self._rejected = 0
         self._clipped = 0
+        self._latched = False
         self._motor_work = 0.0
         self._friction_work = 0.0
         self._rng = np.random.default_rng(stream_seed(c.random_seed, self._namespace))
@@ -224,12 +238,51 @@ class Wheel:
 
     @property
     def bus_voltage_v(self) -> float:
-        """Bus voltage in force, V."""
-        return self._bus_voltage_v
+        """Bus voltage in force, V (a bus-undervoltage fault takes precedence)."""
+        return bus_in_force(self._bus_voltage_v, self._config.fault.bus_voltage)
+
+    @property
+    def step_index(self) -> int:
+        """Physics steps since start or reset."""
+        return self._k
+
+    @property
+    def latched(self) -> bool:
+        """Whether the overspeed latch has tripped (cleared only by `clear_faults` or reset)."""
+        return self._latched
+
+    def clear_faults(self) -> tuple[str, ...]:
+        """Clear the latched faults (the overspeed latch); return the names cleared."""
+        cleared = ('overspeed_latch',) if self._latched else ()
+        self._latched = False
+        return cleared
+
+    def active_faults(self) -> tuple[str, ...]:
+        """Names of the faults active now: injected (`fault.*`), latched, command timeout."""
+        f = self._config.fault
+        names = []
+        if self._timed_out:
+            names.append('command_timeout')
+        for name, active in zip(INJECTED_FAULTS, (
+                f.friction_factor != 1.0, f.seized, f.torque_constant_factor != 1.0,
+                f.bus_voltage >= 0.0, f.command_loss, self._latched), strict=True):
+            if active:
+                names.append(name)
+        return tuple(names)
 
     # ----------------------------------------------------------------- inputs
     def set_command(self, mode: str, value: float) -> CommandResult:
-        """Select a mode and its command (N·m, A or rad/s); effective at the next physics step."""
+        """Select a mode and its command (N·m, A or rad/s); effective at the next physics step.
+
+        Under `fault.command_loss` the command is lost (not applied, not counted: the link is
+        cut); while the overspeed latch is tripped it is refused and counted.
+        """
+        if self._config.fault.command_loss:
+            return CommandResult(False, 0.0, False, 'lost: fault.command_loss is set', lost=True)
+        if self._latched:
+            self._rejected += 1
+            return CommandResult(False, 0.0, False, f'{mode} command {value!r}: the overspeed '
+                                 'latch has tripped; call ~/clear_faults')
         if mode not in MODES:
             self._rejected += 1
             return CommandResult(False, 0.0, False, f'unknown mode {mode!r}')
@@ -296,10 +349,10 @@ class Wheel:
     def _friction_at(self, w: float, drive_nm: float) -> float:
         if not self._has_friction:
             return 0.0
-        f = self._config.friction
+        st = self._st
         if w == 0.0:
-            return stick_friction_nm(drive_nm, f.breakaway_nm)
-        return slip_friction_nm(w, f.coulomb, f.viscous, f.breakaway_nm, f.stribeck_speed)
+            return stick_friction_nm(drive_nm, st.ts)
+        return slip_friction_nm(w, st.tc, st.b, st.ts, st.ws)
 
     @property
     def body_acceleration_body(self) -> Vector:
@@ -351,6 +404,8 @@ class Wheel:
             self._cmd = 0.0
             self._cmd_clipped = False
             self._timed_out = True
+        if self._seized:
+            return self._seized_step()
         st = self._st
         w0 = self._w
         th0 = self._th
@@ -378,6 +433,8 @@ class Wheel:
             st.i = st.i_c = 0.0
             st.add = self._cmd if self._mode == 'torque' else 0.0
         run_step(st)
+        if self._latch_speed and abs(st.w) > self._latch_speed:
+            self._trip_latch()
         self._w_before = w0
         self._k += 1
         self._w = st.w
@@ -396,6 +453,24 @@ class Wheel:
         self._step_c = sinc * math.cos(th_mid)
         self._step_s = sinc * math.sin(th_mid)
         return st.flags
+
+    def _seized_step(self) -> int:
+        """A step of a seized rotor: stopped at its start (the bearing takes the kinetic energy,
+        the body the momentum, −ΔH = I ω â), then locked to the body: no exchange torque."""
+        w0 = self._w
+        self._friction_work += 0.5 * self._config.wheel.inertia * w0 * w0
+        self._w = self._w_before = 0.0
+        self._i = self._i_now = self._tau_m_now = self._tau_f_now = 0.0
+        self._k += 1
+        self._step_w2 = self._step_c = self._step_s = 0.0
+        return 0
+
+    def _trip_latch(self) -> None:
+        """The overspeed latch trips: the drive goes idle and stays so until cleared."""
+        self._latched = True
+        self._mode = 'idle'
+        self._cmd = 0.0
+        self._cmd_clipped = False
 
     def _command_current(self) -> tuple[float, int]:
         """The step's command current (torque limit, speed loop), A, and limit bits."""
@@ -417,8 +492,8 @@ class Wheel:
             if m.max_current > 0.0:
                 limit = min(limit, m.max_current)
             # What the bridge can drive against the back-EMF in the direction the loop asks.
-            if m.back_emf_constant > 0.0 and err * w > 0.0:
-                limit = min(limit, max(0.0, (self._bus_voltage_v - m.back_emf_constant * abs(w))
+            if self._ke > 0.0 and err * w > 0.0:
+                limit = min(limit, max(0.0, (self.bus_voltage_v - self._ke * abs(w))
                                        / m.resistance))
             i_c, self._integ = speed_loop_current(err, self._integ, self._dt, c.speed_control.kp,
                                                   c.speed_control.ki, limit)
@@ -431,7 +506,7 @@ class Wheel:
         if not self._has_motor:
             return 0.0, 0.0
         m = self._config.motor
-        p = m.quiescent_power + i * i * m.resistance + m.back_emf_constant * i * w
+        p = m.quiescent_power + i * i * m.resistance + self._ke * i * w
         return (p if m.regenerative else max(p, m.quiescent_power)), p
 
     def _limits(self, flags: int) -> tuple[str, ...]:
@@ -471,13 +546,13 @@ class Wheel:
         return Output(
             time_s=self.time_s, speed_rad_s=w, angle_rad=wrap_angle(th),
             motor_torque_nm=self._tau_m_now, friction_torque_nm=self._tau_f_now,
-            current_a=self._i_now, bus_voltage_v=self._bus_voltage_v if self._has_motor else 0.0,
+            current_a=self._i_now, bus_voltage_v=self.bus_voltage_v if self._has_motor else 0.0,
             bus_power_w=p, bus_power_regen_w=p_raw, momentum_body=momentum,
             reaction_torque_body=reaction, imbalance_force_body=force,
             imbalance_torque_body=torque, wrench_force_body=wrench_force,
             wrench_torque_body=wrench_torque, mode=self._mode, command=self._cmd,
             command_clipped=self._cmd_clipped, limits=self._limits(flags),
-            faults=('command_timeout',) if self._timed_out else (),
+            faults=self.active_faults(),
             rejected_commands=self._rejected, clipped_commands=self._clipped,
             motor_work_j=self._motor_work, friction_work_j=self._friction_work,
             kinetic_energy_j=0.5 * inertia * w * w)

@@ -10,7 +10,7 @@ from geometry_msgs.msg import Vector3, Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from rw_ros.model.wheel import Output
+from rw_ros.model.wheel import INJECTED_FAULTS, Output
 
 STATUS_KEYS = ('mode', 'current_a', 'bus_voltage_v', 'bus_power_w', 'command', 'command_clipped',
                'limits', 'faults', 'rejected_commands')
@@ -61,7 +61,10 @@ def status_values(out: Output) -> list[tuple[str, str]]:
 
 
 def status_level(out: Output) -> tuple[bytes, str]:
-    """Diagnostic level and message of an output: WARN on a fault, a limit or a clipped command."""
+    """Diagnostic level and message of an output: ERROR while an injected fault is active, WARN
+    on another fault, a limit or a clipped command."""
+    if any(f in INJECTED_FAULTS for f in out.faults):
+        return DiagnosticStatus.ERROR, 'fault: ' + ','.join(out.faults)
     if out.faults:
         return DiagnosticStatus.WARN, 'fault: ' + ','.join(out.faults)
     if out.command_clipped:

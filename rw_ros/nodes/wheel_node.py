@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import sys
 import threading
@@ -23,6 +22,19 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from rw_ros.model.errors import ParameterError, ParamsFileError
+from rw_ros.model.inputs import (
+    BodyAccelInput,
+    BusVoltageInput,
+    ClearFaultsInput,
+    CommandInput,
+    Input,
+    ParameterInput,
+    ResetInput,
+    Schedule,
+    ScheduleError,
+    apply_input,
+    load_scenario,
+)
 from rw_ros.model.parameters import WHEEL, WheelConfig
 from rw_ros.model.sampling import sampling_warning
 from rw_ros.model.speed_loop import speed_loop_warning
@@ -63,22 +75,21 @@ PHYSICS_FAULT = 'physics_error'
 CLOCK_JUMP_FAULT = 'clock_jump'
 """Fault flagged in the first cycle after /clock jumped back or leapt forward (a new grid)."""
 
-_COMMAND, _BUS, _CONFIG, _RESET, _ACCEL = 'command', 'bus', 'config', 'reset', 'accel'
-
 __all__ = ['STATUS_KEYS', 'StartupError', 'WheelNode', 'main']
 
 
 @dataclass(frozen=True)
-class _Input:
-    """Something for the physics thread, stamped on the loop's time base (ns) and clock epoch."""
+class _Arrival:
+    """One core input for the physics thread, stamped on the loop's time base (ns) and epoch."""
 
     arrival_ns: int
-    kind: str
-    mode: str = ''
-    value: float = 0.0
-    config: WheelConfig | None = None
+    input: Input
     epoch: int = 0
-    vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def at_boundary(self) -> bool:
+        """Whether it waits for the cycle boundary (parameter changes, resets, fault clearing)."""
+        return isinstance(self.input, (ParameterInput, ResetInput, ClearFaultsInput))
 
 
 class _Inbox:
@@ -86,14 +97,14 @@ class _Inbox:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._items: list[_Input] = []
+        self._items: list[_Arrival] = []
 
-    def put(self, item: _Input) -> None:
+    def put(self, item: _Arrival) -> None:
         """Append one input."""
         with self._lock:
             self._items.append(item)
 
-    def take_until(self, t_ns: int, epoch: int = 0) -> list[_Input]:
+    def take_until(self, t_ns: int, epoch: int = 0) -> list[_Arrival]:
         """Remove and return the inputs that arrived at or before t_ns, or in an older epoch."""
         with self._lock:
             n = 0
@@ -117,7 +128,10 @@ class WheelNode(Node):
                 flat = read_files(WHEEL, params_files, self.get_fully_qualified_name())
             self._config = declare_config(self, WHEEL, flat,
                                           ', '.join(params_files) or 'command line', checked)
-        except (ParameterError, ParamsFileError) as err:
+            c = self._config
+            self._schedule = Schedule(load_scenario(c.scenario_file, c) if c.scenario_file
+                                      else (), c.physics_rate)
+        except (ParameterError, ParamsFileError, ScheduleError) as err:
             self.destroy_node()
             raise StartupError(str(err)) from None
         c = self._config
@@ -147,6 +161,7 @@ class WheelNode(Node):
             clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
             self.create_subscription(Clock, '/clock', self._sim_clock.on_clock, clock_qos)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)
         self._changes = ParameterChanges(self, WHEEL, c, self._accept_change)
         self._thread = threading.Thread(target=self._run, name='wheel_physics', daemon=True)
 
@@ -178,21 +193,31 @@ class WheelNode(Node):
             return state if state is not None else (-(2**62), 0)
         return time.monotonic_ns(), 0
 
-    def _put(self, kind: str, **kw: Any) -> None:
+    def _put(self, item: Input) -> None:
         now, epoch = self._now()
-        self._inbox.put(_Input(now, kind, epoch=epoch, **kw))
+        self._inbox.put(_Arrival(now, item, epoch))
 
     def _command_callback(self, mode: str):  # noqa: ANN202
         def callback(msg: Float64) -> None:
-            self._put(_COMMAND, mode=mode, value=float(msg.data))
+            self._put(CommandInput(mode, float(msg.data)))
         return callback
 
     def _on_bus_voltage(self, msg: Float64) -> None:
-        self._put(_BUS, value=float(msg.data))
+        self._put(BusVoltageInput(float(msg.data)))
 
     def _on_body_accel(self, msg: AccelStamped) -> None:
         a = msg.accel.angular
-        self._put(_ACCEL, vector=(a.x, a.y, a.z))
+        self._put(BodyAccelInput((a.x, a.y, a.z)))
+
+    def _on_clear_faults(self, request: Trigger.Request,
+                         response: Trigger.Response) -> Trigger.Response:
+        latched = self._wheel.latched
+        self._put(ClearFaultsInput())
+        response.success = True
+        response.message = ('overspeed_latch cleared at the next cycle boundary' if latched
+                            else 'no latched fault; parameter faults (fault.*) are cleared by '
+                            'setting them back')
+        return response
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._resets[0] += 1
@@ -201,7 +226,7 @@ class WheelNode(Node):
             response.message = 'reset at the next cycle boundary (already requested)'
             return response
         self._reset_pending = True
-        self._put(_RESET)
+        self._put(ResetInput())
         response.message = 'reset at the next cycle boundary'
         return response
 
@@ -209,7 +234,7 @@ class WheelNode(Node):
         """Hand an accepted run-time change to the physics thread (at a cycle boundary)."""
         self._warn_speed_loop(after, before=before)
         self._warn_sampling(after, before=before)
-        self._put(_CONFIG, config=after)
+        self._put(ParameterInput.between(before, after))
 
     def _warn_speed_loop(self, config: WheelConfig, before: WheelConfig | None = None) -> None:
         """Log why speed mode would diverge: at start, and when a change causes or alters it."""
@@ -309,6 +334,7 @@ class WheelNode(Node):
             reason = f'{type(exc).__name__}: {exc}'
         self._log_error(f'physics failed ({reason}); the wheel is reset')
         self._wheel.reset()
+        self._schedule.rewind()
         return self._checked(self._wheel.initial_output(), PHYSICS_FAULT)
 
     def _checked(self, out: Output, *faults: str) -> Output:
@@ -327,45 +353,42 @@ class WheelNode(Node):
             self.get_logger().error(text)
 
     def _cycle(self, j: int, base: int, rate: float, epoch: int) -> Output:
-        """Advance cycle j: inputs at their physics step, config and reset at its end."""
+        """Advance cycle j: the scenario's and the received inputs at their physics step
+        (scenario first), parameter changes, resets and fault clearing at its end."""
         wheel = self._wheel
         n = wheel.config.steps_per_publish
         start = cycle_offset_ns(j - 1, rate)
         length = cycle_offset_ns(j, rate) - start
-        inputs: list[tuple[int, Callable[[], None]]] = []
+        inputs: list[tuple[int, Input]] = self._schedule.take(wheel.step_index, n)
+        received: list[tuple[int, Input]] = []
         reset = False
         for item in self._inbox.take_until(base + start + length, epoch):
-            if item.kind == _RESET:
+            if isinstance(item.input, ResetInput):
                 self._reset_pending = False
                 if reset:
                     continue
                 reset = True
             if item.epoch < epoch:
-                step = 0 if not inputs else inputs[-1][0]  # from before a clock jump: at once
-            elif item.kind in (_CONFIG, _RESET) or (inputs and inputs[-1][0] == n):
+                step = 0 if not received else received[-1][0]  # from before a clock jump: at once
+            elif item.at_boundary or (received and received[-1][0] == n):
                 step = n  # at the boundary, and everything after it, in order
             else:
                 step = min(n, max(0, math.ceil((item.arrival_ns - base - start) * n / length)))
-            inputs.append((step, functools.partial(self._apply_input, item)))
-        return wheel.advance(n, inputs)
+            received.append((step, item.input))
+        inputs = sorted(inputs + received, key=lambda pair: pair[0])  # stable: scenario first
+        return wheel.advance(n, [(step, self._applier(item)) for step, item in inputs])
 
-    def _apply_input(self, item: _Input) -> None:
-        wheel = self._wheel
-        if item.kind == _COMMAND:
-            result = wheel.set_command(item.mode, item.value)
-            if not result.accepted:
-                self.refusals.refuse(_COMMAND_KINDS.get(item.mode, item.mode), result.reason)
-        elif item.kind == _BUS:
-            if not wheel.set_bus_voltage(item.value):
-                self.refusals.refuse('bus_voltage', f'{item.value!r} (a finite value >= 0.0 V)')
-        elif item.kind == _ACCEL:
-            if not wheel.set_body_acceleration(item.vector):
-                self.refusals.refuse('accel', f'{item.vector!r} (finite rad/s², body frame)')
-        elif item.kind == _CONFIG and item.config is not None:
-            wheel.update_config(item.config)
-        elif item.kind == _RESET:
-            self._resets[1] += 1
-            wheel.reset()
+    def _applier(self, item: Input) -> Callable[[], None]:
+        """The action that applies one input at its step: the core's rule, refusals counted."""
+        def apply() -> None:
+            refusal = apply_input(self._wheel, item)
+            if refusal is not None:
+                self.refusals.refuse(_COMMAND_KINDS.get(refusal.what, refusal.what),
+                                     refusal.reason)
+            if isinstance(item, ResetInput):
+                self._resets[1] += 1
+                self._schedule.rewind()
+        return apply
 
     def _publish(self, out: Output, stamp_ns: int) -> None:
         for topic, msg in self._messages.build(out, stamp_ns).items():
@@ -389,7 +412,7 @@ class WheelNode(Node):
         self._diag_pub.publish(msg)
 
 
-_COMMAND_KINDS = {mode: f'cmd/{mode}' for mode in COMMAND_TOPICS.values()}
+_COMMAND_KINDS = {mode: f'cmd/{mode}' for mode in (*COMMAND_TOPICS.values(), 'idle')}
 
 
 def non_finite_field(out: Output) -> str | None:
