@@ -149,6 +149,32 @@ def test_bad_profile(params: Path, tmp_path: Path, capsys: pytest.CaptureFixture
     assert message in err
 
 
+def test_a_bad_value_late_in_a_profile_leaves_no_csv(params: Path, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture) -> None:
+    """The whole profile is validated before the first row: no partial CSV (issue 11)."""
+    profile = tmp_path / 'profile.csv'
+    profile.write_text('time,value\n0.0,0.01\n0.5,1e12\n', encoding='utf-8')
+    out = tmp_path / 'o.csv'
+    err = error_of(simulate_args(params, out, '--profile', str(profile)), capsys)
+    assert 'beyond' in err and '0.5 s' in err
+    assert not out.exists()
+
+
+def test_simulate_scenario(params: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """--scenario alone: the timeline's command and fault, faults named in the CSV."""
+    scenario = tmp_path / 's.yaml'
+    scenario.write_text('- {time: 0.0, command: torque, value: 0.031}\n'
+                        '- {time: 0.5, fault: seized, value: true}\n', encoding='utf-8')
+    out = tmp_path / 'o.csv'
+    assert main(simulate_args(params, out, '--scenario', str(scenario))) == 0
+    rows = read_rows(out)
+    assert float(rows[10]['speed']) == pytest.approx(0.1, rel=1e-12)
+    assert float(rows[-1]['speed']) == 0.0 and rows[-1]['faults'] == 'seized'
+    scenario.write_text('- {time: 0.5, fault: seized, clear: true}\n', encoding='utf-8')
+    err = error_of(simulate_args(params, tmp_path / 'p.csv', '--scenario', str(scenario)), capsys)
+    assert 'fault.seized cleared, but it is not set' in err
+
+
 def test_missing_files(params: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     missing = tmp_path / 'missing.yaml'
     err = error_of(simulate_args(missing, tmp_path / 'o.csv', '--torque', '0.0'), capsys)
