@@ -283,6 +283,10 @@ class Probe:
         """Call `<node>/reset`."""
         return self.call(Trigger, f'{node_fqn}/reset', Trigger.Request())
 
+    def clear_faults(self, node_fqn: str) -> Trigger.Response:
+        """Call `<node>/clear_faults`."""
+        return self.call(Trigger, f'{node_fqn}/clear_faults', Trigger.Request())
+
     def get_parameters(self, node_fqn: str, names: Sequence[str]) -> list[Any]:
         """The values of parameters through the standard service (ParameterValue messages)."""
         resp = self.call(GetParameters, f'{node_fqn}/get_parameters',

@@ -381,6 +381,10 @@ class WheelNode(Node):
     def _applier(self, item: Input) -> Callable[[], None]:
         """The action that applies one input at its step: the core's rule, refusals counted."""
         def apply() -> None:
+            if isinstance(item, ResetInput) and len(self._schedule):
+                # the scenario's changes are an overlay on the parameters: a reset undoes them,
+                # so that the timeline replays from model time 0 as it did from the start
+                self._wheel.update_config(self._changes.config)
             refusal = apply_input(self._wheel, item)
             if refusal is not None:
                 self.refusals.refuse(_COMMAND_KINDS.get(refusal.what, refusal.what),
