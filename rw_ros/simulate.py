@@ -56,7 +56,7 @@ EXTRA_COLUMNS = (
     'mode', 'command', 'command_clipped', 'limits', 'faults', 'bus_voltage',
     'wrench_force_x', 'wrench_force_y', 'wrench_force_z',
     'wrench_torque_x', 'wrench_torque_y', 'wrench_torque_z',
-    'kinetic_energy', 'motor_work', 'friction_work',
+    'kinetic_energy', 'motor_work', 'friction_work', 'true_speed', 'true_angle',
 )
 """Columns after the required ones (units in the README)."""
 
@@ -217,7 +217,7 @@ def _vector_columns(row: Row, prefix: str, vector: Sequence[float]) -> None:
 def output_row(time_s: float, out: Output) -> Row:
     """One CSV row from the wheel's state at the row time and the row interval's averages."""
     row: Row = {
-        'time': time_s, 'speed': out.speed_rad_s, 'angle': out.angle_rad,
+        'time': time_s, 'speed': out.measured_speed_rad_s, 'angle': out.measured_angle_rad,
         'motor_torque': out.motor_torque_nm, 'friction_torque': out.friction_torque_nm,
         'current': out.current_a, 'bus_power': out.bus_power_w,
     }
@@ -231,7 +231,8 @@ def output_row(time_s: float, out: Output) -> Row:
     _vector_columns(row, 'wrench_force', out.wrench_force_body)
     _vector_columns(row, 'wrench_torque', out.wrench_torque_body)
     row.update(kinetic_energy=out.kinetic_energy_j, motor_work=out.motor_work_j,
-               friction_work=out.friction_work_j)
+               friction_work=out.friction_work_j, true_speed=out.speed_rad_s,
+               true_angle=out.angle_rad)
     return row
 
 

@@ -31,8 +31,10 @@ WHEEL_TELEMETRY = {
     'imbalance': 'geometry_msgs/msg/WrenchStamped',
     'wrench': 'geometry_msgs/msg/WrenchStamped',
     'status': 'diagnostic_msgs/msg/DiagnosticArray',
+    'truth/joint_states': 'sensor_msgs/msg/JointState',
 }
-"""The six per-cycle telemetry topics of a wheel_node, in the contract's order."""
+"""The per-cycle telemetry topics of a wheel_node: the contract's six in its order, then the
+exact state (`truth/joint_states`; `joint_states` carries the tachometer's reading)."""
 
 WHEEL_COMMANDS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed',
                   'bus_voltage': 'bus_voltage'}
@@ -79,6 +81,8 @@ WHEEL_FIELDS: tuple[Field, ...] = (
     Field('bus_voltage', 'status', 'bus_voltage_v', 'V'),
     *_vector('wrench_force', 'wrench', 'wrench.force', 'N'),
     *_vector('wrench_torque', 'wrench', 'wrench.torque', 'N·m'),
+    Field('true_speed', 'truth/joint_states', 'velocity[0]', 'rad/s'),
+    Field('true_angle', 'truth/joint_states', 'position[0]', 'rad'),
 )
 """Every CSV column a wheel's topics carry (all but ``time``, which is the header stamp)."""
 

@@ -88,7 +88,7 @@ def test_metadata_has_what_ros2_bag_info_reads(run: tuple[Path, Path]) -> None:
     info = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
     assert info['relative_file_paths'] == ['run.mcap'] and (bag_dir / 'run.mcap').is_file()
-    assert info['message_count'] == 6 * 301 + 2
+    assert info['message_count'] == len(telemetry.WHEEL_TELEMETRY) * 301 + 2
     assert info['starting_time']['nanoseconds_since_epoch'] == 0
     assert info['duration']['nanoseconds'] == 3_000_000_000
     assert info['files'][0]['message_count'] == info['message_count']
@@ -167,7 +167,7 @@ def test_bad_input_one_line_exit_2_nothing_written(broken: dict[str, Path], tmp_
 
 def test_repair_of_a_complete_bag_changes_nothing(run: tuple[Path, Path]) -> None:
     _, bag_dir = run
-    assert bags.repair_bag(bag_dir) == 6 * 301 + 2
+    assert bags.repair_bag(bag_dir) == len(telemetry.WHEEL_TELEMETRY) * 301 + 2
 
 
 def test_simulate_refuses_an_existing_bag_directory(run: tuple[Path, Path],

@@ -168,3 +168,13 @@ def derated_constants(torque_constant: float, back_emf_constant: float,
 def bus_in_force(bus_voltage_v: float, forced_bus_voltage_v: float) -> float:
     """The bus voltage the drive sees, V: a bus-undervoltage fault (≥ 0) takes precedence."""
     return forced_bus_voltage_v if forced_bus_voltage_v >= 0.0 else bus_voltage_v
+
+
+def quantised_command(value: float, resolution: float, limit: float = 0.0) -> float:
+    """A command rounded to a multiple of one LSB (0.0: exact), kept within a limit (> 0)."""
+    if resolution <= 0.0:
+        return value
+    q = round(value / resolution) * resolution
+    if limit > 0.0 and abs(q) > limit:
+        q -= math.copysign(resolution, q)
+    return q

@@ -113,6 +113,9 @@ class MotorParams:
                                 high=1e4, runtime=True)
     regenerative: bool = _p(False, BOOL, '-', 'whether braking returns power to the bus',
                             runtime=True)
+    command_resolution: float = _p(0.0, DOUBLE, 'N·m, A or rad/s', 'one LSB of the applied '
+                                   'command (it is rounded to a multiple); 0.0: exact', low=0.0,
+                                   high=1e3, runtime=True)
 
 
 @dataclass(frozen=True)
@@ -147,12 +150,12 @@ class FaultParams:
     """Injected faults (INTERFACE.md, "Faults, sensor model and scenarios"); defaults: none."""
 
     friction_factor: float = _p(1.0, DOUBLE, '-', 'bearing degradation: Coulomb, static and '
-                                'viscous friction multiplied by this; 1.0: healthy', low=0.0,
-                                low_open=True, high=1e3, runtime=True)
+                                'viscous friction multiplied by this; 1.0: healthy', low=1e-6,
+                                high=1e3, runtime=True)
     seized: bool = _p(False, BOOL, '-', 'rotor seized: stopped within one step, then no exchange '
                       'torque', runtime=True)
     torque_constant_factor: float = _p(1.0, DOUBLE, '-', 'motor derating: K_t and K_e multiplied '
-                                       'by this; 1.0: healthy', low=0.0, low_open=True, high=1.0,
+                                       'by this; 1.0: healthy', low=1e-6, high=1.0,
                                        runtime=True)
     bus_voltage: float = _p(-1.0, DOUBLE, 'V', 'bus undervoltage: bus voltage forced to this '
                             'value; negative: off', low=-1e4, high=1e4, runtime=True)
@@ -161,6 +164,26 @@ class FaultParams:
     overspeed_latch_speed: float = _p(0.0, DOUBLE, 'rad/s', 'above this speed the drive trips to '
                                       'idle until ~/clear_faults; 0.0 disables', low=0.0,
                                       high=1e4, runtime=True)
+    tachometer: str = _p('none', STRING, '-', 'tachometer fault: none, frozen (reading held), '
+                         'bias (+ tachometer_bias), noise (+ white noise of tachometer_noise)',
+                         choices=TACHOMETER_FAULTS, runtime=True)
+    tachometer_bias: float = _p(0.0, DOUBLE, 'rad/s', 'measured-speed bias of the bias fault',
+                                low=-1e4, high=1e4, runtime=True)
+    tachometer_noise: float = _p(0.0, DOUBLE, 'rad/s', 'standard deviation of the noise fault',
+                                 low=0.0, high=1e4, runtime=True)
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """The tachometer model of the measured speed and angle (off by default: measured = true)."""
+
+    tachometer_pulses: float = _p(0.0, DOUBLE, 'per rev', 'tachometer pulses per revolution; '
+                                  '0.0: exact speed and angle', low=0.0, high=1e6, runtime=True)
+    speed_noise: float = _p(0.0, DOUBLE, 'rad/s', 'standard deviation of white noise on the '
+                            'measured speed', low=0.0, high=1e4, runtime=True)
+    latency_cycles: float = _p(0.0, DOUBLE, 'cycles', 'latency of the measurement, whole '
+                               'telemetry cycles (a double, e.g. 2.0)', low=0.0, high=1e3,
+                               runtime=True)
 
 
 @dataclass(frozen=True)
@@ -188,6 +211,7 @@ class WheelConfig:
     imbalance: ImbalanceParams = field(default_factory=ImbalanceParams)
     speed_control: SpeedControlParams = field(default_factory=SpeedControlParams)
     fault: FaultParams = field(default_factory=FaultParams)
+    sensor: SensorParams = field(default_factory=SensorParams)
     scenario_file: str = _p('', STRING, '-', "YAML timeline of timed parameter changes, faults "
                             "and commands played from model time 0 (wheel_node); '' = none",
                             empty_ok=True)
@@ -216,6 +240,17 @@ def _check_relations(c: WheelConfig, source: str) -> None:
     if c.friction.static is not None and c.friction.static < c.friction.coulomb:
         raise ParameterError('friction.static', c.friction.static,
                              f'at least friction.coulomb = {c.friction.coulomb!r} N·m', source)
+    factor = c.fault.friction_factor
+    for name, value in (('coulomb', c.friction.coulomb), ('viscous', c.friction.viscous),
+                        ('static', c.friction.breakaway_nm)):
+        high = WHEEL.specs[f'friction.{name}'].spec.high
+        if value * factor > high:
+            raise ParameterError('fault.friction_factor', factor, f'at most {high / value!r}, so '
+                                 f'that friction.{name} = {value!r} times it stays within its '
+                                 f'range (<= {high!r})', source)
+    if c.sensor.latency_cycles != round(c.sensor.latency_cycles):
+        raise ParameterError('sensor.latency_cycles', c.sensor.latency_cycles,
+                             'a whole number of cycles, e.g. 2.0', source)
     if c.wheel.max_speed > 0.0 and abs(c.wheel.initial_speed) > c.wheel.max_speed:
         raise ParameterError('wheel.initial_speed', c.wheel.initial_speed,
                              f'at most wheel.max_speed = {c.wheel.max_speed!r} rad/s in '

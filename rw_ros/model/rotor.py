@@ -106,7 +106,10 @@ class ExpSegment:
         """ω(t), rad/s."""
         k = self.k
         p1 = phi1(k, t)
-        e = math.exp(-k * t) * phi1(self.dk, t)  # ∫₀ᵗ e^(−k(t−u)) e^(−λu) du
+        if self.dk * t < -1.0:  # k ≫ λ: e^(−kt) φ1(λ − k, t) would overflow in its factor
+            e = (math.exp(-k * t) - math.exp(-self.lam * t)) / self.dk
+        else:
+            e = math.exp(-k * t) * phi1(self.dk, t)  # ∫₀ᵗ e^(−k(t−u)) e^(−λu) du
         return self.w0 + self.a0 * p1 + self.r * (e - p1)
 
     def rate(self, t: float) -> float:

@@ -27,6 +27,7 @@ from rw_ros.model.drive import (
     Limits,
     bus_in_force,
     derated_constants,
+    quantised_command,
     speed_loop_current,
     swept_mean_sin,
 )
@@ -47,11 +48,13 @@ from rw_ros.model.imbalance import (
 )
 from rw_ros.model.parameters import WheelConfig
 from rw_ros.model.segments import Step, run_step
+from rw_ros.model.sensor import SpeedSensor
 
 MODES = ('idle', 'torque', 'current', 'speed')
 LIMIT_NAMES = ('current', 'emf', 'torque', 'speed')
 INJECTED_FAULTS = ('bearing_degradation', 'seized', 'motor_derating', 'bus_undervoltage',
-                   'command_loss', 'overspeed_latch')
+                   'command_loss', 'overspeed_latch', 'tachometer_frozen', 'tachometer_bias',
+                   'tachometer_noise')
 """Names of the injected faults (parameters `fault.*`) in `Output.faults`, while active."""
 
 _TWO_PI = 2.0 * math.pi
@@ -73,6 +76,11 @@ def stream_seed(seed: int, namespace: str) -> np.random.SeedSequence:
     """The noise stream of one wheel, from (seed, node namespace); stable across runs."""
     ns_key = int.from_bytes(hashlib.sha256(namespace.encode('utf-8')).digest()[:8], 'little')
     return np.random.SeedSequence([seed, ns_key])
+
+
+def sensor_seed(seed: int, namespace: str) -> np.random.SeedSequence:
+    """The tachometer's noise stream: a child of the wheel's, so the torque noise is unchanged."""
+    return np.random.SeedSequence(stream_seed(seed, namespace).entropy, spawn_key=(1,))
 
 
 @dataclass(frozen=True)
@@ -118,6 +126,8 @@ class Output:
     motor_work_j: float  # ∫ τ_m ω dt since start or reset
     friction_work_j: float  # ∫ τ_f ω dt since start or reset
     kinetic_energy_j: float  # ½ I ω²
+    measured_speed_rad_s: float = 0.0  # the tachometer's reading (= speed with the sensor off)
+    measured_angle_rad: float = 0.0  # the tachometer's angle, wrapped (= angle with it off)
 
 
 class Wheel:
@@ -152,6 +162,11 @@ class Wheel:
                                                fault.torque_constant_factor)
         self._seized = fault.seized
         self._latch_speed = fault.overspeed_latch_speed
+        if getattr(self, '_sensor', None) is None:
+            self._sensor = SpeedSensor(c.sensor, fault, sensor_seed(c.random_seed,
+                                                                    self._namespace))
+        else:
+            self._sensor.configure(c.sensor, fault)
         self._angle_terms = (m.ripple, m.ripple_harmonic, m.cogging, m.cogging_harmonic)
         st = self._st = getattr(self, '_st', None) or Step()
         st.h = self._dt
@@ -207,6 +222,7 @@ class Wheel:
         self._rejected = 0
         self._clipped = 0
         self._latched = False
+        self._sensor.reset(self._th, self._w)
         self._motor_work = 0.0
         self._friction_work = 0.0
         self._rng = np.random.default_rng(stream_seed(c.random_seed, self._namespace))
@@ -263,11 +279,13 @@ class Wheel:
         names = []
         if self._timed_out:
             names.append('command_timeout')
-        for name, active in zip(INJECTED_FAULTS, (
+        for name, active in zip(INJECTED_FAULTS[:6], (
                 f.friction_factor != 1.0, f.seized, f.torque_constant_factor != 1.0,
                 f.bus_voltage >= 0.0, f.command_loss, self._latched), strict=True):
             if active:
                 names.append(name)
+        if f.tachometer != 'none':
+            names.append(f'tachometer_{f.tachometer}')
         return tuple(names)
 
     # ----------------------------------------------------------------- inputs
@@ -305,6 +323,7 @@ class Wheel:
         if clipped:
             applied = math.copysign(limit, applied)
             self._clipped += 1
+        applied = quantised_command(applied, self._config.motor.command_resolution, limit)
         if mode == 'speed' and self._mode != 'speed':
             self._integ = 0.0
         self._mode = mode
@@ -543,6 +562,8 @@ class Wheel:
             wrench_force = zero.copy()
             wrench_torque = zero.copy()
         p, p_raw = self._power(self._i_now, w)
+        measured_w, measured_th = (self._sensor.sample(th, w, length_s) if length_s > 0.0
+                                   else self._sensor.now(th, w))
         return Output(
             time_s=self.time_s, speed_rad_s=w, angle_rad=wrap_angle(th),
             motor_torque_nm=self._tau_m_now, friction_torque_nm=self._tau_f_now,
@@ -555,4 +576,5 @@ class Wheel:
             faults=self.active_faults(),
             rejected_commands=self._rejected, clipped_commands=self._clipped,
             motor_work_j=self._motor_work, friction_work_j=self._friction_work,
-            kinetic_energy_j=0.5 * inertia * w * w)
+            kinetic_energy_j=0.5 * inertia * w * w, measured_speed_rad_s=measured_w,
+            measured_angle_rad=wrap_angle(measured_th))

@@ -57,6 +57,7 @@ def status_values(out: Output) -> list[tuple[str, str]]:
         ('motor_torque_nm', fmt_float(out.motor_torque_nm)),
         ('friction_torque_nm', fmt_float(out.friction_torque_nm)),
         ('model_time_s', fmt_float(out.time_s)),
+        ('measured_speed_rad_s', fmt_float(out.measured_speed_rad_s)),
     ]
 
 
@@ -99,6 +100,13 @@ class TelemetryMessages:
         joint = JointState(
             header=Header(stamp=stamp, frame_id=self.frame_id),
             name=[self.joint_name],
+            position=[float(out.measured_angle_rad)],
+            velocity=[float(out.measured_speed_rad_s)],
+            effort=[float(out.motor_torque_nm)],
+        )
+        truth = JointState(
+            header=Header(stamp=stamp, frame_id=self.frame_id),
+            name=[self.joint_name],
             position=[float(out.angle_rad)],
             velocity=[float(out.speed_rad_s)],
             effort=[float(out.motor_torque_nm)],
@@ -118,4 +126,5 @@ class TelemetryMessages:
             status=[diagnostic_status(out, self.status_name, self.hardware_id)],
         )
         return {'joint_states': joint, 'momentum': momentum, 'reaction_torque': reaction,
-                'imbalance': imbalance, 'wrench': wrench, 'status': status}
+                'imbalance': imbalance, 'wrench': wrench, 'status': status,
+                'truth/joint_states': truth}

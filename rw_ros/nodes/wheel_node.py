@@ -60,7 +60,8 @@ NODE_NAME = 'wheel_node'
 COMMAND_TOPICS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed'}
 TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
                     'reaction_torque': Vector3Stamped, 'imbalance': WrenchStamped,
-                    'wrench': WrenchStamped, 'status': DiagnosticArray}
+                    'wrench': WrenchStamped, 'status': DiagnosticArray,
+                    'truth/joint_states': JointState}
 
 # A best-effort subscription connects to reliable and best-effort publishers alike.
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
