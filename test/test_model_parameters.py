@@ -286,7 +286,9 @@ CONTRACT_DEFAULTS = {
     # "Faults, sensor model and scenarios"
     'fault.friction_factor': 1.0, 'fault.seized': False, 'fault.torque_constant_factor': 1.0,
     'fault.bus_voltage': -1.0, 'fault.command_loss': False, 'fault.overspeed_latch_speed': 0.0,
-    'scenario_file': '',
+    'fault.tachometer': 'none', 'fault.tachometer_bias': 0.0, 'fault.tachometer_noise': 0.0,
+    'sensor.tachometer_pulses': 0.0, 'sensor.speed_noise': 0.0, 'sensor.latency_cycles': 0.0,
+    'motor.command_resolution': 0.0, 'scenario_file': '',
 }
 
 

@@ -214,3 +214,24 @@ def test_a_bag_gives_a_figure_per_wheel_and_the_closed_loop(tmp_path: Path) -> N
     np.testing.assert_allclose(angle[0], np.degrees(4.0 * np.arctan(0.1)))
     t, speed = fig.axes[2].lines[1].get_data()  # /rw2: -0.02 N·m on 0.031 kg·m² for 1 s
     np.testing.assert_allclose(speed[-1], -0.02 / 0.031, rtol=1e-12)
+
+
+def test_campaign_figure_shades_each_fault(tmp_path: Path) -> None:
+    """The campaign figure: three panels, one legend entry per fault span set (issue 11)."""
+    from rw_ros.model.inputs import parse_scenario
+    from rw_ros.model.parameters import WHEEL
+    from rw_ros.plot_campaign import campaign_figure, fault_spans
+
+    config = WHEEL.from_flat({'model': 'proposed', 'friction.coulomb': 0.002})
+    scenario = parse_scenario([{'time': 0.0, 'command': 'speed', 'value': 10.0},
+                               {'time': 1.0, 'fault': 'friction_factor', 'value': 2.0},
+                               {'time': 2.0, 'fault': 'friction_factor', 'clear': True}])
+    rows = list(simulate(config, None, 3.0, rate_hz=10.0, scenario=scenario))
+    spans = fault_spans([r['time'] for r in rows], [r['faults'] for r in rows])
+    assert spans == {'bearing_degradation': [(pytest.approx(1.1), pytest.approx(2.1))]}
+    fig = campaign_figure(rows)
+    assert len(fig.axes) == 3
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert 'bearing_degradation' in labels
+    fig.savefig(tmp_path / 'c.png')
+    assert (tmp_path / 'c.png').read_bytes().startswith(PNG_SIGNATURE)

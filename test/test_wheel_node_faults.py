@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_helpers import Probe, WheelProcess, statuses, wait_for, write_params
+from node_helpers import Probe, WheelProcess, stamp_ns, statuses, wait_for, write_params
+from sensor_msgs.msg import JointState
 
 from rw_ros.model.inputs import load_scenario
 from rw_ros.model.loader import load_config
@@ -128,3 +129,30 @@ def test_overspeed_latch_and_clear_faults(tmp_path: Path, probe: Probe) -> None:
         assert wait_for(lambda: len(statuses(status)) > n + 20)
         assert float(statuses(status)[-1]['command']) == -0.31
         assert proc.proc.poll() is None
+
+
+def test_joint_states_carry_the_reading_and_truth_the_exact_state(tmp_path: Path,
+                                                                  probe: Probe) -> None:
+    """Sensor off: joint_states = truth/joint_states; a tachometer bias fault shifts the
+    reading only, at the same stamps."""
+    ns = '/tacho'
+    measured = probe.collect(f'{ns}/joint_states', JointState)
+    truth = probe.collect(f'{ns}/truth/joint_states', JointState)
+    with start(tmp_path, ns, {'model': 'ideal', 'wheel.initial_speed': 2.0}) as proc:
+        assert wait_for(lambda: len(measured.snapshot()) > 5 and len(truth.snapshot()) > 5), \
+            proc.output()
+        result = probe.set_parameters(f'{ns}/wheel_node', {'fault.tachometer': 'bias',
+                                                           'fault.tachometer_bias': 0.25},
+                                      atomically=True)[0]
+        assert result.successful, result.reason
+        assert wait_for(lambda: any(m.velocity[0] != 2.0 for m in measured.snapshot()))
+        n = len(measured.snapshot())
+        assert wait_for(lambda: len(measured.snapshot()) > n + 10)
+    by_stamp = {stamp_ns(m): m for m in truth.snapshot()}
+    pairs = [(m, by_stamp[stamp_ns(m)]) for m in measured.snapshot() if stamp_ns(m) in by_stamp]
+    assert len(pairs) > 10
+    for m, t in pairs:
+        assert t.velocity[0] == 2.0
+        assert m.velocity[0] in (2.0, 2.25)  # before the fault, and after it
+        assert m.position[0] == t.position[0]
+    assert pairs[-1][0].velocity[0] == 2.25
