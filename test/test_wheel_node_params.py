@@ -44,7 +44,7 @@ BAD: dict[str, tuple[dict[str, Any] | str | None, tuple[str, ...], tuple[str, ..
                  ('not valid YAML',), ()),
     'missing_file': (None, ('cannot read params file',), ()),
     'negative_fault_factor': ({'fault.friction_factor': -1.0},
-                              ("'fault.friction_factor'", '-1.0', '> 0.0'), ()),
+                              ("'fault.friction_factor'", '-1.0', '>= 1e-06'), ()),
     'missing_scenario': ({'scenario_file': '/nonexistent/campaign.yaml'},
                          ('cannot read scenario', 'campaign.yaml'), ()),
     'command_line_override': ({'wheel.inertia': 0.031}, ("'command_timeout'", '-1.0'),
