@@ -70,6 +70,14 @@ def _finite_float(text: str) -> float:
     return value
 
 
+def _positive_float(text: str) -> float:
+    """Parse a finite float > 0 (argparse type)."""
+    value = _finite_float(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f'{text!r}: expected a number > 0')
+    return value
+
+
 def _error(command: str, message: object) -> int:
     print(f'rw-ros {command}: error: {message}', file=sys.stderr)
     return USAGE_ERROR
@@ -214,31 +222,38 @@ LOOP_SETTLE_DEG = 0.01
 def _loop(args: argparse.Namespace) -> int:
     import time
 
+    from rw_ros.bags import BagError
     from rw_ros.loop import LoopError, run_loop, settle_time_s, write_csv
     from rw_ros.model.errors import ParameterError, ParamsFileError
     from rw_ros.simulate import ProgressBar
 
     out = args.out
-    if out is not None and out != '-' and (Path(out).is_dir() or Path(out).suffix != '.csv'):
-        return _error('loop', f'--out {out!r} is not a .csv file: writing a bag directory of the '
-                      "live nodes' topics is not there yet; pass --out FILE.csv")
+    bag = out is not None and out != '-' and (Path(out).is_dir() or Path(out).suffix != '.csv')
+    if bag and Path(out).exists():
+        return _error('loop', f'--out {out!r} exists already: a bag is written into a new '
+                      'directory (or pass --out FILE.csv)')
     if args.duration <= 0.0:
         return _error('loop', f'--duration {args.duration!r}: expected a positive time, s')
     start = time.perf_counter()
     try:
         bar = ProgressBar(label='closed loop')
         try:
-            columns, rows = run_loop(args.params_file, args.duration, args.rate,
-                                     progress=bar)
+            if bag:
+                from rw_ros.loop_bag import write_loop_bag
+                columns, rows, count = write_loop_bag(args.params_file, args.duration, out,
+                                                      args.rate, bar, not args.fixed_base)
+            else:
+                columns, rows = run_loop(args.params_file, args.duration, args.rate, bar,
+                                         not args.fixed_base)
         finally:
             bar.close()
-        if out is not None:
+        if out is not None and not bag:
             write_csv(columns, rows, sys.stdout if out == '-' else out)
         if args.plot is not None:
             from rw_ros.plot_loop import plot_loop
             png = plot_loop(columns, rows, args.plot,
                             title=f'rw_ros closed loop: {Path(args.params_file).name}')
-    except (ParameterError, ParamsFileError, LoopError) as exc:
+    except (ParameterError, ParamsFileError, LoopError, BagError) as exc:
         return _error('loop', exc)
     except OSError as exc:
         return _error('loop', f'cannot write {exc.filename!r}: {exc.strerror}')
@@ -249,7 +264,10 @@ def _loop(args: argparse.Namespace) -> int:
     error = rows[:, columns.index('error_deg')]
     settle = settle_time_s(rows[:, 0], error, LOOP_SETTLE_DEG)
     report = sys.stderr if out == '-' else sys.stdout
-    if out not in (None, '-'):
+    if bag:
+        print(f'wrote {out} ({count} messages; rw-ros plot {out} --out FILE.png draws it)',
+              file=report)
+    elif out not in (None, '-'):
         print(f'wrote {out} ({len(rows)} rows)', file=report)
     if args.plot is not None:
         print(f'wrote {png}', file=report)
@@ -288,6 +306,21 @@ def _record(args: argparse.Namespace) -> int:
     from rw_ros.record import main as record_main
 
     return record_main(args)
+
+
+def _launch(args: argparse.Namespace) -> int:
+    from rw_ros import launch_runner
+
+    try:
+        nodes = launch_runner.plan(args.file, controller=not args.no_controller)
+    except launch_runner.LaunchError as exc:
+        return _error('launch', exc)
+    extra = []
+    if args.record is not None:  # receive times on /clock when the spacecraft publishes it
+        sim = ['--use-sim-time'] if any(n.use_sim_time for n in nodes) else []
+        extra.append(('rw-ros record', [sys.executable, '-m', 'rw_ros.cli', 'record',
+                                        '--out', args.record, *sim]))
+    return launch_runner.run(nodes, duration_s=args.duration, extra=extra)
 
 
 def _demo_simulation(out_dir: Path) -> int:
@@ -329,6 +362,75 @@ def _demo_simulation(out_dir: Path) -> int:
     return 0
 
 
+LOOP_DEMO_CONFIG = 'closed_loop.yaml'
+LOOP_DEMO_DURATION_S = 90.0
+
+
+def _loop_report(label: str, columns: Sequence[str], rows: object) -> tuple[float, float]:
+    """Print and return (settle time s, final error deg) of a loop run's rows."""
+    from rw_ros.loop import settle_time_s
+
+    error = rows[:, columns.index('error_deg')]  # type: ignore[index]
+    settle = settle_time_s(rows[:, 0], error, LOOP_SETTLE_DEG)  # type: ignore[index]
+    when = f'{settle:.2f} s' if math.isfinite(settle) else 'never'
+    print(f'  {label}: settled below {LOOP_SETTLE_DEG:g}° from {when}, final error '
+          f'{error[-1]:.3g}°')
+    return settle, float(error[-1])
+
+
+def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
+    """The 90° slew of config/closed_loop.yaml offline and live; a CSV and a PNG each."""
+    import time
+
+    from rw_ros.loop import LoopError, run_loop, write_csv
+    from rw_ros.loop_demo import DEMO_RATE_HZ, demo_params, loop_columns, run_live
+    from rw_ros.model.errors import ParameterError, ParamsFileError
+    from rw_ros.plot_loop import plot_loop
+
+    duration = LOOP_DEMO_DURATION_S
+    try:
+        source = config_path(LOOP_DEMO_CONFIG)
+        params = demo_params(source, out_dir / 'closed_loop_demo.yaml')
+        start = time.perf_counter()
+        columns, rows = run_loop(params, duration)
+        offline_s = time.perf_counter() - start
+        write_csv(columns, rows, out_dir / 'loop_offline.csv')
+        plot_loop(columns, rows, out_dir / 'loop_offline.png',
+                  title=f'rw_ros: 90° slew, four wheels, offline (rw-ros loop, '
+                  f'{DEMO_RATE_HZ:g} Hz telemetry)')
+        print()
+        print(f'Closed loop ({source}, telemetry at {DEMO_RATE_HZ:g} Hz: {params}): a 90° slew '
+              f'about (1, 1, 1)/√3 with four wheels, {duration:g} s')
+        print(f'  offline: {offline_s:.1f} s of wall time: {out_dir / "loop_offline.csv"}, '
+              'loop_offline.png')
+        result = [_loop_report('offline', columns, rows)]
+        if live:
+            start = time.perf_counter()
+            wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
+            live_rows = run_live(params, duration, out_dir / 'logs')
+            live_s = time.perf_counter() - start
+            live_columns = loop_columns(['/' + w for w in wheels])
+            write_csv(live_columns, live_rows, out_dir / 'loop_live.csv')
+            plot_loop(live_columns, live_rows, out_dir / 'loop_live.png',
+                      title='rw_ros: 90° slew, four wheels, live (six processes on a paced '
+                      '/clock)')
+            print(f'  live, through the nodes on a paced /clock: {live_s:.1f} s of wall time '
+                  f'({duration / live_s:.1f}× real time): {out_dir / "loop_live.csv"}, '
+                  'loop_live.png')
+            result.append(_loop_report('live', live_columns, live_rows))
+    except (FileNotFoundError, ParameterError, ParamsFileError, LoopError) as exc:
+        return _error('demo', exc)
+    except RuntimeError as exc:
+        return _error('demo', f'live run: {exc}')
+    except OSError as exc:
+        return _error('demo', f'cannot write {exc.filename!r}: {exc.strerror}')
+    print('  the same by hand:')
+    print(f'    rw-ros loop --params-file {params} --duration {duration:g} --out loop.csv')
+    print(f'    rw-ros launch {params}   (the clock holds until clock.speed is set to 0.0)')
+    print('  the seed paper\'s Fig. 4 case: rw-ros demo --seed')
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     print(f'rw_ros {__version__}')
     print()
@@ -347,7 +449,9 @@ def _demo(args: argparse.Namespace) -> int:
         print(f'      {name}')
     if args.no_simulation:
         return 0
-    return _demo_simulation(Path(args.out_dir))
+    if args.seed:
+        return _demo_simulation(Path(args.out_dir))
+    return _demo_closed_loop(Path(args.out_dir), live=not args.offline)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -407,7 +511,8 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.set_defaults(handler=_simulate)
 
     loop = commands.add_parser(
-        'loop', help='run the closed loop (wheels, spacecraft, controller) offline, to a CSV',
+        'loop', help='run the closed loop (wheels, spacecraft, controller) offline, to a CSV '
+        'or a bag',
         description='Run the closed loop of one params file in one process without ROS: one '
         'wheel per /rwN/wheel_node section, spacecraft_node and attitude_controller_node, on '
         'the core classes the nodes use, with their timing. Deterministic: the same file gives '
@@ -417,14 +522,18 @@ def build_parser() -> argparse.ArgumentParser:
                       help='closed-loop params file (e.g. config/closed_loop.yaml)')
     loop.add_argument('--duration', required=True, type=_finite_float, metavar='S',
                       help='simulated time, s')
-    loop.add_argument('--out', metavar='FILE.csv',
-                      help="output CSV ('-' for stdout); a bag directory is not there yet")
+    loop.add_argument('--out', metavar='FILE.csv | DIR',
+                      help="output CSV ('-' for stdout), or a new directory: a rosbag2 (MCAP) "
+                      "bag of the topics and stamps the live nodes would publish")
     loop.add_argument('--plot', metavar='FILE.png',
                       help='also draw attitude error (log axis), body rates, wheel speeds and '
                       'wheel torques')
     loop.add_argument('--rate', type=_finite_float, metavar='HZ',
                       help="row rate, must divide the wheels' publish_rate (default: "
                       'spacecraft_node publish_rate)')
+    loop.add_argument('--fixed-base', action='store_true',
+                      help='wheels without the body\'s angular acceleration (as wheel_node '
+                      'without body_accel_topic); default: coupled to the body')
     loop.set_defaults(handler=_loop)
 
     plot = commands.add_parser(
@@ -465,17 +574,42 @@ def build_parser() -> argparse.ArgumentParser:
                         help='rewrite a bag cut off by SIGKILL from its complete chunks')
     record.set_defaults(handler=_record)
 
-    demo = commands.add_parser(
-        'demo', help='show what rw_ros is, and simulate and plot the seed test case',
-        description='Print what rw_ros is and how far it is, then simulate the seed test case '
-        f'(config/{DEMO_CONFIG}) through a spin-up, a coast and a reversal and write the CSV and '
-        'the plot.',
+    launch = commands.add_parser(
+        'launch', help='start the closed loop\'s nodes as processes, as the launch file does',
+        description='Start one wheel_node per namespace of the spacecraft section\'s wheels '
+        'list, spacecraft_node and attitude_controller_node, each as its own process with '
+        '--ros-args -r __ns:=NS --params-file FILE (and use_sim_time when clock.publish); stop '
+        'them all on SIGINT or SIGTERM or after --duration. Exit status 1 if any node failed.',
     )
+    launch.add_argument('file', metavar='FILE', help='closed-loop params file '
+                        '(e.g. config/closed_loop.yaml)')
+    launch.add_argument('--duration', type=_positive_float, metavar='S',
+                        help='stop every node after S wall-clock seconds (default: run until '
+                        'SIGINT or SIGTERM)')
+    launch.add_argument('--record', metavar='DIR',
+                        help='also record the topics to a bag in DIR (rw-ros record)')
+    launch.add_argument('--no-controller', action='store_true',
+                        help='leave attitude_controller_node out: flight software publishes the '
+                        'wheel commands instead')
+    launch.set_defaults(handler=_launch)
+
+    demo = commands.add_parser(
+        'demo', help='show what rw_ros is, and run the closed-loop slew offline and live',
+        description='Print what rw_ros is and how far it is, then run the 90° slew of '
+        f'config/{LOOP_DEMO_CONFIG} offline (rw-ros loop) and live through the nodes on a paced '
+        '/clock, and write a CSV and a plot of each. With --seed: simulate the seed test case '
+        f'(config/{DEMO_CONFIG}) through a spin-up, a coast and a reversal instead.',
+    )
+    demo.add_argument('--seed', action='store_true',
+                      help="the seed paper's Fig. 4 case instead of the closed loop")
+    demo.add_argument('--offline', action='store_true',
+                      help='the closed loop offline only, without the nodes')
     demo.add_argument('--out-dir', default='out/demo', metavar='DIR',
                       help='where the CSV and the plot go (default: out/demo)')
     demo.add_argument('--no-simulation', action='store_true',
                       help='only print what rw_ros is and how far it is')
     demo.set_defaults(handler=_demo)
+    parser.set_defaults(subcommands=commands.choices)  # name -> subparser, for _command_available
     return parser
 
 

@@ -1,0 +1,451 @@
+"""The closed loop live: wheel, spacecraft and controller nodes as real processes over DDS.
+
+Every run here is on the spacecraft's paced `/clock` at clock.speed 0.0, so simulated minutes
+take wall seconds and the result does not depend on how the machine schedules the processes.
+Waits are bounded by wall time; nothing asserts a wall-clock timing.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from node_helpers import (
+    CONTROLLER_MODULE,
+    NODE_MODULE,
+    SPACECRAFT_MODULE,
+    Probe,
+    WheelProcess,
+    stop_processes,
+    wait_for,
+)
+from rosgraph_msgs.msg import Clock
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import Imu, JointState
+
+from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
+
+RUN_WAIT_S = 240.0
+"""Wall-time bound of one live run (generous: the machine is shared and slow)."""
+
+AXIS = (1.0, 1.0, 1.0)
+ANGLE_DEG = 30.0
+TARGET = tuple(float(x) for x in Rotation.from_rotvec(
+    [a / math.sqrt(3.0) * math.radians(ANGLE_DEG) for a in AXIS]).as_quat())
+WHEELS = ('/rw1', '/rw2', '/rw3')
+
+# Three orthogonal ideal wheels on a 10 kg·m² body; K = 4 N·m and P = sqrt(K J) N·m·s make each
+# axis critically damped at sqrt(K / 4J) = 0.32 rad/s. Telemetry at 20 Hz keeps the number of
+# periods (each a round trip between six processes) small.
+LOOP_YAML = """\
+/**/wheel_node:
+  ros__parameters:
+    model: ideal
+    publish_rate: 20.0
+    physics_rate: 1000.0
+    wheel:
+      inertia: 0.031
+      max_torque: 0.5
+/rw1/wheel_node:
+  ros__parameters:
+    wheel:
+      axis: [1.0, 0.0, 0.0]
+/rw2/wheel_node:
+  ros__parameters:
+    wheel:
+      axis: [0.0, 1.0, 0.0]
+/rw3/wheel_node:
+  ros__parameters:
+    wheel:
+      axis: [0.0, 0.0, 1.0]
+/spacecraft_node:
+  ros__parameters:
+    inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
+    wheels: ['/rw1', '/rw2', '/rw3']
+    publish_rate: 20.0
+    wheel_timeout: {timeout}
+    clock:
+      publish: true
+      speed: 1.0e-9
+/attitude_controller_node:
+  ros__parameters:
+    wheels: ['/rw1', '/rw2', '/rw3']
+    wheel_axes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    wheel_max_torque: [0.5, 0.5, 0.5]
+    inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
+    gains:
+      k: 4.0
+      p: 6.324555320336759
+    control_rate: 10.0
+    target_attitude: [{target}]
+"""
+
+
+def loop_yaml(timeout_s: float = 3.0) -> str:
+    """The test spacecraft's params file text."""
+    return LOOP_YAML.format(timeout=repr(timeout_s), target=', '.join(repr(x) for x in TARGET))
+
+
+def error_deg(msg: Imu) -> float:
+    """Principal angle between the imu's attitude and the target, degrees."""
+    q = msg.orientation
+    body = Rotation.from_quat([q.x, q.y, q.z, q.w])
+    return math.degrees((Rotation.from_quat(TARGET).inv() * body).magnitude())
+
+
+def model_time_s(msg: Any) -> float:
+    """Model time of a stamped message on the paced clock, s."""
+    stamp = msg.header.stamp
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec - CLOCK_START_NS) * 1e-9
+
+
+class Loop:
+    """The nodes of one closed loop, each its own process, and a probe listening to them."""
+
+    def __init__(self, tmp_path: Path, yaml_text: str) -> None:
+        self.dir = tmp_path
+        self.params = tmp_path / 'loop.yaml'
+        self.params.write_text(yaml_text, encoding='utf-8')
+        self.probe = Probe('loop_probe')
+        self.imu = self.probe.collect('/imu', Imu, depth=10000)
+        self.status = self.probe.collect('/status', DiagnosticArray, depth=10000)
+        self.clock = self.probe.collect('/clock', Clock, depth=10, reliable=False)
+        self.procs: dict[str, WheelProcess] = {}
+
+    def start(self, label: str, module: str, namespace: str = '/',
+              sim_time: bool = True) -> WheelProcess:
+        """Start one node of the loop (again, if it was started before)."""
+        log = self.dir / f'{label.strip("/").replace("/", "_")}.{time.monotonic_ns()}.log'
+        args = ['-r', f'__ns:={namespace}', '--params-file', str(self.params)]
+        proc = WheelProcess(args + (['-p', 'use_sim_time:=true'] if sim_time else []), log,
+                            module=module)
+        self.procs[label] = proc
+        return proc
+
+    def start_all(self, sim_time: bool = True) -> None:
+        """Every wheel, then the spacecraft and the controller.
+
+        The file's clock holds at its start (clock.speed 1e-9) until the probe hears the
+        spacecraft; then it is released to 0.0, as fast as the nodes answer.
+        """
+        for ns in WHEELS:
+            self.start(ns, NODE_MODULE, ns, sim_time)
+        self.start('spacecraft', SPACECRAFT_MODULE, sim_time=sim_time)
+        self.start('controller', CONTROLLER_MODULE, sim_time=sim_time)
+        if sim_time:
+            assert wait_for(lambda: self.imu.snapshot() and self.status.snapshot(), RUN_WAIT_S), \
+                self.logs()
+            (result,) = self.probe.set_parameters('/spacecraft_node', {'clock.speed': 0.0})
+            assert result.successful, result.reason
+
+    def model_time(self) -> float:
+        """The latest model time of the spacecraft's imu, s (-1 before the first)."""
+        return max((model_time_s(m) for m in self.imu.snapshot()[-5:]), default=-1.0)
+
+    def spacecraft_imu(self) -> list[Imu]:
+        """The spacecraft's imu messages so far (not those a test sent, stamped 0)."""
+        return [m for m in self.imu.snapshot() if model_time_s(m) >= 0.0]
+
+    def run_until(self, t_s: float) -> None:
+        """Wait until the body has been integrated to t_s of model time."""
+        reached = wait_for(lambda: self.model_time() >= t_s, RUN_WAIT_S, interval=0.2)
+        assert reached, f'model time {self.model_time():.2f} s of {t_s} s\n{self.logs()}'
+
+    def spacecraft_status(self) -> list[dict[str, str]]:
+        """Every status of the spacecraft so far, with its model time."""
+        out = []
+        for msg in self.status.snapshot():
+            for s in msg.status:
+                if s.name == '/spacecraft_node':
+                    values = {kv.key: kv.value for kv in s.values}
+                    values['t'] = str(model_time_s(msg))
+                    out.append(values)
+        return out
+
+    def errors(self) -> list[tuple[float, float]]:
+        """(model time s, error deg) of every imu so far."""
+        return [(model_time_s(m), error_deg(m)) for m in self.spacecraft_imu()]
+
+    def logs(self) -> str:
+        """The last lines of every node's output."""
+        return '\n'.join(f'--- {k}\n' + '\n'.join(p.output().splitlines()[-8:])
+                         for k, p in self.procs.items())
+
+    def close(self) -> dict[str, int]:
+        """Stop every node, then the probe; the exit status of each node."""
+        statuses = stop_processes(self.procs.values())
+        self.probe.close()
+        return {k: statuses[p] for k, p in self.procs.items()}
+
+
+@pytest.fixture
+def loop(tmp_path: Path) -> Iterator[Loop]:
+    lp = Loop(tmp_path, loop_yaml())
+    try:
+        yield lp
+    finally:
+        lp.close()
+
+
+def settle_time_s(errors: list[tuple[float, float]], band_deg: float) -> float:
+    """The last time the error was outside band_deg (0.0 if never), s."""
+    outside = [t for t, e in errors if e > band_deg]
+    return max(outside) if outside else 0.0
+
+
+def test_the_slew_converges_live(loop: Loop) -> None:
+    from geometry_msgs.msg import AccelStamped
+    accel = loop.probe.collect('/accel', AccelStamped, depth=10000)
+    loop.start_all()
+    loop.run_until(60.0)
+    errors = loop.errors()
+    # accel is the mean angular acceleration over the period ending at its stamp
+    rates = {round(model_time_s(m) * 20): (m.angular_velocity.x, m.angular_velocity.y,
+                                           m.angular_velocity.z) for m in loop.spacecraft_imu()}
+    checked = 0
+    for m in accel.snapshot():
+        k = round(model_time_s(m) * 20)
+        if k >= 1 and k - 1 in rates and k in rates:
+            a = (m.accel.angular.x, m.accel.angular.y, m.accel.angular.z)
+            for i in range(3):
+                assert a[i] == pytest.approx((rates[k][i] - rates[k - 1][i]) * 20.0,
+                                             abs=1e-12)
+            checked += 1
+    assert checked > 500  # of 1200 periods: the probe may match after the first ones
+    assert errors[0] == (0.0, pytest.approx(ANGLE_DEG, abs=1e-9))
+    # one imu per period, none skipped or doubled, whatever the processes' scheduling (the
+    # first is repeated while the clock holds at the start for a controller to hear it)
+    times = [t for t, _ in errors if t > 0.0]
+    assert times == pytest.approx([k / 20.0 for k in range(1, len(times) + 1)], abs=1e-9)
+    assert errors[-1][1] < 0.05, errors[-20:]
+    assert settle_time_s(errors, 1.0) < 40.0
+    # every wheel was heard in every period and none timed out
+    statuses = [s for s in loop.spacecraft_status() if float(s['t']) > 0.0]
+    assert statuses and all(s['wheels_heard'] == ','.join(WHEELS) for s in statuses)
+    assert all(s['wheels_timed_out'] == '' for s in statuses)
+    statuses = loop.close()
+    assert statuses == dict.fromkeys(statuses, 0)
+
+
+def test_without_a_paced_clock_the_loop_runs_on_the_wall_clock(tmp_path: Path) -> None:
+    from geometry_msgs.msg import AccelStamped
+    lp = Loop(tmp_path, loop_yaml().replace('publish: true', 'publish: false'))
+    accel = lp.probe.collect('/accel', AccelStamped, depth=10000)
+    diagnostics = lp.probe.collect('/diagnostics', DiagnosticArray, depth=1000)
+    try:
+        lp.start_all(sim_time=False)
+        assert wait_for(lambda: len(lp.spacecraft_imu()) > 100, RUN_WAIT_S), lp.logs()
+        first = lp.spacecraft_imu()[0]
+        assert wait_for(lambda: model_time_s(lp.spacecraft_imu()[-1]) - model_time_s(first)
+                        > 5.0, RUN_WAIT_S)
+        imu = lp.spacecraft_imu()
+        stamps = [model_time_s(m) for m in imu]
+        assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+        # wall-clock stamps, not the paced clock's (which starts at 1 s)
+        assert imu[0].header.stamp.sec > 1_000_000
+        assert error_deg(imu[-1]) < error_deg(imu[0])  # slewing
+        assert wait_for(lambda: any(s['wheels_heard'] == ','.join(WHEELS)
+                                    for s in lp.spacecraft_status()), RUN_WAIT_S)
+        assert accel.snapshot()
+        names = {s.name for m in diagnostics.snapshot() for s in m.status}
+        assert wait_for(lambda: {'/spacecraft_node', '/attitude_controller_node'} <= {
+            s.name for m in diagnostics.snapshot() for s in m.status}, RUN_WAIT_S), names
+    finally:
+        statuses = lp.close()
+    assert statuses == dict.fromkeys(statuses, 0)
+
+
+def test_a_wheel_killed_mid_slew_is_flagged_and_the_loop_converges_after_its_restart(
+        loop: Loop) -> None:
+    loop.start_all()
+    loop.run_until(3.0)
+    loop.procs['/rw2'].proc.kill()
+    loop.procs['/rw2'].wait()
+
+    def flagged() -> dict[str, str] | None:
+        return next((s for s in reversed(loop.spacecraft_status())
+                     if '/rw2' in s['wheels_timed_out'].split(',')), None)
+    assert wait_for(flagged, RUN_WAIT_S), loop.logs()
+    flagged_at = float(flagged()['t'])
+    loop.run_until(flagged_at + 2.0)  # the clock goes on without it
+    loop.start('/rw2', NODE_MODULE, '/rw2')
+    back = wait_for(lambda: next((s for s in reversed(loop.spacecraft_status())
+                                  if float(s['t']) > flagged_at + 2.0
+                                  and s['wheels_timed_out'] == ''
+                                  and '/rw2' in s['wheels_heard']), None), RUN_WAIT_S)
+    assert back, loop.logs()
+    loop.run_until(float(back['t']) + 60.0)
+    assert loop.errors()[-1][1] < 0.05, loop.errors()[-10:]
+
+
+def test_nothing_a_publisher_sends_stops_a_node(loop: Loop) -> None:
+    from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
+    loop.start_all()
+    loop.run_until(1.0)
+    bad_imu = Imu()
+    bad_imu.orientation.x = math.nan
+    zero_target = QuaternionStamped()
+    zero_target.quaternion.w = 0.0
+    bad_momentum = Vector3Stamped()
+    bad_momentum.vector.x = math.inf
+    for topic, msg in (('/imu', bad_imu), ('/target_attitude', zero_target),
+                       ('/rw1/momentum', bad_momentum), ('/external_torque', bad_momentum)):
+        pub = loop.probe.publisher(topic, type(msg))
+        listeners = 2 if topic == '/imu' else 1  # the probe itself listens to /imu
+        assert wait_for(lambda p=pub, n=listeners: p.get_subscription_count() >= n)
+        time.sleep(0.3)
+        for _ in range(5):
+            pub.publish(msg)
+    loop.run_until(loop.model_time() + 5.0)
+    for label, proc in loop.procs.items():
+        assert proc.proc.poll() is None, f'{label} ended\n{loop.logs()}'
+    controller = [s for m in loop.status.snapshot() for s in m.status
+                  if s.name == '/attitude_controller_node']
+    refused = int({kv.key: kv.value for kv in controller[-1].values}['refused_inputs'])
+    assert refused >= 15  # imu, target and momentum, five each
+    assert int(loop.spacecraft_status()[-1]['refused_inputs']) >= 5
+
+
+def test_a_target_attitude_message_replaces_the_target(loop: Loop) -> None:
+    from geometry_msgs.msg import QuaternionStamped
+    loop.start_all()
+    loop.run_until(20.0)  # most of the way to TARGET
+    back = QuaternionStamped()
+    back.quaternion.w = 1.0  # back to the start attitude
+    pub = loop.probe.publisher('/target_attitude', QuaternionStamped)
+    assert wait_for(lambda: pub.get_subscription_count() > 0)
+    time.sleep(0.3)
+    pub.publish(back)
+    sent_at = loop.model_time()
+    loop.run_until(sent_at + 60.0)
+    last = loop.spacecraft_imu()[-1]
+    q = last.orientation
+    angle_to_start = math.degrees(Rotation.from_quat([q.x, q.y, q.z, q.w]).magnitude())
+    assert angle_to_start < 0.05
+    assert error_deg(last) == pytest.approx(ANGLE_DEG, abs=0.05)
+
+
+@pytest.mark.parametrize('sig, record', [(signal.SIGINT, False), (signal.SIGTERM, True)])
+def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: bool) -> None:
+    import re
+    import sys
+
+    from rw_ros import bags
+    params = tmp_path / 'loop.yaml'
+    params.write_text(loop_yaml(), encoding='utf-8')
+    probe = Probe('launch_probe')
+    imu = probe.collect('/imu', Imu, depth=100)
+    joints = probe.collect('/rw1/joint_states', JointState, depth=100)
+    bag = tmp_path / 'bag'
+    extra = ['--record', str(bag)] if record else []
+    launch = WheelProcess([], tmp_path / 'launch.log', ros=False, command=[
+        sys.executable, '-m', 'rw_ros.cli', 'launch', str(params), *extra])
+    n_procs = 6 if record else 5
+    pids: list[int] = []
+    try:
+        assert wait_for(lambda: len(imu.snapshot()) > 10, RUN_WAIT_S), launch.output()
+        # The file's clock holds at its start (clock.speed 1e-9): release it, so that the loop
+        # runs (and the bag gets wheel telemetry) when the signal comes.
+        (result,) = probe.set_parameters('/spacecraft_node', {'clock.speed': 0.0})
+        assert result.successful, result.reason
+        assert wait_for(lambda: len(joints.snapshot()) > 10, RUN_WAIT_S), launch.output()
+        pids = [int(p) for p in re.findall(r'started .+? \(pid (\d+)\)', launch.output())]
+        assert len(pids) == n_procs, launch.output()
+        status = launch.stop(sig, timeout=60.0)
+        out = launch.output()
+        assert status == 0, out
+        assert f'all {n_procs} processes stopped cleanly' in out
+        if record:  # the recorder closed its bag readable, with the loop's topics in it
+            recorded = bags.open_bag(bag)
+            assert recorded.messages['/imu'], sorted(recorded.messages)
+            assert recorded.messages['/rw1/joint_states'], sorted(recorded.messages)
+        for pid in pids:
+            assert not Path(f'/proc/{pid}').exists() or \
+                'zombie' in Path(f'/proc/{pid}/status').read_text()
+    finally:
+        launch.stop(signal.SIGKILL)
+        for pid in pids:
+            try:
+                import os
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        probe.close()
+
+
+BAD_FILES = [
+    (SPACECRAFT_MODULE, 'inertia', 'inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n'
+     '    wheels', 'inertia: [10.0, 1.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n    wheels'),
+    (SPACECRAFT_MODULE, 'inertia', 'inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n'
+     '    wheels', 'inertia: [10.0, 0.0, 0.0, 0.0, -10.0, 0.0, 0.0, 0.0, 10.0]\n    wheels'),
+    (SPACECRAFT_MODULE, 'wheels', "    wheels: ['/rw1', '/rw2', '/rw3']\n    publish_rate",
+     '    publish_rate'),
+    (SPACECRAFT_MODULE, 'initial_attitude', '    wheel_timeout:',
+     '    initial_attitude: [0.0, 0.0, 0.0, 0.0]\n    wheel_timeout:'),
+    (CONTROLLER_MODULE, 'wheel_axes', 'wheel_axes: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]',
+     'wheel_axes: [1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]'),
+    (CONTROLLER_MODULE, 'wheel_max_torque', 'wheel_max_torque: [0.5, 0.5, 0.5]',
+     'wheel_max_torque: [0.5, 0.5]'),
+]
+
+
+@pytest.mark.parametrize('module, name, old, new', BAD_FILES)
+def test_a_bad_file_is_refused_at_start_in_one_line(tmp_path: Path, module: str, name: str,
+                                                    old: str, new: str) -> None:
+    text = loop_yaml()
+    assert old in text
+    params = tmp_path / 'bad.yaml'
+    params.write_text(text.replace(old, new, 1), encoding='utf-8')
+    proc = WheelProcess(['--params-file', str(params)], tmp_path / 'node.log', module=module)
+    status = proc.wait(60.0)
+    out = proc.output().strip().splitlines()
+    assert status == 1 and len(out) == 1, out
+    assert name in out[0] and str(params) in out[0], out
+
+
+def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
+    """The demo's 90° slew with four wheels: settle time and final error within 5 %."""
+    from rw_ros.cli import LOOP_DEMO_DURATION_S, LOOP_SETTLE_DEG
+    from rw_ros.loop import run_loop
+    from rw_ros.loop import settle_time_s as loop_settle_time_s
+    from rw_ros.loop_demo import demo_params, loop_columns, run_live
+    from rw_ros.resources import config_path
+
+    params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')
+    columns, offline = run_loop(params, LOOP_DEMO_DURATION_S)
+    wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
+    live = run_live(params, LOOP_DEMO_DURATION_S, tmp_path / 'logs')
+    assert loop_columns(['/' + w for w in wheels]) == columns
+    assert live.shape == offline.shape
+    assert live[:, 0] == pytest.approx(offline[:, 0], abs=1e-9)
+    e = columns.index('error_deg')
+    settle = [loop_settle_time_s(r[:, 0], r[:, e], LOOP_SETTLE_DEG) for r in (offline, live)]
+    assert math.isfinite(settle[0]) and settle[1] == pytest.approx(settle[0], rel=0.05)
+    assert live[-1, e] == pytest.approx(offline[-1, e], rel=0.05)
+    # with the integral on it settles below 0.01° and stays there
+    assert offline[-1, e] < LOOP_SETTLE_DEG and settle[0] < LOOP_DEMO_DURATION_S - 10.0
+    # and not only there: the whole error history (identical in the runs seen so far; a command
+    # that reaches a wheel after the next /clock would act a period late, a small difference)
+    assert np.max(np.abs(live[:, e] - offline[:, e])) < 0.01
+
+
+def test_rw_ros_launch_fails_when_a_node_refuses_to_start(tmp_path: Path) -> None:
+    import sys
+    params = tmp_path / 'loop.yaml'
+    params.write_text(loop_yaml().replace('wheel_max_torque: [0.5, 0.5, 0.5]',
+                                          'wheel_max_torque: [0.5, 0.5]'), encoding='utf-8')
+    launch = WheelProcess([], tmp_path / 'launch.log', ros=False,
+                          command=[sys.executable, '-m', 'rw_ros.cli', 'launch', str(params)])
+    status = launch.wait(RUN_WAIT_S)
+    out = launch.output()
+    assert status == 1, out
+    assert '/attitude_controller_node ended: stopping every node' in out
+    assert 'wheel_max_torque' in out  # the node's own one-line refusal, on the same terminal
+    assert '/attitude_controller_node exited with status 1' in out
