@@ -36,6 +36,9 @@ WHEEL_TELEMETRY = {
 """The per-cycle telemetry topics of a wheel_node: the contract's six in its order, then the
 exact state (`truth/joint_states`; `joint_states` carries the tachometer's reading)."""
 
+OPTIONAL_TELEMETRY = frozenset({'truth/joint_states'})
+"""Topics whose absence or late start does not remove rows (their columns are NaN there)."""
+
 WHEEL_COMMANDS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed',
                   'bus_voltage': 'bus_voltage'}
 """Command topics of a wheel (std_msgs/msg/Float64) -> the kind of input they carry."""
@@ -138,7 +141,9 @@ def wheel_columns(messages: Messages, namespace: str,
         raise TelemetryError(f'no messages on {namespace}/joint_states')
     by_topic = {topic: {stamp_ns(m): m for _, m in messages.get(f'{namespace}/{topic}', [])}
                 for topic in present}
-    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present)))
+    # The truth topic is an addition: it gives its columns where present, never fewer rows.
+    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present
+                                       if t not in OPTIONAL_TELEMETRY)))
     if not stamps:
         raise TelemetryError(f'the topics of {namespace or "/"} share no stamp')
     t0 = stamps[0]

@@ -336,8 +336,7 @@ class WheelNode(Node):
         except (ArithmeticError, ValueError) as exc:
             reason = f'{type(exc).__name__}: {exc}'
         self._log_error(f'physics failed ({reason}); the wheel is reset')
-        self._wheel.reset()
-        self._schedule.rewind()
+        self._restart()
         return self._checked(self._wheel.initial_output(), PHYSICS_FAULT)
 
     def _checked(self, out: Output, *faults: str) -> Output:
@@ -384,18 +383,23 @@ class WheelNode(Node):
     def _applier(self, item: Input) -> Callable[[], None]:
         """The action that applies one input at its step: the core's rule, refusals counted."""
         def apply() -> None:
-            if isinstance(item, ResetInput) and len(self._schedule):
-                # the scenario's changes are an overlay on the parameters: a reset undoes them,
-                # so that the timeline replays from model time 0 as it did from the start
-                self._wheel.update_config(self._changes.config)
+            if isinstance(item, ResetInput):
+                self._resets[1] += 1
+                self._restart()
+                return
             refusal = apply_input(self._wheel, item)
             if refusal is not None:
                 self.refusals.refuse(_COMMAND_KINDS.get(refusal.what, refusal.what),
                                      refusal.reason)
-            if isinstance(item, ResetInput):
-                self._resets[1] += 1
-                self._schedule.rewind()
         return apply
+
+    def _restart(self) -> None:
+        """Reset the wheel and replay the scenario from model time 0. Its parameter changes are
+        an overlay on the node's parameters, undone here, so a campaign replays as it ran."""
+        if len(self._schedule):
+            self._wheel.update_config(self._changes.config)
+        apply_input(self._wheel, ResetInput())
+        self._schedule.rewind()
 
     def _publish(self, out: Output, stamp_ns: int) -> None:
         for topic, msg in self._messages.build(out, stamp_ns).items():
