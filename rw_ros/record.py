@@ -133,7 +133,13 @@ def _make_node(bag: BagWriter, topics: Sequence[str], all_topics: bool, use_sim_
             return found
 
         def discover(self) -> None:
-            """Subscribe to every wanted topic not yet subscribed that has a publisher."""
+            """Subscribe to every wanted topic not yet subscribed that has a publisher.
+
+            Under use_sim_time nothing is subscribed before the first /clock has arrived, so no
+            message is written with a receive time of 0 (the ROS time before any clock).
+            """
+            if use_sim_time and self.get_clock().now().nanoseconds == 0:
+                return
             for topic, type_name in self.wanted().items():
                 if topic in self.subscriptions_by_topic or topic in self._refused:
                     continue

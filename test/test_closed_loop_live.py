@@ -351,6 +351,10 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
     pids: list[int] = []
     try:
         assert wait_for(lambda: len(imu.snapshot()) > 10, RUN_WAIT_S), launch.output()
+        if record:  # the recorder (a process of its own) has subscribed to what is read below
+            assert wait_for(lambda: all(f'+ {t} [' in launch.output()
+                                        for t in ('/imu', '/rw1/joint_states')), RUN_WAIT_S), \
+                launch.output()
         # The file's clock holds at its start (clock.speed 1e-9): release it, so that the loop
         # runs (and the bag gets wheel telemetry) when the signal comes.
         (result,) = probe.set_parameters('/spacecraft_node', {'clock.speed': 0.0})
