@@ -351,6 +351,10 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
     pids: list[int] = []
     try:
         assert wait_for(lambda: len(imu.snapshot()) > 10, RUN_WAIT_S), launch.output()
+        if record:  # the recorder (a process of its own) has subscribed to what is read below
+            assert wait_for(lambda: all(f'+ {t} [' in launch.output()
+                                        for t in ('/imu', '/rw1/joint_states')), RUN_WAIT_S), \
+                launch.output()
         # The file's clock holds at its start (clock.speed 1e-9): release it, so that the loop
         # runs (and the bag gets wheel telemetry) when the signal comes.
         (result,) = probe.set_parameters('/spacecraft_node', {'clock.speed': 0.0})
@@ -370,6 +374,8 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
             assert not Path(f'/proc/{pid}').exists() or \
                 'zombie' in Path(f'/proc/{pid}/status').read_text()
     finally:
+        pids = pids or [int(p) for p in re.findall(r'started .+? \(pid (\d+)\)',
+                                                   launch.output())]
         launch.stop(signal.SIGKILL)
         for pid in pids:
             try:
@@ -378,6 +384,40 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
             except ProcessLookupError:
                 pass
         probe.close()
+
+
+def test_rw_ros_launch_killed_takes_its_nodes_along(tmp_path: Path) -> None:
+    """A launcher that dies by SIGKILL (no chance to pass a signal on) leaves no node running."""
+    import os
+    import re
+    import sys
+    params = tmp_path / 'loop.yaml'
+    params.write_text(loop_yaml(), encoding='utf-8')
+    launch = WheelProcess([], tmp_path / 'launch.log', ros=False,
+                          command=[sys.executable, '-m', 'rw_ros.cli', 'launch', str(params)])
+    pids: list[int] = []
+
+    def started() -> list[int]:
+        return [int(p) for p in re.findall(r'started .+? \(pid (\d+)\)', launch.output())]
+
+    def alive(pid: int) -> bool:
+        try:
+            return 'zombie' not in Path(f'/proc/{pid}/status').read_text()
+        except FileNotFoundError:
+            return False
+
+    try:
+        assert wait_for(lambda: len(started()) == 5, RUN_WAIT_S), launch.output()
+        pids = started()
+        launch.stop(signal.SIGKILL)
+        assert wait_for(lambda: not any(alive(p) for p in pids), 30.0), \
+            [p for p in pids if alive(p)]
+    finally:
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
 
 
 BAD_FILES = [
