@@ -31,8 +31,13 @@ WHEEL_TELEMETRY = {
     'imbalance': 'geometry_msgs/msg/WrenchStamped',
     'wrench': 'geometry_msgs/msg/WrenchStamped',
     'status': 'diagnostic_msgs/msg/DiagnosticArray',
+    'truth/joint_states': 'sensor_msgs/msg/JointState',
 }
-"""The six per-cycle telemetry topics of a wheel_node, in the contract's order."""
+"""The per-cycle telemetry topics of a wheel_node: the contract's six in its order, then the
+exact state (`truth/joint_states`; `joint_states` carries the tachometer's reading)."""
+
+OPTIONAL_TELEMETRY = frozenset({'truth/joint_states'})
+"""Topics whose absence or late start does not remove rows (their columns are NaN there)."""
 
 WHEEL_COMMANDS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed',
                   'bus_voltage': 'bus_voltage'}
@@ -79,6 +84,8 @@ WHEEL_FIELDS: tuple[Field, ...] = (
     Field('bus_voltage', 'status', 'bus_voltage_v', 'V'),
     *_vector('wrench_force', 'wrench', 'wrench.force', 'N'),
     *_vector('wrench_torque', 'wrench', 'wrench.torque', 'N·m'),
+    Field('true_speed', 'truth/joint_states', 'velocity[0]', 'rad/s'),
+    Field('true_angle', 'truth/joint_states', 'position[0]', 'rad'),
 )
 """Every CSV column a wheel's topics carry (all but ``time``, which is the header stamp)."""
 
@@ -134,7 +141,9 @@ def wheel_columns(messages: Messages, namespace: str,
         raise TelemetryError(f'no messages on {namespace}/joint_states')
     by_topic = {topic: {stamp_ns(m): m for _, m in messages.get(f'{namespace}/{topic}', [])}
                 for topic in present}
-    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present)))
+    # The truth topic is an addition: it gives its columns where present, never fewer rows.
+    stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present
+                                       if t not in OPTIONAL_TELEMETRY)))
     if not stamps:
         raise TelemetryError(f'the topics of {namespace or "/"} share no stamp')
     t0 = stamps[0]

@@ -25,11 +25,15 @@ from rw_ros.model.drive import (
     L_SPEED,
     L_TORQUE,
     Limits,
+    bus_in_force,
+    derated_constants,
+    quantised_command,
     speed_loop_current,
     swept_mean_sin,
 )
 from rw_ros.model.errors import ParameterError
 from rw_ros.model.friction import (
+    degraded_friction,
     slip_friction_nm,
     stick_friction_nm,
     stribeck_band_rad_s,
@@ -46,9 +50,14 @@ from rw_ros.model.imbalance import (
 from rw_ros.model.parameters import WheelConfig
 from rw_ros.model.rotor import phi
 from rw_ros.model.segments import Step, run_step
+from rw_ros.model.sensor import SpeedSensor
 
 MODES = ('idle', 'torque', 'current', 'speed')
 LIMIT_NAMES = ('current', 'emf', 'torque', 'speed')
+INJECTED_FAULTS = ('bearing_degradation', 'seized', 'motor_derating', 'bus_undervoltage',
+                   'command_loss', 'overspeed_latch', 'tachometer_frozen', 'tachometer_bias',
+                   'tachometer_noise')
+"""Names of the injected faults (parameters `fault.*`) in `Output.faults`, while active."""
 
 _TWO_PI = 2.0 * math.pi
 _NOISE_BLOCK = 4096
@@ -75,6 +84,11 @@ def stream_seed(seed: int, namespace: str) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, ns_key])
 
 
+def sensor_seed(seed: int, namespace: str) -> np.random.SeedSequence:
+    """The tachometer's noise stream: a child of the wheel's, so the torque noise is unchanged."""
+    return np.random.SeedSequence(stream_seed(seed, namespace).entropy, spawn_key=(1,))
+
+
 @dataclass(frozen=True)
 class CommandResult:
     """What became of a command: accepted or not, the value applied and whether it was clipped."""
@@ -83,6 +97,7 @@ class CommandResult:
     applied: float
     clipped: bool
     reason: str = ''
+    lost: bool = False  # dropped by fault.command_loss, as if never sent
 
 
 @dataclass(frozen=True)
@@ -117,6 +132,8 @@ class Output:
     motor_work_j: float  # ∫ τ_m ω dt since start or reset
     friction_work_j: float  # ∫ τ_f ω dt since start or reset
     kinetic_energy_j: float  # ½ I ω²
+    measured_speed_rad_s: float = 0.0  # the tachometer's reading (= speed with the sensor off)
+    measured_angle_rad: float = 0.0  # the tachometer's angle, wrapped (= angle with it off)
 
 
 class Wheel:
@@ -150,7 +167,16 @@ class Wheel:
                             for v in (self._e1, self._e2, self._axis, self._position))
         self._noise_sigma = c.motor.torque_noise * math.sqrt(c.physics_rate / 2.0)
         m = c.motor
-        self._kt = m.torque_constant
+        fault = c.fault
+        self._kt, self._ke = derated_constants(m.torque_constant, m.back_emf_constant,
+                                               fault.torque_constant_factor)
+        self._seized = fault.seized
+        self._latch_speed = fault.overspeed_latch_speed
+        if getattr(self, '_sensor', None) is None:
+            self._sensor = SpeedSensor(c.sensor, fault, sensor_seed(c.random_seed,
+                                                                    self._namespace))
+        else:
+            self._sensor.configure(c.sensor, fault)
         self._angle_terms = (m.ripple, m.ripple_harmonic, m.cogging, m.cogging_harmonic)
         st = self._st = getattr(self, '_st', None) or Step()
         st.h = self._dt
@@ -159,8 +185,10 @@ class Wheel:
         st.has_friction = self._has_friction
         st.has_motor = self._has_motor
         fr = c.friction
-        st.tc, st.b, st.ts, st.ws = ((fr.coulomb, fr.viscous, fr.breakaway_nm, fr.stribeck_speed)
-                                     if self._has_friction else (0.0, 0.0, 0.0, 1.0))
+        st.tc, st.b, st.ts = (degraded_friction(fr.coulomb, fr.viscous, fr.breakaway_nm,
+                                                fault.friction_factor)
+                              if self._has_friction else (0.0, 0.0, 0.0))
+        st.ws = fr.stribeck_speed if self._has_friction else 1.0
         st.band = stribeck_band_rad_s(st.tc, st.ts, st.ws)
         st.tau_d = c.motor.driver_time_constant
         st.lam = 1.0 / st.tau_d if st.tau_d > 0.0 else 0.0
@@ -169,8 +197,8 @@ class Wheel:
     def _update_limits(self) -> None:
         m = self._config.motor
         self._limits_now = Limits(
-            m.max_current if m.max_current > 0.0 else math.inf, self._bus_voltage_v,
-            m.back_emf_constant, m.resistance,
+            m.max_current if m.max_current > 0.0 else math.inf, self.bus_voltage_v,
+            self._ke, m.resistance,
             m.speed_limit if m.speed_limit > 0.0 and m.speed_limit_gain > 0.0 else math.inf,
             m.speed_limit_gain)
 
@@ -203,6 +231,8 @@ class Wheel:
         self._timed_out = False
         self._rejected = 0
         self._clipped = 0
+        self._latched = False
+        self._sensor.reset(self._th, self._w)
         self._motor_work = 0.0
         self._friction_work = 0.0
         self._rng = np.random.default_rng(stream_seed(c.random_seed, self._namespace))
@@ -234,12 +264,53 @@ class Wheel:
 
     @property
     def bus_voltage_v(self) -> float:
-        """Bus voltage in force, V."""
-        return self._bus_voltage_v
+        """Bus voltage in force, V (a bus-undervoltage fault takes precedence)."""
+        return bus_in_force(self._bus_voltage_v, self._config.fault.bus_voltage)
+
+    @property
+    def step_index(self) -> int:
+        """Physics steps since start or reset."""
+        return self._k
+
+    @property
+    def latched(self) -> bool:
+        """Whether the overspeed latch has tripped (cleared only by `clear_faults` or reset)."""
+        return self._latched
+
+    def clear_faults(self) -> tuple[str, ...]:
+        """Clear the latched faults (the overspeed latch); return the names cleared."""
+        cleared = ('overspeed_latch',) if self._latched else ()
+        self._latched = False
+        return cleared
+
+    def active_faults(self) -> tuple[str, ...]:
+        """Names of the faults active now: injected (`fault.*`), latched, command timeout."""
+        f = self._config.fault
+        names = []
+        if self._timed_out:
+            names.append('command_timeout')
+        for name, active in zip(INJECTED_FAULTS[:6], (
+                f.friction_factor != 1.0, f.seized, f.torque_constant_factor != 1.0,
+                f.bus_voltage >= 0.0, f.command_loss, self._latched), strict=True):
+            if active:
+                names.append(name)
+        if f.tachometer != 'none':
+            names.append(f'tachometer_{f.tachometer}')
+        return tuple(names)
 
     # ----------------------------------------------------------------- inputs
     def set_command(self, mode: str, value: float) -> CommandResult:
-        """Select a mode and its command (N·m, A or rad/s); effective at the next physics step."""
+        """Select a mode and its command (N·m, A or rad/s); effective at the next physics step.
+
+        Under `fault.command_loss` the command is lost (not applied, not counted: the link is
+        cut); while the overspeed latch is tripped it is refused and counted.
+        """
+        if self._config.fault.command_loss:
+            return CommandResult(False, 0.0, False, 'lost: fault.command_loss is set', lost=True)
+        if self._latched:
+            self._rejected += 1
+            return CommandResult(False, 0.0, False, f'{mode} command {value!r}: the overspeed '
+                                 'latch has tripped; call ~/clear_faults')
         if mode not in MODES:
             self._rejected += 1
             return CommandResult(False, 0.0, False, f'unknown mode {mode!r}')
@@ -262,6 +333,7 @@ class Wheel:
         if clipped:
             applied = math.copysign(limit, applied)
             self._clipped += 1
+        applied = quantised_command(applied, self._config.motor.command_resolution, limit)
         if mode == 'speed' and self._mode != 'speed':
             self._integ = 0.0
         self._mode = mode
@@ -310,10 +382,10 @@ class Wheel:
     def _friction_at(self, w: float, drive_nm: float) -> float:
         if not self._has_friction:
             return 0.0
-        f = self._config.friction
+        st = self._st
         if w == 0.0:
-            return stick_friction_nm(drive_nm, f.breakaway_nm)
-        return slip_friction_nm(w, f.coulomb, f.viscous, f.breakaway_nm, f.stribeck_speed)
+            return stick_friction_nm(drive_nm, st.ts)
+        return slip_friction_nm(w, st.tc, st.b, st.ts, st.ws)
 
     @property
     def body_acceleration_body(self) -> Vector:
@@ -369,6 +441,8 @@ class Wheel:
             self._cmd = 0.0
             self._cmd_clipped = False
             self._timed_out = True
+        if self._seized:
+            return self._seized_step()
         st = self._st
         w0 = self._w
         th0 = self._th
@@ -396,6 +470,8 @@ class Wheel:
             st.i = st.i_c = 0.0
             st.add = self._cmd if self._mode == 'torque' else 0.0
         run_step(st)
+        if self._latch_speed and abs(st.w) > self._latch_speed:
+            self._trip_latch()
         self._w_before = w0
         self._k += 1
         self._w = st.w
@@ -415,6 +491,24 @@ class Wheel:
         self._step_s = sinc * math.sin(th_mid)
         return st.flags
 
+    def _seized_step(self) -> int:
+        """A step of a seized rotor: stopped at its start (the bearing takes the kinetic energy,
+        the body the momentum, −ΔH = I ω â), then locked to the body: no exchange torque."""
+        w0 = self._w
+        self._friction_work += 0.5 * self._config.wheel.inertia * w0 * w0
+        self._w = self._w_before = 0.0
+        self._i = self._i_now = self._tau_m_now = self._tau_f_now = 0.0
+        self._k += 1
+        self._step_w2 = self._step_c = self._step_s = 0.0
+        return 0
+
+    def _trip_latch(self) -> None:
+        """The overspeed latch trips: the drive goes idle and stays so until cleared."""
+        self._latched = True
+        self._mode = 'idle'
+        self._cmd = 0.0
+        self._cmd_clipped = False
+
     def _fast_steps(self, count: int, jf: list) -> int:
         """Up to `count` steps of the one-segment affine regime on a fast path; steps taken.
 
@@ -426,8 +520,8 @@ class Wheel:
         ∫ω² û dt (two components) and the limit flags as `advance` does.
         """
         mode = self._mode
-        if count <= 0 or mode == 'speed':
-            return 0
+        if count <= 0 or mode == 'speed' or self._seized or self._latch_speed:
+            return 0  # a seized rotor and the overspeed latch are decided step by step
         st = self._st
         has_motor = self._has_motor
         if has_motor and (self._noise_sigma != 0.0 or self._angle_terms[0]
@@ -566,8 +660,8 @@ class Wheel:
             if m.max_current > 0.0:
                 limit = min(limit, m.max_current)
             # What the bridge can drive against the back-EMF in the direction the loop asks.
-            if m.back_emf_constant > 0.0 and err * w > 0.0:
-                limit = min(limit, max(0.0, (self._bus_voltage_v - m.back_emf_constant * abs(w))
+            if self._ke > 0.0 and err * w > 0.0:
+                limit = min(limit, max(0.0, (self.bus_voltage_v - self._ke * abs(w))
                                        / m.resistance))
             i_c, self._integ = speed_loop_current(err, self._integ, self._dt, c.speed_control.kp,
                                                   c.speed_control.ki, limit)
@@ -580,7 +674,7 @@ class Wheel:
         if not self._has_motor:
             return 0.0, 0.0
         m = self._config.motor
-        p = m.quiescent_power + i * i * m.resistance + m.back_emf_constant * i * w
+        p = m.quiescent_power + i * i * m.resistance + self._ke * i * w
         return (p if m.regenerative else max(p, m.quiescent_power)), p
 
     def initial_output(self) -> Output:
@@ -613,16 +707,19 @@ class Wheel:
         else:
             reaction = wrench_force = wrench_torque = (0.0, 0.0, 0.0)
         p, p_raw = self._power(self._i_now, w)
+        measured_w, measured_th = (self._sensor.sample(th, w, length_s) if length_s > 0.0
+                                   else self._sensor.now(th, w))
         return Output(
             time_s=self.time_s, speed_rad_s=w, angle_rad=wrap_angle(th),
             motor_torque_nm=self._tau_m_now, friction_torque_nm=self._tau_f_now,
-            current_a=self._i_now, bus_voltage_v=self._bus_voltage_v if self._has_motor else 0.0,
+            current_a=self._i_now, bus_voltage_v=self.bus_voltage_v if self._has_motor else 0.0,
             bus_power_w=p, bus_power_regen_w=p_raw, momentum_body=_array(momentum),
             reaction_torque_body=_array(reaction), imbalance_force_body=_array(force),
             imbalance_torque_body=_array(torque), wrench_force_body=_array(wrench_force),
             wrench_torque_body=_array(wrench_torque), mode=self._mode, command=self._cmd,
             command_clipped=self._cmd_clipped, limits=_LIMIT_SETS[flags & 15],
-            faults=('command_timeout',) if self._timed_out else (),
+            faults=self.active_faults(),
             rejected_commands=self._rejected, clipped_commands=self._clipped,
             motor_work_j=self._motor_work, friction_work_j=self._friction_work,
-            kinetic_energy_j=0.5 * inertia * w * w)
+            kinetic_energy_j=0.5 * inertia * w * w, measured_speed_rad_s=measured_w,
+            measured_angle_rad=wrap_angle(measured_th))
