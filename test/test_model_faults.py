@@ -206,7 +206,7 @@ def test_each_active_fault_is_named() -> None:
     ('fault.friction_factor', -1.0), ('fault.friction_factor', 0.0),
     ('fault.friction_factor', math.nan), ('fault.friction_factor', math.inf),
     ('fault.torque_constant_factor', 1.5), ('fault.torque_constant_factor', 0.0),
-    ('fault.overspeed_latch_speed', -1.0), ('fault.seized', 1.0), ('fault.bus_voltage', 5),
+    ('fault.overspeed_latch_speed', -1.0), ('fault.seized', 1.0), ('fault.bus_voltage', True),
 ])
 def test_bad_fault_values_are_refused_in_one_line(name: str, value: object) -> None:
     """Negative, zero or non-finite factors, a negative latch speed, wrong types: refused with
