@@ -2,51 +2,26 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
 import shutil
 import sys
-import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from rw_ros.domain import DOMAIN_IDS, claim_domain_id, release_domain_id
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
-
-# ROS_DOMAIN_IDs whose DDS ports stay below Linux's ephemeral range: 0-101, without 0, the
-# default that every other ROS process on the machine uses.
-DOMAIN_IDS = range(1, 102)
-_LOCK_DIR = Path(tempfile.gettempdir(), 'rw_ros_test_domains')
-_domain_lock = None  # the open lock file, held for the whole session
-
-
-def _claim_domain_id() -> int:
-    """Return a ROS_DOMAIN_ID that no other running rw_ros test session holds.
-
-    Each session takes an exclusive lock on a file per domain ID, starting at one derived from
-    its PID; the operating system releases the lock when the session's process ends.
-    """
-    global _domain_lock
-    _LOCK_DIR.mkdir(exist_ok=True)
-    start = os.getpid() % len(DOMAIN_IDS)
-    for i in range(len(DOMAIN_IDS)):
-        domain_id = DOMAIN_IDS[(start + i) % len(DOMAIN_IDS)]
-        lock = open(_LOCK_DIR / f'{domain_id}.lock', 'w')  # held open all session
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            lock.close()
-            continue
-        _domain_lock = lock
-        return domain_id
-    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_IDS} is held by a test session')
 
 
 def pytest_configure(config: pytest.Config) -> None:
     """Set the ROS environment before any test module imports rclpy; subprocesses inherit it."""
-    os.environ['ROS_DOMAIN_ID'] = str(_claim_domain_id())
+    domain_id = claim_domain_id()
+    if domain_id is None:
+        raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_IDS} is held by a test session')
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated; conflicts with the line above
     # The ROS 2 wheels install share/ under the venv prefix; ament_index_python needs it listed.
@@ -56,11 +31,8 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
-    """Release the session's domain lock (closing the file ends the lock)."""
-    global _domain_lock
-    if _domain_lock is not None:
-        _domain_lock.close()
-        _domain_lock = None
+    """Release the session's domain lock."""
+    release_domain_id()
 
 
 def pytest_report_header(config: pytest.Config) -> str:
