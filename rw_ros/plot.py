@@ -2,9 +2,11 @@
 
 A CSV of ``rw-ros simulate`` and a bag (``rw-ros record``, ``ros2 bag record``, ``rw-ros
 simulate --out DIR``) give the same columns (`rw_ros.telemetry.wheel_columns`), so they draw the
-same figures. Uses matplotlib's object API (``matplotlib.figure.Figure`` with the Agg canvas): no
-pyplot, no global state, no display needed. `figure_from_columns` returns the Figure, so tests
-can inspect its axes before anything is saved.
+same figures; so do a CSV of ``rw-ros loop`` and a bag holding ``imu``
+(`rw_ros.telemetry.loop_columns`) for the closed loop (`rw_ros.plot_loop.loop_figure`).
+Uses matplotlib's object API (``matplotlib.figure.Figure`` with the Agg canvas): no pyplot, no
+global state, no display needed. `figure_from_columns` returns the Figure, so tests can inspect
+its axes before anything is saved.
 """
 
 from __future__ import annotations
@@ -18,10 +20,11 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from rw_ros.bags import Bag, BagError, is_bag, iter_topic, open_bag
+from rw_ros.bags import BagError, is_bag, open_bag
+from rw_ros.plot_loop import loop_figure
 from rw_ros.simulate import REQUIRED_COLUMNS
 from rw_ros.spectrum import amplitude_spectrum, is_sweep, waterfall
-from rw_ros.telemetry import TelemetryError, stamp_ns, wheel_columns
+from rw_ros.telemetry import TelemetryError, loop_columns, wheel_columns
 
 RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 
@@ -50,9 +53,35 @@ class PlotError(ValueError):
     """An input that cannot be plotted: unreadable, or missing the columns the figure needs."""
 
 
-def read_csv_columns(path: str | Path) -> dict[str, np.ndarray]:
-    """Read the numeric columns of a simulate CSV; refuse one without the required columns."""
+LOOP_REQUIRED = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg')
+"""The columns that mark a CSV of `rw-ros loop` (besides its per-wheel ones)."""
+
+
+def read_csv_columns(path: str | Path,
+                     required: tuple[str, ...] = REQUIRED_COLUMNS) -> dict[str, np.ndarray]:
+    """Read the numeric columns of a simulate CSV (or with `required`, a loop CSV); refuse one
+    without the required columns."""
     path = Path(path)
+    header, records = _read_csv(path)
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise PlotError(f'{str(path)!r}: lacks column(s) {", ".join(missing)}; expected a CSV '
+                        'written by rw-ros simulate or rw-ros loop')
+    if not records:
+        raise PlotError(f'{str(path)!r}: no data rows')
+    columns: dict[str, np.ndarray] = {}
+    for i, name in enumerate(header):
+        try:
+            columns[name] = np.array([float(r[i]) for r in records], dtype=np.float64)
+        except (IndexError, ValueError):
+            if name in required:
+                raise PlotError(f'{str(path)!r}: column {name!r} holds a value that is not a '
+                                'number') from None
+    return columns
+
+
+def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
+    """(header, records) of a CSV; PlotError if it cannot be read or is empty."""
     try:
         with path.open(newline='', encoding='utf-8') as f:
             reader = csv.reader(f)
@@ -63,22 +92,18 @@ def read_csv_columns(path: str | Path) -> dict[str, np.ndarray]:
     except UnicodeDecodeError:
         raise PlotError(f'{str(path)!r}: not a text CSV') from None
     if not header:
-        raise PlotError(f'{str(path)!r}: empty file, expected a CSV written by rw-ros simulate')
-    missing = [c for c in REQUIRED_COLUMNS if c not in header]
-    if missing:
-        raise PlotError(f'{str(path)!r}: lacks column(s) {", ".join(missing)}; expected a CSV '
-                        'written by rw-ros simulate')
-    if not records:
-        raise PlotError(f'{str(path)!r}: no data rows')
-    columns: dict[str, np.ndarray] = {}
-    for i, name in enumerate(header):
-        try:
-            columns[name] = np.array([float(r[i]) for r in records], dtype=np.float64)
-        except (IndexError, ValueError):
-            if name in REQUIRED_COLUMNS:
-                raise PlotError(f'{str(path)!r}: column {name!r} holds a value that is not a '
-                                'number') from None
-    return columns
+        raise PlotError(f'{str(path)!r}: empty file, expected a CSV written by rw-ros simulate '
+                        'or rw-ros loop')
+    return header, records
+
+
+def is_loop_csv(path: str | Path) -> bool:
+    """Whether a CSV's header has `rw-ros loop`'s columns (an unreadable file: False)."""
+    try:
+        header, _ = _read_csv(Path(path))
+    except PlotError:
+        return False
+    return all(c in header for c in LOOP_REQUIRED)
 
 
 def spin_axis(columns: Columns) -> np.ndarray:
@@ -173,7 +198,8 @@ def plot_input(source: str | Path, png_path: str | Path, title: str | None = Non
 
     A bag gives a Fig. 4 per wheel (``png_path`` itself for one wheel, else ``<stem>_<wheel>``),
     the closed loop when it holds ``imu`` (``<stem>_loop``), and with ``spectrum`` a spectrum
-    figure per wheel (``<stem>[_<wheel>]_spectrum``). Raises PlotError with one line.
+    figure per wheel (``<stem>[_<wheel>]_spectrum``); a CSV of ``rw-ros loop`` (known by its
+    columns) the closed loop, the same figure. Raises PlotError with one line.
     """
     source, png = Path(source), Path(png_path)
     name = source.name if title is None else title
@@ -206,7 +232,14 @@ def plot_input(source: str | Path, png_path: str | Path, title: str | None = Non
                 figures.append((spectrum_figure(columns, f'{name}: {ns or "/"}'),
                                 _sibling(out, 'spectrum')))
         if bag.has_closed_loop() and wheel is None:
-            figures.append((loop_figure(bag, f'{name}: closed loop'), _sibling(png, 'loop')))
+            try:
+                columns = loop_columns(bag.messages)
+            except (BagError, TelemetryError) as exc:
+                raise PlotError(f'{str(source)!r}: {exc}') from None
+            figures.append((loop_figure(columns, f'{name}: closed loop'), _sibling(png, 'loop')))
+    elif is_loop_csv(source):
+        columns = read_csv_columns(source, LOOP_REQUIRED)
+        figures.append((loop_figure(columns, f'{name}: closed loop'), png))
     else:
         columns = read_csv_columns(source)
         figures.append((figure_from_columns(columns, name), png))
@@ -287,65 +320,3 @@ def _waterfall_panel(ax: object, columns: Columns, fs: float) -> None:
     ax.set_title(f'Waterfall, wrench torque: {wf.describe()}', fontsize='medium')
     ax.set_xlabel('frequency [Hz]')
     ax.set_ylabel('wheel speed [rpm]')
-
-
-# ---------------------------------------------------------------------------------- closed loop
-LOOP_LABELS = ('attitude error [deg]', 'body rate [rad/s]', 'wheel speed [rad/s]',
-               'wheel motor torque [N·m]', 'control torque [N·m]')
-"""The y labels of the closed-loop panels, top to bottom."""
-
-
-def _series(msgs: list[tuple[int, object]], t0_ns: int, value: object) -> tuple[np.ndarray,
-                                                                               np.ndarray]:
-    t = np.array([(stamp_ns(m) - t0_ns) * 1e-9 for _, m in msgs])
-    return t, np.array([value(m) for _, m in msgs], dtype=np.float64)
-
-
-def loop_figure(bag: Bag, title: str = '') -> Figure:
-    """Attitude error, body rates, wheel speeds and torques, control torque against time."""
-    imu = next(iter_topic(bag, 'imu'))[1]
-    if not imu:
-        raise PlotError(f'{str(bag.path)!r}: no messages on imu')
-    t0 = stamp_ns(imu[0][1])
-    fig = Figure(figsize=(8.0, 11.0), dpi=100, layout='constrained')
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(5, 1, sharex=True)
-    ax_e, ax_r, ax_w, ax_t, ax_c = axes
-    for _, msgs in iter_topic(bag, 'attitude_error'):
-        t, sigma = _series(msgs, t0, lambda m: math.sqrt(m.vector.x ** 2 + m.vector.y ** 2
-                                                         + m.vector.z ** 2))
-        ax_e.plot(t, np.degrees(4.0 * np.arctan(sigma)), color='C0')
-    ax_e.set_title('Attitude error: principal angle 4·atan|σ_BR|')
-    for i, a in enumerate('xyz'):
-        t, w = _series(imu, t0, lambda m, a=a: getattr(m.angular_velocity, a))
-        ax_r.plot(t, w, color=f'C{3 + i}', label=a)
-    ax_r.set_title('Body rates (imu, body frame)')
-    ax_r.legend(loc='upper right', ncols=3, fontsize='small')
-    for i, ns in enumerate(bag.wheels()):
-        js = bag.messages[f'{ns}/joint_states']
-        t, w = _series(js, t0, lambda m: m.velocity[0])
-        ax_w.plot(t, w, color=f'C{i}', label=ns or '/')
-        t, tau = _series(js, t0, lambda m: m.effort[0])
-        ax_t.plot(t, tau, color=f'C{i}', label=ns or '/')
-        cmd = bag.messages.get(f'{ns}/cmd/torque', [])
-        if cmd:
-            ax_t.step([(tr - t0) * 1e-9 for tr, _ in cmd], [m.data for _, m in cmd],
-                      where='post', color=f'C{i}', linestyle='--', linewidth=0.8)
-    ax_w.set_title('Wheel speeds')
-    ax_t.set_title('Wheel motor torques (dashed: cmd/torque at its receive time)')
-    for ax in (ax_w, ax_t):
-        if ax.lines:
-            ax.legend(loc='upper right', fontsize='small', ncols=4)
-    for _, msgs in iter_topic(bag, 'control_torque'):
-        for i, a in enumerate('xyz'):
-            t, c = _series(msgs, t0, lambda m, a=a: getattr(m.vector, a))
-            ax_c.plot(t, c, color=f'C{3 + i}', label=a)
-        ax_c.legend(loc='upper right', ncols=3, fontsize='small')
-    ax_c.set_title('Control torque requested (body frame)')
-    for ax, label in zip(axes, LOOP_LABELS, strict=True):
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.4)
-    ax_c.set_xlabel(TIME_LABEL + ' since the first imu stamp')
-    if title:
-        fig.suptitle(title)
-    return fig

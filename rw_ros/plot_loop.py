@@ -1,11 +1,15 @@
-"""The closed loop's figure from `rw-ros loop` rows: error (log axis), rates, speeds, torques.
+"""The closed loop's one figure: attitude error (log axis), body rates, wheel speeds, torques.
 
-Uses matplotlib's object API (Figure with the Agg canvas), as `rw_ros.plot` does: no pyplot, no
-display. `loop_figure` returns the Figure so that tests can inspect its axes.
+Fed by the columns of `rw-ros loop`'s CSV (INTERFACE.md) by name, whatever they come from: the
+offline loop's rows (`plot_loop`), a loop CSV read back, or a bag of a live run through
+`rw_ros.telemetry.loop_columns`; `rw-ros loop --plot`, `rw-ros plot BAG_OR_CSV` and the demo
+draw it. Uses matplotlib's object API (Figure with the Agg canvas), as `rw_ros.plot` does: no
+pyplot, no display. `loop_figure` returns the Figure so that tests can inspect its axes.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -25,11 +29,15 @@ ERROR_FLOOR_DEG = 1e-6
 """Smallest error drawn on the log axis (an exact zero has no logarithm)."""
 
 
-def loop_figure(columns: tuple[str, ...], rows: NDArray[np.float64], title: str = '',
+def by_name(columns: tuple[str, ...], rows: NDArray[np.float64]) -> dict[str, NDArray]:
+    """Rows in `columns` order (as `run_loop` returns them) as column name -> values."""
+    return {name: rows[:, i] for i, name in enumerate(columns)}
+
+
+def loop_figure(col: Mapping[str, NDArray[np.float64]], title: str = '',
                 settle_deg: float | None = 0.01) -> Figure:
-    """The four panels against time from rows in `columns` order (as `run_loop` returns)."""
-    col = {name: rows[:, i] for i, name in enumerate(columns)}
-    wheels = [name[:-len('_speed')] for name in columns if name.endswith('_speed')]
+    """The four panels against time from `rw-ros loop`'s columns (name -> values)."""
+    wheels = [name[:-len('_speed')] for name in col if name.endswith('_speed')]
     t = col['time']
     fig = Figure(figsize=(10.0, 10.0), layout='constrained')
     axes = fig.subplots(4, 1, sharex=True)
@@ -61,6 +69,6 @@ def plot_loop(columns: tuple[str, ...], rows: NDArray[np.float64], png: str | Pa
     """Draw the loop's figure into a PNG (folders created); return its path."""
     png = Path(png)
     png.parent.mkdir(parents=True, exist_ok=True)
-    fig = loop_figure(columns, rows, title)
+    fig = loop_figure(by_name(columns, rows), title)
     FigureCanvasAgg(fig).print_png(str(png))
     return png

@@ -9,7 +9,7 @@ rclpy's classes); imports neither.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -167,3 +167,119 @@ def commands(messages: Messages, namespace: str) -> list[tuple[int, str, float]]
     return out
 
 
+
+
+# ---------------------------------------------------------------------------------- closed loop
+def loop_wheels(messages: Messages) -> list[str]:
+    """Namespaces of the wheels recorded with a closed loop: `<ns>/joint_states` topics, sorted."""
+    return sorted(t[:-len('/joint_states')] for t in messages
+                  if t.endswith('/joint_states') and t != '/joint_states')
+
+
+def _by_stamp(messages: Messages, topic: str) -> dict[int, Any]:
+    """Stamp ns -> the first message with it (a node that republishes while held sends twins)."""
+    out: dict[int, Any] = {}
+    for _, msg in messages.get(topic, []):
+        out.setdefault(stamp_ns(msg), msg)
+    return out
+
+
+def _held(series: dict[int, Any], stamps: list[int]) -> list[Any]:
+    """Per stamp, the message with the latest stamp at or before it (None before the first)."""
+    keys = sorted(series)
+    out, j, last = [], 0, None
+    for s in stamps:
+        while j < len(keys) and keys[j] <= s:
+            last = series[keys[j]]
+            j += 1
+        out.append(last)
+    return out
+
+
+def _controller_status(messages: Messages, key: str) -> dict[int, float]:
+    """Stamp -> a float value of attitude_controller_node's status (root `status` topic)."""
+    out: dict[int, float] = {}
+    for _, msg in messages.get('/status', []):
+        for status in msg.status:
+            if status.name.endswith('attitude_controller_node'):
+                value = {kv.key: kv.value for kv in status.values}.get(key)
+                if value is not None:
+                    out.setdefault(stamp_ns(msg), _convert(Field(key, 'status', key, ''), value))
+    return out
+
+
+def loop_columns(messages: Messages, target_xyzw: Sequence[float] | None = None,
+                 wheels: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+    """The `rw-ros loop` CSV columns of a recorded closed loop: one row per `/imu` stamp.
+
+    As `rw-ros loop` writes them: `sigma_*` and `control_torque_*` are the controller's latest
+    tick at or before the row, `<w>_command` the command the wheel applied over the next cycle
+    (its `status` one cycle later). `error_deg` is the angle from `target_xyzw` (x y z w) when
+    given, else the controller's `status` value `error_deg` of its latest tick, else
+    4·atan|σ_BR| (relative to the reference). ``time`` is s since the first imu; absent topics
+    give NaN. Raises TelemetryError without imu.
+    """
+    from rw_ros.loop import BODY_COLUMNS, WHEEL_COLUMNS, column_name, error_angle_deg
+
+    imu = _by_stamp(messages, '/imu')
+    if not imu:
+        raise TelemetryError('no messages on /imu: not a closed loop')
+    stamps = sorted(imu)
+    nan3 = (math.nan,) * 3
+
+    def vec(msg: Any) -> tuple[float, float, float]:
+        return nan3 if msg is None else (msg.vector.x, msg.vector.y, msg.vector.z)
+
+    sigma = [vec(m) for m in _held(_by_stamp(messages, '/attitude_error'), stamps)]
+    torque = [vec(m) for m in _held(_by_stamp(messages, '/control_torque'), stamps)]
+    momentum = _by_stamp(messages, '/angular_momentum')
+    rows = []
+    for k, s in enumerate(stamps):
+        m = imu[s]
+        q = (m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w)
+        w = (m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z)
+        rows.append([(s - stamps[0]) * 1e-9, *q, *w, math.nan, *sigma[k], *torque[k],
+                     *vec(momentum.get(s))])
+    table = np.array(rows, dtype=np.float64).reshape(-1, len(BODY_COLUMNS))
+    columns = {name: table[:, i] for i, name in enumerate(BODY_COLUMNS)}
+    columns['error_deg'] = _error_deg(messages, stamps, columns, sigma, target_xyzw,
+                                      error_angle_deg)
+    for ns in loop_wheels(messages) if wheels is None else wheels:
+        values = _wheel_loop_values(messages, ns, stamps)
+        for c in WHEEL_COLUMNS:
+            columns[f'{column_name(ns)}_{c}'] = values[c]
+    return columns
+
+
+def _error_deg(messages: Messages, stamps: list[int], columns: dict[str, np.ndarray],
+               sigma: list[tuple[float, ...]], target_xyzw: Sequence[float] | None,
+               angle: Any) -> np.ndarray:
+    """error_deg per row: from the target, else the controller's status, else from σ."""
+    if target_xyzw is not None:
+        target = [float(v) for v in target_xyzw]
+        q = np.column_stack([columns[c] for c in ('qx', 'qy', 'qz', 'qw')])
+        return np.array([angle(target, row) for row in q.tolist()])
+    status = _controller_status(messages, 'error_deg')
+    if status:
+        held = _held(status, stamps)
+        return np.array([math.nan if v is None else v for v in held], dtype=np.float64)
+    return np.degrees(4.0 * np.arctan(np.linalg.norm(np.array(sigma), axis=1)))
+
+
+def _wheel_loop_values(messages: Messages, ns: str, stamps: list[int]) -> dict[str, np.ndarray]:
+    """speed, command and motor_torque of one wheel at the given stamps (NaN where absent)."""
+    joints = _by_stamp(messages, f'{ns}/joint_states')
+    status = _by_stamp(messages, f'{ns}/status')
+    cycle = sorted(joints)
+    period = int(np.median(np.diff(cycle))) if len(cycle) > 1 else 0
+    speed, command, motor = [], [], []
+    for s in stamps:
+        js = joints.get(s)
+        speed.append(js.velocity[0] if js is not None else math.nan)
+        motor.append(js.effort[0] if js is not None else math.nan)
+        applied = status.get(s + period) or status.get(s)
+        value = _status_value(applied, 'command') if applied is not None else None
+        command.append(_convert(Field('command', 'status', 'command', ''), value))
+    return {'speed': np.array(speed, dtype=np.float64),
+            'command': np.array(command, dtype=np.float64),
+            'motor_torque': np.array(motor, dtype=np.float64)}

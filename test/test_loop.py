@@ -212,10 +212,10 @@ def test_lyapunov_function_never_rises_in_a_frictionless_loop() -> None:
 
 def test_plot_of_a_loop_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """`--plot` draws error on a log axis, body rates, wheel speeds and torques into a PNG."""
-    from rw_ros.plot_loop import PANEL_LABELS, loop_figure
+    from rw_ros.plot_loop import PANEL_LABELS, by_name, loop_figure
 
     columns, rows = run(load_loop(THREE), 2.0)
-    fig = loop_figure(columns, rows)
+    fig = loop_figure(by_name(columns, rows))
     axes = fig.get_axes()
     assert [a.get_ylabel() for a in axes] == list(PANEL_LABELS)
     assert axes[0].get_yscale() == 'log'
