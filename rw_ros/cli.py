@@ -348,12 +348,12 @@ LOOP_DEMO_CONFIG = 'closed_loop.yaml'
 LOOP_DEMO_DURATION_S = 90.0
 
 
-def _loop_report(label: str, columns: Sequence[str], rows: object) -> tuple[float, float]:
-    """Print and return (settle time s, final error deg) of a loop run's rows."""
+def _loop_report(label: str, columns: object) -> tuple[float, float]:
+    """Print and return (settle time s, final error deg) of a loop run's columns by name."""
     from rw_ros.loop import settle_time_s
 
-    error = rows[:, columns.index('error_deg')]  # type: ignore[index]
-    settle = settle_time_s(rows[:, 0], error, LOOP_SETTLE_DEG)  # type: ignore[index]
+    error = columns['error_deg']  # type: ignore[index]
+    settle = settle_time_s(columns['time'], error, LOOP_SETTLE_DEG)  # type: ignore[index]
     when = f'{settle:.2f} s' if math.isfinite(settle) else 'never'
     print(f'  {label}: settled below {LOOP_SETTLE_DEG:g}° from {when}, final error '
           f'{error[-1]:.3g}°')
@@ -361,13 +361,18 @@ def _loop_report(label: str, columns: Sequence[str], rows: object) -> tuple[floa
 
 
 def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
-    """The 90° slew of config/closed_loop.yaml offline and live; a CSV and a PNG each."""
+    """The 90° slew of config/closed_loop.yaml offline (a CSV) and live (a bag); a PNG each."""
     import time
 
+    import numpy as np
+
+    from rw_ros.bags import BagError
     from rw_ros.loop import LoopError, run_loop, write_csv
-    from rw_ros.loop_demo import DEMO_RATE_HZ, demo_params, loop_columns, run_live
+    from rw_ros.loop_demo import DEMO_RATE_HZ, demo_params, run_live
     from rw_ros.model.errors import ParameterError, ParamsFileError
-    from rw_ros.plot_loop import plot_loop
+    from rw_ros.plot import save_figure
+    from rw_ros.plot_loop import by_name, loop_figure, plot_loop
+    from rw_ros.telemetry import TelemetryError
 
     duration = LOOP_DEMO_DURATION_S
     try:
@@ -381,34 +386,32 @@ def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
                   title=f'rw_ros: 90° slew, four wheels, offline (rw-ros loop, '
                   f'{DEMO_RATE_HZ:g} Hz telemetry)')
         print()
-        print(f'Closed loop ({source}, telemetry at {DEMO_RATE_HZ:g} Hz: {params}): a 90° slew '
-              f'about (1, 1, 1)/√3 with four wheels, {duration:g} s')
-        print(f'  offline: {offline_s:.1f} s of wall time: {out_dir / "loop_offline.csv"}, '
-              'loop_offline.png')
-        result = [_loop_report('offline', columns, rows)]
+        print(f'Closed loop: a 90° slew about (1, 1, 1)/√3 with four wheels, {duration:g} s '
+              f'(telemetry at {DEMO_RATE_HZ:g} Hz: {params})')
+        print(f'  offline ({offline_s:.1f} s): {out_dir / "loop_offline.csv"}, loop_offline.png')
+        _loop_report('offline', by_name(columns, rows))
         if live:
+            bag = out_dir / 'loop_live'
             start = time.perf_counter()
-            wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
-            live_rows = run_live(params, duration, out_dir / 'logs')
+            live_columns = run_live(params, duration, bag, out_dir / 'logs')
             live_s = time.perf_counter() - start
-            live_columns = loop_columns(['/' + w for w in wheels])
-            write_csv(live_columns, live_rows, out_dir / 'loop_live.csv')
-            plot_loop(live_columns, live_rows, out_dir / 'loop_live.png',
-                      title='rw_ros: 90° slew, four wheels, live (six processes on a paced '
-                      '/clock)')
-            print(f'  live, through the nodes on a paced /clock: {live_s:.1f} s of wall time '
-                  f'({duration / live_s:.1f}× real time): {out_dir / "loop_live.csv"}, '
-                  'loop_live.png')
-            result.append(_loop_report('live', live_columns, live_rows))
+            write_csv(tuple(live_columns), np.column_stack(list(live_columns.values())),
+                      out_dir / 'loop_live.csv')
+            save_figure(loop_figure(live_columns, 'rw_ros: 90° slew, four wheels, live (six '
+                                    'processes on a paced /clock, from the bag)'),
+                        out_dir / 'loop_live.png')
+            print(f'  live ({live_s:.1f} s, {duration / live_s:.1f}× real time), recorded by '
+                  f'rw-ros record: {bag}/, loop_live.csv, loop_live.png')
+            _loop_report('live', live_columns)
     except (FileNotFoundError, ParameterError, ParamsFileError, LoopError) as exc:
         return _error('demo', exc)
-    except RuntimeError as exc:
+    except (RuntimeError, BagError, TelemetryError) as exc:
         return _error('demo', f'live run: {exc}')
     except OSError as exc:
         return _error('demo', f'cannot write {exc.filename!r}: {exc.strerror}')
-    print('  the same by hand:')
-    print(f'    rw-ros loop --params-file {params} --duration {duration:g} --out loop.csv')
-    print(f'    rw-ros launch {params}   (the clock holds until clock.speed is set to 0.0)')
+    print('  the same by hand: rw-ros loop --params-file FILE --duration 90 --out loop.csv;')
+    print('    rw-ros launch FILE --record BAG (the clock holds until clock.speed is set to 0.0);')
+    print(f'    rw-ros plot {out_dir / "loop_live"} --out live.png')
     print('  the seed paper\'s Fig. 4 case: rw-ros demo --seed')
     return 0
 

@@ -2,28 +2,38 @@
 
 The spacecraft of config/closed_loop.yaml (four wheels in a pyramid, a 90° slew about an oblique
 axis) runs twice from one derived params file: offline in this process, and live as separate
-processes (`rw-ros launch`) on the spacecraft's paced `/clock` at clock.speed 0.0, recorded by an
-rclpy subscriber here into the same CSV columns. The derived file lowers the telemetry rate to
-DEMO_RATE_HZ (physics stays at 1 kHz) so that the live run, a round trip between six processes
-per period, finishes in seconds of wall time.
+processes (the nodes `rw-ros launch` starts) on the spacecraft's paced `/clock` at clock.speed
+0.0, recorded by `rw-ros record --use-sim-time` into a bag that
+`rw_ros.telemetry.loop_columns` turns into `rw-ros loop`'s columns. The derived file lowers the
+telemetry rate to DEMO_RATE_HZ (physics stays at 1 kHz) so that the live run, a round trip
+between six processes per period, finishes in seconds of wall time.
+
+Nothing of model time 0 may be lost, though every node publishes its first period once (the
+wheels on the first `/clock`, the controller on the first `imu`) and the recorder subscribes
+only to topics it has seen a publisher of. So the live run starts in stages: the recorder, the
+wheels and the controller (which wait for `/clock` and `imu`) first; the spacecraft once the
+recorder has subscribed to all their topics (it prints `+ TOPIC [TYPE]` for each); the clock is
+released (clock.speed, held at HELD_SPEED, set to 0.0) once it has subscribed to the
+spacecraft's too, which republishes its first state while held.
 """
 
 from __future__ import annotations
 
-import fcntl
-import math
-import os
-import tempfile
+import re
+import shutil
+import sys
 import threading
 import time
-from dataclasses import dataclass
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
-from rw_ros.loop import BODY_COLUMNS, WHEEL_COLUMNS, column_name, error_angle_deg, load_loop
+from rw_ros.domain import use_free_domain
+from rw_ros.loop import BODY_COLUMNS, WHEEL_COLUMNS, column_name, load_loop
+from rw_ros.telemetry import WHEEL_TELEMETRY
 
 DEMO_RATE_HZ = 10.0
 """Telemetry and imu rate of the demo's runs, Hz (the file's 100 Hz, lowered for wall time)."""
@@ -42,7 +52,7 @@ def demo_params(source: str | Path, out: str | Path) -> Path:
     spacecraft['publish_rate'] = DEMO_RATE_HZ
     spacecraft['wheel_timeout'] = 5.0  # s of wall time a node may take to answer a period
     # The clock starts (all but) frozen; run_live releases it to 0.0, as fast as the wheels keep
-    # up, once its recorder hears every topic, so that no period goes unrecorded.
+    # up, once the recorder has subscribed to every topic, so that no period goes unrecorded.
     spacecraft['clock'] = {'publish': True, 'speed': HELD_SPEED}
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -54,62 +64,30 @@ def demo_params(source: str | Path, out: str | Path) -> Path:
     return path
 
 
-@dataclass
-class _Series:
-    """Stamped samples of one topic: stamp ns -> values."""
-
-    values: dict[int, tuple[float, ...]]
-
-    def at(self, stamp: int, hold: bool = False) -> tuple[float, ...] | None:
-        """The sample at `stamp`; with `hold`, the latest one at or before it."""
-        if not hold:
-            return self.values.get(stamp)
-        best = max((s for s in self.values if s <= stamp), default=None)
-        return None if best is None else self.values[best]
+def loop_columns(wheels: list[str]) -> tuple[str, ...]:
+    """The CSV columns of a loop with these wheels (as `rw-ros loop` writes them)."""
+    return BODY_COLUMNS + tuple(f'{column_name(ns)}_{c}' for ns in wheels for c in WHEEL_COLUMNS)
 
 
-class LiveRecorder:
-    """Subscribes to the live loop's topics in its own rclpy context and builds loop CSV rows."""
+class ClockHelper:
+    """A small rclpy node of the demo: follows `/clock` and releases the held clock."""
 
-    def __init__(self, wheels: list[str]) -> None:
+    def __init__(self) -> None:
         import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import Vector3Stamped
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import Imu, JointState
+        from rosgraph_msgs.msg import Clock
 
-        self.wheels = wheels
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node('rw_ros_demo_recorder', context=self.context)
-        self._lock = threading.Lock()
-        self.series: dict[str, _Series] = {}
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node = rclpy.create_node('rw_ros_demo', context=self.context)
+        self.clock_ns = 0
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
-        def keep(topic: str, msg_type: Any, values) -> None:  # noqa: ANN001
-            series = self.series[topic] = _Series({})
-
-            def callback(msg: Any) -> None:
-                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-                with self._lock:
-                    series.values.setdefault(stamp, tuple(values(msg)))
-            self.node.create_subscription(msg_type, topic, callback, qos)
-
-        def vec(m: Any) -> tuple[float, ...]:
-            return (m.vector.x, m.vector.y, m.vector.z)
-
-        keep('/imu', Imu, lambda m: (m.orientation.x, m.orientation.y, m.orientation.z,
-                                     m.orientation.w, m.angular_velocity.x,
-                                     m.angular_velocity.y, m.angular_velocity.z))
-        keep('/attitude_error', Vector3Stamped, vec)
-        keep('/control_torque', Vector3Stamped, vec)
-        keep('/angular_momentum', Vector3Stamped, vec)
-        for ns in wheels:
-            keep(f'{ns}/joint_states', JointState, lambda m: (m.velocity[0], m.effort[0]))
-            keep(f'{ns}/status', DiagnosticArray, lambda m: (float(
-                {kv.key: kv.value for kv in m.status[0].values}['command']),))
+        def on_clock(msg: Any) -> None:
+            self.clock_ns = max(self.clock_ns, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+        self.node.create_subscription(Clock, '/clock', on_clock, qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -121,10 +99,6 @@ class LiveRecorder:
                 self.executor.spin_once(timeout_sec=0.05)
         except Exception:  # noqa: BLE001 - ends with the context
             pass
-
-    def matched(self) -> bool:
-        """Whether every topic has a publisher (the nodes are up and discovered)."""
-        return all(sub.get_publisher_count() > 0 for sub in self.node.subscriptions)
 
     def release_clock(self, speed: float = 0.0) -> bool:
         """Set spacecraft_node's clock.speed (the standard parameter service); accepted?"""
@@ -146,115 +120,103 @@ class LiveRecorder:
             client.remove_pending_request(future)
         return False
 
-    def latest_stamp(self) -> int:
-        """The newest imu stamp heard, ns (0 before the first)."""
-        with self._lock:
-            return max(self.series['/imu'].values, default=0)
-
     def close(self) -> None:
         """Stop listening."""
         self.context.try_shutdown()
         self._thread.join(5.0)
         self.node.destroy_node()
 
-    def rows(self, t0_ns: int, target_xyzw: list[float], duration_s: float) -> np.ndarray:
-        """One row per imu period from t0_ns to duration_s, in `rw-ros loop`'s columns."""
-        with self._lock:
-            s = {k: _Series(dict(v.values)) for k, v in self.series.items()}
-        out = []
-        stamps = sorted(s['/imu'].values)
-        period_ns = stamps[1] - stamps[0] if len(stamps) > 1 else 0
-        for stamp in stamps:
-            t = (stamp - t0_ns) * 1e-9
-            if t < 0.0 or t > duration_s + 1e-9:
-                continue
-            imu = s['/imu'].at(stamp)
-            sigma = s['/attitude_error'].at(stamp, hold=True) or (math.nan,) * 3
-            torque = s['/control_torque'].at(stamp, hold=True) or (math.nan,) * 3
-            momentum = s['/angular_momentum'].at(stamp) or (math.nan,) * 3
-            row = [t, *imu, error_angle_deg(target_xyzw, list(imu[:4])), *sigma, *torque,
-                   *momentum]
-            for ns in self.wheels:
-                joints = s[f'{ns}/joint_states'].at(stamp) or (math.nan, math.nan)
-                # the command sent at this tick, as rw-ros loop writes it: the one the wheel
-                # applied over the next period
-                status = s[f'{ns}/status']
-                command = status.at(stamp + period_ns) or status.at(stamp, hold=True) or (
-                    math.nan,)
-                row += [joints[0], command[0], joints[1]]
-            out.append(row)
-        return np.array(out, dtype=np.float64).reshape(-1, len(BODY_COLUMNS)
-                                                       + len(WHEEL_COLUMNS) * len(self.wheels))
+
+_ADDED = re.compile(r'^\+ (\S+) \[')
 
 
-def loop_columns(wheels: list[str]) -> tuple[str, ...]:
-    """The CSV columns of a loop with these wheels (as `rw-ros loop` writes them)."""
-    return BODY_COLUMNS + tuple(f'{column_name(ns)}_{c}' for ns in wheels for c in WHEEL_COLUMNS)
+def recorded_topics(log: Path) -> set[str]:
+    """The topics `rw-ros record` has subscribed to so far, from its `+ TOPIC [TYPE]` lines."""
+    try:
+        text = log.read_text(encoding='utf-8', errors='replace')
+    except FileNotFoundError:
+        return set()
+    return {m.group(1) for line in text.splitlines() if (m := _ADDED.match(line))}
 
 
-_DOMAIN_LOCK_DIR = Path(tempfile.gettempdir(), 'rw_ros_test_domains')
-_domain_lock: Any = None
+def recorder_command(bag_dir: Path) -> list[str]:
+    """`rw-ros record --out BAG --use-sim-time` from this Python environment."""
+    return [sys.executable, '-m', 'rw_ros.cli', 'record', '--out', str(bag_dir), '--use-sim-time']
 
 
-def claim_domain_id() -> int | None:
-    """Keep ROS_DOMAIN_ID if set; else claim one no rw_ros test session or demo holds.
+def _wait(what: str, done: Any, launches: Iterable[Any], deadline: float, log_dir: Path) -> None:
+    """Poll `done()` until true; RuntimeError when a process ends first or the deadline passes."""
+    while not done():
+        ended = [p.label for launch in launches for p in launch.ended()]
+        if ended or time.monotonic() > deadline:
+            why = f'{", ".join(ended)} ended' if ended else 'timed out'
+            raise RuntimeError(f'waiting for {what}: {why}; logs in {log_dir}')
+        time.sleep(0.1)
 
-    Two demos, or a demo and a test session, on one domain would hear each other's /clock.
-    The locks are those test/conftest.py takes (one file per domain ID 1-101, released by the
-    operating system when the process ends). None if every one is held.
+
+def run_live(params: Path, duration_s: float, bag_dir: Path,
+             log_dir: Path) -> dict[str, np.ndarray]:
+    """Run the loop's nodes to duration_s of model time, recorded into bag_dir; its columns.
+
+    The columns are `rw-ros loop`'s (`rw_ros.telemetry.loop_columns` of the bag), rows from
+    model time 0 to duration_s. An existing bag_dir is replaced. Raises RuntimeError.
     """
-    global _domain_lock
-    if 'ROS_DOMAIN_ID' in os.environ:
-        return int(os.environ['ROS_DOMAIN_ID'])
-    _DOMAIN_LOCK_DIR.mkdir(exist_ok=True)
-    for i in range(101):
-        domain_id = 1 + (os.getpid() + i) % 101
-        lock = open(_DOMAIN_LOCK_DIR / f'{domain_id}.lock', 'w')  # noqa: SIM115 - held
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            lock.close()
-            continue
-        _domain_lock = lock
-        os.environ['ROS_DOMAIN_ID'] = str(domain_id)
-        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-        return domain_id
-    return None
-
-
-def run_live(params: Path, duration_s: float, log_dir: Path) -> np.ndarray:
-    """Launch the loop's nodes, record until duration_s of model time, stop them; the rows."""
+    from rw_ros.bags import open_bag
     from rw_ros.launch_runner import Launch, plan
+    from rw_ros.model.attitude import AttitudeController
     from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
+    from rw_ros.telemetry import loop_columns as columns_of
 
-    claim_domain_id()  # before rclpy starts: the nodes inherit it
-
+    use_free_domain()  # before rclpy starts: the nodes inherit it
     setup = load_loop(params)
     wheels = list(setup.spacecraft.wheels)
-    recorder = LiveRecorder(wheels)
-    launch = Launch(plan(params), log_dir=log_dir, echo=None)
-    end_ns = CLOCK_START_NS + round(duration_s * 1e9)
-    failed: list[str] = []
+    nodes = plan(params)
+    first = [n for n in nodes if n.executable != 'spacecraft_node']
+    spacecraft = [n for n in nodes if n.executable == 'spacecraft_node']
+    mode = setup.controller.command_mode
+    first_topics = {f'{ns}/{t}' for ns in wheels for t in (*WHEEL_TELEMETRY, f'cmd/{mode}')}
+    first_topics |= {'/control_torque', '/attitude_error'}
+    all_topics = first_topics | {'/imu', '/angular_momentum', '/clock'}
+    if bag_dir.exists():
+        shutil.rmtree(bag_dir)
+    bag_dir.parent.mkdir(parents=True, exist_ok=True)
+    log = log_dir / 'rw_ros_record.log'
+    launches = [Launch([], extra=[('rw_ros_record', recorder_command(bag_dir))],
+                       log_dir=log_dir, echo=None),
+                Launch(first, log_dir=log_dir, echo=None),
+                Launch(spacecraft, log_dir=log_dir, echo=None)]
+    period_ns = round(1e9 / setup.spacecraft.publish_rate)
+    end_ns = CLOCK_START_NS + round(duration_s * 1e9) + 2 * period_ns
+    helper = ClockHelper()
+    started: list[Any] = []
+    statuses: list[str] = []
     try:
-        launch.start()
         deadline = time.monotonic() + LIVE_WAIT_S
-        while not recorder.matched() and time.monotonic() < deadline and not launch.ended():
-            time.sleep(0.2)
-        time.sleep(1.0)  # matched here is not yet matched at the publisher
-        if not recorder.release_clock():
+        for launch in launches[:2]:
+            launch.start()
+            started.append(launch)
+        _wait('the recorder to subscribe to the wheels and the controller',
+              lambda: first_topics <= recorded_topics(log), started, deadline, log_dir)
+        # the spacecraft's start (seconds) gives the wheels time to match the new subscriptions
+        launches[2].start()
+        started.append(launches[2])
+        _wait("the recorder to subscribe to the spacecraft's topics",
+              lambda: all_topics <= recorded_topics(log), started, deadline, log_dir)
+        time.sleep(0.5)  # subscribed there is not yet matched at the spacecraft
+        if not helper.release_clock():
             raise RuntimeError('spacecraft_node did not accept clock.speed 0.0')
-        while recorder.latest_stamp() < end_ns and time.monotonic() < deadline:
-            if launch.ended():
-                break
-            time.sleep(0.2)
+        _wait(f'{duration_s:g} s of model time', lambda: helper.clock_ns >= end_ns, started,
+              deadline, log_dir)
     finally:
-        statuses = launch.stop()
-        failed = launch.failures(statuses)
-        recorder.close()
-    if recorder.latest_stamp() < end_ns:
-        reached_s = (recorder.latest_stamp() - CLOCK_START_NS) * 1e-9
-        why = '; '.join(failed) or 'too slow'
-        raise RuntimeError(f'the live loop reached {reached_s:.1f} s of {duration_s:g} s '
-                           f'({why}); logs in {log_dir}')
-    target = list(setup.controller.target_attitude)
-    return recorder.rows(CLOCK_START_NS, target, duration_s)
+        # the nodes first, then the recorder, which writes what it has received and closes
+        for launch in reversed(started):
+            statuses += launch.failures(launch.stop())
+        helper.close()
+    if statuses:
+        raise RuntimeError(f'{"; ".join(statuses)}; logs in {log_dir}')
+    bag = open_bag(bag_dir)
+    # the target as the offline loop's controller holds it (normalised), for the same error_deg
+    target = AttitudeController(setup.controller).target.as_quat().tolist()
+    columns = columns_of(bag.messages, target, wheels)
+    keep = columns['time'] <= duration_s + 1e-9
+    return {name: values[keep] for name, values in columns.items()}

@@ -8,6 +8,7 @@ Waits are bounded by wall time; nothing asserts a wall-clock timing.
 from __future__ import annotations
 
 import math
+import re
 import signal
 import time
 from collections.abc import Iterator
@@ -411,20 +412,38 @@ def test_a_bad_file_is_refused_at_start_in_one_line(tmp_path: Path, module: str,
 
 
 def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
-    """The demo's 90° slew with four wheels: settle time and final error within 5 %."""
+    """The demo's 90° slew with four wheels, recorded by rw-ros record: nothing lost from model
+    time 0, and settle time and final error from the bag within 5 % of the offline loop's."""
+    from rw_ros.bags import open_bag
     from rw_ros.cli import LOOP_DEMO_DURATION_S, LOOP_SETTLE_DEG
     from rw_ros.loop import run_loop
     from rw_ros.loop import settle_time_s as loop_settle_time_s
-    from rw_ros.loop_demo import demo_params, loop_columns, run_live
+    from rw_ros.loop_demo import DEMO_RATE_HZ, demo_params, run_live
+    from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
     from rw_ros.resources import config_path
+    from rw_ros.telemetry import WHEEL_TELEMETRY, stamp_ns
 
     params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')
     columns, offline = run_loop(params, LOOP_DEMO_DURATION_S)
     wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
-    live = run_live(params, LOOP_DEMO_DURATION_S, tmp_path / 'logs')
-    assert loop_columns(['/' + w for w in wheels]) == columns
+    bag_dir = tmp_path / 'loop_live'
+    live_columns = run_live(params, LOOP_DEMO_DURATION_S, bag_dir, tmp_path / 'logs')
+    assert tuple(live_columns) == columns
+    live = np.column_stack(list(live_columns.values()))
     assert live.shape == offline.shape
     assert live[:, 0] == pytest.approx(offline[:, 0], abs=1e-9)
+    assert np.all(np.isfinite(live)), 'a value missing from the bag'
+    # the bag holds every cycle from model time 0, in order, on every topic the loop's rows use
+    bag = open_bag(bag_dir)
+    cycles = round(LOOP_DEMO_DURATION_S * DEMO_RATE_HZ)
+    grid = [CLOCK_START_NS + round(k * 1e9 / DEMO_RATE_HZ) for k in range(cycles + 1)]
+    topics = ['/imu', '/angular_momentum', '/attitude_error', '/control_torque'] + [
+        f'/{w}/{t}' for w in wheels for t in WHEEL_TELEMETRY]
+    for topic in topics:
+        stamps = [stamp_ns(m) for _, m in bag.messages[topic]]
+        first = list(dict.fromkeys(stamps))  # the start's state is republished while held
+        assert first[:len(grid)] == grid, topic
+    assert len(bag.messages['/rw1/cmd/torque']) >= cycles
     e = columns.index('error_deg')
     settle = [loop_settle_time_s(r[:, 0], r[:, e], LOOP_SETTLE_DEG) for r in (offline, live)]
     assert math.isfinite(settle[0]) and settle[1] == pytest.approx(settle[0], rel=0.05)
@@ -434,6 +453,31 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     # and not only there: the whole error history (identical in the runs seen so far; a command
     # that reaches a wheel after the next /clock would act a period late, a small difference)
     assert np.max(np.abs(live[:, e] - offline[:, e])) < 0.01
+    assert not [line for line in (tmp_path / 'logs' / 'rw_ros_record.log').read_text(
+        encoding='utf-8').splitlines() if 'Traceback' in line or 'error:' in line
+        or 'warning:' in line]
+
+
+def test_make_demo_records_its_live_run_and_plots_from_the_bag(tmp_path: Path) -> None:
+    """`rw-ros demo` as `make demo` runs it: a bag, its figure and the numbers from the bag."""
+    import subprocess
+    import sys
+
+    out = tmp_path / 'demo'
+    proc = subprocess.run([sys.executable, '-m', 'rw_ros.cli', 'demo', '--out-dir', str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    from rw_ros.bags import open_bag
+    assert open_bag(out / 'loop_live').has_closed_loop()
+    assert (out / 'loop_live.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    report = re.compile(r'  (offline|live): settled below 0.01° from ([\d.]+) s, final error '
+                        r'([\d.e+-]+)°')
+    found = {m.group(1): (float(m.group(2)), float(m.group(3)))
+             for m in map(report.match, proc.stdout.splitlines()) if m}
+    assert set(found) == {'offline', 'live'}, proc.stdout
+    assert found['live'] == pytest.approx(found['offline'], rel=0.05)
+    assert 'recorded by rw-ros record' in proc.stdout
+    assert not list(out.glob('*.tmp*'))
 
 
 def test_rw_ros_launch_fails_when_a_node_refuses_to_start(tmp_path: Path) -> None:
