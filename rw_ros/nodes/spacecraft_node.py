@@ -171,10 +171,15 @@ class SpacecraftNode(Node):
         self._steps += 1
         return s
 
-    def republish_imu(self, t_ns: int) -> None:
-        """Publish the imu of the body at t_ns again (the state already published)."""
+    def republish_state(self, t_ns: int) -> None:
+        """Publish the body at t_ns again (imu, momentum, accel, status: the state already
+        published), for a subscriber that came late to the start (the controller, a recorder)."""
         s = self._state
         self._pubs['imu'].publish(imu_msg(t_ns, s.attitude_xyzw, s.rate_body_rad_s, BODY))
+        self._pubs['angular_momentum'].publish(
+            vector3_stamped(t_ns, INERTIAL, s.momentum_inertial))
+        self._pubs['accel'].publish(accel_msg(t_ns, s.accel_body_rad_s2, BODY))
+        self._pubs['status'].publish(self._status(t_ns, s))
 
     def _timed_out(self, s: BodyState) -> list[str]:
         return sorted(set(s.wheels_timed_out) | self._silent)
@@ -317,7 +322,7 @@ class _Pacer:
                     return
                 self._give_up([], True)
             if not self._paced_ok():
-                if not self.started:  # held at the start: a late subscriber gets the first imu
+                if not self.started:  # held at the start: a late subscriber gets the first state
                     self._republish_clock(imu=True)
                 return
             self.started = True
@@ -336,13 +341,13 @@ class _Pacer:
         return time.monotonic() - self.waiting_since > allowed
 
     def _republish_clock(self, imu: bool = False) -> None:
-        """Send the clock (and the imu) again while waiting: a late subscriber has missed it."""
+        """Send the clock (and the body's state) again while waiting, for a late subscriber."""
         now = time.monotonic()
         if now - self._last_send >= 0.1:
             self._last_send = now
             self.clock_pub.publish(clock_msg(self.clock_ns))
             if imu:
-                self.node.republish_imu(self.clock_ns)
+                self.node.republish_state(self.clock_ns)
 
     def _paced_ok(self) -> bool:
         """Whether clock.speed lets the clock take its next step now."""
