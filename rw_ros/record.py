@@ -127,7 +127,11 @@ def _make_node(bag: BagWriter, topics: Sequence[str], all_topics: bool, use_sim_
                     continue
                 for lister in (self.get_publisher_names_and_types_by_node,
                                self.get_subscriber_names_and_types_by_node):
-                    for topic, kinds in lister(name, ns):
+                    try:
+                        listed = lister(name, ns)
+                    except RuntimeError:  # rclpy's NodeNameNonExistentError: it has just ended
+                        continue
+                    for topic, kinds in listed:
                         if topic not in SKIPPED and kinds:
                             found[topic] = kinds[0]
             return found
