@@ -10,7 +10,14 @@ live nodes, with their timing:
   `publish_rate`;
 - the controller ticks at `control_rate` on the latest `imu` sample, with the wheels' latest
   momentum and speeds; its commands reach the wheels at their next physics step, the first of
-  the next cycle.
+  the next cycle;
+- body coupling (MODEL.md §9, issue 9): each wheel integrates `I (Ω̇ + â·ω̇) = τ_m − τ_f`
+  with the body's angular acceleration held over the cycle. The wheels step before the body,
+  so the cycle's ω̇ is predicted: the last two cycles' mean ω̇ extrapolated, plus the deficit,
+  what the body's rate has changed by so far minus what the wheels have been fed
+  (`BodyCoupling`). The acceleration the wheels have integrated then equals the body's rate
+  change up to the last cycle's prediction error, and total momentum is conserved whatever
+  the prediction, since the spacecraft integrates H = J ω + h.
 
 Everything is deterministic: the same file gives the same rows, bit for bit.
 """
@@ -41,6 +48,10 @@ BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'e
                 'sigma_x', 'sigma_y', 'sigma_z', 'control_torque_x', 'control_torque_y',
                 'control_torque_z', 'momentum_x', 'momentum_y', 'momentum_z')
 WHEEL_COLUMNS = ('speed', 'command', 'motor_torque')
+
+
+Recorder = Callable[[int, str, object], None]
+"""`record(stamp_ns, what, value)` of `ClosedLoop.run`: what the live nodes would publish."""
 
 
 class LoopError(ValueError):
@@ -123,21 +134,52 @@ def error_angle_deg(target_xyzw: list[float], attitude_xyzw: list[float]) -> flo
     return math.degrees(2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w)))
 
 
-def _feed_body_acceleration(wheels: list[Wheel], body: BodyState) -> None:
-    """Where the body's angular acceleration reaches the wheels before each cycle.
+class BodyCoupling:
+    """The body's angular acceleration fed to the wheels each cycle, and what it missed (SI).
 
-    Body coupling (`Wheel.set_body_acceleration`, SHARED_API §3, off by default as wheel_node's
-    `body_accel_topic`) is not wired yet: the wheels integrate their speed relative to the body
-    without `I â·ω̇` (MODEL.md §9, the stated approximation). This is the one place to wire it,
-    with `body.accel_body_rad_s2`, the mean ω̇ over the period just integrated.
+    Before a cycle the wheels get `next_accel()`: the mean ω̇ of the last two cycles extrapolated
+    linearly to this one, plus the deficit ∫(ω̇_body − α_fed) dt over the cycles so far, spread
+    over one cycle. After the body has integrated the cycle, `account` books its mean ω̇. The
+    deficit is then the acceleration integral the wheels have not yet seen, only the last
+    cycle's prediction error times the cycle (nothing accumulates); its largest magnitude
+    (rad/s, body frame) is kept as the coupling's error bound.
     """
-    del wheels, body
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._last = (0.0, 0.0, 0.0)  # mean ω̇ of the last cycle, rad/s², body frame
+        self._before = (0.0, 0.0, 0.0)  # and of the cycle before it
+        self._fed = (0.0, 0.0, 0.0)
+        self.deficit_rad_s = (0.0, 0.0, 0.0)
+        self.max_deficit_rad_s = 0.0
+
+    def next_accel(self) -> tuple[float, float, float]:
+        """The acceleration to hold over the next cycle, rad/s², body frame."""
+        a, b, d, t = self._last, self._before, self.deficit_rad_s, self.period_s
+        self._fed = (2.0 * a[0] - b[0] + d[0] / t, 2.0 * a[1] - b[1] + d[1] / t,
+                     2.0 * a[2] - b[2] + d[2] / t)
+        return self._fed
+
+    def account(self, accel_rad_s2: tuple[float, float, float], dt_s: float) -> None:
+        """Book the body's mean ω̇ over the cycle just integrated (length dt_s, s)."""
+        f, d, t = self._fed, self.deficit_rad_s, self.period_s
+        self.deficit_rad_s = d = (d[0] + accel_rad_s2[0] * dt_s - f[0] * t,
+                                  d[1] + accel_rad_s2[1] * dt_s - f[1] * t,
+                                  d[2] + accel_rad_s2[2] * dt_s - f[2] * t)
+        self.max_deficit_rad_s = max(self.max_deficit_rad_s,
+                                     math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
+        self._before, self._last = self._last, accel_rad_s2
 
 
 class ClosedLoop:
-    """N wheels, the spacecraft and the controller, stepped with the live nodes' timing."""
+    """N wheels, the spacecraft and the controller, stepped with the live nodes' timing.
 
-    def __init__(self, setup: LoopSetup) -> None:
+    A wheel is coupled to the body (`I â·ω̇`) when its section names a `body_accel_topic`, as the
+    live wheel_node then follows the spacecraft's `accel`: one file, the same physics live and
+    offline. `body_coupling=False` puts every wheel on a fixed base.
+    """
+
+    def __init__(self, setup: LoopSetup, body_coupling: bool = True) -> None:
         self.setup = setup
         self.names = tuple(setup.spacecraft.wheels)
         self.wheels = [Wheel(setup.wheels[ns], ns) for ns in self.names]
@@ -153,6 +195,10 @@ class ClosedLoop:
         self.commands = np.zeros(len(self.names))  # per wheel, spacecraft order
         self.mode = setup.controller.command_mode
         self._target: tuple[object, list[float]] = (None, [])
+        self._coupled = [w for ns, w in zip(self.names, self.wheels, strict=True)
+                         if body_coupling and setup.wheels[ns].body_accel_topic]
+        self.coupling = BodyCoupling(first.steps_per_publish / first.physics_rate) \
+            if self._coupled else None
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -164,25 +210,51 @@ class ClosedLoop:
         """Stamp of wheel cycle k, s: whole nanoseconds, as wheel_node stamps it."""
         return round(k * 1e9 / self._rate_hz) * 1e-9
 
-    def run(self, duration_s: float, rate_hz: float | None = None) -> Iterator[list[float]]:
+    def run(self, duration_s: float, rate_hz: float | None = None,
+            record: Recorder | None = None) -> Iterator[list[float]]:
         """Yield one row (values in `columns` order) every 1/rate s from time 0 to duration.
 
         `rate_hz` (default: spacecraft publish_rate) must divide the wheels' publish rate.
+        `record(stamp_ns, what, value)`, if given, sees what the live nodes publish, as they
+        stamp it: every cycle `'wheels'` (the outputs, spacecraft order), at the spacecraft's
+        publish rate `'body'` (its `BodyState`), at each tick `'control'` (the `ControlOutput`
+        and the commands sent, spacecraft order).
         """
         every = self._row_every(rate_hz)
         cycles = round(duration_s * self._rate_hz)
         outputs = [w.initial_output() for w in self.wheels]
         body = self._feed(0, outputs)
         control = self._control(body, outputs)
+        if record is not None:
+            self._record(record, 0, outputs, body, control)
         yield self._row(body, control, outputs)
+        coupling = self.coupling
         for k in range(1, cycles + 1):
-            _feed_body_acceleration(self.wheels, body)
+            if coupling is not None:
+                accel = coupling.next_accel()
+                for w in self._coupled:
+                    w.set_body_acceleration(accel)
             outputs = [w.advance(w.config.steps_per_publish) for w in self.wheels]
+            t0 = body.time_s
             body = self._feed(k, outputs)
-            if k % self._control_every == 0:
+            if coupling is not None:
+                coupling.account(tuple(body.accel_body_rad_s2.tolist()), body.time_s - t0)
+            tick = k % self._control_every == 0
+            if tick:
                 control = self._control(body, outputs)
+            if record is not None:
+                self._record(record, k, outputs, body, control if tick else None)
             if k % every == 0:
                 yield self._row(body, control, outputs)
+
+    def _record(self, record: Recorder, k: int, outputs: list[Output], body: BodyState,
+                control: ControlOutput | None) -> None:
+        stamp_ns = round(k * 1e9 / self._rate_hz)
+        record(stamp_ns, 'wheels', outputs)
+        if k % self._imu_every == 0:
+            record(stamp_ns, 'body', body)
+        if control is not None:
+            record(stamp_ns, 'control', (control, self.commands.tolist()))
 
     def _row_every(self, rate_hz: float | None) -> int:
         rate = self.setup.spacecraft.publish_rate if rate_hz is None else rate_hz
@@ -228,13 +300,13 @@ class ClosedLoop:
 
 
 def run_loop(path: str | Path, duration_s: float, rate_hz: float | None = None,
-             progress: Callable[[int, int], None] | None = None
+             progress: Callable[[int, int], None] | None = None, body_coupling: bool = True
              ) -> tuple[tuple[str, ...], NDArray[np.float64]]:
     """Run the closed loop of a params file; (columns, rows as an array (n_rows, n_columns)).
 
     `progress(done_ms, total_ms)` is called on every row with the simulated time.
     """
-    loop = ClosedLoop(load_loop(path))
+    loop = ClosedLoop(load_loop(path), body_coupling)
     rows = []
     total_ms = round(duration_s * 1e3)
     for row in loop.run(duration_s, rate_hz):
