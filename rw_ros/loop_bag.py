@@ -2,12 +2,14 @@
 
 Every wheel's six telemetry topics with wheel_node's own messages (`TelemetryMessages`), each
 wheel's `cmd/torque` (or `cmd/current`) at the control ticks, and the spacecraft's `imu`,
-`angular_momentum`, `accel` and the controller's `control_torque`, `attitude_error`, stamped as
+`angular_momentum`, `accel` and the controller's `control_torque`, `attitude_error` and
+`status` (the values of its control output: `error_deg` and flags), stamped as
 the live nodes stamp them and received at their stamps (commands: at the tick). `rw-ros plot
 DIR` draws it as it draws a recording of the live loop.
 
 Every message is built by the live nodes' own conversions (`TelemetryMessages` of wheel_node,
-`body_messages` and `control_messages` of spacecraft_node and attitude_controller_node).
+`body_messages`, `control_messages` and `control_status` of spacecraft_node and
+attitude_controller_node).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
     from std_msgs.msg import Float64
 
     from rw_ros.nodes.conversions import TelemetryMessages
-    from rw_ros.nodes.loop_conversions import body_messages, control_messages
+    from rw_ros.nodes.loop_conversions import body_messages, control_messages, control_status
 
     builders = []
     for ns in loop.names:
@@ -57,6 +59,7 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
             control, commands = value
             pending.extend((f'/{t}', stamp_ns, m)
                            for t, m in control_messages(stamp_ns, control).items())
+            pending.append(('/status', stamp_ns, control_status(stamp_ns, control)))
             pending.extend((f'{prefix}/{command}', stamp_ns, Float64(data=float(c)))
                            for prefix, c in zip(prefixes, commands, strict=True))
 

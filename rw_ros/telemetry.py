@@ -214,8 +214,9 @@ def loop_columns(messages: Messages, target_xyzw: Sequence[float] | None = None,
 
     As `rw-ros loop` writes them: `sigma_*` and `control_torque_*` are the controller's latest
     tick at or before the row, `<w>_command` the command the wheel applied over the next cycle
-    (its `status` one cycle later). `error_deg` is the angle from `target_xyzw` (x y z w) when
-    given, else the controller's `status` value `error_deg` of its latest tick, else
+    (its `status` one cycle later; at the last cycle, the latest `cmd/*` received by then).
+    `error_deg` is the angle from `target_xyzw` (x y z w) when given, else the controller's
+    `status` value `error_deg` of its latest tick (so between ticks it is held), else
     4·atan|σ_BR| (relative to the reference). ``time`` is s since the first imu; absent topics
     give NaN. Raises TelemetryError without imu.
     """
@@ -272,12 +273,18 @@ def _wheel_loop_values(messages: Messages, ns: str, stamps: list[int]) -> dict[s
     status = _by_stamp(messages, f'{ns}/status')
     cycle = sorted(joints)
     period = int(np.median(np.diff(cycle))) if len(cycle) > 1 else 0
+    sent = sorted((t, float(m.data)) for topic in ('torque', 'current', 'speed')
+                  for t, m in messages.get(f'{ns}/cmd/{topic}', []))
     speed, command, motor = [], [], []
     for s in stamps:
         js = joints.get(s)
         speed.append(js.velocity[0] if js is not None else math.nan)
         motor.append(js.effort[0] if js is not None else math.nan)
-        applied = status.get(s + period) or status.get(s)
+        applied = status.get(s + period)
+        if applied is None and sent and sent[0][0] <= s:  # the last cycle: the latest command
+            command.append(max((c for c in sent if c[0] <= s), key=lambda c: c[0])[1])
+            continue
+        applied = applied if applied is not None else status.get(s)
         value = _status_value(applied, 'command') if applied is not None else None
         command.append(_convert(Field('command', 'status', 'command', ''), value))
     return {'speed': np.array(speed, dtype=np.float64),

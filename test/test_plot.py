@@ -219,83 +219,43 @@ def test_a_bag_gives_a_figure_per_wheel_and_the_closed_loop(tmp_path: Path) -> N
 
 
 # ---------------------------------------------------------------------------------- closed loop
-def _bag_of_loop(columns: tuple[str, ...], rows: np.ndarray, path: Path) -> int:
-    """Write what the live nodes publish for these offline loop rows (stamps k/10 s) as a bag.
-
-    One imu, attitude_error, control_torque, angular_momentum and controller status per row, and
-    per wheel joint_states and a status whose `command` is the one applied over the cycle ending
-    at its stamp (the previous row's command), as wheel_node reports it.
-    """
-    from diagnostic_msgs.msg import DiagnosticStatus
-    from sensor_msgs.msg import JointState
-
-    from rw_ros.bags import write_messages
-    from rw_ros.nodes.conversions import time_from_ns
-    from rw_ros.nodes.loop_conversions import imu_msg, status_array, vector3_stamped
-
-    col = {name: rows[:, i] for i, name in enumerate(columns)}
-    wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
-    ok = DiagnosticStatus.OK
-    records = []
-    for k in range(len(rows)):
-        t = k * 100_000_000
-        v = {name: float(values[k]) for name, values in col.items()}
-        records += [
-            ('/imu', t, imu_msg(t, [v[c] for c in ('qx', 'qy', 'qz', 'qw')],
-                                [v[f'rate_{a}'] for a in 'xyz'], 'body')),
-            ('/attitude_error', t, vector3_stamped(t, 'body', [v[f'sigma_{a}'] for a in 'xyz'])),
-            ('/control_torque', t, vector3_stamped(
-                t, 'body', [v[f'control_torque_{a}'] for a in 'xyz'])),
-            ('/angular_momentum', t, vector3_stamped(
-                t, 'inertial', [v[f'momentum_{a}'] for a in 'xyz'])),
-            ('/status', t, status_array(t, '/attitude_controller_node', '/', ok, 'ok',
-                                        [('error_deg', v['error_deg'])]))]
-        for w in wheels:
-            js = JointState(name=[w], position=[0.0], velocity=[v[f'{w}_speed']],
-                            effort=[v[f'{w}_motor_torque']])
-            js.header.stamp = time_from_ns(t)
-            applied = float(col[f'{w}_command'][k - 1]) if k else 0.0
-            records += [(f'/{w}/joint_states', t, js),
-                        (f'/{w}/status', t, status_array(t, f'/{w}/wheel_node', w, ok, 'ok',
-                                                         [('command', applied)]))]
-    return write_messages(path, records)
-
-
 def _line_data(fig: object) -> list[tuple[str, np.ndarray, np.ndarray]]:
     return [(line.get_label(), *(np.asarray(d, dtype=float) for d in line.get_data()))
             for ax in fig.axes for line in ax.get_lines()]
 
 
 def test_a_bag_and_a_csv_of_one_closed_loop_give_the_same_figure(tmp_path: Path) -> None:
-    """`rw-ros plot BAG` and `rw-ros plot LOOP.csv` draw one figure from the same columns."""
+    """`rw-ros plot BAG` and `rw-ros plot LOOP.csv` draw one figure from the same columns:
+    `rw-ros loop --out DIR` and `--out FILE.csv` of one run, control at the imu's rate."""
     from rw_ros.bags import open_bag
-    from rw_ros.loop import run_loop
-    from rw_ros.loop import write_csv as write_loop_csv
+    from rw_ros.cli import main
     from rw_ros.loop_demo import demo_params
     from rw_ros.resources import config_path
     from rw_ros.telemetry import loop_columns
 
     params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')  # 10 Hz
-    columns, rows = run_loop(params, 8.1)
-    csv_path = tmp_path / 'loop.csv'
-    write_loop_csv(columns, rows[:-1], csv_path)  # the bag's last row has no next status
-    _bag_of_loop(columns, rows, tmp_path / 'bag')
-    from_bag = loop_columns(open_bag(tmp_path / 'bag').messages)
+    csv_path, bag = tmp_path / 'loop.csv', tmp_path / 'bag'
+    for out in (csv_path, bag):
+        assert main(['loop', '--params-file', str(params), '--duration', '8',
+                     '--out', str(out)]) == 0
+    from_bag = loop_columns(open_bag(bag).messages)
     from_csv = read_csv_columns(csv_path, LOOP_REQUIRED)
-    assert list(from_bag) == list(columns) == list(from_csv)
-    for name in columns:
-        np.testing.assert_array_equal(from_bag[name][:-1], from_csv[name], err_msg=name)
+    assert list(from_bag) == list(from_csv) and len(from_csv) == 18 + 4 * 3
+    for name in from_csv:
+        # error_deg: the controller's status (scipy's angle) against the CSV's own arithmetic
+        tol = 1e-12 if name == 'error_deg' else 0.0
+        np.testing.assert_allclose(from_bag[name], from_csv[name], rtol=tol, atol=0.0,
+                                   err_msg=name)
     assert np.ptp(from_csv['error_deg']) > 1.0 and np.ptp(from_csv['rw1_command']) > 0.0
-    trimmed = {name: values[:-1] for name, values in from_bag.items()}
-    bag_lines, csv_lines = _line_data(loop_figure(trimmed)), _line_data(loop_figure(from_csv))
+    bag_lines, csv_lines = _line_data(loop_figure(from_bag)), _line_data(loop_figure(from_csv))
     assert len(bag_lines) == len(csv_lines) >= 1 + 3 + 4 + 4
     for (label_b, x_b, y_b), (label_c, x_c, y_c) in zip(bag_lines, csv_lines, strict=True):
         assert label_b == label_c
         np.testing.assert_array_equal(x_b, x_c)
-        np.testing.assert_array_equal(y_b, y_c)
+        np.testing.assert_allclose(y_b, y_c, rtol=1e-12, atol=0.0)
     # and through rw-ros plot: the bag's closed-loop figure, the loop CSV recognised as one
     assert plot_input(csv_path, tmp_path / 'c.png') == [tmp_path / 'c.png']
-    assert tmp_path / 'b_loop.png' in plot_input(tmp_path / 'bag', tmp_path / 'b.png')
+    assert tmp_path / 'b_loop.png' in plot_input(bag, tmp_path / 'b.png')
 
 
 def test_a_loop_csv_without_its_columns_is_refused(tmp_path: Path) -> None:

@@ -17,7 +17,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
@@ -29,10 +29,10 @@ from std_msgs.msg import Float64
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.nodes.loop_conversions import (
     control_messages,
+    control_status,
     is_finite,
     quaternion_of,
     stamp_of,
-    status_array,
     vector_of,
 )
 from rw_ros.nodes.runtime import ParameterChanges, RefusalCounter, declare_config, run_node
@@ -214,27 +214,13 @@ class AttitudeControllerNode(Node):
 
     def _status(self, stamp: int, out: ControlOutput,
                 extra: Sequence[tuple[str, object]] = ()) -> DiagnosticArray:
-        missing = self._missing(stamp)
-        warn = missing or out.saturated or out.integral_clamped
-        flags = [f for f, on in (('saturated', out.saturated),
-                                 ('integral clamped', out.integral_clamped)) if on]
-        message = ', '.join(([f'wheels missing: {",".join(missing)}'] if missing else [])
-                            + flags) or 'ok'
-        pairs: list[tuple[str, object]] = [
-            ('error_deg', float(out.error_deg)),
-            ('saturated', out.saturated),
-            ('integral_clamped', out.integral_clamped),
-            ('wheels_missing', ','.join(missing)),
-            ('tick_time_s', (stamp - (self._t0_ns or 0)) * 1e-9),
-            (NEXT_TICK_KEY, self._next_tick_ns),
-            ('control_rate_hz', self._core.config.control_rate),
-            ('ticks', self._ticks), ('late_ticks', self._late_ticks),
-            ('refused_inputs', self.refusals.count()),
-            ('lyapunov', float(out.lyapunov)),
-        ]
-        level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
-        return status_array(stamp, self.get_fully_qualified_name(), self.get_namespace(), level,
-                            message, [*pairs, *extra])
+        return control_status(stamp, out, self.get_fully_qualified_name(), self.get_namespace(),
+                              self._missing(stamp), [
+                                  ('tick_time_s', (stamp - (self._t0_ns or 0)) * 1e-9),
+                                  (NEXT_TICK_KEY, self._next_tick_ns),
+                                  ('control_rate_hz', self._core.config.control_rate),
+                                  ('ticks', self._ticks), ('late_ticks', self._late_ticks),
+                                  ('refused_inputs', self.refusals.count()), *extra])
 
     def _publish_diagnostics(self) -> None:
         if self._last is None or self._imu is None:

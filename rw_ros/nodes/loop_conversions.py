@@ -89,6 +89,27 @@ def control_messages(stamp_ns: int, out: object) -> dict[str, object]:
             'attitude_error': vector3_stamped(stamp_ns, BODY, out.sigma_br)}
 
 
+def control_status(stamp_ns: int, out: object, name: str = '/attitude_controller_node',
+                   namespace: str = '/', missing: Sequence[str] = (),
+                   extra: Sequence[tuple[str, object]] = ()) -> DiagnosticArray:
+    """attitude_controller_node's `status` of one `ControlOutput` (what the tick reports),
+    with the node's own values in `extra`; WARN on missing wheels, saturation or a clamp."""
+    flags = [f for f, on in (('saturated', out.saturated),
+                             ('integral clamped', out.integral_clamped)) if on]
+    message = ', '.join(([f'wheels missing: {",".join(missing)}'] if missing else [])
+                        + flags) or 'ok'
+    pairs: list[tuple[str, object]] = [
+        ('error_deg', float(out.error_deg)),
+        ('saturated', out.saturated),
+        ('integral_clamped', out.integral_clamped),
+        ('wheels_missing', ','.join(missing)),
+        *extra,
+        ('lyapunov', float(out.lyapunov)),
+    ]
+    level = DiagnosticStatus.WARN if missing or flags else DiagnosticStatus.OK
+    return status_array(stamp_ns, name, namespace, level, message, pairs)
+
+
 def clock_msg(t_ns: int) -> Clock:
     """A /clock message at t_ns."""
     return Clock(clock=time_from_ns(t_ns))

@@ -34,10 +34,8 @@ from sensor_msgs.msg import Imu
 
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.nodes.loop_conversions import (
-    BODY,
     body_messages,
     clock_msg,
-    imu_msg,
     stamp_of,
     status_array,
     vector_of,
@@ -160,22 +158,21 @@ class SpacecraftNode(Node):
         target_s = (t_ns - self._t0_ns) * 1e-9
         if target_s > self._body.time_s:
             self._state = self._body.advance(target_s)
+        self._publish(t_ns)
+        self._steps += 1
+        return self._state
+
+    def _publish(self, t_ns: int) -> None:
+        """Publish the body's state (imu, angular_momentum, accel, status) stamped t_ns."""
         s = self._state
         for topic, msg in body_messages(t_ns, s).items():
             self._pubs[topic].publish(msg)
         self._pubs['status'].publish(self._status(t_ns, s))
-        self._steps += 1
-        return s
 
     def republish_state(self, t_ns: int) -> None:
-        """Publish the body at t_ns again (imu, momentum, accel, status: the state already
-        published), for a subscriber that came late to the start (the controller, a recorder)."""
-        s = self._state
-        self._pubs['imu'].publish(imu_msg(t_ns, s.attitude_xyzw, s.rate_body_rad_s, BODY))
-        self._pubs['angular_momentum'].publish(
-            vector3_stamped(t_ns, INERTIAL, s.momentum_inertial))
-        self._pubs['accel'].publish(accel_msg(t_ns, s.accel_body_rad_s2, BODY))
-        self._pubs['status'].publish(self._status(t_ns, s))
+        """Publish the body at t_ns again (the state already published), for a subscriber that
+        came late to the start (the controller, a recorder)."""
+        self._publish(t_ns)
 
     def _timed_out(self, s: BodyState) -> list[str]:
         return sorted(set(s.wheels_timed_out) | self._silent)
