@@ -364,9 +364,9 @@ def _loop_report(label: str, columns: object) -> tuple[float, float]:
 
     error = columns['error_deg']  # type: ignore[index]
     settle = settle_time_s(columns['time'], error, LOOP_SETTLE_DEG)  # type: ignore[index]
-    when = f'{settle:.2f} s' if math.isfinite(settle) else 'never'
-    print(f'  {label}: settled below {LOOP_SETTLE_DEG:g}° from {when}, final error '
-          f'{error[-1]:.3g}°')
+    when = (f'settled below {LOOP_SETTLE_DEG:g}° from {settle:.2f} s' if math.isfinite(settle)
+            else f'not settled below {LOOP_SETTLE_DEG:g}°')
+    print(f'  {label}: {when}, final error {error[-1]:.3g}°')
     return settle, float(error[-1])
 
 
@@ -396,8 +396,8 @@ def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
                   title=f'rw_ros: 90° slew, four wheels, offline (rw-ros loop, '
                   f'{DEMO_RATE_HZ:g} Hz telemetry)')
         print()
-        print(f'Closed loop: a 90° slew about (1, 1, 1)/√3 with four wheels, {duration:g} s '
-              f'(telemetry at {DEMO_RATE_HZ:g} Hz: {params})')
+        print(f'Closed loop: a 90° slew about (1, 1, 1)/√3 with four wheels, {duration:g} s, '
+              f'telemetry at {DEMO_RATE_HZ:g} Hz')
         print(f'  offline ({offline_s:.1f} s): {out_dir / "loop_offline.csv"}, loop_offline.png')
         _loop_report('offline', by_name(columns, rows))
         if live:
@@ -419,9 +419,11 @@ def _demo_closed_loop(out_dir: Path, live: bool = True) -> int:
         return _error('demo', f'live run: {exc}')
     except OSError as exc:
         return _error('demo', f'cannot write {exc.filename!r}: {exc.strerror}')
-    print('  the same by hand: rw-ros loop --params-file FILE --duration 90 --out loop.csv;')
-    print('    rw-ros launch FILE --record BAG (the clock holds until clock.speed is set to 0.0);')
-    print(f'    rw-ros plot {out_dir / "loop_live"} --out live.png')
+    print(f'  the same by hand, FILE = {params}:')
+    print(f'    rw-ros loop --params-file FILE --duration {duration:g} --out loop.csv')
+    print('    rw-ros launch FILE --record BAG   (the clock holds until clock.speed is 0.0)')
+    plotted = out_dir / ('loop_live' if live else 'loop_offline.csv')
+    print(f'    rw-ros plot {plotted} --out loop.png   (a bag or a loop CSV: the same figure)')
     print('  the seed paper\'s Fig. 4 case: rw-ros demo --seed')
     return 0
 

@@ -482,16 +482,17 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     assert len(bag.messages['/rw1/cmd/torque']) >= cycles
     e = columns.index('error_deg')
     settle = [loop_settle_time_s(r[:, 0], r[:, e], LOOP_SETTLE_DEG) for r in (offline, live)]
-    assert math.isfinite(settle[0]) and settle[1] == pytest.approx(settle[0], rel=0.05)
+    assert settle[1] == pytest.approx(settle[0], rel=0.05)
     assert live[-1, e] == pytest.approx(offline[-1, e], rel=0.05)
-    # with the integral on it settles below 0.01° and stays there
-    assert offline[-1, e] < LOOP_SETTLE_DEG and settle[0] < LOOP_DEMO_DURATION_S - 10.0
     # and not only there: the whole error history (identical in the runs seen so far; a command
     # that reaches a wheel after the next /clock would act a period late, a small difference)
     assert np.max(np.abs(live[:, e] - offline[:, e])) < 0.01
     assert not [line for line in (tmp_path / 'logs' / 'rw_ros_record.log').read_text(
         encoding='utf-8').splitlines() if 'Traceback' in line or 'error:' in line
         or 'warning:' in line]
+    # with the integral on it settles below 0.01° and stays there (issue 8)
+    assert math.isfinite(settle[0]), f'not settled below {LOOP_SETTLE_DEG}°: {offline[-1, e]}°'
+    assert offline[-1, e] < LOOP_SETTLE_DEG and settle[0] < LOOP_DEMO_DURATION_S - 10.0
 
 
 def test_make_demo_records_its_live_run_and_plots_from_the_bag(tmp_path: Path) -> None:
@@ -506,9 +507,9 @@ def test_make_demo_records_its_live_run_and_plots_from_the_bag(tmp_path: Path) -
     from rw_ros.bags import open_bag
     assert open_bag(out / 'loop_live').has_closed_loop()
     assert (out / 'loop_live.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    report = re.compile(r'  (offline|live): settled below 0.01° from ([\d.]+) s, final error '
-                        r'([\d.e+-]+)°')
-    found = {m.group(1): (float(m.group(2)), float(m.group(3)))
+    report = re.compile(r'  (offline|live): (?:settled below 0.01° from ([\d.]+) s|not settled '
+                        r'below 0.01°), final error ([\d.e+-]+)°')
+    found = {m.group(1): (float(m.group(2) or 'inf'), float(m.group(3)))
              for m in map(report.match, proc.stdout.splitlines()) if m}
     assert set(found) == {'offline', 'live'}, proc.stdout
     assert found['live'] == pytest.approx(found['offline'], rel=0.05)
