@@ -90,12 +90,13 @@ class ClockHelper:
         self.node.create_subscription(Clock, '/clock', on_clock, qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
         try:
-            while self.context.ok():
+            while not self._stop.is_set() and self.context.ok():
                 self.executor.spin_once(timeout_sec=0.05)
         except Exception:  # noqa: BLE001 - ends with the context
             pass
@@ -121,10 +122,13 @@ class ClockHelper:
         return False
 
     def close(self) -> None:
-        """Stop listening."""
-        self.context.try_shutdown()
+        """Stop listening: the spinning thread first (shutting the context down under a waiting
+        executor can deadlock in rclpy's logging shutdown), then the node and the context."""
+        self._stop.set()
         self._thread.join(5.0)
+        self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
+        self.context.try_shutdown()
 
 
 _ADDED = re.compile(r'^\+ (\S+) \[')
