@@ -308,7 +308,8 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
     expected = {'/imu': 'sensor_msgs/msg/Imu', '/angular_momentum':
                 'geometry_msgs/msg/Vector3Stamped', '/accel': 'geometry_msgs/msg/AccelStamped',
                 '/control_torque': 'geometry_msgs/msg/Vector3Stamped',
-                '/attitude_error': 'geometry_msgs/msg/Vector3Stamped'}
+                '/attitude_error': 'geometry_msgs/msg/Vector3Stamped',
+                '/status': 'diagnostic_msgs/msg/DiagnosticArray'}  # the controller's, per tick
     for ns in ('/rw1', '/rw2', '/rw3'):
         expected.update({f'{ns}/{t}': m for t, m in WHEEL_TELEMETRY.items()})
         expected[f'{ns}/cmd/torque'] = 'std_msgs/msg/Float64'
@@ -317,7 +318,8 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
     for topic, msgs in bag.messages.items():
         times = [t for t, _ in msgs]
         assert times == (ticks if topic.endswith(('cmd/torque', 'control_torque',
-                                                   'attitude_error')) else stamps), topic
+                                                   'attitude_error')) or topic == '/status'
+                         else stamps), topic
         if not topic.endswith('cmd/torque'):  # received at their stamps
             assert [stamp_ns(m) for _, m in msgs] == times, topic
 
