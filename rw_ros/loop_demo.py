@@ -191,7 +191,7 @@ def run_live(params: Path, duration_s: float, bag_dir: Path,
                 Launch(spacecraft, log_dir=log_dir, echo=None)]
     period_ns = round(1e9 / setup.spacecraft.publish_rate)
     end_ns = CLOCK_START_NS + round(duration_s * 1e9) + 2 * period_ns
-    helper = ClockHelper()
+    helper: ClockHelper | None = None
     started: list[Any] = []
     statuses: list[str] = []
     try:
@@ -199,11 +199,15 @@ def run_live(params: Path, duration_s: float, bag_dir: Path,
         for launch in launches[:2]:
             launch.start()
             started.append(launch)
+        # after the children have started: no thread of this process while they are forked
+        helper = ClockHelper()
         _wait('the recorder to subscribe to the wheels and the controller',
               lambda: first_topics <= recorded_topics(log), started, deadline, log_dir)
         # the spacecraft's start (seconds) gives the wheels time to match the new subscriptions
+        helper.close()  # its thread stops while the spacecraft's process is forked
         launches[2].start()
         started.append(launches[2])
+        helper = ClockHelper()
         _wait("the recorder to subscribe to the spacecraft's topics",
               lambda: all_topics <= recorded_topics(log), started, deadline, log_dir)
         time.sleep(0.5)  # subscribed there is not yet matched at the spacecraft
@@ -215,7 +219,8 @@ def run_live(params: Path, duration_s: float, bag_dir: Path,
         # the nodes first, then the recorder, which writes what it has received and closes
         for launch in reversed(started):
             statuses += launch.failures(launch.stop())
-        helper.close()
+        if helper is not None:
+            helper.close()
     if statuses:
         raise RuntimeError(f'{"; ".join(statuses)}; logs in {log_dir}')
     bag = open_bag(bag_dir)

@@ -108,6 +108,7 @@ def _make_node(bag: BagWriter, topics: Sequence[str], all_topics: bool, use_sim_
                 Parameter('use_sim_time', Parameter.Type.BOOL, use_sim_time)],
                 start_parameter_services=False, enable_rosout=False)
             self.subscriptions_by_topic: dict[str, object] = {}
+            self.early: list[tuple[str, bytes]] = []  # taken before the first /clock
             self._refused: set[str] = set()
             steady = Clock(clock_type=ClockType.STEADY_TIME)  # not /clock: it may stand still
             self.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady)
@@ -139,11 +140,10 @@ def _make_node(bag: BagWriter, topics: Sequence[str], all_topics: bool, use_sim_
         def discover(self) -> None:
             """Subscribe to every wanted topic not yet subscribed that has a publisher.
 
-            Under use_sim_time nothing is subscribed before the first /clock has arrived, so no
-            message is written with a receive time of 0 (the ROS time before any clock).
+            Under use_sim_time a message taken before the first /clock is held back and written
+            at the first /clock time, so no message has a receive time of 0 (the ROS time before
+            any clock) and none published on that first clock is lost.
             """
-            if use_sim_time and self.get_clock().now().nanoseconds == 0:
-                return
             for topic, type_name in self.wanted().items():
                 if topic in self.subscriptions_by_topic or topic in self._refused:
                     continue
@@ -174,14 +174,27 @@ def _make_node(bag: BagWriter, topics: Sequence[str], all_topics: bool, use_sim_
             clock = self.get_clock()
 
             def on_message(data: bytes) -> None:
-                bag.write(topic, clock.now().nanoseconds, data)
+                now = clock.now().nanoseconds
+                if use_sim_time and now == 0:
+                    self.early.append((topic, data))
+                    return
+                self.write_early(now)
+                bag.write(topic, now, data)
 
             self.subscriptions_by_topic[topic] = self.create_subscription(
                 cls, topic, on_message, qos, raw=True)
             status.line(f'+ {topic} [{type_name}]')
 
+        def write_early(self, now: int) -> None:
+            """Write the messages held back before the first /clock, at `now`."""
+            while self.early:
+                early_topic, data = self.early.pop(0)
+                bag.write(early_topic, now, data)
+
         def flush(self) -> None:
             """Make what is written SIGKILL-safe, and show it."""
+            if self.early and self.get_clock().now().nanoseconds > 0:
+                self.write_early(self.get_clock().now().nanoseconds)
             bag.flush()
             status.update(bag)
 
