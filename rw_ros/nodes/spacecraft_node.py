@@ -34,10 +34,8 @@ from sensor_msgs.msg import Imu
 
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.nodes.loop_conversions import (
-    BODY,
     body_messages,
     clock_msg,
-    imu_msg,
     stamp_of,
     status_array,
     vector_of,
@@ -160,17 +158,21 @@ class SpacecraftNode(Node):
         target_s = (t_ns - self._t0_ns) * 1e-9
         if target_s > self._body.time_s:
             self._state = self._body.advance(target_s)
+        self._publish(t_ns)
+        self._steps += 1
+        return self._state
+
+    def _publish(self, t_ns: int) -> None:
+        """Publish the body's state (imu, angular_momentum, accel, status) stamped t_ns."""
         s = self._state
         for topic, msg in body_messages(t_ns, s).items():
             self._pubs[topic].publish(msg)
         self._pubs['status'].publish(self._status(t_ns, s))
-        self._steps += 1
-        return s
 
-    def republish_imu(self, t_ns: int) -> None:
-        """Publish the imu of the body at t_ns again (the state already published)."""
-        s = self._state
-        self._pubs['imu'].publish(imu_msg(t_ns, s.attitude_xyzw, s.rate_body_rad_s, BODY))
+    def republish_state(self, t_ns: int) -> None:
+        """Publish the body at t_ns again (the state already published), for a subscriber that
+        came late to the start (the controller, a recorder)."""
+        self._publish(t_ns)
 
     def _timed_out(self, s: BodyState) -> list[str]:
         return sorted(set(s.wheels_timed_out) | self._silent)
@@ -313,7 +315,7 @@ class _Pacer:
                     return
                 self._give_up([], True)
             if not self._paced_ok():
-                if not self.started:  # held at the start: a late subscriber gets the first imu
+                if not self.started:  # held at the start: a late subscriber gets the first state
                     self._republish_clock(imu=True)
                 return
             self.started = True
@@ -332,13 +334,13 @@ class _Pacer:
         return time.monotonic() - self.waiting_since > allowed
 
     def _republish_clock(self, imu: bool = False) -> None:
-        """Send the clock (and the imu) again while waiting: a late subscriber has missed it."""
+        """Send the clock (and the body's state) again while waiting, for a late subscriber."""
         now = time.monotonic()
         if now - self._last_send >= 0.1:
             self._last_send = now
             self.clock_pub.publish(clock_msg(self.clock_ns))
             if imu:
-                self.node.republish_imu(self.clock_ns)
+                self.node.republish_state(self.clock_ns)
 
     def _paced_ok(self) -> bool:
         """Whether clock.speed lets the clock take its next step now."""
