@@ -40,7 +40,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, TypesysError, get_typestore
 from rosbags.typesys.store import Typestore
 
-from rw_ros.telemetry import FLOAT64, WHEEL_TELEMETRY
+from rw_ros.telemetry import FLOAT64, WHEEL_TELEMETRY, wheel_namespace
 
 BAG_VERSION = 9
 """rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
@@ -317,8 +317,8 @@ class Bag:
         """Namespaces of the wheels in the bag ('' for the root), sorted."""
         out = []
         for topic, msgtype in self.types.items():
-            if topic.endswith('/joint_states') and msgtype == WHEEL_TELEMETRY['joint_states']:
-                ns = topic[:-len('/joint_states')]
+            ns = wheel_namespace(topic)
+            if ns is not None and msgtype == WHEEL_TELEMETRY['joint_states']:
                 if f'{ns}/momentum' in self.types or f'{ns}/status' in self.types:
                     out.append(ns)
         return sorted(out)

@@ -2,56 +2,23 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
 import shutil
 import sys
-import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from rw_ros.domain import DOMAIN_IDS, claim_domain_id, lock_domain_id, release_domain_id
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
-# ROS_DOMAIN_IDs whose DDS ports stay below Linux's ephemeral range: 0-101, without 0, the
-# default that every other ROS process on the machine uses.
-DOMAIN_IDS = range(1, 102)
+
 # The IDs ROS 2 accepts at all (the DDS port formula leaves the port range above 232).
 VALID_DOMAIN_IDS = range(0, 233)
-_LOCK_DIR = Path(tempfile.gettempdir(), 'rw_ros_test_domains')
-_domain_lock = None  # the open lock file, held for the whole session
 _domain_source = 'claimed'  # or 'from the environment'
-
-
-def _lock(domain_id: int):  # noqa: ANN202 - an open file, or None if another session holds it
-    """Take the session's exclusive lock on `domain_id` (released when the process ends)."""
-    _LOCK_DIR.mkdir(exist_ok=True)
-    lock = open(_LOCK_DIR / f'{domain_id}.lock', 'w')  # held open all session
-    try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        lock.close()
-        return None
-    return lock
-
-
-def _claim_domain_id() -> int:
-    """Return a ROS_DOMAIN_ID that no other running rw_ros test session holds.
-
-    Each session takes an exclusive lock on a file per domain ID, starting at one derived from
-    its PID; the operating system releases the lock when the session's process ends.
-    """
-    global _domain_lock
-    start = os.getpid() % len(DOMAIN_IDS)
-    for i in range(len(DOMAIN_IDS)):
-        domain_id = DOMAIN_IDS[(start + i) % len(DOMAIN_IDS)]
-        lock = _lock(domain_id)
-        if lock is not None:
-            _domain_lock = lock
-            return domain_id
-    raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_IDS} is held by a test session')
 
 
 def _exported_domain_id(text: str) -> int:
@@ -61,7 +28,6 @@ def _exported_domain_id(text: str) -> int:
     in it. Two sessions in one domain would hear each other's nodes, so a second session with
     the same exported ID is refused, not silently shared.
     """
-    global _domain_lock
     try:
         domain_id = int(text)
     except ValueError:
@@ -69,12 +35,10 @@ def _exported_domain_id(text: str) -> int:
     if domain_id not in VALID_DOMAIN_IDS:
         raise pytest.UsageError(f'ROS_DOMAIN_ID={text!r}: ROS 2 accepts an integer from 0 to '
                                 '232; unset it to let the session claim a free one')
-    lock = _lock(domain_id)
-    if lock is None:
+    if not lock_domain_id(domain_id):
         raise pytest.UsageError(f'ROS_DOMAIN_ID={domain_id} (exported) is in use by another '
                                 'rw_ros test session; export another, or unset it to let each '
                                 'session claim a free one')
-    _domain_lock = lock
     return domain_id
 
 
@@ -89,10 +53,13 @@ def pytest_configure(config: pytest.Config) -> None:
     exported = os.environ.get('ROS_DOMAIN_ID', '').strip()
     if exported:
         _domain_source = 'from the environment'
-        os.environ['ROS_DOMAIN_ID'] = str(_exported_domain_id(exported))
+        domain_id = _exported_domain_id(exported)
     else:
         _domain_source = 'claimed'
-        os.environ['ROS_DOMAIN_ID'] = str(_claim_domain_id())
+        domain_id = claim_domain_id()
+        if domain_id is None:
+            raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_IDS} is held by a test session')
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated; conflicts with the line above
     # The ROS 2 wheels install share/ under the venv prefix; ament_index_python needs it listed.
@@ -102,11 +69,8 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
-    """Release the session's domain lock (closing the file ends the lock)."""
-    global _domain_lock
-    if _domain_lock is not None:
-        _domain_lock.close()
-        _domain_lock = None
+    """Release the session's domain lock."""
+    release_domain_id()
 
 
 def pytest_report_header(config: pytest.Config) -> str:

@@ -9,7 +9,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import _LOCK_DIR, VALID_DOMAIN_IDS
+from conftest import VALID_DOMAIN_IDS
+
+from rw_ros.domain import LOCK_DIR as _LOCK_DIR
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 

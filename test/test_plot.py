@@ -12,18 +12,19 @@ import pytest
 
 from rw_ros.model import config_from_flat
 from rw_ros.plot import (
-    LOOP_LABELS,
+    LOOP_REQUIRED,
     PANEL_LABELS,
     TIME_LABEL,
     PlotError,
     figure_from_columns,
-    loop_figure,
     plot_csv,
     plot_input,
     read_csv_columns,
     spectrum_figure,
     spin_axis,
 )
+from rw_ros.plot_loop import PANEL_LABELS as LOOP_LABELS
+from rw_ros.plot_loop import loop_figure
 from rw_ros.simulate import REQUIRED_COLUMNS, Profile, simulate, write_csv
 from rw_ros.spectrum import amplitude_spectrum, is_sweep, scalloping_error, waterfall
 
@@ -208,9 +209,10 @@ def test_a_bag_gives_a_figure_per_wheel_and_the_closed_loop(tmp_path: Path) -> N
     with pytest.raises(PlotError, match=r"no wheel '/rw9'.*/rw1, /rw2"):
         plot_input(bag, tmp_path / 'x.png', wheel='/rw9')
     from rw_ros.bags import open_bag
-    fig = loop_figure(open_bag(bag))
+    from rw_ros.telemetry import loop_columns
+    fig = loop_figure(loop_columns(open_bag(bag).messages))
     assert [ax.get_ylabel() for ax in fig.axes] == list(LOOP_LABELS)
-    t, angle = fig.axes[0].lines[0].get_data()
+    t, angle = fig.axes[0].lines[0].get_data()  # no target, no controller status: 4·atan|σ|
     np.testing.assert_allclose(angle[0], np.degrees(4.0 * np.arctan(0.1)))
     t, speed = fig.axes[2].lines[1].get_data()  # /rw2: -0.02 N·m on 0.031 kg·m² for 1 s
     np.testing.assert_allclose(speed[-1], -0.02 / 0.031, rtol=1e-12)
@@ -235,3 +237,50 @@ def test_campaign_figure_shades_each_fault(tmp_path: Path) -> None:
     assert 'bearing_degradation' in labels
     fig.savefig(tmp_path / 'c.png')
     assert (tmp_path / 'c.png').read_bytes().startswith(PNG_SIGNATURE)
+
+# ---------------------------------------------------------------------------------- closed loop
+def _line_data(fig: object) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    return [(line.get_label(), *(np.asarray(d, dtype=float) for d in line.get_data()))
+            for ax in fig.axes for line in ax.get_lines()]
+
+
+def test_a_bag_and_a_csv_of_one_closed_loop_give_the_same_figure(tmp_path: Path) -> None:
+    """`rw-ros plot BAG` and `rw-ros plot LOOP.csv` draw one figure from the same columns:
+    `rw-ros loop --out DIR` and `--out FILE.csv` of one run, control at the imu's rate."""
+    from rw_ros.bags import open_bag
+    from rw_ros.cli import main
+    from rw_ros.loop_demo import demo_params
+    from rw_ros.resources import config_path
+    from rw_ros.telemetry import loop_columns
+
+    params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')  # 10 Hz
+    csv_path, bag = tmp_path / 'loop.csv', tmp_path / 'bag'
+    for out in (csv_path, bag):
+        assert main(['loop', '--params-file', str(params), '--duration', '8',
+                     '--out', str(out)]) == 0
+    from_bag = loop_columns(open_bag(bag).messages)
+    from_csv = read_csv_columns(csv_path, LOOP_REQUIRED)
+    assert list(from_bag) == list(from_csv) and len(from_csv) == 18 + 4 * 3
+    for name in from_csv:
+        # error_deg: the controller's status (scipy's angle) against the CSV's own arithmetic
+        tol = 1e-12 if name == 'error_deg' else 0.0
+        np.testing.assert_allclose(from_bag[name], from_csv[name], rtol=tol, atol=0.0,
+                                   err_msg=name)
+    assert np.ptp(from_csv['error_deg']) > 1.0 and np.ptp(from_csv['rw1_command']) > 0.0
+    bag_lines, csv_lines = _line_data(loop_figure(from_bag)), _line_data(loop_figure(from_csv))
+    assert len(bag_lines) == len(csv_lines) >= 1 + 3 + 4 + 4
+    for (label_b, x_b, y_b), (label_c, x_c, y_c) in zip(bag_lines, csv_lines, strict=True):
+        assert label_b == label_c
+        np.testing.assert_array_equal(x_b, x_c)
+        np.testing.assert_allclose(y_b, y_c, rtol=1e-12, atol=0.0)
+    # and through rw-ros plot: the bag's closed-loop figure, the loop CSV recognised as one
+    assert plot_input(csv_path, tmp_path / 'c.png') == [tmp_path / 'c.png']
+    assert tmp_path / 'b_loop.png' in plot_input(bag, tmp_path / 'b.png')
+
+
+def test_a_loop_csv_without_its_columns_is_refused(tmp_path: Path) -> None:
+    bad = tmp_path / 'half.csv'
+    bad.write_text('time,qx,qy\n0,0,0\n', encoding='utf-8')
+    with pytest.raises(PlotError, match='lacks column.*rw-ros simulate or rw-ros loop'):
+        plot_input(bad, tmp_path / 'x.png')
+    assert not (tmp_path / 'x.png').exists()
