@@ -1,6 +1,6 @@
 """The closed loop's one figure: attitude error (log axis), body rates, wheel speeds, torques.
 
-Fed by the columns of `rw-ros loop`'s CSV (INTERFACE.md) by name, whatever they come from: the
+Fed by the columns of `rw-ros loop`'s CSV (doc/interface.md) by name, whatever they come from: the
 offline loop's rows (`plot_loop`), a loop CSV read back, or a bag of a live run through
 `rw_ros.telemetry.loop_columns`; `rw-ros loop --plot`, `rw-ros plot BAG_OR_CSV` and the demo
 draw it. Uses matplotlib's object API (Figure with the Agg canvas), as `rw_ros.plot` does: no
