@@ -16,8 +16,10 @@ pytestmark = pytest.mark.skipif(shutil.which('make') is None, reason='GNU make i
 
 def _make(*args: str, **env: str) -> subprocess.CompletedProcess[str]:
     """Run make in the repository with `env` added to this process's environment."""
+    # Not the session's own choice of distribution (.ci/run exports RW_ROS_DISTRO=kilted).
+    inherited = {k: v for k, v in os.environ.items() if k != 'RW_ROS_DISTRO'}
     return subprocess.run(['make', '--no-print-directory', *args], cwd=REPO_ROOT,
-                          env={**os.environ, **env}, capture_output=True, text=True, timeout=60)
+                          env={**inherited, **env}, capture_output=True, text=True, timeout=60)
 
 
 def test_a_sourced_ros_distro_neither_chooses_nor_stops_the_build() -> None:
@@ -29,7 +31,7 @@ def test_a_sourced_ros_distro_neither_chooses_nor_stops_the_build() -> None:
 
 def test_rw_ros_distro_chooses_the_environment() -> None:
     """`RW_ROS_DISTRO=kilted` selects .venv-kilted; an unknown value is refused by its name."""
-    result = _make('-n', 'venv', RW_ROS_DISTRO='kilted', ROS_DISTRO='humble')
+    result = _make('-n', '-B', 'venv', RW_ROS_DISTRO='kilted', ROS_DISTRO='humble')
     assert result.returncode == 0, result.stderr
     assert '.venv-kilted/bin/python' in result.stdout
     bad = _make('help', RW_ROS_DISTRO='humble')
