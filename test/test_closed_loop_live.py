@@ -89,8 +89,13 @@ LOOP_YAML = """\
 """
 
 
-def loop_yaml(timeout_s: float = 3.0) -> str:
-    """The test spacecraft's params file text."""
+def loop_yaml(timeout_s: float = 15.0) -> str:
+    """The test spacecraft's params file text.
+
+    wheel_timeout is wall time: a wheel process on a shared 2-core machine has been seen to stall
+    for over 3 s (CI, one period in 1200 timed out), and the tests here check the pacing's
+    bookkeeping, not how fast a process answers, so it is generous.
+    """
     return LOOP_YAML.format(timeout=repr(timeout_s), target=', '.join(repr(x) for x in TARGET))
 
 
