@@ -225,7 +225,7 @@ def _loop(args: argparse.Namespace) -> int:
     import time
 
     from rw_ros.bags import BagError
-    from rw_ros.loop import LoopError, run_loop, settle_time_s, write_csv
+    from rw_ros.loop import LoopError, coupling_note, load_loop, run_loop, settle_time_s, write_csv
     from rw_ros.model.errors import ParameterError, ParamsFileError
     from rw_ros.simulate import ProgressBar
 
@@ -238,6 +238,9 @@ def _loop(args: argparse.Namespace) -> int:
         return _error('loop', f'--duration {args.duration!r}: expected a positive time, s')
     start = time.perf_counter()
     try:
+        note = coupling_note(load_loop(args.params_file), not args.fixed_base)
+        if note is not None:
+            print(f'rw-ros loop: note: {note}', file=sys.stderr)
         bar = ProgressBar(label='closed loop')
         try:
             if bag:

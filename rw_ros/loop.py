@@ -299,6 +299,22 @@ class ClosedLoop:
         return row
 
 
+def coupling_note(setup: LoopSetup, body_coupling: bool = True) -> str | None:
+    """A line when the controller's coupled_wheels disagrees with how the wheels run; else None.
+
+    Coupled wheels make the body answer a motor torque with J − Σ I â âᵀ; a controller that
+    assumes the other leaves a slow tail of error for its integral to remove (doc/closed_loop.md).
+    """
+    coupled = body_coupling and any(c.body_accel_topic for c in setup.wheels.values())
+    if coupled == setup.controller.coupled_wheels:
+        return None
+    if coupled:
+        return ('the wheels follow the body (body_accel_topic) but the controller has '
+                'coupled_wheels false: its feed-forward assumes J, the body answers with '
+                'J − Σ I â âᵀ; set coupled_wheels: true (and wheel_inertias)')
+    return ('the controller has coupled_wheels true but the wheels run on a fixed base (no '
+            'body_accel_topic, or --fixed-base): its feed-forward assumes J − Σ I â âᵀ')
+
 def run_loop(path: str | Path, duration_s: float, rate_hz: float | None = None,
              progress: Callable[[int, int], None] | None = None, body_coupling: bool = True
              ) -> tuple[tuple[str, ...], NDArray[np.float64]]:

@@ -373,3 +373,21 @@ def test_fixed_base_option(tmp_path: Path) -> None:
     speeds = slice(18, None, 3)  # rwN_speed
     diff = np.abs(rows['coupled'][:, speeds] - rows['fixed'][:, speeds]).max()
     assert 1e-7 < diff < 1e-2
+
+
+def test_coupled_wheels_let_the_body_follow_the_slew_as_a_fixed_base_does() -> None:
+    """Ideal pyramid wheels: on a fixed base the body follows the slew reference exactly (the
+    feed-forward's J is the body's), so the error is at rounding level once it ends. Coupled to
+    the body (body_accel_topic), the body answers with J − Σ I â âᵀ: the controller with
+    coupled_wheels does as well as the fixed base; without it, the 0.4 % feed-forward mismatch
+    leaves an error the slow integral takes tens of seconds to remove."""
+    wheel = {'model': 'ideal', 'body_accel_topic': '/accel'}
+    final = {}
+    for name, coupled, cw in (('fixed', False, False), ('coupled', True, True),
+                              ('mismatched', True, False)):
+        setup = variant(PYRAMID, wheel=wheel, controller={'coupled_wheels': cw})
+        loop = ClosedLoop(setup, body_coupling=coupled)
+        rows = np.array(list(loop.run(75.0, 10.0)))
+        final[name] = rows[-1, loop.columns.index('error_deg')]
+    assert final['fixed'] < 1e-7 and final['coupled'] < 1e-7
+    assert final['mismatched'] > 1e-3

@@ -102,6 +102,46 @@ def test_lyapunov_rate_is_minus_p_s_squared(ki: float) -> None:
         assert v_dot == pytest.approx(-gains.p * (s @ s), rel=1e-9, abs=1e-18)
 
 
+
+@pytest.mark.parametrize('ki', [0.0, 0.01])
+def test_coupled_wheels_lyapunov_rate_with_the_response_inertia(ki: float) -> None:
+    """Coupled wheels: the body answers the motor torques with [I_RW] = J − Σ I_i â_i â_iᵀ
+    ([I_RW] ω̇ = L_r − ω × (J ω + h)); the law with [I_RW] in z, the feed-forward and V keeps
+    V̇ = −P |δω + K_I z|², here with a reference turning and accelerating."""
+    gains = GainParams(k=0.4, p=2.0, ki=ki)
+    j = np.reshape([10.0, 0.2, -0.1, 0.2, 11.0, 0.1, -0.1, 0.1, 9.0], (3, 3))
+    inertias = [0.5, 0.3, 0.4, 0.2]  # large rotors, so that [I_RW] differs visibly from J
+    ctl = controller(PYRAMID, inertia=j.ravel().tolist(), wheel_inertias=inertias,
+                     coupled_wheels=True)
+    g = np.array(PYRAMID).reshape(4, 3)
+    j_rw = j - sum(i * np.outer(a, a) for i, a in zip(inertias, g, strict=True))
+    np.testing.assert_allclose(ctl.config.response_inertia, j_rw, rtol=0, atol=1e-14)
+    rng = np.random.default_rng(9)
+    for _ in range(50):
+        sigma, rate = rng.uniform(-0.5, 0.5, 3), rng.uniform(-0.05, 0.05, 3)
+        rate_ref, accel_ref = rng.uniform(-0.03, 0.03, 3), rng.uniform(-0.002, 0.002, 3)
+        h, integral = rng.uniform(-20.0, 20.0, 3), rng.uniform(-3.0, 3.0, 3)
+        torque = feedback_torque(gains, j, sigma, rate, rate_ref, accel_ref, h, integral, j_rw)
+        # δω̇ in the body frame: ω̇ − (ω̇_R − ω × ω_R), ω̇ from the coupled body
+        rate_dot = np.linalg.solve(j_rw, torque - np.cross(rate, j @ rate + h))
+        delta_dot = rate_dot - (accel_ref - np.cross(rate, rate_ref))
+        z = gains.k * integral + j_rw @ (rate - rate_ref)
+        s = rate - rate_ref + ki * z
+        v_dot = s @ (j_rw @ delta_dot + gains.k * sigma)
+        assert v_dot == pytest.approx(-gains.p * (s @ s), rel=1e-9, abs=1e-18)
+
+
+def test_coupled_wheels_need_inertias_small_against_the_body() -> None:
+    """coupled_wheels without wheel_inertias, or with rotors J cannot contain, is refused."""
+    from rw_ros.model.errors import ParameterError
+
+    with pytest.raises(ParameterError, match='wheel_inertias'):
+        controller(PYRAMID, coupled_wheels=True)
+    with pytest.raises(ParameterError, match='positive definite'):
+        controller(PYRAMID, coupled_wheels=True, wheel_inertias=[10.0] * 4)
+    fixed = controller(PYRAMID, wheel_inertias=[0.5] * 4)
+    np.testing.assert_array_equal(fixed.config.response_inertia, np.reshape(J_DIAG, (3, 3)))
+
 def test_lyapunov_function_decreases_along_a_frictionless_run() -> None:
     """V never increases along a closed-loop run with integral action (no friction)."""
     ctl = controller(**{'gains.ki': 0.01})

@@ -25,7 +25,15 @@ from rw_ros.model.spacecraft import (
     check_quaternion,
     check_wheel_names,
 )
-from rw_ros.model.specs import DOUBLE, DOUBLE_ARRAY, STRING, STRING_ARRAY, ParamTable, param
+from rw_ros.model.specs import (
+    BOOL,
+    DOUBLE,
+    DOUBLE_ARRAY,
+    STRING,
+    STRING_ARRAY,
+    ParamTable,
+    param,
+)
 
 Vector = NDArray[np.float64]
 
@@ -92,6 +100,10 @@ class ControllerConfig:
     wheel_torque_constants: tuple[float, ...] = param(
         (), DOUBLE_ARRAY, 'N·m/A', 'one per wheel; needed by command_mode current', low=0.0,
         low_open=True)
+    coupled_wheels: bool = param(
+        False, BOOL, '-', "the wheels follow the body's angular acceleration (wheel_node "
+        'body_accel_topic): the body answers a motor torque with J − Σ I_i â_i â_iᵀ, which the '
+        'law then uses for it; needs wheel_inertias')
 
     @property
     def axes_matrix(self) -> NDArray[np.float64]:
@@ -103,6 +115,20 @@ class ControllerConfig:
     def inertia_matrix(self) -> NDArray[np.float64]:
         """Inertia estimate J, kg·m², shape (3, 3), body frame."""
         return np.array(self.inertia, dtype=np.float64).reshape(3, 3)
+
+    @property
+    def response_inertia(self) -> NDArray[np.float64]:
+        """Inertia with which the body answers a motor torque, kg·m², (3, 3), body frame.
+
+        J on a fixed base (the wheels integrate their speed alone, doc/model.md §9); with
+        coupled wheels J − Σ I_i â_i â_iᵀ, Schaub & Junkins' [I_RW]: a wheel's rotor follows
+        the body about its own axis only through the motor.
+        """
+        j = self.inertia_matrix
+        if not self.coupled_wheels:
+            return j
+        g = self.axes_matrix
+        return j - (g * np.array(self.wheel_inertias)) @ g.T
 
     @property
     def null_space_on(self) -> bool:
@@ -144,6 +170,13 @@ def _check_relations(c: ControllerConfig, source: str) -> None:
     if c.command_mode == 'current' and not c.wheel_torque_constants:
         raise ParameterError('wheel_torque_constants', [], 'one torque constant per wheel '
                              '(N·m/A) with command_mode current', source)
+    if c.coupled_wheels and not c.wheel_inertias:
+        raise ParameterError('wheel_inertias', [], 'one inertia per wheel (kg·m²) with '
+                             'coupled_wheels true', source)
+    if c.coupled_wheels and np.any(np.linalg.eigvalsh(c.response_inertia) <= 0.0):
+        raise ParameterError('wheel_inertias', list(c.wheel_inertias), 'rotor inertias small '
+                             'against inertia: J − Σ I_i â_i â_iᵀ must stay positive definite '
+                             'with coupled_wheels true', source)
     if c.null_space_on and not c.wheel_inertias:
         raise ParameterError('wheel_inertias', [], 'one inertia per wheel (kg·m²) with the '
                              'null-space term on (null_space.speed and null_space.gain > 0)',
@@ -236,6 +269,7 @@ class AttitudeController:
         null = scipy.linalg.null_space(self._g)  # orthonormal basis, shape (N, N − 3)
         self._null_projector = null @ null.T
         self._j = c.inertia_matrix
+        self._j_response = c.response_inertia
         self._max_torque = np.array(c.wheel_max_torque)
         self._wheel_inertia = np.array(c.wheel_inertias) if c.wheel_inertias else None
 
@@ -243,7 +277,8 @@ class AttitudeController:
         """Take run-time changes (gains, target, slew rate, null space); others are refused."""
         old = self._config
         for name in ('wheels', 'wheel_axes', 'wheel_max_torque', 'inertia', 'control_rate',
-                     'command_mode', 'wheel_inertias', 'wheel_torque_constants'):
+                     'command_mode', 'wheel_inertias', 'wheel_torque_constants',
+                     'coupled_wheels'):
             if getattr(config, name) != getattr(old, name):
                 raise ParameterError(name, getattr(config, name), 'read-only while running')
         self._apply_config(config)
@@ -302,14 +337,14 @@ class AttitudeController:
         # ω̇_R: the reference turns about an axis fixed in it and in inertial space, so its
         # inertial derivative is the profile's angular acceleration about that axis.
         torque = feedback_torque(c.gains, self._j, sigma, rate, rate_ref, accel_ref, h,
-                                 self._integral)
+                                 self._integral, self._j_response)
         u, scale = self.allocate(torque, speeds)
         commands = u / np.array(c.wheel_torque_constants) if c.command_mode == 'current' else u
         return ControlOutput(
             time_s, commands, u, torque * scale, sigma,
             math.degrees((self._target.inv() * body).magnitude()),
             np.asarray(reference.as_quat(), dtype=np.float64), rate_ref, scale < 1.0, clamped,
-            lyapunov(c.gains, self._j, sigma, rate - rate_ref, self._integral))
+            lyapunov(c.gains, self._j_response, sigma, rate - rate_ref, self._integral))
 
     def _integrate(self, sigma: Vector, dt: float) -> bool:
         """Add σ dt to the integral (only with K_I > 0) and clamp it; True if clamped."""
@@ -367,17 +402,24 @@ class AttitudeController:
 
 def feedback_torque(gains: GainParams, inertia: NDArray[np.float64], sigma: Vector,
                     rate_body: Vector, rate_ref_body: Vector, accel_ref_body: Vector,
-                    wheel_momentum_body: Vector, integral: Vector) -> Vector:
-    """L_r of doc/model.md §10, N·m, body frame (all inputs body frame, SI; integral ∫σ dt, s)."""
+                    wheel_momentum_body: Vector, integral: Vector,
+                    response_inertia: NDArray[np.float64] | None = None) -> Vector:
+    """L_r of doc/model.md §10, N·m, body frame (all inputs body frame, SI; integral ∫σ dt, s).
+
+    `inertia` is J, in H_B = J ω + h; `response_inertia` (default J) the inertia with which the
+    body answers the wheels' torque, [I_RW] with coupled wheels: it takes J's place in z, in the
+    feed-forward and in V, and the Lyapunov rate stays −P |δω + K_I z|².
+    """
+    j_r = inertia if response_inertia is None else response_inertia
     delta = rate_body - rate_ref_body
-    z = gains.k * integral + inertia @ delta
+    z = gains.k * integral + j_r @ delta
     # α = ω_R − K_I z, with the MINUS sign: the Lyapunov rate V̇ = (δω + K_I z)ᵀ(J δω̇ + K σ)
     # loses the gyroscopic term only then (it becomes sᵀ(s × H) = 0 with s = δω + K_I z).
     # Basilisk's mrpFeedback adds +K_I z here; with large wheel momentum that slows or stalls
     # convergence.
     alpha = rate_ref_body - gains.ki * z
     return (-gains.k * sigma - gains.p * delta - gains.p * gains.ki * z
-            + inertia @ (accel_ref_body - cross(rate_body, rate_ref_body))
+            + j_r @ (accel_ref_body - cross(rate_body, rate_ref_body))
             + cross(alpha, inertia @ rate_body + wheel_momentum_body))
 
 
