@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rw_ros.model.parameters import MODELS, WHEEL
-from rw_ros.model.specs import DOUBLE, DOUBLE_ARRAY
+from rw_ros.model.parameters import HARMONIC_SETS, MODELS, WHEEL
+from rw_ros.model.specs import DOUBLE, DOUBLE_ARRAY, in_range
 from rw_ros.model.wheel import IMPLAUSIBLE, Output, Wheel
 
 FIXED = ('publish_rate', 'physics_rate')  # the cost of a run, not its finiteness
@@ -33,8 +33,9 @@ def _bounds(name: str) -> list[Any]:
         if bound is not None:
             v = float(bound)
             out.append(math.nextafter(v, toward) if is_open else v)
-    if spec.kind == DOUBLE_ARRAY:
-        return [[v, -v, v] for v in out] + [[v, 0.0, 0.0] for v in out]
+    if spec.kind == DOUBLE_ARRAY:  # -v where the range allows it (not for non-negative ones)
+        return ([[v, -v if in_range(-v, spec) else v, v] for v in out]
+                + [[v, 0.0, 0.0] for v in out])
     return out
 
 
@@ -89,11 +90,18 @@ def test_each_bound_alone_keeps_the_output_finite(name: str) -> None:
 def test_random_combinations_of_bounds_keep_the_output_finite() -> None:
     rng = random.Random(14)
     tried = 0
-    for _ in range(40):
+    for _ in range(50):  # about one in four is refused by a relation
         flat: dict[str, Any] = {'model': rng.choice(MODELS)}
         for name in BOUNDED:
             flat[name] = rng.choice([*_bounds(name), WHEEL.specs[name].default])
         flat['friction.static'] = max(flat['friction.static'], flat['friction.coulomb'])
+        for kind in HARMONIC_SETS:  # a set's arrays are of one length (a relation)
+            names = [f'imbalance.harmonics.{kind}_{what}'
+                     for what in ('numbers', 'coefficients', 'phases')]
+            n = len(flat[names[0]])
+            for name in names[1:]:
+                if len(flat[name]) != n:
+                    flat[name] = _bounds(name)[-1][:n]
         if flat['wheel.max_speed'] > 0.0:
             flat['wheel.initial_speed'] = math.copysign(
                 min(abs(flat['wheel.initial_speed']), flat['wheel.max_speed']),

@@ -305,6 +305,15 @@ CONTRACT_DEFAULTS = {
     'fault.tachometer': 'none', 'fault.tachometer_bias': 0.0, 'fault.tachometer_noise': 0.0,
     'sensor.tachometer_pulses': 0.0, 'sensor.speed_noise': 0.0, 'sensor.latency_cycles': 0.0,
     'motor.command_resolution': 0.0, 'scenario_file': '',
+    # Thermal drag, harmonic jitter and the imbalance switch (issue 11)
+    'imbalance.enable': True,
+    'imbalance.harmonics.force_numbers': [], 'imbalance.harmonics.force_coefficients': [],
+    'imbalance.harmonics.force_phases': [], 'imbalance.harmonics.torque_numbers': [],
+    'imbalance.harmonics.torque_coefficients': [], 'imbalance.harmonics.torque_phases': [],
+    'thermal.enable': False, 'thermal.ambient_temperature_c': 20.0,
+    'thermal.initial_temperature_c': 20.0, 'thermal.reference_temperature_c': 20.0,
+    'thermal.viscous_activation': 3000.0, 'thermal.heat_capacity': 50.0,
+    'thermal.thermal_resistance': 5.0,
 }
 
 

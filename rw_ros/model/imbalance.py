@@ -79,3 +79,12 @@ def add_cross(v: V3, a: V3, b: V3) -> V3:
     a0, a1, a2 = a
     b0, b1, b2 = b
     return (v[0] + (a1 * b2 - a2 * b1), v[1] + (a2 * b0 - a0 * b2), v[2] + (a0 * b1 - a1 * b0))
+
+
+def add_plane_terms(force: V3, torque: V3, plane: tuple[float, float, float, float],
+                    scale: float, e1: V3, e2: V3, pos: V3) -> tuple[V3, V3]:
+    """(force + F, torque + τ + r × F) for plane terms (F e1, e2, τ e1, e2) times scale, body."""
+    f = plane_vector(scale, plane[0], plane[1], e1, e2)
+    t = plane_vector(scale, plane[2], plane[3], e1, e2)
+    force = (force[0] + f[0], force[1] + f[1], force[2] + f[2])
+    return force, add_cross((torque[0] + t[0], torque[1] + t[1], torque[2] + t[2]), pos, f)

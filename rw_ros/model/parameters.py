@@ -119,9 +119,46 @@ class MotorParams:
 
 
 @dataclass(frozen=True)
-class ImbalanceParams:
-    """Flywheel imbalance: static (force) and dynamic (torque), with their rotor phases."""
+class HarmonicParams:
+    """Masterson's harmonic imbalance terms (doc/model.md §5), added to the fundamental.
 
+    Harmonic i of a set adds `C_i ω² û(h_i θ + α_i)`: the force and the torque sets are flat
+    arrays of equal length each (numbers, coefficients, phases), as ROS parameters carry them.
+    """
+
+    force_numbers: tuple[float, ...] = _p(
+        (), DOUBLE_ARRAY, 'per rev', 'harmonic numbers h_i of the radial force terms',
+        length=None, low=0.0, high=1e3, runtime=True)
+    force_coefficients: tuple[float, ...] = _p(
+        (), DOUBLE_ARRAY, 'kg·m', 'coefficients C_i of the radial force terms, N/(rad/s)²',
+        length=None, low=0.0, high=1.0, runtime=True)
+    force_phases: tuple[float, ...] = _p(
+        (), DOUBLE_ARRAY, 'rad', 'phases α_i of the radial force terms', length=None,
+        low=-1e4, high=1e4, runtime=True)
+    torque_numbers: tuple[float, ...] = _p(
+        (), DOUBLE_ARRAY, 'per rev', 'harmonic numbers h_i of the radial torque terms',
+        length=None, low=0.0, high=1e3, runtime=True)
+    torque_coefficients: tuple[float, ...] = _p(
+        (), DOUBLE_ARRAY, 'kg·m²', 'coefficients C_i of the radial torque terms, '
+        'N·m/(rad/s)²', length=None, low=0.0, high=1.0, runtime=True)
+    torque_phases: tuple[float, ...] = _p(
+        (), DOUBLE_ARRAY, 'rad', 'phases α_i of the radial torque terms', length=None,
+        low=-1e4, high=1e4, runtime=True)
+
+
+HARMONIC_SETS = ('force', 'torque')
+"""The two sets of harmonic terms; each has `<set>_numbers`, `_coefficients` and `_phases`."""
+
+
+@dataclass(frozen=True)
+class ImbalanceParams:
+    """Flywheel imbalance: static (force) and dynamic (torque), their rotor phases, harmonics.
+
+    It acts in every model while `enable` is true (a property of the flywheel, not the motor).
+    """
+
+    enable: bool = _p(True, BOOL, '-', 'whether the imbalance (fundamental and harmonics) acts '
+                      'on the body, in every model', runtime=True)
     static: float = _p(0.0, DOUBLE, 'kg·m', 'static imbalance U_s', low=0.0, high=1.0,
                        runtime=True)
     dynamic: float = _p(0.0, DOUBLE, 'kg·m²', 'dynamic imbalance U_d', low=0.0, high=1.0,
@@ -130,6 +167,47 @@ class ImbalanceParams:
                              low=-1e4, high=1e4, runtime=True)
     dynamic_phase: float = _p(0.0, DOUBLE, 'rad', 'angular position of the dynamic imbalance',
                               low=-1e4, high=1e4, runtime=True)
+    harmonics: HarmonicParams = field(default_factory=HarmonicParams)
+
+    @property
+    def acting(self) -> bool:
+        """Whether any imbalance term acts: enabled and a coefficient non-zero."""
+        h = self.harmonics
+        return self.enable and bool(self.static or self.dynamic or any(h.force_coefficients)
+                                    or any(h.torque_coefficients))
+
+
+@dataclass(frozen=True)
+class ThermalParams:
+    """Lumped bearing temperature and the viscous law b(T) of doc/model.md §3 (off by default).
+
+    Heat from friction and the winding's I²R flows into one heat capacity and out through one
+    thermal resistance to ambient (time constant C·R). Off, the bearing stays at the reference
+    temperature, where `friction.viscous` is b.
+    """
+
+    enable: bool = _p(False, BOOL, '-', 'lumped bearing temperature on; off: the bearing stays '
+                      'at reference_temperature_c')
+    ambient_temperature_c: float = _p(20.0, DOUBLE, '°C', 'ambient temperature the bearing '
+                                      'relaxes to', low=-150.0, high=300.0, runtime=True)
+    initial_temperature_c: float = _p(20.0, DOUBLE, '°C', 'bearing temperature at start and '
+                                      'after a reset', low=-150.0, high=300.0)
+    reference_temperature_c: float = _p(20.0, DOUBLE, '°C', 'temperature T_ref at which '
+                                        'friction.viscous is the viscous coefficient',
+                                        low=-150.0, high=300.0, runtime=True)
+    viscous_activation: float = _p(3000.0, DOUBLE, 'K', 'k_b of b(T) = b_ref exp(k_b (1/T - '
+                                   '1/T_ref)), T in kelvin; 3000 K (illustrative, not a measured '
+                                   "wheel's): b about halves from 20 to 40 °C", low=0.0,
+                                   high=1e5, runtime=True)
+    heat_capacity: float = _p(50.0, DOUBLE, 'J/K', 'heat capacity of the bearing lump',
+                              low=1e-6, high=1e7, runtime=True)
+    thermal_resistance: float = _p(5.0, DOUBLE, 'K/W', 'thermal resistance from the bearing '
+                                   'to ambient', low=1e-6, high=1e6, runtime=True)
+
+    @property
+    def time_constant_s(self) -> float:
+        """Thermal time constant C·R to ambient, s."""
+        return self.heat_capacity * self.thermal_resistance
 
 
 @dataclass(frozen=True)
@@ -212,6 +290,7 @@ class WheelConfig:
     speed_control: SpeedControlParams = field(default_factory=SpeedControlParams)
     fault: FaultParams = field(default_factory=FaultParams)
     sensor: SensorParams = field(default_factory=SensorParams)
+    thermal: ThermalParams = field(default_factory=ThermalParams)
     scenario_file: str = _p('', STRING, '-', "YAML timeline of timed parameter changes, faults "
                             "and commands played from model time 0 (wheel_node); '' = none",
                             empty_ok=True)
@@ -251,10 +330,23 @@ def _check_relations(c: WheelConfig, source: str) -> None:
     if c.sensor.latency_cycles != round(c.sensor.latency_cycles):
         raise ParameterError('sensor.latency_cycles', c.sensor.latency_cycles,
                              'a whole number of cycles, e.g. 2.0', source)
+    _check_harmonics(c.imbalance.harmonics, source)
     if c.wheel.max_speed > 0.0 and abs(c.wheel.initial_speed) > c.wheel.max_speed:
         raise ParameterError('wheel.initial_speed', c.wheel.initial_speed,
                              f'at most wheel.max_speed = {c.wheel.max_speed!r} rad/s in '
                              'magnitude', source)
+
+
+def _check_harmonics(h: HarmonicParams, source: str) -> None:
+    """Each harmonic set has as many coefficients and phases as harmonic numbers."""
+    for kind in HARMONIC_SETS:
+        n = len(getattr(h, f'{kind}_numbers'))
+        for what in ('coefficients', 'phases'):
+            values = getattr(h, f'{kind}_{what}')
+            if len(values) != n:
+                raise ParameterError(f'imbalance.harmonics.{kind}_{what}', list(values),
+                                     f'{n} values, as many as imbalance.harmonics.{kind}_numbers '
+                                     '(change them together, atomically)', source)
 
 
 def _flat_overrides(c: WheelConfig) -> dict[str, Any]:

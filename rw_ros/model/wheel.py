@@ -38,9 +38,11 @@ from rw_ros.model.friction import (
     stick_friction_nm,
     stribeck_band_rad_s,
 )
+from rw_ros.model.harmonics import HarmonicJitter
 from rw_ros.model.imbalance import (
     Vector,
     add_cross,
+    add_plane_terms,
     imbalance_wrench,
     normalised,
     plane_vector,
@@ -51,6 +53,7 @@ from rw_ros.model.parameters import WheelConfig
 from rw_ros.model.rotor import phi
 from rw_ros.model.segments import Step, run_step
 from rw_ros.model.sensor import SpeedSensor
+from rw_ros.model.thermal import BearingThermal
 
 MODES = ('idle', 'torque', 'current', 'speed')
 LIMIT_NAMES = ('current', 'emf', 'torque', 'speed')
@@ -134,6 +137,7 @@ class Output:
     kinetic_energy_j: float  # ½ I ω²
     measured_speed_rad_s: float = 0.0  # the tachometer's reading (= speed with the sensor off)
     measured_angle_rad: float = 0.0  # the tachometer's angle, wrapped (= angle with it off)
+    temperature_c: float = 20.0  # bearing temperature, °C (thermal.*; off: the reference one)
 
 
 class Wheel:
@@ -178,6 +182,13 @@ class Wheel:
         else:
             self._sensor.configure(c.sensor, fault)
         self._angle_terms = (m.ripple, m.ripple_harmonic, m.cogging, m.cogging_harmonic)
+        if getattr(self, '_thermal', None) is None:
+            self._thermal = BearingThermal(c.thermal)
+            self._jitter = HarmonicJitter(c.imbalance.harmonics)
+        else:
+            self._thermal.configure(c.thermal)
+            self._jitter.configure(c.imbalance.harmonics)
+        self._jitter_on = c.imbalance.enable and self._jitter.active
         st = self._st = getattr(self, '_st', None) or Step()
         st.h = self._dt
         st.inertia = c.wheel.inertia
@@ -185,14 +196,19 @@ class Wheel:
         st.has_friction = self._has_friction
         st.has_motor = self._has_motor
         fr = c.friction
-        st.tc, st.b, st.ts = (degraded_friction(fr.coulomb, fr.viscous, fr.breakaway_nm,
-                                                fault.friction_factor)
-                              if self._has_friction else (0.0, 0.0, 0.0))
+        st.tc, self._b_ref, st.ts = (degraded_friction(fr.coulomb, fr.viscous, fr.breakaway_nm,
+                                                       fault.friction_factor)
+                                     if self._has_friction else (0.0, 0.0, 0.0))
+        self._set_viscous()
         st.ws = fr.stribeck_speed if self._has_friction else 1.0
         st.band = stribeck_band_rad_s(st.tc, st.ts, st.ws)
         st.tau_d = c.motor.driver_time_constant
         st.lam = 1.0 / st.tau_d if st.tau_d > 0.0 else 0.0
         self._update_limits()
+
+    def _set_viscous(self) -> None:
+        """b at the bearing temperature now: b_ref (degraded) times b(T)/b_ref (§3)."""
+        self._st.b = self._b_ref * self._thermal.factor
 
     def _update_limits(self) -> None:
         m = self._config.motor
@@ -233,6 +249,9 @@ class Wheel:
         self._clipped = 0
         self._latched = False
         self._sensor.reset(self._th, self._w)
+        self._thermal.reset()
+        self._set_viscous()
+        self._jitter.clear()
         self._motor_work = 0.0
         self._friction_work = 0.0
         self._rng = np.random.default_rng(stream_seed(c.random_seed, self._namespace))
@@ -266,6 +285,11 @@ class Wheel:
     def bus_voltage_v(self) -> float:
         """Bus voltage in force, V (a bus-undervoltage fault takes precedence)."""
         return bus_in_force(self._bus_voltage_v, self._config.fault.bus_voltage)
+
+    @property
+    def thermal(self) -> BearingThermal:
+        """The bearing's lumped temperature model (read it; the wheel steps it)."""
+        return self._thermal
 
     @property
     def step_index(self) -> int:
@@ -469,7 +493,13 @@ class Wheel:
             st.flags = 0
             st.i = st.i_c = 0.0
             st.add = self._cmd if self._mode == 'torque' else 0.0
+        i0 = st.i
         run_step(st)
+        if self._thermal.enabled:  # winding I²R by the trapezoid of the step's end currents
+            copper = (0.5 * (i0 * i0 + st.i * st.i) * self._config.motor.resistance * h
+                      if self._has_motor else 0.0)
+            self._thermal.step(st.friction_work + copper, h)
+            self._set_viscous()  # b is held over a step at its start temperature
         if self._latch_speed and abs(st.w) > self._latch_speed:
             self._trip_latch()
         self._w_before = w0
@@ -489,13 +519,18 @@ class Wheel:
         self._step_w2 = st.w2
         self._step_c = sinc * math.cos(th_mid)
         self._step_s = sinc * math.sin(th_mid)
+        if self._jitter_on:
+            self._jitter.add_step(st.w2, th_mid, half)
         return st.flags
 
     def _seized_step(self) -> int:
         """A step of a seized rotor: stopped at its start (the bearing takes the kinetic energy,
         the body the momentum, −ΔH = I ω â), then locked to the body: no exchange torque."""
         w0 = self._w
-        self._friction_work += 0.5 * self._config.wheel.inertia * w0 * w0
+        stop_heat = 0.5 * self._config.wheel.inertia * w0 * w0
+        self._friction_work += stop_heat
+        self._thermal.step(stop_heat, self._dt)  # the bearing takes the kinetic energy
+        self._set_viscous()
         self._w = self._w_before = 0.0
         self._i = self._i_now = self._tau_m_now = self._tau_f_now = 0.0
         self._k += 1
@@ -520,8 +555,9 @@ class Wheel:
         ∫ω² û dt (two components) and the limit flags as `advance` does.
         """
         mode = self._mode
-        if count <= 0 or mode == 'speed' or self._seized or self._latch_speed:
-            return 0  # a seized rotor and the overspeed latch are decided step by step
+        if (count <= 0 or mode == 'speed' or self._seized or self._latch_speed
+                or self._jitter_on or self._thermal.enabled):
+            return 0  # seizure, latch, harmonics and b(T) are decided step by step
         st = self._st
         has_motor = self._has_motor
         if has_motor and (self._noise_sigma != 0.0 or self._angle_terms[0]
@@ -687,12 +723,16 @@ class Wheel:
         im = c.imbalance
         inertia = c.wheel.inertia
         w, th = self._w, self._th
-        active = self._has_motor  # imbalance is part of the proposed model
+        active = im.enable  # in every model: the imbalance is the flywheel's, not the motor's
         us = im.static if active else 0.0
         ud = im.dynamic if active else 0.0
         e1, e2, ax, pos = self._frame
         force, torque = imbalance_wrench(w, th, us, ud, im.static_phase, im.dynamic_phase,
                                          e1, e2, pos)
+        jitter = self._jitter_on
+        if jitter:
+            force, torque = add_plane_terms(force, torque, self._jitter.now(w, th), 1.0, e1, e2,
+                                            pos)
         hw = inertia * w
         momentum = (hw * ax[0], hw * ax[1], hw * ax[2])
         if length_s > 0.0:
@@ -704,6 +744,10 @@ class Wheel:
             t_avg = plane_vector(ud / length_s, tc, ts, e1, e2)
             wrench_torque = add_cross((reaction[0] + t_avg[0], reaction[1] + t_avg[1],
                                        reaction[2] + t_avg[2]), pos, wrench_force)
+            if jitter:
+                wrench_force, wrench_torque = add_plane_terms(
+                    wrench_force, wrench_torque, self._jitter.take_impulse(), 1.0 / length_s,
+                    e1, e2, pos)
         else:
             reaction = wrench_force = wrench_torque = (0.0, 0.0, 0.0)
         p, p_raw = self._power(self._i_now, w)
@@ -722,4 +766,6 @@ class Wheel:
             rejected_commands=self._rejected, clipped_commands=self._clipped,
             motor_work_j=self._motor_work, friction_work_j=self._friction_work,
             kinetic_energy_j=0.5 * inertia * w * w, measured_speed_rad_s=measured_w,
-            measured_angle_rad=wrap_angle(measured_th))
+            measured_angle_rad=wrap_angle(measured_th),
+            temperature_c=self._thermal.temperature_c)
+
