@@ -56,7 +56,7 @@ EXTRA_COLUMNS = (
     'mode', 'command', 'command_clipped', 'limits', 'faults', 'bus_voltage',
     'wrench_force_x', 'wrench_force_y', 'wrench_force_z',
     'wrench_torque_x', 'wrench_torque_y', 'wrench_torque_z',
-    'kinetic_energy', 'motor_work', 'friction_work', 'true_speed', 'true_angle',
+    'kinetic_energy', 'motor_work', 'friction_work', 'true_speed', 'true_angle', 'temperature',
 )
 """Columns after the required ones (units in the README)."""
 
@@ -232,7 +232,7 @@ def output_row(time_s: float, out: Output) -> Row:
     _vector_columns(row, 'wrench_torque', out.wrench_torque_body)
     row.update(kinetic_energy=out.kinetic_energy_j, motor_work=out.motor_work_j,
                friction_work=out.friction_work_j, true_speed=out.speed_rad_s,
-               true_angle=out.angle_rad)
+               true_angle=out.angle_rad, temperature=out.temperature_c)
     return row
 
 

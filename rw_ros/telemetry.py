@@ -32,11 +32,13 @@ WHEEL_TELEMETRY = {
     'wrench': 'geometry_msgs/msg/WrenchStamped',
     'status': 'diagnostic_msgs/msg/DiagnosticArray',
     'truth/joint_states': 'sensor_msgs/msg/JointState',
+    'temperature': 'sensor_msgs/msg/Temperature',
 }
 """The per-cycle telemetry topics of a wheel_node: the contract's six in its order, then the
-exact state (`truth/joint_states`; `joint_states` carries the tachometer's reading)."""
+exact state (`truth/joint_states`; `joint_states` carries the tachometer's reading) and the
+bearing temperature (°C; thermal.*)."""
 
-OPTIONAL_TELEMETRY = frozenset({'truth/joint_states'})
+OPTIONAL_TELEMETRY = frozenset({'truth/joint_states', 'temperature'})
 """Topics whose absence or late start does not remove rows (their columns are NaN there)."""
 
 WHEEL_COMMANDS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed',
@@ -86,6 +88,7 @@ WHEEL_FIELDS: tuple[Field, ...] = (
     *_vector('wrench_torque', 'wrench', 'wrench.torque', 'N·m'),
     Field('true_speed', 'truth/joint_states', 'velocity[0]', 'rad/s'),
     Field('true_angle', 'truth/joint_states', 'position[0]', 'rad'),
+    Field('temperature', 'temperature', 'temperature', '°C'),
 )
 """Every CSV column a wheel's topics carry (all but ``time``, which is the header stamp)."""
 

@@ -223,7 +223,8 @@ def test_every_shipped_config_loads(path: Path) -> None:
         table.from_flat(read_params_file(path, node), source=str(path))
 
 
-GUESSING_PRESETS = ('bct_rwp015', 'nanoavionics_rw0', 'sinclair_rw0_06', 'ithaco_type_a')
+GUESSING_PRESETS = ('bct_rwp015', 'nanoavionics_rw0', 'sinclair_rw0_06', 'ithaco_type_a',
+                    'masterson_harmonics')
 
 
 def test_presets_label_their_sources() -> None:

@@ -1,6 +1,6 @@
 # Blue Canyon Technologies RWP015, values from Basilisk's simIncludeRW.py (AVSLab). No motor data:
 # near-ideal model with the wheel's torque and speed limits. The imbalances are guesses (labelled
-# so in Basilisk too) and act only under `model: proposed`.
+# so in Basilisk too); they act once `imbalance.enable: true` is set (one parameter).
 /**:
   ros__parameters:
     model: near_ideal
@@ -11,5 +11,6 @@
     friction:
       coulomb: 5.0e-5             # N·m, Basilisk
     imbalance:
+      enable: false               # jitter off by default; true: these imbalances act
       static: 1.0e-7              # kg·m; guess (Basilisk)
       dynamic: 1.0e-8             # kg·m²; guess (Basilisk)

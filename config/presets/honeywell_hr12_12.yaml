@@ -1,6 +1,7 @@
 # Honeywell HR12-12 (12 N·m·s class), values from Basilisk's simIncludeRW.py (AVSLab), which
 # derives the inertia as I = H / ω_max. No motor data: near-ideal model with the wheel's torque
-# and speed limits. The imbalances are the wheel's; they act only under `model: proposed`.
+# and speed limits. The imbalances are the wheel's; they act once `imbalance.enable: true` is
+# set (one parameter).
 /**:
   ros__parameters:
     model: near_ideal
@@ -11,5 +12,6 @@
     friction:
       coulomb: 0.0005             # N·m, Basilisk
     imbalance:
+      enable: false               # jitter off by default; true: these imbalances act
       static: 1.5e-6              # kg·m, Basilisk
       dynamic: 2.2e-7             # kg·m², Basilisk

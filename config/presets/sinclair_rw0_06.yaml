@@ -2,7 +2,7 @@
 # torque, static imbalance 0.25 g·mm, dynamic imbalance 2.5 g·mm². No motor data: near-ideal model.
 # The datasheet gives no speed or inertia: the 6000 rpm top speed is an assumption, and the
 # inertia is derived from it as I = H / ω_max (assumption). The friction is a guess. The
-# imbalances act only under `model: proposed`.
+# imbalances act once `imbalance.enable: true` is set (one parameter).
 /**:
   ros__parameters:
     model: near_ideal
@@ -13,5 +13,6 @@
     friction:
       coulomb: 1.0e-4             # N·m; guess
     imbalance:
+      enable: false               # jitter off by default; true: these imbalances act
       static: 2.5e-7              # kg·m = 0.25 g·mm, datasheet
       dynamic: 2.5e-9             # kg·m² = 2.5 g·mm², datasheet

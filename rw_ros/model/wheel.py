@@ -495,9 +495,8 @@ class Wheel:
             st.add = self._cmd if self._mode == 'torque' else 0.0
         i0 = st.i
         run_step(st)
-        if self._thermal.enabled:  # winding I²R by the trapezoid of the step's end currents
-            copper = (0.5 * (i0 * i0 + st.i * st.i) * self._config.motor.resistance * h
-                      if self._has_motor else 0.0)
+        if self._thermal.enabled:
+            copper = self._winding_heat(i0, st.i) if self._has_motor else 0.0
             self._thermal.step(st.friction_work + copper, h)
             self._set_viscous()  # b is held over a step at its start temperature
         if self._latch_speed and abs(st.w) > self._latch_speed:
@@ -522,6 +521,14 @@ class Wheel:
         if self._jitter_on:
             self._jitter.add_step(st.w2, th_mid, half)
         return st.flags
+
+    def _winding_heat(self, i_start: float, i_end: float) -> float:
+        """I²R heat of one step, J: at the step's current (the end one) when the driver settles
+        at once, else by the trapezoid of the lagging current's ends."""
+        r_h = self._config.motor.resistance * self._dt
+        if self._st.lam == 0.0:
+            return i_end * i_end * r_h
+        return 0.5 * (i_start * i_start + i_end * i_end) * r_h
 
     def _seized_step(self) -> int:
         """A step of a seized rotor: stopped at its start (the bearing takes the kinetic energy,

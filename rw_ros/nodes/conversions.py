@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3, Vector3Stamped, WrenchStamped
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Header
 
 from rw_ros.model.wheel import Output
@@ -58,6 +58,7 @@ def status_values(out: Output) -> list[tuple[str, str]]:
         ('friction_torque_nm', fmt_float(out.friction_torque_nm)),
         ('model_time_s', fmt_float(out.time_s)),
         ('measured_speed_rad_s', fmt_float(out.measured_speed_rad_s)),
+        ('temperature_c', fmt_float(out.temperature_c)),
     ]
 
 
@@ -133,6 +134,8 @@ class TelemetryMessages:
             header=Header(stamp=stamp, frame_id=self.frame_id),
             status=[diagnostic_status(out, self.status_name, self.hardware_id)],
         )
+        temperature = Temperature(header=Header(stamp=stamp, frame_id=self.frame_id),
+                                  temperature=float(out.temperature_c), variance=0.0)
         return {'joint_states': joint, 'momentum': momentum, 'reaction_torque': reaction,
                 'imbalance': imbalance, 'wrench': wrench, 'status': status,
-                'truth/joint_states': truth}
+                'truth/joint_states': truth, 'temperature': temperature}

@@ -17,7 +17,7 @@ from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
@@ -63,7 +63,7 @@ COMMAND_TOPICS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed':
 TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
                     'reaction_torque': Vector3Stamped, 'imbalance': WrenchStamped,
                     'wrench': WrenchStamped, 'status': DiagnosticArray,
-                    'truth/joint_states': JointState}
+                    'truth/joint_states': JointState, 'temperature': Temperature}
 
 # A best-effort subscription connects to reliable and best-effort publishers alike.
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
