@@ -56,7 +56,7 @@ def test_the_temperature_topic_carries_the_status_value(tmp_path: Path, probe: P
         assert m.header.frame_id == 'body'
     t = [m.temperature for m in got]
     assert t[0] == 20.0 and max(t) <= 20.0 + 1.5 * 1.5 * 2.0 * 1.0
-    assert all(b >= a for a, b in zip(t, t[1:]))  # heated only: it never falls
+    assert all(b >= a for a, b in zip(t, t[1:], strict=False))  # heated only: it never falls
 
 
 def test_harmonics_are_ros_parameters_of_equal_lengths(tmp_path: Path, probe: Probe) -> None:

@@ -189,6 +189,8 @@ class Wheel:
             self._thermal.configure(c.thermal)
             self._jitter.configure(c.imbalance.harmonics)
         self._jitter_on = c.imbalance.enable and self._jitter.active
+        if not self._jitter_on:
+            self._jitter.clear()  # nothing gathered while off reaches a later wrench
         st = self._st = getattr(self, '_st', None) or Step()
         st.h = self._dt
         st.inertia = c.wheel.inertia
