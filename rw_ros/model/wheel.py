@@ -7,7 +7,9 @@ equation is then solved segment by segment by `rw_ros.model.segments`, which lis
 and events in one place: closed forms where the equation is affine in ω or has the driver's
 exponential current, Dormand–Prince sub-steps where nothing closed fits (the Stribeck band, the
 overspeed limiter through a lagging driver). At zero speed the stiction rule decides between
-sticking (friction cancels the drive exactly) and slipping.
+sticking (friction cancels the drive exactly) and slipping. The bearing temperature
+(`rw_ros.model.thermal`) takes each step's heat and sets the next step's viscous drag; the
+harmonic jitter (`rw_ros.model.harmonics`) is gathered over each step's swept angle.
 """
 
 from __future__ import annotations
@@ -777,4 +779,3 @@ class Wheel:
             kinetic_energy_j=0.5 * inertia * w * w, measured_speed_rad_s=measured_w,
             measured_angle_rad=wrap_angle(measured_th),
             temperature_c=self._thermal.temperature_c)
-
