@@ -181,13 +181,15 @@ def test_commands_take_effect_at_the_next_physics_step() -> None:
 
 def test_lyapunov_function_never_rises_in_a_frictionless_loop() -> None:
     """Ideal (frictionless) wheels carrying momentum, integral on, 10 Hz control: the book's
-    V = ½ δωᵀJδω + 2K ln(1 + σᵀσ) + ½ K_I zᵀz never rises from one tick to the next."""
+    V = ½ δωᵀJδω + 2K ln(1 + σᵀσ) + ½ K_I zᵀz never rises from one tick to the next.
+
+    Without disturbances: the imbalance acts in every model, so the file's is switched off."""
     from scipy.spatial.transform import Rotation
 
     axis = np.array([1.0, -2.0, 0.5]) / math.sqrt(5.25)
     target = Rotation.from_rotvec(math.radians(30.0) * axis).as_quat().tolist()
     setup = variant(THREE, wheel={'model': 'ideal', 'physics_rate': 100.0,
-                                  'wheel.max_torque': 0.0},
+                                  'wheel.max_torque': 0.0, 'imbalance.enable': False},
                     controller={'gains.ki': 0.01, 'gains.integral_limit': 0.0,
                                 'max_slew_rate': 0.0, 'wheel_max_torque': [1.0] * 3,
                                 'target_attitude': target},
