@@ -190,6 +190,7 @@ class Wheel:
         else:
             self._thermal.configure(c.thermal)
             self._jitter.configure(c.imbalance.harmonics)
+        self._thermal_on = c.thermal.enable  # plain bools: the step tests them every time
         self._jitter_on = c.imbalance.enable and self._jitter.active
         if not self._jitter_on:
             self._jitter.clear()  # nothing gathered while off reaches a later wrench
@@ -499,7 +500,7 @@ class Wheel:
             st.add = self._cmd if self._mode == 'torque' else 0.0
         i0 = st.i
         run_step(st)
-        if self._thermal.enabled:
+        if self._thermal_on:
             copper = self._winding_heat(i0, st.i) if self._has_motor else 0.0
             self._thermal.step(st.friction_work + copper, h)
             self._set_viscous()  # b is held over a step at its start temperature
@@ -567,7 +568,7 @@ class Wheel:
         """
         mode = self._mode
         if (count <= 0 or mode == 'speed' or self._seized or self._latch_speed
-                or self._jitter_on or self._thermal.enabled):
+                or self._jitter_on or self._thermal_on):
             return 0  # seizure, latch, harmonics and b(T) are decided step by step
         st = self._st
         has_motor = self._has_motor
