@@ -383,7 +383,7 @@ def test_coupled_wheels_let_the_body_follow_the_slew_as_a_fixed_base_does() -> N
     the body (body_accel_topic), the body answers with J − Σ I â âᵀ: the controller with
     coupled_wheels does as well as the fixed base; without it, the 0.4 % feed-forward mismatch
     leaves an error the slow integral takes tens of seconds to remove."""
-    wheel = {'model': 'ideal', 'body_accel_topic': '/accel'}
+    wheel = {'model': 'ideal', 'body_accel_topic': '/accel', 'imbalance.enable': False}
     final = {}
     for name, coupled, cw in (('fixed', False, False), ('coupled', True, True),
                               ('mismatched', True, False)):
