@@ -14,6 +14,11 @@
     frame_id: body
     command_timeout: 1.0          # s; idle if the controller (10 Hz) falls silent; assumption
     random_seed: 0                # each wheel draws its own stream from (seed, namespace)
+    # Body coupling, as real wheels are: each wheel integrates I (Ω̇ + â·ω̇) = τ_m − τ_f with
+    # the spacecraft's angular acceleration ω̇ (its `accel`, live and in rw-ros loop), not
+    # on a fixed base, which would miss I/J ≈ 0.3 % of the body's rate change. The
+    # controller then needs coupled_wheels: true (below).
+    body_accel_topic: /accel
     wheel:
       inertia: 0.031              # kg·m², seed paper §VI
       max_speed: 680.0            # rad/s (6500 rpm); assumption, as config/wheel.yaml
@@ -100,6 +105,11 @@
     max_slew_rate: 0.0349065850398866   # rad/s (2 °/s): body momentum J·ω ≈ 0.35 N·m·s
     max_slew_accel: 0.00174532925199433  # rad/s² (0.1 °/s²): 20 s to full rate
     command_mode: torque
+    # The wheels follow the body (body_accel_topic /accel above), so the body answers the
+    # motor torques with J − Σ I â âᵀ, not J: the law's feed-forward uses that (from
+    # wheel_axes and wheel_inertias). Without it the slew overshoots its end by a few
+    # hundredths of a degree and settles late (doc/closed_loop.md).
+    coupled_wheels: true
     null_space:
       speed: 50.0                 # rad/s, keep |speed| near the initial 50 rad/s
       gain: 0.02                  # 1/s; assumption, slow against the attitude loop

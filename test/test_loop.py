@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 from rw_ros.cli import main
-from rw_ros.loop import ClosedLoop, LoopSetup, error_angle_deg, load_loop, settle_time_s
+from rw_ros.loop import (
+    ClosedLoop,
+    LoopSetup,
+    coupling_note,
+    error_angle_deg,
+    load_loop,
+    settle_time_s,
+)
 from rw_ros.model.attitude import CONTROLLER
 from rw_ros.model.parameters import WHEEL
 from rw_ros.model.spacecraft import SPACECRAFT
@@ -95,14 +102,38 @@ def test_error_angle_matches_scipy() -> None:
             math.degrees((a.inv() * b).magnitude()), abs=1e-9)
 
 
+@pytest.mark.parametrize('path', [PYRAMID, THREE], ids=['pyramid', 'three'])
+def test_shipped_files_run_their_wheels_coupled_to_the_body(path: Path) -> None:
+    """Real wheels follow the body: every wheel of a shipped loop file takes the spacecraft's
+    `accel`, and the controller's coupled_wheels uses the wheels' own axes and inertias, so
+    `rw-ros loop` has no coupling note to give."""
+    setup = load_loop(path)
+    wheels = [setup.wheels[ns] for ns in setup.controller.wheels]
+    assert [c.body_accel_topic for c in wheels] == ['/accel'] * len(wheels)
+    assert setup.controller.coupled_wheels
+    assert list(setup.controller.wheel_inertias) == [c.wheel.inertia for c in wheels]
+    np.testing.assert_allclose(np.reshape(setup.controller.wheel_axes, (-1, 3)),
+                               [c.wheel.axis for c in wheels], rtol=0.0, atol=1e-15)
+    assert coupling_note(setup) is None
+    assert coupling_note(setup, body_coupling=False) is not None  # --fixed-base says so
+
+
 def test_pyramid_slew_settles_below_a_hundredth_of_a_degree_and_stays() -> None:
     """config/closed_loop.yaml: the 90° oblique slew settles below 0.01° and stays there,
-    with every wheel inside its speed and torque limits."""
+    with every wheel inside its speed and torque limits. Coupled, with coupled_wheels, it
+    settles as the same loop on a fixed base with a law that assumes J (the body's response
+    inertia there): the two differ only by what the controller cannot know, the wheels'
+    friction and imbalance seen through a 0.4 % different response inertia."""
     columns, rows = run(load_loop(PYRAMID), 110.0)
     error = rows[:, columns.index('error_deg')]
     settle = settle_time_s(rows[:, 0], error, 0.01)
     assert settle < 100.0
     assert error[rows[:, 0] > settle].max() < 0.01
+    fixed = variant(PYRAMID, wheel={'body_accel_topic': ''}, controller={'coupled_wheels': False})
+    _, fixed_rows = run(fixed, 110.0)
+    fixed_error = fixed_rows[:, columns.index('error_deg')]
+    assert settle == pytest.approx(settle_time_s(fixed_rows[:, 0], fixed_error, 0.01), rel=0.01)
+    assert np.abs(error - fixed_error).max() < 1e-3  # degrees, against a 90° slew
     speeds = rows[:, [columns.index(f'rw{i}_speed') for i in range(1, 5)]]
     torques = rows[:, [columns.index(f'rw{i}_command') for i in range(1, 5)]]
     assert np.abs(speeds).max() < 680.0 and np.abs(speeds).min() > 10.0  # away from zero
@@ -358,20 +389,18 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
     assert (tmp_path / 'bag_loop.png').read_bytes()[:4] == b'\x89PNG'
 
 
-def test_fixed_base_option(tmp_path: Path) -> None:
+def test_fixed_base_option(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """`--fixed-base` runs the wheels without the body's acceleration: the wheel speeds move
-    apart from the coupled run's by the small I â·ω̇ term."""
-    text = THREE.read_text(encoding='utf-8').replace(
-        '/**/wheel_node:\n  ros__parameters:\n',
-        '/**/wheel_node:\n  ros__parameters:\n    body_accel_topic: /accel\n', 1)
-    coupled_file = tmp_path / 'coupled.yaml'
-    coupled_file.write_text(text, encoding='utf-8')
+    apart from the coupled run's (the shipped file's wheels follow `/accel`) by the small
+    I â·ω̇ term, and the run notes that the controller's coupled_wheels no longer fits."""
     rows = {}
     for name, extra in (('coupled', []), ('fixed', ['--fixed-base'])):
         out = tmp_path / f'{name}.csv'
-        assert main(['loop', '--params-file', str(coupled_file), '--duration', '5', '--out',
+        assert main(['loop', '--params-file', str(THREE), '--duration', '5', '--out',
                      str(out), *extra]) == 0
         rows[name] = np.loadtxt(out, delimiter=',', skiprows=1)
+        note = 'coupled_wheels true but the wheels run on a fixed base'
+        assert (note in capsys.readouterr().err) is bool(extra)
     speeds = slice(18, None, 3)  # rwN_speed
     diff = np.abs(rows['coupled'][:, speeds] - rows['fixed'][:, speeds]).max()
     assert 1e-7 < diff < 1e-2
