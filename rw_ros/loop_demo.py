@@ -19,6 +19,7 @@ spacecraft's too, which republishes its first state while held.
 
 from __future__ import annotations
 
+import math
 import re
 import shutil
 import sys
@@ -32,7 +33,7 @@ import numpy as np
 import yaml
 
 from rw_ros.domain import use_free_domain
-from rw_ros.loop import BODY_COLUMNS, WHEEL_COLUMNS, column_name, load_loop
+from rw_ros.loop import BODY_COLUMNS, WHEEL_COLUMNS, LoopSetup, column_name, load_loop
 from rw_ros.telemetry import WHEEL_TELEMETRY
 
 DEMO_RATE_HZ = 10.0
@@ -62,6 +63,29 @@ def demo_params(source: str | Path, out: str | Path) -> Path:
               'time.\n')
     path.write_text(header + yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
     return path
+
+
+def coupling_lag_bound_deg(setup: LoopSetup, periods: int = 2) -> float:
+    """How far the live loop's attitude error may part from `rw-ros loop`'s, degrees.
+
+    Offline a coupled wheel (`body_accel_topic`) gets each cycle's body acceleration ω̇
+    predicted (`rw_ros.loop.BodyCoupling`); live, wheel_node applies the spacecraft's `accel` (ω̇
+    over the period just ended) from its arrival: over the next period, or the one after if it
+    arrives after the next `/clock` (`periods` = 2). The rotors' inertial momentum then lags by
+    Σ I â âᵀ (ω(t) − ω(t − periods·T)), so the body's rate leads by J⁻¹ Σ I â âᵀ · periods·T · ω̇;
+    over the slew's rise to max_slew_rate (and its fall) the attitude moves at most by
+    ‖J⁻¹ Σ I â âᵀ‖ · periods·T · max_slew_rate before the controller corrects any of it. T is
+    the wheels' period (1/publish_rate). 0.0 without coupled wheels.
+    """
+    rotors = np.zeros((3, 3))
+    for c in setup.wheels.values():
+        if c.body_accel_topic:
+            axis = np.asarray(c.wheel.axis, dtype=np.float64)
+            rotors += c.wheel.inertia * np.outer(axis, axis) / (axis @ axis)
+    inertia = np.reshape(np.asarray(setup.spacecraft.inertia, dtype=np.float64), (3, 3))
+    lead = float(np.linalg.norm(np.linalg.solve(inertia, rotors), 2))
+    period_s = 1.0 / next(iter(setup.wheels.values())).publish_rate
+    return math.degrees(lead * periods * period_s * setup.controller.max_slew_rate)
 
 
 def loop_columns(wheels: list[str]) -> tuple[str, ...]:

@@ -457,19 +457,22 @@ def test_a_bad_file_is_refused_at_start_in_one_line(tmp_path: Path, module: str,
 
 
 def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
-    """The demo's 90° slew with four wheels, recorded by rw-ros record: nothing lost from model
-    time 0, and settle time and final error from the bag within 5 % of the offline loop's."""
+    """The demo's 90° slew with four wheels coupled to the body, recorded by rw-ros record:
+    nothing lost from model time 0, the settle time from the bag within 5 % of the offline
+    loop's, and the error history (so also the final error) within what the live wheels'
+    later body acceleration can move it (`rw_ros.loop_demo.coupling_lag_bound_deg`)."""
     from rw_ros.bags import open_bag
     from rw_ros.cli import LOOP_DEMO_DURATION_S, LOOP_SETTLE_DEG
-    from rw_ros.loop import run_loop
+    from rw_ros.loop import load_loop, run_loop
     from rw_ros.loop import settle_time_s as loop_settle_time_s
-    from rw_ros.loop_demo import DEMO_RATE_HZ, demo_params, run_live
+    from rw_ros.loop_demo import DEMO_RATE_HZ, coupling_lag_bound_deg, demo_params, run_live
     from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
     from rw_ros.resources import config_path
     from rw_ros.telemetry import WHEEL_TELEMETRY, stamp_ns
 
     params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')
     columns, offline = run_loop(params, LOOP_DEMO_DURATION_S)
+    _, fixed_base = run_loop(params, LOOP_DEMO_DURATION_S, body_coupling=False)
     wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
     bag_dir = tmp_path / 'loop_live'
     live_columns = run_live(params, LOOP_DEMO_DURATION_S, bag_dir, tmp_path / 'logs')
@@ -492,10 +495,15 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     e = columns.index('error_deg')
     settle = [loop_settle_time_s(r[:, 0], r[:, e], LOOP_SETTLE_DEG) for r in (offline, live)]
     assert settle[1] == pytest.approx(settle[0], rel=0.05)
-    assert live[-1, e] == pytest.approx(offline[-1, e], rel=0.05)
-    # and not only there: the whole error history (identical in the runs seen so far; a command
-    # that reaches a wheel after the next /clock would act a period late, a small difference)
-    assert np.max(np.abs(live[:, e] - offline[:, e])) < 0.01
+    # Live the wheels follow the body a period later than offline (coupling_lag_bound_deg:
+    # 0.0018° for this file; 0.0002° in the runs made here, where the live run equalled
+    # rw-ros loop with the wheels fed the last period's accel, row for row, test_loop.py). The
+    # final error, 0.001° (the integral still working off the friction offset), is thus
+    # compared within that bound, not relatively.
+    bound = coupling_lag_bound_deg(load_loop(params))
+    assert np.max(np.abs(live[:, e] - offline[:, e])) < bound
+    # and the live wheels did follow the body: on a fixed base the slew parts by over 0.02°
+    assert np.max(np.abs(live[:, e] - fixed_base[:, e])) > 10.0 * bound
     assert not [line for line in (tmp_path / 'logs' / 'rw_ros_record.log').read_text(
         encoding='utf-8').splitlines() if 'Traceback' in line or 'error:' in line
         or 'warning:' in line]
@@ -509,6 +517,9 @@ def test_make_demo_records_its_live_run_and_plots_from_the_bag(tmp_path: Path) -
     import subprocess
     import sys
 
+    from rw_ros.loop import load_loop
+    from rw_ros.loop_demo import coupling_lag_bound_deg
+
     out = tmp_path / 'demo'
     proc = subprocess.run([sys.executable, '-m', 'rw_ros.cli', 'demo', '--out-dir', str(out)],
                           capture_output=True, text=True, timeout=300)
@@ -521,7 +532,10 @@ def test_make_demo_records_its_live_run_and_plots_from_the_bag(tmp_path: Path) -
     found = {m.group(1): (float(m.group(2) or 'inf'), float(m.group(3)))
              for m in map(report.match, proc.stdout.splitlines()) if m}
     assert set(found) == {'offline', 'live'}, proc.stdout
-    assert found['live'] == pytest.approx(found['offline'], rel=0.05)
+    assert found['live'][0] == pytest.approx(found['offline'][0], rel=0.05)  # settle time
+    # the final errors (about 0.001°) within what the live coupling's lag moves the attitude
+    bound = coupling_lag_bound_deg(load_loop(out / 'closed_loop_demo.yaml'))
+    assert found['live'][1] == pytest.approx(found['offline'][1], abs=bound)
     assert 'recorded by rw-ros record' in proc.stdout
     assert not list(out.glob('*.tmp*'))
 

@@ -422,3 +422,39 @@ def test_coupled_wheels_let_the_body_follow_the_slew_as_a_fixed_base_does() -> N
         final[name] = rows[-1, loop.columns.index('error_deg')]
     assert final['fixed'] < 1e-7 and final['coupled'] < 1e-7
     assert final['mismatched'] > 1e-3
+
+
+class _LastPeriodsAccel:
+    """The body coupling as a live wheel_node has it: over each period the spacecraft's `accel`
+    of the period just ended (what it applies when that message arrives before the next
+    /clock), instead of rw_ros.loop.BodyCoupling's prediction."""
+
+    def __init__(self) -> None:
+        self.accel = (0.0, 0.0, 0.0)
+
+    def next_accel(self) -> tuple[float, float, float]:
+        return self.accel
+
+    def account(self, accel_rad_s2: tuple[float, float, float], dt_s: float) -> None:
+        self.accel = accel_rad_s2
+
+
+def test_live_coupling_lag_stays_within_its_bound(tmp_path: Path) -> None:
+    """The demo's slew with the wheels fed the body's acceleration a period late, as live:
+    its error history parts from `rw-ros loop`'s by less than `coupling_lag_bound_deg` (which
+    allows two periods), and by a measurable amount (the bound is not vacuous)."""
+    from rw_ros.loop_demo import coupling_lag_bound_deg, demo_params
+
+    setup = load_loop(demo_params(PYRAMID, tmp_path / 'demo.yaml'))
+    errors = []
+    for coupling in (None, _LastPeriodsAccel()):
+        loop = ClosedLoop(setup)
+        if coupling is not None:
+            loop.coupling = coupling
+        rows = np.array(list(loop.run(90.0)))
+        errors.append(rows[:, loop.columns.index('error_deg')])
+    bound = coupling_lag_bound_deg(setup)
+    assert bound == pytest.approx(0.00184, rel=0.01)  # ‖J⁻¹ Σ I â âᵀ‖ = 0.0046, T = 0.1 s
+    difference = np.abs(errors[1] - errors[0]).max()
+    assert bound / 100.0 < difference < bound / 2.0  # one period of lag: half the bound
+    assert coupling_lag_bound_deg(variant(PYRAMID, wheel={'body_accel_topic': ''})) == 0.0
