@@ -219,12 +219,18 @@ def _held(series: dict[int, Any], stamps: list[int]) -> list[Any]:
     return out
 
 
+def status_node(name: str) -> str:
+    """The node a DiagnosticStatus `name` reports on: "<node>: <component>" -> "<node>"
+    (a name without a component, as bags recorded before that convention have it, whole)."""
+    return name.split(': ', 1)[0]
+
+
 def _controller_status(messages: Messages, key: str) -> dict[int, float]:
     """Stamp -> a float value of attitude_controller_node's status (root `status` topic)."""
     out: dict[int, float] = {}
     for _, msg in messages.get('/status', []):
         for status in msg.status:
-            if status.name.endswith('attitude_controller_node'):
+            if status_node(status.name).endswith('attitude_controller_node'):
                 value = {kv.key: kv.value for kv in status.values}.get(key)
                 if value is not None:
                     out.setdefault(stamp_ns(msg), _convert(Field(key, 'status', key, ''), value))

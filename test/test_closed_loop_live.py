@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from node_helpers import (
     CONTROLLER_MODULE,
     NODE_MODULE,
@@ -41,6 +41,12 @@ ANGLE_DEG = 30.0
 TARGET = tuple(float(x) for x in Rotation.from_rotvec(
     [a / math.sqrt(3.0) * math.radians(ANGLE_DEG) for a in AXIS]).as_quat())
 WHEELS = ('/rw1', '/rw2', '/rw3')
+# The statuses' names and units, "<node>: <component>" as wheel_node's (doc/interface.md)
+SPACECRAFT_STATUS = ('/spacecraft_node: spacecraft', 'rw_ros simulated spacecraft /')
+CONTROLLER_STATUS = ('/attitude_controller_node: attitude controller',
+                     'rw_ros attitude controller /')
+LEVELS = {DiagnosticStatus.OK: 'OK', DiagnosticStatus.WARN: 'WARN',
+          DiagnosticStatus.ERROR: 'ERROR', DiagnosticStatus.STALE: 'STALE'}
 
 # Three orthogonal ideal wheels on a 10 kg·m² body; K = 4 N·m and P = sqrt(K J) N·m·s make each
 # axis critically damped at sqrt(K / 4J) = 0.32 rad/s. Telemetry at 20 Hz keeps the number of
@@ -165,13 +171,15 @@ class Loop:
         assert reached, f'model time {self.model_time():.2f} s of {t_s} s\n{self.logs()}'
 
     def spacecraft_status(self) -> list[dict[str, str]]:
-        """Every status of the spacecraft so far, with its model time."""
+        """Every status of the spacecraft so far, with its model time (`t`) and level."""
         out = []
         for msg in self.status.snapshot():
             for s in msg.status:
-                if s.name == '/spacecraft_node':
+                if s.name == SPACECRAFT_STATUS[0]:
+                    assert s.hardware_id == SPACECRAFT_STATUS[1]
                     values = {kv.key: kv.value for kv in s.values}
                     values['t'] = str(model_time_s(msg))
+                    values['level'] = LEVELS[s.level]
                     out.append(values)
         return out
 
@@ -236,6 +244,9 @@ def test_the_slew_converges_live(loop: Loop) -> None:
     statuses = [s for s in loop.spacecraft_status() if float(s['t']) > 0.0]
     assert statuses and all(s['wheels_heard'] == ','.join(WHEELS) for s in statuses)
     assert all(s['wheels_timed_out'] == '' for s in statuses)
+    assert {s['level'] for s in statuses} == {'OK'}
+    # the pacing recognised the controller's status by its name and waited for every tick
+    assert {s['controller'] for s in statuses} == {'answering'}
     statuses = loop.close()
     assert statuses == dict.fromkeys(statuses, 0)
 
@@ -260,9 +271,15 @@ def test_without_a_paced_clock_the_loop_runs_on_the_wall_clock(tmp_path: Path) -
         assert wait_for(lambda: any(s['wheels_heard'] == ','.join(WHEELS)
                                     for s in lp.spacecraft_status()), RUN_WAIT_S)
         assert accel.snapshot()
-        names = {s.name for m in diagnostics.snapshot() for s in m.status}
-        assert wait_for(lambda: {'/spacecraft_node', '/attitude_controller_node'} <= {
-            s.name for m in diagnostics.snapshot() for s in m.status}, RUN_WAIT_S), names
+
+        def reports() -> dict[tuple[str, str], dict[str, str]]:
+            return {(s.name, s.hardware_id): {kv.key: kv.value for kv in s.values}
+                    for m in diagnostics.snapshot() for s in m.status}
+        # once a second, named and identified as wheel_node's are, with the rate achieved
+        assert wait_for(lambda: {SPACECRAFT_STATUS, CONTROLLER_STATUS} <= set(reports()),
+                        RUN_WAIT_S), set(reports())
+        for key in (SPACECRAFT_STATUS, CONTROLLER_STATUS):
+            assert float(reports()[key]['achieved_rate_hz']) > 0.0, reports()[key]
     finally:
         statuses = lp.close()
     assert statuses == dict.fromkeys(statuses, 0)
@@ -280,6 +297,7 @@ def test_a_wheel_killed_mid_slew_is_flagged_and_the_loop_converges_after_its_res
                      if '/rw2' in s['wheels_timed_out'].split(',')), None)
     assert wait_for(flagged, RUN_WAIT_S), loop.logs()
     flagged_at = float(flagged()['t'])
+    assert flagged()['level'] == 'ERROR'  # the loop misses a wheel's torque
     loop.run_until(flagged_at + 2.0)  # the clock goes on without it
     loop.start('/rw2', NODE_MODULE, '/rw2')
     back = wait_for(lambda: next((s for s in reversed(loop.spacecraft_status())
@@ -313,7 +331,7 @@ def test_nothing_a_publisher_sends_stops_a_node(loop: Loop) -> None:
     for label, proc in loop.procs.items():
         assert proc.proc.poll() is None, f'{label} ended\n{loop.logs()}'
     controller = [s for m in loop.status.snapshot() for s in m.status
-                  if s.name == '/attitude_controller_node']
+                  if s.name == CONTROLLER_STATUS[0]]
     refused = int({kv.key: kv.value for kv in controller[-1].values}['refused_inputs'])
     assert refused >= 15  # imu, target and momentum, five each
     assert int(loop.spacecraft_status()[-1]['refused_inputs']) >= 5

@@ -348,6 +348,9 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
         expected[f'{ns}/cmd/torque'] = 'std_msgs/msg/Float64'
     assert bag.types == expected
     assert bag.has_closed_loop() and bag.wheels() == ['/rw1', '/rw2', '/rw3']
+    status = bag.messages['/status'][0][1].status[0]  # named as the live controller's
+    assert status.name == '/attitude_controller_node: attitude controller'
+    assert status.hardware_id == 'rw_ros attitude controller /'
     for topic, msgs in bag.messages.items():
         times = [t for t, _ in msgs]
         assert times == (ticks if topic.endswith(('cmd/torque', 'control_torque',

@@ -8,7 +8,10 @@ the latest one (counted as late). Each tick publishes one command per wheel (`<w
 ns>/cmd/torque`, or `cmd/current`), `control_torque` and `attitude_error` stamped with the imu
 time it answers, and `status` (whose `next_tick_ns` tells a pacing spacecraft_node which imu the
 next tick answers). A non-finite `imu`, wheel `momentum`, `joint_states` or `target_attitude` is
-dropped and counted; nothing a publisher sends stops the node.
+dropped and counted; nothing a publisher sends stops the node. Its status is named
+"<node>: attitude controller" with `hardware_id` "rw_ros attitude controller <namespace>"
+(ERROR while a wheel's telemetry is missing, WARN while saturated or clamped); `/diagnostics`
+repeats it once a second with the tick rate achieved.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
@@ -28,11 +31,16 @@ from std_msgs.msg import Float64
 
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.nodes.loop_conversions import (
+    CONTROLLER_COMPONENT,
+    CONTROLLER_UNIT,
     control_messages,
     control_status,
     is_finite,
+    loop_hardware_id,
+    loop_status_name,
     quaternion_of,
     stamp_of,
+    status_array,
     vector_of,
 )
 from rw_ros.nodes.runtime import ParameterChanges, RefusalCounter, declare_config, run_node
@@ -73,6 +81,8 @@ class AttitudeControllerNode(Node):
         self._next_tick_ns: int | None = None
         self._ticks = 0
         self._late_ticks = 0
+        self._diag_ticks = 0
+        self._diag_wall = time.monotonic()
         self._last: ControlOutput | None = None
         command = 'cmd/torque' if c.command_mode == 'torque' else 'cmd/current'
         self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', 10)
@@ -223,10 +233,26 @@ class AttitudeControllerNode(Node):
                                   ('refused_inputs', self.refusals.count()), *extra])
 
     def _publish_diagnostics(self) -> None:
-        if self._last is None or self._imu is None:
+        """The 1 Hz summary on /diagnostics: the latest tick's status and the tick rate achieved
+        over the wall time since the last report (the first covers the second after start);
+        before the first tick, a WARN saying what the controller waits for."""
+        now = time.monotonic()
+        span = now - self._diag_wall
+        rate = (self._ticks - self._diag_ticks) / span if span > 0 else 0.0
+        self._diag_wall, self._diag_ticks = now, self._ticks
+        extra = (('achieved_rate_hz', rate), ('wall_time_s', time.time()))
+        if self._last is not None and self._imu is not None:
+            self._diag_pub.publish(self._status(self._imu[0], self._last, extra))
             return
-        self._diag_pub.publish(self._status(self._imu[0], self._last,
-                                            (('wall_time_s', time.time()),)))
+        waiting = 'no imu heard yet' if self._imu is None else \
+            "waiting for the wheels' telemetry and command subscribers"
+        pairs = [('ticks', 0), ('control_rate_hz', self._core.config.control_rate),
+                 ('refused_inputs', self.refusals.count()), *extra]
+        self._diag_pub.publish(status_array(
+            self.get_clock().now().nanoseconds,
+            loop_status_name(self.get_fully_qualified_name(), CONTROLLER_COMPONENT),
+            loop_hardware_id(CONTROLLER_UNIT, self.get_namespace()), DiagnosticStatus.WARN,
+            waiting, pairs))
 
 
 def main(args: Sequence[str] | None = None) -> int:

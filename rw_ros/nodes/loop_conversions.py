@@ -1,7 +1,9 @@
 """Messages of the closed loop to and from plain values: imu, vectors, quaternions, status.
 
 The attitude is the orientation of `body` in `inertial` as x, y, z, w (ROS and scipy order);
-vectors are three floats in the frame named by the header. Nothing here knows the physics.
+vectors are three floats in the frame named by the header. Statuses follow wheel_node's
+diagnostics conventions (doc/interface.md): `name` "<node>: <component>", `hardware_id` naming
+the unit, ERROR on a fault, WARN on a limit. Nothing here knows the physics.
 """
 
 from __future__ import annotations
@@ -20,10 +22,30 @@ from rw_ros.nodes.conversions import fmt_float, time_from_ns, vector3
 
 BODY = 'body'
 INERTIAL = 'inertial'
+SPACECRAFT_COMPONENT = 'spacecraft'
+"""The component in spacecraft_node's status name, "<node>: spacecraft"."""
+SPACECRAFT_UNIT = 'rw_ros simulated spacecraft'
+"""spacecraft_node's `hardware_id`, followed by its namespace."""
+CONTROLLER_COMPONENT = 'attitude controller'
+"""The component in attitude_controller_node's status name, "<node>: attitude controller"."""
+CONTROLLER_UNIT = 'rw_ros attitude controller'
+"""attitude_controller_node's `hardware_id`, followed by its namespace."""
 
-__all__ = ['BODY', 'INERTIAL', 'accel_msg', 'body_messages', 'clock_msg', 'control_messages',
-           'fmt_float', 'imu_msg', 'is_finite', 'quaternion_of', 'stamp_of', 'status_array',
-           'vector3_stamped', 'vector_of']
+__all__ = ['BODY', 'CONTROLLER_COMPONENT', 'CONTROLLER_UNIT', 'INERTIAL', 'SPACECRAFT_COMPONENT',
+           'SPACECRAFT_UNIT', 'accel_msg',
+           'body_messages', 'clock_msg', 'control_messages', 'control_status', 'fmt_float',
+           'imu_msg', 'is_finite', 'loop_hardware_id', 'loop_status_name', 'quaternion_of',
+           'stamp_of', 'status_array', 'vector3_stamped', 'vector_of']
+
+
+def loop_status_name(node_fqn: str, component: str) -> str:
+    """The `name` of a closed-loop node's DiagnosticStatus, "<node>: <component>"."""
+    return f'{node_fqn}: {component}'
+
+
+def loop_hardware_id(unit: str, namespace: str) -> str:
+    """The `hardware_id` of a closed-loop node's DiagnosticStatus: the unit, by namespace."""
+    return f'{unit} {namespace}'
 
 
 def stamp_of(msg: object) -> int:
@@ -89,11 +111,13 @@ def control_messages(stamp_ns: int, out: object) -> dict[str, object]:
             'attitude_error': vector3_stamped(stamp_ns, BODY, out.sigma_br)}
 
 
-def control_status(stamp_ns: int, out: object, name: str = '/attitude_controller_node',
+def control_status(stamp_ns: int, out: object, node_fqn: str = '/attitude_controller_node',
                    namespace: str = '/', missing: Sequence[str] = (),
                    extra: Sequence[tuple[str, object]] = ()) -> DiagnosticArray:
     """attitude_controller_node's `status` of one `ControlOutput` (what the tick reports),
-    with the node's own values in `extra`; WARN on missing wheels, saturation or a clamp."""
+    with the node's own values in `extra`: ERROR while a wheel's telemetry is missing (its
+    command goes out unseen), WARN while the torque is scaled (saturated) or the integral
+    clamped (limits), else OK."""
     flags = [f for f, on in (('saturated', out.saturated),
                              ('integral clamped', out.integral_clamped)) if on]
     message = ', '.join(([f'wheels missing: {",".join(missing)}'] if missing else [])
@@ -106,8 +130,10 @@ def control_status(stamp_ns: int, out: object, name: str = '/attitude_controller
         *extra,
         ('lyapunov', float(out.lyapunov)),
     ]
-    level = DiagnosticStatus.WARN if missing or flags else DiagnosticStatus.OK
-    return status_array(stamp_ns, name, namespace, level, message, pairs)
+    level = (DiagnosticStatus.ERROR if missing else DiagnosticStatus.WARN if flags
+             else DiagnosticStatus.OK)
+    return status_array(stamp_ns, loop_status_name(node_fqn, CONTROLLER_COMPONENT),
+                        loop_hardware_id(CONTROLLER_UNIT, namespace), level, message, pairs)
 
 
 def clock_msg(t_ns: int) -> Clock:

@@ -15,6 +15,9 @@ per wall second (0.0: none). A wheel or controller that does not answer within `
 of wall time is flagged and no longer waited for; a wheel then exerts nothing until it is heard
 again. At the start the clock is held at its first period until everyone answered, at most
 STARTUP_WAIT_S of wall time, so a slow process start does not lose the beginning of a run.
+Its status is named "<node>: spacecraft" with `hardware_id` "rw_ros simulated spacecraft
+<namespace>" (ERROR while a wheel or the controller is timed out); `/diagnostics` repeats it
+once a second with the rate of published periods achieved.
 """
 
 from __future__ import annotations
@@ -34,8 +37,12 @@ from sensor_msgs.msg import Imu
 
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.nodes.loop_conversions import (
+    SPACECRAFT_COMPONENT,
+    SPACECRAFT_UNIT,
     body_messages,
     clock_msg,
+    loop_hardware_id,
+    loop_status_name,
     stamp_of,
     status_array,
     vector_of,
@@ -46,6 +53,7 @@ from rw_ros.nodes.runtime import (
     declare_config,
     run_node,
 )
+from rw_ros.telemetry import status_node
 
 NODE_NAME = 'spacecraft_node'
 CLOCK_START_NS = 1_000_000_000
@@ -58,6 +66,7 @@ CONTROLLER_GRACE_S = 5.0
 REJOIN_PERIODS = 10
 """A wheel given up on is waited for again once it answers within this many periods."""
 CONTROLLER_NAME = 'attitude_controller_node'
+"""The node whose `status` (name "<node>: <component>", the node ending so) paces the clock."""
 NEXT_TICK_KEY = 'next_tick_ns'
 """The controller's status key giving the stamp of the imu its next tick answers."""
 
@@ -92,6 +101,9 @@ class SpacecraftNode(Node):
             ('imu', Imu), ('angular_momentum', Vector3Stamped), ('accel', AccelStamped),
             ('status', DiagnosticArray))}
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
+        self._status_name = loop_status_name(self.get_fully_qualified_name(),
+                                             SPACECRAFT_COMPONENT)
+        self._hardware_id = loop_hardware_id(SPACECRAFT_UNIT, self.get_namespace())
         self._subs = []
         for ns in c.wheels:
             self._subs.append(self.create_subscription(
@@ -178,9 +190,14 @@ class SpacecraftNode(Node):
         return sorted(set(s.wheels_timed_out) | self._silent)
 
     def _status(self, t_ns: int, s: BodyState, extra: Sequence[tuple[str, object]] = ()) -> Any:
+        """The status at t_ns: ERROR while a wheel (or, pacing, the controller) is timed out,
+        the loop then missing its torques (or its pace), else OK."""
         timed_out = self._timed_out(s)
-        level = DiagnosticStatus.WARN if timed_out else DiagnosticStatus.OK
-        message = f'wheels timed out: {",".join(timed_out)}' if timed_out else 'ok'
+        faults = [f'wheels timed out: {",".join(timed_out)}'] if timed_out else []
+        if self._pacer is not None and self._pacer.controller_state == 'timed out':
+            faults.append('controller timed out')
+        level = DiagnosticStatus.ERROR if faults else DiagnosticStatus.OK
+        message = ', '.join(faults) or 'ok'
         pairs: list[tuple[str, object]] = [
             ('model_time_s', s.time_s),
             ('wheels_heard', ','.join(s.wheels_heard)),
@@ -192,8 +209,8 @@ class SpacecraftNode(Node):
         ]
         if self._pacer is not None:
             pairs += self._pacer.status_pairs()
-        return status_array(t_ns, self.get_fully_qualified_name(), self.get_namespace(), level,
-                            message, [*pairs, *extra])
+        return status_array(t_ns, self._status_name, self._hardware_id, level, message,
+                            [*pairs, *extra])
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
@@ -232,7 +249,7 @@ class _Pacer:
 
     def _on_controller_status(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if not status.name.endswith(CONTROLLER_NAME):
+            if not status_node(status.name).endswith(CONTROLLER_NAME):
                 continue
             values = {kv.key: kv.value for kv in status.values}
             try:
