@@ -1,6 +1,7 @@
 """`rw-ros loop --out DIR`: the offline closed loop as a bag of the live nodes' topics.
 
-Every wheel's six telemetry topics with wheel_node's own messages (`TelemetryMessages`), each
+Every wheel's telemetry topics (the contract's six, `truth/joint_states`, `temperature`) with
+wheel_node's own messages (`TelemetryMessages`), each
 wheel's `cmd/torque` (or `cmd/current`) at the control ticks, and the spacecraft's `imu`,
 `angular_momentum`, `accel` and the controller's `control_torque`, `attitude_error` and
 `status` (the values of its control output: `error_deg` and flags), stamped as

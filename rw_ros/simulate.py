@@ -384,7 +384,7 @@ def _command_topic(prefix: str, kind: str) -> str:
 def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config: WheelConfig,
               node_fqn: str = '/wheel_node', commands: Sequence[Command] = (),
               rate_hz: float | None = None, start_ns: int = 0) -> int:
-    """Write a run as wheel_node publishes it: a bag of its six telemetry topics and commands.
+    """Write a run as wheel_node publishes it: a bag of its telemetry topics and commands.
 
     Messages are wheel_node's own (`TelemetryMessages`), stamped ``start_ns + round(k·1e9/rate)``
     and received at their stamps; each command is on its topic at its time. Returns the number
