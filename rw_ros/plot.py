@@ -40,6 +40,9 @@ PANEL_LABELS = (
 )
 """The y labels of the five panels, top to bottom; the shared x label is TIME_LABEL."""
 
+TEMPERATURE_LABEL = 'bearing temperature [°C]'
+"""The y label of the sixth panel, drawn when the temperature changes (thermal.enable)."""
+
 TIME_LABEL = 'time [s]'
 
 FIGURE_COLUMNS = ('speed', *(f'{p}_{a}' for p in ('momentum', 'reaction_torque', 'imbalance_force',
@@ -125,14 +128,17 @@ def _along(columns: Columns, prefix: str, axis: np.ndarray) -> np.ndarray:
 
 
 def figure_from_columns(columns: Columns, title: str = '') -> Figure:
-    """Build the Fig. 4 layout: five stacked panels against a shared time axis."""
+    """Build the Fig. 4 layout: five stacked panels against a shared time axis, and the bearing
+    temperature (°C) below them when it changes over the run (thermal drag on)."""
     t_s = columns['time']
     axis = spin_axis(columns)
     axis_text = '[' + ', '.join(f'{c:.3g}' for c in axis) + ']'
-    fig = Figure(figsize=(8.0, 11.0), dpi=100, layout='constrained')
+    temperature = columns.get('temperature')
+    thermal = temperature is not None and bool(np.nanmax(temperature) > np.nanmin(temperature))
+    fig = Figure(figsize=(8.0, 13.0 if thermal else 11.0), dpi=100, layout='constrained')
     FigureCanvasAgg(fig)
-    axes = fig.subplots(5, 1, sharex=True)
-    ax_w, ax_h, ax_t, ax_f, ax_d = axes
+    axes = fig.subplots(6 if thermal else 5, 1, sharex=True)
+    ax_w, ax_h, ax_t, ax_f, ax_d = axes[:5]
 
     ax_w.plot(t_s, columns['speed'], color='C0')
     ax_w.set_title('Wheel speed')
@@ -158,11 +164,15 @@ def figure_from_columns(columns: Columns, title: str = '') -> Figure:
         ax.set_title(f'{what}, body-frame components (instantaneous)')
         ax.legend(loc='upper right', ncols=4, fontsize='small')
 
-    for ax, label in zip(axes, PANEL_LABELS, strict=True):
+    if thermal:
+        axes[5].plot(t_s, temperature, color='C6')
+        axes[5].set_title('Bearing temperature (thermal drag: the viscous drag falls as it warms)')
+    labels = (*PANEL_LABELS, TEMPERATURE_LABEL) if thermal else PANEL_LABELS
+    for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.4)
-    ax_d.set_xlabel(TIME_LABEL)
-    ax_d.set_xlim(float(t_s[0]), float(t_s[-1]) if t_s[-1] > t_s[0] else float(t_s[0]) + 1.0)
+    axes[-1].set_xlabel(TIME_LABEL)
+    axes[-1].set_xlim(float(t_s[0]), float(t_s[-1]) if t_s[-1] > t_s[0] else float(t_s[0]) + 1.0)
     if title:
         fig.suptitle(title)
     return fig

@@ -59,6 +59,23 @@ def test_figure_has_the_five_fig4_panels_sharing_time(run_csv: Path) -> None:
         assert re.search(r'\[(rad/s|N·m·s|N·m|N)\]$', label)
 
 
+def test_a_thermal_run_adds_the_bearing_temperature_panel(tmp_path: Path) -> None:
+    """With thermal drag on, the temperature the CSV carries is drawn in a sixth panel; with it
+    off the temperature stays at the reference and the figure keeps its five."""
+    from rw_ros.plot import TEMPERATURE_LABEL
+
+    config = config_from_flat({'model': 'proposed', 'thermal.enable': True,
+                               'thermal.heat_capacity': 5.0, 'wheel.initial_speed': 300.0})
+    path = tmp_path / 'hot.csv'
+    write_csv(simulate(config, Profile('torque', (0.0,), (0.05,)), 5.0), path)
+    columns = read_csv_columns(path)
+    assert columns['temperature'][-1] > columns['temperature'][0]
+    axes = figure_from_columns(columns).axes
+    assert [ax.get_ylabel() for ax in axes] == [*PANEL_LABELS, TEMPERATURE_LABEL]
+    x, y = axes[5].lines[0].get_data()
+    np.testing.assert_array_equal(y, columns['temperature'])
+    assert axes[5].get_xlabel() == TIME_LABEL
+
 def test_panels_plot_the_runs_data(run_csv: Path) -> None:
     columns = read_csv_columns(run_csv)
     ax_w, ax_h, ax_t, ax_f, ax_d = figure_from_columns(columns).axes
