@@ -1,4 +1,4 @@
-# rw_ros: `make test`, `make demo`, `make bench`, `make clean`. Needs only Python 3.10-3.14 with
+# rw_ros: `make test`, `make demo`, `make bench`, `make soak`, `make clean`. Needs only Python 3.10-3.14 with
 # venv and pip: the first run builds the Python environment of the chosen ROS 2 distribution.
 #
 #   make test                         Jazzy, in .venv
@@ -37,7 +37,8 @@ INSTALL_INPUTS := setup.py setup.cfg package.xml resource/rw_ros rw_ros $(wildca
 # Drops the one harmless pip warning that a machine's pip configuration can print by the thousand
 # (an extra index folder that does not exist); every other line of pip's stderr passes.
 PIP_QUIET := grep -v "^WARNING: Location '.*' is ignored: it is neither a file nor a directory"
-BENCHMARKS = $(filter-out benchmarks/_%,$(wildcard benchmarks/*.py))
+# The benchmarks' own tools (py-spy), pinned; installed into the venv by `make bench` only.
+BENCH_STAMP := $(VENV)/.rw_ros-bench-installed
 
 # A sourced ROS 2 install puts its own rclpy (built for its own Python) on PYTHONPATH, ahead of
 # the venv's site-packages: the venv's interpreter would import it and fail. The venv has all.
@@ -47,12 +48,13 @@ unexport PYTHONPATH
 AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 export AMENT_PREFIX_PATH
 
-.PHONY: help venv test demo bench clean distclean
+.PHONY: help venv test demo bench soak clean distclean
 
 help:
 	@echo 'make test       build $(VENV) on first use, then run the test suite (ROS 2 $(RW_ROS_DISTRO))'
 	@echo 'make demo       the closed-loop slew offline and live (CSVs and plots in out/demo/)'
-	@echo 'make bench      run benchmarks/*.py'
+	@echo 'make bench      the live benchmarks (at most 20 min); rewrites benchmarks/RESULTS.md'
+	@echo 'make soak       the 30-minute soak; adds its run to benchmarks/RESULTS.md'
 	@echo 'make venv       only build $(VENV) and install rw_ros into it'
 	@echo 'make clean      remove build output (colcon, pip, caches, out/); distclean: also venvs'
 	@echo 'RW_ROS_DISTRO=kilted make ...   the same with ROS 2 Kilted in .venv-kilted'
@@ -99,9 +101,18 @@ test: $(INSTALL_STAMP)
 demo: $(INSTALL_STAMP)
 	$(VENV)/bin/rw-ros demo
 
-bench: $(INSTALL_STAMP)
-	@if [ -z '$(BENCHMARKS)' ]; then echo 'make bench: no benchmarks/*.py yet'; fi
-	@for b in $(BENCHMARKS); do echo "== $$b"; $(PY) "$$b"; done
+$(BENCH_STAMP): requirements-bench.txt $(INSTALL_STAMP)
+	$(PY) -m pip install -q -r requirements-bench.txt 2> >($(PIP_QUIET) >&2 || true)
+	@touch $@
+
+# Not part of `make test`. benchmarks/bench_system.py runs every part within its budget and
+# writes benchmarks/RESULTS.md; the older bench_core.py, bench_loop.py and bench_wheel_node.py
+# run by hand (`.venv/bin/python benchmarks/bench_core.py`).
+bench: $(BENCH_STAMP)
+	$(PY) benchmarks/bench_system.py
+
+soak: $(BENCH_STAMP)
+	$(PY) benchmarks/_soak.py
 
 clean:
 	rm -rf build install log out dist *.egg-info .pytest_cache .ruff_cache

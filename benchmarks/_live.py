@@ -138,10 +138,12 @@ def measure(procs: list[Proc], subs: list[Subscriber], seconds: float, warmup: f
     return t_a, t_b, meter.read_each()
 
 
-def stats_of(subs: list[Subscriber], t_a: int, t_b: int, rate_hz: float
+def stats_of(subs: list[Subscriber], t_a: int, t_b: int, rate_hz: float | dict[str, float]
              ) -> dict[str, CycleStats]:
-    """Stop the subscribers; the statistics of each of their topics in the window."""
-    return {t: cycle_stats(*window(d, t_a, t_b), rate_hz)
+    """Stop the subscribers; the statistics of each of their topics in the window (`rate_hz`
+    one rate for all, or per topic)."""
+    return {t: cycle_stats(*window(d, t_a, t_b),
+                           rate_hz[t] if isinstance(rate_hz, dict) else rate_hz)
             for sub in subs for t, d in sub.finish().items()}
 
 
