@@ -9,8 +9,8 @@
   expected, lost, doubled and late ones, the long-run rate error and the arrival jitter.
 - `render_results`: the RESULTS.md text of one run with the earlier runs kept below.
 
-Pure parts (statistics, rendering) import numpy only: test/test_bench_harness.py checks them on
-synthetic data. The benchmarks' own processes are in `_procs.py`.
+Pure parts (statistics, rendering) import numpy and scipy only: test/test_bench_harness.py
+checks them on synthetic data. The benchmarks' own processes are in `_procs.py`.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import theilslopes
 
 REPO = Path(__file__).resolve().parent.parent
 PROCS = Path(__file__).resolve().parent / '_procs.py'
@@ -74,8 +75,10 @@ def cycle_stats(stamps_ns: Sequence[int] | np.ndarray, arrivals_ns: Sequence[int
                 rate_hz: float) -> CycleStats:
     """Statistics of one topic from its header stamps and arrival times (both ns) at `rate_hz`.
 
-    A cycle is late when it arrives more than one period after the straight schedule fitted
-    under the arrivals (the line through the earliest arrival relative to the fitted period).
+    The schedule is the lower envelope of the arrivals (`envelope`): a stall of the publisher,
+    the transport or the subscriber delays arrivals but never brings one early, so the earliest
+    arrivals show the publisher's own pace. The rate error is that line's period against the
+    nominal one; a cycle is late when it arrives more than one period behind the line.
     """
     stamps = np.asarray(stamps_ns, dtype=np.int64)
     arrivals = np.asarray(arrivals_ns, dtype=np.int64)
@@ -88,8 +91,8 @@ def cycle_stats(stamps_ns: Sequence[int] | np.ndarray, arrivals_ns: Sequence[int
     expected = int(unique[-1] - unique[0] + 1)
     # The first arrival of each cycle, in cycle order: the rate, the schedule, the intervals.
     k, t = unique.astype(float), (arr[first] - arr[first].min()).astype(float)
-    slope = np.polyfit(k, t, 1)[0] if unique.size > 2 else period_ns
-    behind = t - k * slope
+    slope = envelope(k, t, period_ns)
+    behind = t - slope * k
     late = int(np.count_nonzero(behind - behind.min() > period_ns))
     step = np.diff(unique) == 1
     jitter_ms = np.abs(np.diff(t)[step] - period_ns) / 1e6
@@ -99,6 +102,22 @@ def cycle_stats(stamps_ns: Sequence[int] | np.ndarray, arrivals_ns: Sequence[int
                       jitter_p50_ms=percentile(jitter_ms, 50),
                       jitter_p99_ms=percentile(jitter_ms, 99),
                       jitter_max_ms=float(jitter_ms.max()) if jitter_ms.size else float('nan'))
+
+
+def envelope(k: np.ndarray, t: np.ndarray, period_ns: float, pieces: int = 20) -> float:
+    """The period (ns per cycle) of the arrivals' lower envelope: the Theil-Sen slope through
+    the earliest arrival, relative to the nominal period, of each of `pieces` equal runs of
+    cycles (fewer when there are few). The median of the pairwise slopes ignores the pieces
+    that a stall covers whole."""
+    pieces = max(1, min(pieces, k.size // 2))
+    ks, ts = [], []
+    for chunk in np.array_split(np.arange(k.size), pieces):
+        j = chunk[np.argmin(t[chunk] - k[chunk] * period_ns)]
+        ks.append(k[j])
+        ts.append(t[j])
+    if pieces == 1:
+        return period_ns
+    return float(theilslopes(ts, ks)[0])
 
 
 # ---------------------------------------------------------------- RESULTS.md (pure)

@@ -158,6 +158,9 @@ def fmt_stats(s: CycleStats) -> dict[str, str]:
 
 # ---------------------------------------------------------------- part 1
 
+FLOOR_TOO = ('the floor misses too in the same run: the machine and the receiving side, not '
+             'wheel_node alone')
+
 def telemetry(ctx: Ctx) -> Part:
     """wheel_node at 100, 500, 1000 Hz against a bare publisher, both seen from outside."""
     part = Part('1. Telemetry seen from another process',
@@ -190,12 +193,14 @@ def telemetry(ctx: Ctx) -> Part:
                 baseline=fb['cycles']),
             Row(f'{tag} Hz: missed (never received) or doubled cycles',
                 target='0' if at_1k else '–', figure=fw['missed'], baseline=fb['missed'],
-                verdict=verdict(w.missed + w.doubled == 0) if at_1k else '–'),
+                verdict=verdict(w.missed + w.doubled == 0) if at_1k else '–',
+                note=FLOOR_TOO if w.missed and b.missed else ''),
             Row(f'{tag} Hz: cycles received more than a period late', figure=fw['late'],
                 baseline=fb['late'], ratio=ratio(w.late, b.late)),
             Row(f'{tag} Hz: long-run rate error', target='below 1e-4', figure=fw['rate'],
                 baseline=fb['rate'], ratio=ratio(abs(w.rate_error), abs(b.rate_error)),
-                verdict=verdict(abs(w.rate_error) < 1e-4)),
+                verdict=verdict(abs(w.rate_error) < 1e-4),
+                note=FLOOR_TOO if abs(w.rate_error) >= 1e-4 <= abs(b.rate_error) else ''),
             Row(f'{tag} Hz: arrival jitter p50 / p99 / max', target='p99 ≤ 1.5× floor',
                 figure=fw['jitter'], baseline=fb['jitter'],
                 ratio=ratio(w.jitter_p99_ms, b.jitter_p99_ms) + ' (p99)',
@@ -288,7 +293,8 @@ def cost(ctx: Ctx) -> Part:
                 'the subscriber ran beside it); the floor is part 1\'s bare rclpy process '
                 'publishing five topics on absolute deadlines at the same rate. The loop: '
                 f'`rw-ros launch config/closed_loop.yaml` measured {ctx.cost_s:g} s per '
-                'process; its floor is four bare 5-topic publishers at 100 Hz (part 1).')
+                'process; its floor is four bare 5-topic publishers at 100 Hz (part 1).',
+                notes=['Where a wheel\'s busy time goes: the profile in part 3b.'])
     targets = {'100': ('under 3 %', 3.0), '1000': ('under 20 %', 20.0)}
     for tag, (text, limit) in targets.items():
         w, b = ctx.cost.get(f'wheel {tag}'), ctx.cost.get(f'bare {tag}')
@@ -406,7 +412,7 @@ def scale(ctx: Ctx) -> Part:
     wheels: list[Proc] = []
     held, failed_at, why = 0, None, ''
     try:
-        while ctx.left() > ctx.scale_s + 60.0:
+        while ctx.left() > ctx.scale_s + 90.0:
             n = len(wheels) + 4
             wheels += [wheel(ctx, f'/s{i}', 100.0) for i in range(len(wheels), n)]
             sub = Subscriber(ctx, [f'/s{i}/joint_states' for i in range(n)])

@@ -77,12 +77,15 @@ def throughput(ctx: Ctx) -> Part:
                            for _ in range(2))
         net, net_cpu = wall - start_wall, cpu - start_cpu
         factor = seconds / net
+        cause = ('missed on CPU time too: the work itself' if seconds / net_cpu < target else
+                 'met on CPU time: wall time lost to the machine\'s load')
         part.rows.append(Row(what, target=f'at least {target:g}× real time',
                              figure=f'{factor:.1f}× ({net:.2f} s wall)',
                              baseline=f'{bare_wall:.3f} s for {steps} steps',
                              ratio=ratio(net, bare_wall), verdict=verdict(factor >= target),
-                             note=f'{seconds / net_cpu:.1f}× on CPU time; the whole command '
-                             f'with its start-up ({start_wall:.2f} s) {seconds / wall:.1f}×'))
+                             note=f'{seconds / net_cpu:.1f}× on CPU time ({cause}); the '
+                             f'whole command with its start-up ({start_wall:.2f} s) '
+                             f'{seconds / wall:.1f}×'))
     return part
 
 

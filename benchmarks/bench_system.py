@@ -87,8 +87,11 @@ def main() -> int:
                 continue
             t0 = time.monotonic()
             print(f'== part {number}: {name}', flush=True)
+            load_before = load_average().split()[0]
             try:
                 parts.append(fn(ctx))
+                parts[-1].notes.append(f'Load average (1 min) before / after this part: '
+                                       f'{load_before} / {load_average().split()[0]}.')
             except Exception as exc:  # noqa: BLE001 - reported in the table, the run goes on
                 traceback.print_exc()
                 parts.append(failed(number, name, f'{type(exc).__name__}: {exc}'))

@@ -92,6 +92,24 @@ def test_the_rate_error_is_the_fitted_period_against_the_nominal_one() -> None:
     assert s.jitter_max_ms == pytest.approx(1e-4, rel=1e-3)  # each interval 0.1 µs long
 
 
+def test_a_stall_and_its_burst_are_late_cycles_not_a_rate_error() -> None:
+    """At 1 kHz the receiver stalls for 0.5 s, then cycles 1000-1499 arrive at once, 0.3 ms
+    after 1500: the rate error stays 0 (the schedule is the earliest arrivals, not a fit through
+    the burst); the 500 cycles, each 1.3 ms or more behind, are late; the worst interval
+    error is that into cycle 1000, 501.3 - 1 ms."""
+    stamps, arrivals = schedule(1000.0, 20000)
+    arrivals[1000:1500] = arrivals[1500] + 300_000
+    s = cycle_stats(stamps, arrivals, 1000.0)
+    assert abs(s.rate_error) < 1e-9
+    assert s.late == 500 and s.lost == 0
+    assert s.jitter_max_ms == pytest.approx(500.3, abs=1e-6)
+    # A stall longer than a twentieth of the window (a whole piece of the envelope) as well.
+    arrivals[4000:6000] += np.arange(2000)[::-1] * 1_000_000
+    s = cycle_stats(stamps, arrivals, 1000.0)
+    assert abs(s.rate_error) < 1e-9
+    assert s.late == 500 + 1998  # 4000 + i is 1999 - i ms behind: late for i < 1998
+
+
 def test_jitter_percentiles_of_known_interval_errors() -> None:
     """Interval errors 0, 1, ..., 999 µs in a shuffled order: p50 499.5 µs, p99 989.01 µs
     (linear interpolation), max 999 µs."""
