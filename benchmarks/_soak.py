@@ -149,7 +149,7 @@ def main() -> int:
     old = args.out.read_text(encoding='utf-8') if args.out.exists() else ''
     args.out.write_text(render_results(title, INTRO, machine_lines(load_start, load_average()),
                                        [part], old), encoding='utf-8')
-    print(f'soak: wrote {args.out}')
+    print(f'soak: wrote {args.out}; the bag and the logs are in {ctx.tmp}')
     return 0
 
 

@@ -79,7 +79,8 @@ def test_package_xml_parses_without_warnings() -> None:
     assert package.version == rw_ros.__version__
     assert [str(lic) for lic in package.licenses] == ['Apache-2.0']
     assert {d.name for d in package.exec_depends} == EXEC_DEPENDS
-    local = {p.stem for p in (SOURCE_ROOT / 'test').glob('*.py')}
+    # The tests' own modules, and the benchmark harness that test_bench_harness.py imports.
+    local = {p.stem for d in ('test', 'benchmarks') for p in (SOURCE_ROOT / d).glob('*.py')}
     test_only = {_key(m) for m in imported_modules(SOURCE_ROOT / 'test') - local - NOT_ROSDEP}
     assert {d.name for d in package.test_depends} == test_only - EXEC_DEPENDS
 
