@@ -1,9 +1,21 @@
-"""Translation between ROS messages and the physics core's values (stamps, vectors, telemetry)."""
+"""Translation between ROS messages and the physics core's values (stamps, vectors, telemetry).
+
+`TelemetryMessages.build` makes a wheel's telemetry as message objects (bags, `rw-ros
+simulate`); `TelemetryMessages.live` gives the same telemetry as wheel_node publishes it: each
+topic that has a CDR encoder (`rw_ros.nodes.cdr`) as serialized bytes, which `Publisher.publish`
+sends as they are, the rest as objects. rclpy's conversion of a message object costs about
+10 µs a message and building the object about 5 µs, most of wheel_node's own CPU at 1 kHz
+(benchmarks/CPU_PROFILE.md); the encoders write the bytes in place in about 1 µs.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3, Vector3Stamped, WrenchStamped
@@ -11,6 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from rw_ros.model.wheel import Output
+from rw_ros.nodes import cdr
 
 STATUS_KEYS = ('mode', 'current_a', 'bus_voltage_v', 'bus_power_w', 'command', 'command_clipped',
                'limits', 'faults', 'rejected_commands')
@@ -22,11 +35,17 @@ def cycle_offset_ns(k: int, publish_rate_hz: float) -> int:
     return round(k * 1e9 / publish_rate_hz)
 
 
-def time_from_ns(t_ns: int) -> Time:
-    """A builtin_interfaces/Time from integer nanoseconds (OverflowError past int32 seconds)."""
+def split_ns(t_ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of a builtin_interfaces/Time from integer ns (OverflowError past int32 s)."""
     sec, nsec = divmod(int(t_ns), 1_000_000_000)
     if not -(2**31) <= sec < 2**31:  # the message would carry it wrapped, silently
         raise OverflowError(f'time {t_ns} ns does not fit a builtin_interfaces/Time')
+    return sec, nsec
+
+
+def time_from_ns(t_ns: int) -> Time:
+    """A builtin_interfaces/Time from integer nanoseconds (OverflowError past int32 seconds)."""
+    sec, nsec = split_ns(t_ns)
     return Time(sec=sec, nanosec=nsec)
 
 
@@ -93,7 +112,12 @@ def diagnostic_status(out: Output, name: str, hardware_id: str,
 
 
 class TelemetryMessages:
-    """The six per-cycle telemetry messages of one wheel, filled from an `Output`."""
+    """The per-cycle telemetry messages of one wheel, filled from an `Output`.
+
+    One builder per topic (`_builders`, message objects); a topic may also have an encoder
+    (`_encoders`, serialized bytes) that `live` uses once `use_encoders` has checked it. A new
+    topic slots in with a builder; its encoder, if it ever needs one, is optional.
+    """
 
     def __init__(self, frame_id: str, joint_name: str, status_name: str,
                  hardware_id: str) -> None:
@@ -101,38 +125,123 @@ class TelemetryMessages:
         self.joint_name = joint_name
         self.status_name = status_name
         self.hardware_id = hardware_id
+        self._builders: dict[str, Callable[[Output, Time], Any]] = {
+            'joint_states': self._joint_states, 'momentum': self._momentum,
+            'reaction_torque': self._reaction_torque, 'imbalance': self._imbalance,
+            'wrench': self._wrench, 'status': self._status,
+            'truth/joint_states': self._truth_joint_states}
+        self._encoders: dict[str, Callable[[Output, int, int], bytes]] = {}
+        self._live: list[tuple[str, Callable[[Output, int, int], Any], bool]] = []
 
     def build(self, out: Output, stamp_ns: int) -> dict[str, object]:
         """Messages keyed by topic name, all stamped `stamp_ns` with header frame `frame_id`."""
         stamp = time_from_ns(stamp_ns)
-        joint = JointState(
-            header=Header(stamp=stamp, frame_id=self.frame_id),
-            name=[self.joint_name],
-            position=[float(out.measured_angle_rad)],
-            velocity=[float(out.measured_speed_rad_s)],
-            effort=[float(out.motor_torque_nm)],
-        )
-        truth = JointState(
-            header=Header(stamp=stamp, frame_id=self.frame_id),
-            name=[self.joint_name],
-            position=[float(out.angle_rad)],
-            velocity=[float(out.speed_rad_s)],
-            effort=[float(out.motor_torque_nm)],
-        )
-        momentum = Vector3Stamped(header=Header(stamp=stamp, frame_id=self.frame_id),
-                                  vector=vector3(out.momentum_body))
-        reaction = Vector3Stamped(header=Header(stamp=stamp, frame_id=self.frame_id),
-                                  vector=vector3(out.reaction_torque_body))
-        imbalance = WrenchStamped(header=Header(stamp=stamp, frame_id=self.frame_id))
-        imbalance.wrench.force = vector3(out.imbalance_force_body)
-        imbalance.wrench.torque = vector3(out.imbalance_torque_body)
-        wrench = WrenchStamped(header=Header(stamp=stamp, frame_id=self.frame_id))
-        wrench.wrench.force = vector3(out.wrench_force_body)
-        wrench.wrench.torque = vector3(out.wrench_torque_body)
-        status = DiagnosticArray(
-            header=Header(stamp=stamp, frame_id=self.frame_id),
-            status=[diagnostic_status(out, self.status_name, self.hardware_id)],
-        )
-        return {'joint_states': joint, 'momentum': momentum, 'reaction_torque': reaction,
-                'imbalance': imbalance, 'wrench': wrench, 'status': status,
-                'truth/joint_states': truth}
+        return {topic: build(out, stamp) for topic, build in self._builders.items()}
+
+    def use_encoders(self, sample: Output) -> list[str]:
+        """Check each topic's CDR encoder against rclpy's own serialization and keep those that
+        agree for `live`; the topics that are sent as objects instead (their encoder disagrees,
+        or they have none)."""
+        wire = cdr.TelemetryEncoder(self.frame_id, self.joint_name, self.status_name,
+                                    self.hardware_id)
+        candidates = {'joint_states': wire.joint_states, 'momentum': wire.momentum,
+                      'reaction_torque': wire.reaction_torque, 'imbalance': wire.imbalance,
+                      'wrench': wire.wrench, 'status': self._status_bytes(wire),
+                      'truth/joint_states': wire.truth_joint_states}
+        agreed = cdr.agreeing(candidates, [(s, t, self.build(s, t)) for s, t in _samples(sample)])
+        self._encoders = {t: candidates[t] for t in self._builders if t in agreed}
+        self._live = []
+        for topic, build in self._builders.items():
+            if topic in self._encoders:
+                self._live.append((topic, self._encoders[topic], True))
+            else:
+                self._live.append((topic, _from_split(build), False))
+        return [t for t in self._builders if t not in self._encoders]
+
+    def live(self, out: Output, stamp_ns: int) -> dict[str, object]:
+        """The messages of `build` as wheel_node publishes them: bytes where an encoder was
+        checked by `use_encoders`, message objects otherwise (all objects before it)."""
+        if not self._live:
+            return self.build(out, stamp_ns)
+        sec, nsec = split_ns(stamp_ns)
+        return {topic: make(out, sec, nsec) for topic, make, _ in self._live}
+
+    # ------------------------------------------------------------------ one builder per topic
+    def _header(self, stamp: Time) -> Header:
+        return Header(stamp=stamp, frame_id=self.frame_id)
+
+    def _joint_states(self, out: Output, stamp: Time) -> JointState:
+        return JointState(header=self._header(stamp), name=[self.joint_name],
+                          position=[float(out.measured_angle_rad)],
+                          velocity=[float(out.measured_speed_rad_s)],
+                          effort=[float(out.motor_torque_nm)])
+
+    def _truth_joint_states(self, out: Output, stamp: Time) -> JointState:
+        return JointState(header=self._header(stamp), name=[self.joint_name],
+                          position=[float(out.angle_rad)], velocity=[float(out.speed_rad_s)],
+                          effort=[float(out.motor_torque_nm)])
+
+    def _momentum(self, out: Output, stamp: Time) -> Vector3Stamped:
+        return Vector3Stamped(header=self._header(stamp), vector=vector3(out.momentum_body))
+
+    def _reaction_torque(self, out: Output, stamp: Time) -> Vector3Stamped:
+        return Vector3Stamped(header=self._header(stamp),
+                              vector=vector3(out.reaction_torque_body))
+
+    def _imbalance(self, out: Output, stamp: Time) -> WrenchStamped:
+        msg = WrenchStamped(header=self._header(stamp))
+        msg.wrench.force = vector3(out.imbalance_force_body)
+        msg.wrench.torque = vector3(out.imbalance_torque_body)
+        return msg
+
+    def _wrench(self, out: Output, stamp: Time) -> WrenchStamped:
+        msg = WrenchStamped(header=self._header(stamp))
+        msg.wrench.force = vector3(out.wrench_force_body)
+        msg.wrench.torque = vector3(out.wrench_torque_body)
+        return msg
+
+    def _status(self, out: Output, stamp: Time) -> DiagnosticArray:
+        return DiagnosticArray(header=self._header(stamp), status=[
+            diagnostic_status(out, self.status_name, self.hardware_id)])
+
+    @staticmethod
+    def _status_bytes(wire: cdr.TelemetryEncoder) -> Callable[[Output, int, int], bytes]:
+        """The status encoder over the same values and level as `diagnostic_status`."""
+        def encode(out: Output, sec: int, nsec: int) -> bytes:
+            level, message = status_level(out)
+            return wire.status(sec, nsec, level, message, status_values(out))
+        return encode
+
+
+def _from_split(build: Callable[[Output, Time], Any]) -> Callable[[Output, int, int], Any]:
+    """A builder of (out, Time) as one of (out, sec, nanosec), as `live` calls them."""
+    def make(out: Output, sec: int, nsec: int) -> Any:
+        return build(out, Time(sec=sec, nanosec=nsec))
+    return make
+
+
+def _samples(out: Output) -> list[tuple[Output, int]]:
+    """Outputs and stamps to check the encoders with: every number distinct and non-trivial
+    (a value written at the wrong offset shows), strings of every length modulo 4, the
+    stamp's extremes, and `out` itself at stamp 0."""
+    samples = [(out, 0)]
+    for n in range(4):
+        values: dict[str, Any] = {}
+        for i, f in enumerate(dataclasses.fields(out)):
+            v = getattr(out, f.name)
+            x = (i + 1) * math.pi * 10.0 ** (n - 2)
+            if isinstance(v, bool):
+                values[f.name] = bool(n % 2)
+            elif isinstance(v, float):
+                values[f.name] = x
+            elif isinstance(v, int):
+                values[f.name] = 1000 * n + i
+            elif isinstance(v, np.ndarray):
+                values[f.name] = np.array([x, -2.0 * x, x / 3.0])
+            elif isinstance(v, str):
+                values[f.name] = v + 'x' * n
+            elif isinstance(v, tuple):
+                values[f.name] = tuple(['speed', 'current', 'emf'][:n])
+        stamp = (-(2**31) * 1_000_000_000, (2**31) * 1_000_000_000 - 1, 1234567891, 42)[n]
+        samples.append((dataclasses.replace(out, **values), stamp))
+    return samples

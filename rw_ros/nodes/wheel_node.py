@@ -74,6 +74,9 @@ COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
 TELEMETRY_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE)
 
+SLEEP_CHUNK_S = 0.05
+"""Longest single sleep of the physics loop between cycles: how soon it notices a stop."""
+
 PHYSICS_FAULT = 'physics_error'
 """Fault flagged in the cycle where the model failed on its input and the wheel was reset."""
 
@@ -155,6 +158,10 @@ class WheelNode(Node):
         self._hardware_id = hardware_id(self.get_namespace())
         self._messages = TelemetryMessages(c.frame_id, c.joint_name, self._status_name,
                                            self._hardware_id)
+        as_objects = self._messages.use_encoders(self._wheel.initial_output())
+        if as_objects:  # only where this middleware encodes otherwise than plain CDR
+            self.get_logger().warn(f'telemetry {", ".join(as_objects)} published as message '
+                                   'objects: its bytes encoder disagrees with rclpy\'s own')
         self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS)
                       for name, kind in TELEMETRY_TOPICS.items()}
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', TELEMETRY_QOS)
@@ -335,13 +342,16 @@ class WheelNode(Node):
                     self._publish_diagnostics(out, stamp, stats)
 
     def _wait(self, deadline_ns: int) -> None:
+        """Sleep towards the deadline: at most SLEEP_CHUNK_S, so that a stop is seen soon."""
         if self._use_sim_time:
             self._sim_clock.event.wait(0.1)
             self._sim_clock.event.clear()
             return
         delay = (deadline_ns - time.monotonic_ns()) * 1e-9
         if delay > 0.0:
-            self._stop.wait(delay)
+            # A plain sleep costs a third less CPU a wake-up than Event.wait's lock machinery
+            # (benchmarks/CPU_PROFILE.md); the loop looks at the stop flag after each.
+            time.sleep(min(delay, SLEEP_CHUNK_S))
 
     def _safe_cycle(self, j: int, base: int, rate: float, epoch: int) -> Output:
         """Cycle j of the grid; should the model fail on its input, reset it and flag the cycle."""
@@ -420,8 +430,9 @@ class WheelNode(Node):
         self._schedule.rewind()
 
     def _publish(self, out: Output, stamp_ns: int) -> None:
-        for topic, msg in self._messages.build(out, stamp_ns).items():
-            self._pubs[topic].publish(msg)
+        pubs = self._pubs
+        for topic, msg in self._messages.live(out, stamp_ns).items():
+            pubs[topic].publish(msg)  # serialized bytes or a message object
 
     def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: _Stats) -> None:
         rate_hz, worst_ms = stats.report(time.monotonic())
@@ -446,6 +457,14 @@ _COMMAND_KINDS = {mode: f'cmd/{mode}' for mode in (*COMMAND_TOPICS.values(), 'id
 
 def non_finite_field(out: Output) -> str | None:
     """The name of the first field of an output that is not finite, or None (all published)."""
+    # Fast path, every cycle: a NaN or an infinity makes the sum NaN or infinite. A sum that
+    # overflows although every term is finite falls through to the field-by-field search.
+    floats, vectors = _numeric_fields(out)
+    total = sum([getattr(out, name) for name in floats])
+    for name in vectors:
+        total += sum(getattr(out, name).tolist())
+    if math.isfinite(total):
+        return None
     for f in dataclasses.fields(out):
         value = getattr(out, f.name)
         if isinstance(value, float):
@@ -454,6 +473,20 @@ def non_finite_field(out: Output) -> str | None:
         elif isinstance(value, np.ndarray) and not np.isfinite(value).all():
             return f'{f.name} ({value.tolist()!r})'
     return None
+
+
+_NUMERIC_FIELDS: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+
+
+def _numeric_fields(out: Output) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(float fields, vector fields) of an output's class, found once from an instance."""
+    found = _NUMERIC_FIELDS.get(type(out))
+    if found is None:
+        values = [(f.name, getattr(out, f.name)) for f in dataclasses.fields(out)]
+        found = _NUMERIC_FIELDS[type(out)] = (
+            tuple(n for n, v in values if isinstance(v, float)),
+            tuple(n for n, v in values if isinstance(v, np.ndarray)))
+    return found
 
 
 def zero_output(out: Output) -> Output:

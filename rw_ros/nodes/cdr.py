@@ -1,0 +1,188 @@
+"""wheel_node's telemetry as serialized CDR bytes, written in place at fixed offsets.
+
+`rclpy.Publisher.publish` sends a `bytes` message as it is (the public serialized path), which
+skips building a message object and rclpy's conversion of it: about 15 µs of the 30 µs a
+publish of an object costs (benchmarks/CPU_PROFILE.md). The encoding is plain CDR, little
+endian (XCDR1, encapsulation 0x0001), the one the ROS 2 middlewares use for these types; no
+library writes it from Python without building the message object first, so it is written
+here, for the four message types of the wheel's telemetry only. Each encoder is checked against
+rclpy's own serialization (`agreeing`) before a node uses it, so a middleware that encodes
+otherwise gets message objects, not wrong bytes.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
+
+ENCAPSULATION = b'\x00\x01\x00\x00'
+"""Plain CDR, little endian: the first four bytes of every message."""
+
+_STAMP = struct.Struct('<iI')  # builtin_interfaces/Time, right after the encapsulation
+_U32 = struct.Struct('<I')
+_F64 = struct.Struct('<d')
+_F64X3 = struct.Struct('<3d')
+_F64X6 = struct.Struct('<6d')
+
+
+class _Layout:
+    """A message's bytes laid out once: constants written, variable fields zero, offsets kept."""
+
+    def __init__(self, frame_id: str) -> None:
+        self.buf = bytearray(ENCAPSULATION)
+        self.buf += _STAMP.pack(0, 0)  # header.stamp at offset 4
+        self.string(frame_id)  # header.frame_id
+
+    def align(self, n: int) -> None:
+        """Pad to a multiple of n bytes from the start of the payload (after encapsulation)."""
+        self.buf += b'\0' * (-(len(self.buf) - len(ENCAPSULATION)) % n)
+
+    def u32(self, value: int) -> None:
+        """A uint32 (also a sequence's length)."""
+        self.align(4)
+        self.buf += _U32.pack(value)
+
+    def string(self, text: str) -> None:
+        """A string: its UTF-8 length with the terminating NUL, the bytes, the NUL."""
+        raw = text.encode()
+        self.u32(len(raw) + 1)
+        self.buf += raw + b'\0'
+
+    def doubles(self, n: int) -> int:
+        """n float64 (zero); their offset."""
+        self.align(8)
+        offset = len(self.buf)
+        self.buf += bytes(8 * n)
+        return offset
+
+
+class TelemetryEncoder:
+    """The wheel's telemetry messages as CDR bytes, from (output, stamp sec, stamp nanosec).
+
+    `out` is a `rw_ros.model.wheel.Output` (any object with its field names); the fields each
+    message carries are those of `rw_ros.nodes.conversions.TelemetryMessages`.
+    """
+
+    def __init__(self, frame_id: str, joint_name: str, status_name: str,
+                 hardware_id: str) -> None:
+        joint = _Layout(frame_id)
+        joint.u32(1)
+        joint.string(joint_name)
+        offsets = []
+        for _ in range(3):  # position, velocity, effort: one value each
+            joint.u32(1)
+            offsets.append(joint.doubles(1))
+        self._joint, self._joint_offsets = joint.buf, tuple(offsets)
+        self._truth = bytearray(joint.buf)
+        vector = _Layout(frame_id)
+        self._vector_at = vector.doubles(3)
+        self._momentum, self._reaction = vector.buf, bytearray(vector.buf)
+        wrench = _Layout(frame_id)
+        self._wrench_at = wrench.doubles(6)
+        self._imbalance, self._wrench = wrench.buf, bytearray(wrench.buf)
+        status = _Layout(frame_id)
+        status.u32(1)  # one DiagnosticStatus
+        self._status_frame = bytes(status.buf[4 + _STAMP.size:])  # after the stamp
+        self._status_name = b'\0' * (-(len(status.buf) + 1) % 4) + _chunk(status_name.encode())
+        self._hardware_id = _chunk(hardware_id.encode())
+        self._keys: dict[str, bytes] = {}
+
+    def joint_states(self, out: Any, sec: int, nsec: int) -> bytes:
+        """sensor_msgs/JointState: the measured angle and speed, the motor torque."""
+        return self._joints(self._joint, sec, nsec, out.measured_angle_rad,
+                            out.measured_speed_rad_s, out.motor_torque_nm)
+
+    def truth_joint_states(self, out: Any, sec: int, nsec: int) -> bytes:
+        """sensor_msgs/JointState: the exact angle and speed, the motor torque."""
+        return self._joints(self._truth, sec, nsec, out.angle_rad, out.speed_rad_s,
+                            out.motor_torque_nm)
+
+    def _joints(self, buf: bytearray, sec: int, nsec: int, position: float, velocity: float,
+                effort: float) -> bytes:
+        at_position, at_velocity, at_effort = self._joint_offsets
+        _STAMP.pack_into(buf, 4, sec, nsec)
+        _F64.pack_into(buf, at_position, position)
+        _F64.pack_into(buf, at_velocity, velocity)
+        _F64.pack_into(buf, at_effort, effort)
+        return bytes(buf)
+
+    def momentum(self, out: Any, sec: int, nsec: int) -> bytes:
+        """geometry_msgs/Vector3Stamped: the wheel's angular momentum, body frame."""
+        return self._vector(self._momentum, sec, nsec, out.momentum_body)
+
+    def reaction_torque(self, out: Any, sec: int, nsec: int) -> bytes:
+        """geometry_msgs/Vector3Stamped: the reaction torque, body frame."""
+        return self._vector(self._reaction, sec, nsec, out.reaction_torque_body)
+
+    def _vector(self, buf: bytearray, sec: int, nsec: int, v: Any) -> bytes:
+        _STAMP.pack_into(buf, 4, sec, nsec)
+        _F64X3.pack_into(buf, self._vector_at, *v.tolist())
+        return bytes(buf)
+
+    def imbalance(self, out: Any, sec: int, nsec: int) -> bytes:
+        """geometry_msgs/WrenchStamped: the imbalance force and torque, body frame."""
+        return self._wrench6(self._imbalance, sec, nsec, out.imbalance_force_body,
+                             out.imbalance_torque_body)
+
+    def wrench(self, out: Any, sec: int, nsec: int) -> bytes:
+        """geometry_msgs/WrenchStamped: the averaged wrench on the body, body frame."""
+        return self._wrench6(self._wrench, sec, nsec, out.wrench_force_body,
+                             out.wrench_torque_body)
+
+    def _wrench6(self, buf: bytearray, sec: int, nsec: int, force: Any, torque: Any) -> bytes:
+        _STAMP.pack_into(buf, 4, sec, nsec)
+        _F64X6.pack_into(buf, self._wrench_at, *force.tolist(), *torque.tolist())
+        return bytes(buf)
+
+    def status(self, sec: int, nsec: int, level: bytes, message: str,
+               values: Sequence[tuple[str, str]]) -> bytes:
+        """diagnostic_msgs/DiagnosticArray of one DiagnosticStatus (name and hardware_id
+        fixed) with `level`, `message` and the key/value pairs."""
+        # Each string chunk ends padded to 4 bytes, so that the next starts aligned; the
+        # padding after the last string is not part of the message.
+        parts = [ENCAPSULATION, _STAMP.pack(sec, nsec), self._status_frame, level,
+                 self._status_name, _chunk(message.encode()), self._hardware_id,
+                 _U32.pack(len(values))]
+        keys = self._keys
+        raw = b''
+        for key, value in values:
+            k = keys.get(key)
+            if k is None:
+                k = keys[key] = _chunk(key.encode())
+            raw = value.encode()
+            parts += (k, _U32.pack(len(raw) + 1), raw, _TAIL[len(raw) & 3])
+        data = b''.join(parts)
+        pad = -(len(raw) + 1) % 4 if values else 0
+        return data[:len(data) - pad] if pad else data
+
+
+def _chunk(raw: bytes) -> bytes:
+    """A CDR string that starts aligned: length with the NUL, bytes, NUL, padding to 4."""
+    return _U32.pack(len(raw) + 1) + raw + _TAIL[len(raw) & 3]
+
+
+_TAIL = (b'\0\0\0\0', b'\0\0\0', b'\0\0', b'\0')  # NUL and padding, by length modulo 4
+
+
+def agreeing(encoders: Mapping[str, Callable[[Any, int, int], bytes]],
+             samples: Iterable[tuple[Any, int, Mapping[str, Any]]]) -> set[str]:
+    """The topics whose encoder gives, for every (output, stamp ns, messages) sample, bytes that
+    rclpy deserializes to the sample's message and that begin as rclpy's own serialization."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    agreed = set(encoders)
+    for out, stamp_ns, messages in samples:
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        for topic in list(agreed):
+            msg = messages.get(topic)
+            try:
+                data = encoders[topic](out, sec, nsec)
+                same = (msg is not None
+                        and data[:4] == serialize_message(msg)[:4]
+                        and deserialize_message(data, type(msg)) == msg)
+            except Exception:  # noqa: BLE001 - whatever the encoder or rclpy raise: not used
+                same = False
+            if not same:
+                agreed.discard(topic)
+    return agreed
