@@ -151,6 +151,21 @@ def cpu_ticks(pid: int) -> int:
     return int(fields[11]) + int(fields[12])
 
 
+def thread_ticks(pid: int) -> dict[str, int]:
+    """utime + stime of each thread of a process by thread name (names summed), clock ticks."""
+    ticks: dict[str, int] = {}
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            text = (task / 'stat').read_text()
+        except OSError:
+            continue
+        name = text[text.index('(') + 1:text.rindex(')')]
+        name = 'main' if task.name == str(pid) else name  # Python threads are all "python"
+        fields = text.rsplit(')', 1)[1].split()
+        ticks[name] = ticks.get(name, 0) + int(fields[11]) + int(fields[12])
+    return ticks
+
+
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -192,7 +207,7 @@ def measure(which: str, rate: float, seconds: float, env: dict[str, str],
         if listener.stdout.readline().strip() != 'heard':
             raise RuntimeError(f'{which}: the subscriber heard nothing')
         time.sleep(1.0)  # past discovery and start-up
-        t0, c0 = time.monotonic(), cpu_ticks(proc.pid)
+        t0, c0, th0 = time.monotonic(), cpu_ticks(proc.pid), thread_ticks(proc.pid)
         if profile:
             fmt = 'flamegraph' if profile.endswith('.svg') else 'raw'
             spy = subprocess.Popen(['py-spy', 'record', '-p', str(proc.pid), '-o', profile,
@@ -200,7 +215,7 @@ def measure(which: str, rate: float, seconds: float, env: dict[str, str],
                                     '--threads', '--nonblocking'],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         time.sleep(seconds)
-        t1, c1 = time.monotonic(), cpu_ticks(proc.pid)
+        t1, c1, th1 = time.monotonic(), cpu_ticks(proc.pid), thread_ticks(proc.pid)
         if proc.poll() is not None:
             raise RuntimeError(f'{which} ended early with status {proc.returncode}')
     finally:
@@ -211,8 +226,11 @@ def measure(which: str, rate: float, seconds: float, env: dict[str, str],
         _stop(proc)
         _stop(listener)
         out = listener.stdout.read().strip()
-    cpu = 100.0 * (c1 - c0) / os.sysconf('SC_CLK_TCK') / (t1 - t0)
-    return {'cpu_pct': cpu, 'received': out}
+    scale = 100.0 / os.sysconf('SC_CLK_TCK') / (t1 - t0)
+    threads = {name: (n - th0.get(name, 0)) * scale for name, n in th1.items()}
+    return {'cpu_pct': (c1 - c0) * scale, 'received': out,
+            'threads': ', '.join(f'{name} {pct:.1f}' for name, pct in
+                                 sorted(threads.items(), key=lambda x: -x[1]) if pct > 0.0)}
 
 
 def main() -> int:
@@ -234,8 +252,8 @@ def main() -> int:
                 profile = args.profile if which == 'wheel' and rate == args.rates[-1] else None
                 r = measure(which, rate, args.seconds, env, profile)
                 figures[which].append(r['cpu_pct'])
-                print(f'{rate:g} Hz {which}: {r["cpu_pct"]:.2f} % ({r["received"]})',
-                      flush=True)
+                print(f'{rate:g} Hz {which}: {r["cpu_pct"]:.2f} % ({r["received"]}); '
+                      f'threads %: {r["threads"]}', flush=True)
         line = ', '.join(f'{w} median {statistics.median(v):.2f} %' for w, v in figures.items())
         if len(whiches) == 2:
             ratio = statistics.median(figures['wheel']) / statistics.median(figures['bare'])
