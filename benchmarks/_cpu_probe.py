@@ -17,7 +17,8 @@ alternate within one run and the ratio is reported beside the absolute figures.
 Not part of `make bench` (the leading underscore); a tool for benchmarks/CPU_PROFILE.md.
 
     python benchmarks/_cpu_probe.py [--rates 100 1000] [--seconds 20] [--repeat 1]
-                                    [--only wheel|bare] [--profile SVG_OR_TXT]
+                                    [--only wheel|bare|idle] [--profile SVG_OR_TXT]
+                                    [--other DIR]
 """
 
 from __future__ import annotations
@@ -145,6 +146,9 @@ stop.set()
 '''
 
 
+OTHER_TREE = ['']  # --other: a checkout of another commit (the code before a change)
+
+
 def cpu_ticks(pid: int) -> int:
     """utime + stime of a process, clock ticks."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -177,6 +181,9 @@ def _env() -> dict[str, str]:
 
 
 def _command(which: str, rate: float) -> list[str]:
+    """The process of one variant; `wheel` and `other` differ in their working folder only."""
+    if which == 'other':
+        which = 'wheel'
     if which in ('bare', 'idle'):
         return [sys.executable, '-c', BARE, repr(rate), *(['idle'] if which == 'idle' else [])]
     return [sys.executable, '-m', 'rw_ros.nodes.wheel_node', '--ros-args', '--params-file',
@@ -200,8 +207,10 @@ def measure(which: str, rate: float, seconds: float, env: dict[str, str],
     listener = subprocess.Popen([sys.executable, '-c', SUBSCRIBER,
                                  *(f'{t}={k}' for t, k in TOPICS.items())],
                                 env=env, stdout=subprocess.PIPE, text=True)
+    # `python -m` imports rw_ros from the working folder first: `other` runs another tree's.
+    cwd = OTHER_TREE[0] if which == 'other' else str(REPO)
     proc = subprocess.Popen(_command(which, rate), env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                            stderr=subprocess.DEVNULL, cwd=cwd)
     spy = None
     try:
         if listener.stdout.readline().strip() != 'heard':
@@ -241,10 +250,15 @@ def main() -> int:
     parser.add_argument('--repeat', type=int, default=1)
     parser.add_argument('--only', choices=('wheel', 'bare', 'idle'))
     parser.add_argument('--profile', help='py-spy output of the wheel at the last rate')
+    parser.add_argument('--other', help='a checkout of another commit: its wheel_node too, '
+                        'as "other" (e.g. `git archive COMMIT | tar -x -C DIR`)')
     args = parser.parse_args()
     env = _env()
     os.environ['PATH'] = f'{Path(sys.executable).parent}:{os.environ["PATH"]}'
     whiches = [args.only] if args.only else ['wheel', 'bare']
+    if args.other:
+        OTHER_TREE[0] = str(Path(args.other).resolve())
+        whiches.insert(0, 'other')
     for rate in args.rates:
         figures: dict[str, list[float]] = {w: [] for w in whiches}
         for _ in range(args.repeat):
@@ -255,9 +269,10 @@ def main() -> int:
                 print(f'{rate:g} Hz {which}: {r["cpu_pct"]:.2f} % ({r["received"]}); '
                       f'threads %: {r["threads"]}', flush=True)
         line = ', '.join(f'{w} median {statistics.median(v):.2f} %' for w, v in figures.items())
-        if len(whiches) == 2:
-            ratio = statistics.median(figures['wheel']) / statistics.median(figures['bare'])
-            line += f', ratio {ratio:.2f}'
+        for which in ('other', 'wheel'):
+            if which in figures and 'bare' in figures:
+                ratio = statistics.median(figures[which]) / statistics.median(figures['bare'])
+                line += f', {which}/bare {ratio:.2f}'
         print(f'{rate:g} Hz: {line}', flush=True)
     return 0
 

@@ -102,3 +102,16 @@ def test_an_encoder_that_disagrees_is_not_used() -> None:
     candidates = {'joint_states': swapped, 'momentum': off_by_ulp, 'wrench': late,
                   'reaction_torque': wire.reaction_torque}
     assert cdr.agreeing(candidates, samples) == {'reaction_torque'}
+
+
+def test_a_topic_without_an_encoder_is_published_as_its_object() -> None:
+    """How a new topic slots in: a builder alone; `live` sends its object beside the bytes."""
+    from std_msgs.msg import Float64
+
+    telemetry = TelemetryMessages('body', 'wheel', 'n', 'h')
+    telemetry._builders['extra'] = lambda out, stamp: Float64(data=out.speed_rad_s)
+    out = _outputs()[3]
+    assert telemetry.use_encoders(out) == []
+    live = telemetry.live(out, 10)
+    assert live['extra'] == Float64(data=out.speed_rad_s)
+    assert all(isinstance(live[t], bytes) for t in live if t != 'extra')

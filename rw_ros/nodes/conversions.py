@@ -114,9 +114,9 @@ def diagnostic_status(out: Output, name: str, hardware_id: str,
 class TelemetryMessages:
     """The per-cycle telemetry messages of one wheel, filled from an `Output`.
 
-    One builder per topic (`_builders`, message objects); a topic may also have an encoder
-    (`_encoders`, serialized bytes) that `live` uses once `use_encoders` has checked it. A new
-    topic slots in with a builder; its encoder, if it ever needs one, is optional.
+    One builder per topic (`_builders`, message objects); a topic may also have a CDR encoder
+    (`use_encoders`, serialized bytes) that `live` uses once checked. A new topic slots in with
+    a builder; an encoder for it is optional (without one it is published as an object).
     """
 
     def __init__(self, frame_id: str, joint_name: str, status_name: str,
@@ -130,8 +130,7 @@ class TelemetryMessages:
             'reaction_torque': self._reaction_torque, 'imbalance': self._imbalance,
             'wrench': self._wrench, 'status': self._status,
             'truth/joint_states': self._truth_joint_states}
-        self._encoders: dict[str, Callable[[Output, int, int], bytes]] = {}
-        self._live: list[tuple[str, Callable[[Output, int, int], Any], bool]] = []
+        self._live: list[tuple[str, Callable[[Output, int, int], Any]]] = []
 
     def build(self, out: Output, stamp_ns: int) -> dict[str, object]:
         """Messages keyed by topic name, all stamped `stamp_ns` with header frame `frame_id`."""
@@ -140,23 +139,19 @@ class TelemetryMessages:
 
     def use_encoders(self, sample: Output) -> list[str]:
         """Check each topic's CDR encoder against rclpy's own serialization and keep those that
-        agree for `live`; the topics that are sent as objects instead (their encoder disagrees,
-        or they have none)."""
+        agree for `live`; the topics whose encoder disagrees (sent as objects, as are topics
+        without an encoder)."""
         wire = cdr.TelemetryEncoder(self.frame_id, self.joint_name, self.status_name,
                                     self.hardware_id)
         candidates = {'joint_states': wire.joint_states, 'momentum': wire.momentum,
                       'reaction_torque': wire.reaction_torque, 'imbalance': wire.imbalance,
                       'wrench': wire.wrench, 'status': self._status_bytes(wire),
                       'truth/joint_states': wire.truth_joint_states}
+        candidates = {t: e for t, e in candidates.items() if t in self._builders}
         agreed = cdr.agreeing(candidates, [(s, t, self.build(s, t)) for s, t in _samples(sample)])
-        self._encoders = {t: candidates[t] for t in self._builders if t in agreed}
-        self._live = []
-        for topic, build in self._builders.items():
-            if topic in self._encoders:
-                self._live.append((topic, self._encoders[topic], True))
-            else:
-                self._live.append((topic, _from_split(build), False))
-        return [t for t in self._builders if t not in self._encoders]
+        self._live = [(topic, candidates[topic] if topic in agreed else _from_split(build))
+                      for topic, build in self._builders.items()]
+        return [t for t in candidates if t not in agreed]
 
     def live(self, out: Output, stamp_ns: int) -> dict[str, object]:
         """The messages of `build` as wheel_node publishes them: bytes where an encoder was
@@ -164,7 +159,7 @@ class TelemetryMessages:
         if not self._live:
             return self.build(out, stamp_ns)
         sec, nsec = split_ns(stamp_ns)
-        return {topic: make(out, sec, nsec) for topic, make, _ in self._live}
+        return {topic: make(out, sec, nsec) for topic, make in self._live}
 
     # ------------------------------------------------------------------ one builder per topic
     def _header(self, stamp: Time) -> Header:
