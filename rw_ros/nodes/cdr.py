@@ -22,6 +22,7 @@ ENCAPSULATION = b'\x00\x01\x00\x00'
 _STAMP = struct.Struct('<iI')  # builtin_interfaces/Time, right after the encapsulation
 _U32 = struct.Struct('<I')
 _F64 = struct.Struct('<d')
+_F64X2 = struct.Struct('<2d')
 _F64X3 = struct.Struct('<3d')
 _F64X6 = struct.Struct('<6d')
 
@@ -81,6 +82,9 @@ class TelemetryEncoder:
         wrench = _Layout(frame_id)
         self._wrench_at = wrench.doubles(6)
         self._imbalance, self._wrench = wrench.buf, bytearray(wrench.buf)
+        temperature = _Layout(frame_id)
+        self._temperature_at = temperature.doubles(2)  # temperature, variance
+        self._temperature = temperature.buf
         status = _Layout(frame_id)
         status.u32(1)  # one DiagnosticStatus
         self._status_frame = bytes(status.buf[4 + _STAMP.size:])  # after the stamp
@@ -129,6 +133,13 @@ class TelemetryEncoder:
         """geometry_msgs/WrenchStamped: the averaged wrench on the body, body frame."""
         return self._wrench6(self._wrench, sec, nsec, out.wrench_force_body,
                              out.wrench_torque_body)
+
+    def temperature(self, out: Any, sec: int, nsec: int) -> bytes:
+        """sensor_msgs/Temperature: the bearing temperature, °C, variance 0."""
+        buf = self._temperature
+        _STAMP.pack_into(buf, 4, sec, nsec)
+        _F64X2.pack_into(buf, self._temperature_at, float(out.temperature_c), 0.0)
+        return bytes(buf)
 
     def _wrench6(self, buf: bytearray, sec: int, nsec: int, force: Any, torque: Any) -> bytes:
         _STAMP.pack_into(buf, 4, sec, nsec)

@@ -147,7 +147,8 @@ class TelemetryMessages:
         candidates = {'joint_states': wire.joint_states, 'momentum': wire.momentum,
                       'reaction_torque': wire.reaction_torque, 'imbalance': wire.imbalance,
                       'wrench': wire.wrench, 'status': self._status_bytes(wire),
-                      'truth/joint_states': wire.truth_joint_states}
+                      'truth/joint_states': wire.truth_joint_states,
+                      'temperature': wire.temperature}
         candidates = {t: e for t, e in candidates.items() if t in self._builders}
         agreed = cdr.agreeing(candidates, [(s, t, self.build(s, t)) for s, t in _samples(sample)])
         self._live = [(topic, candidates[topic] if topic in agreed else _from_split(build))
