@@ -28,9 +28,10 @@ def started(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Probe, W
     topics = {'diag': probe.collect('/diagnostics', DiagnosticArray),
               'status': probe.collect(f'{NS}/status', DiagnosticArray)}
     # A participant made this instant misses the first seconds of a node started right after it
-    # (measured: reports 1.0 and 2.0 lost); one second later it hears cycle 0. A heuristic, as
-    # Probe.send's pause is.
-    time.sleep(1.0)
+    # (measured: reports 1.0 and 2.0 lost); one second later it hears cycle 0 on a quiet
+    # machine, and at a load average of 10 it sometimes still missed report 1.0, so two. A
+    # heuristic, as Probe.send's pause is.
+    time.sleep(2.0)
     proc = WheelProcess(['--params-file', str(params), '-r', f'__ns:={NS}'], tmp / 'node.log')
     try:
         yield probe, proc, params, topics
