@@ -85,7 +85,9 @@ class AttitudeControllerNode(Node):
         self._diag_wall = time.monotonic()
         self._last: ControlOutput | None = None
         command = 'cmd/torque' if c.command_mode == 'torque' else 'cmd/current'
-        self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', 10)
+        # depth 100 as the other outputs: a recorder stalled for ten ticks under a fast paced
+        # clock lost commands from a depth-10 history (CI, two of 900 in a bag)
+        self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', RELIABLE)
                           for ns in c.wheels]
         self._torque_pub = self.create_publisher(Vector3Stamped, 'control_torque', RELIABLE)
         self._error_pub = self.create_publisher(Vector3Stamped, 'attitude_error', RELIABLE)
