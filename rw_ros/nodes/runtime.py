@@ -166,6 +166,7 @@ def run_node(name: str, table: Table, node_factory: NodeFactory,
         return 1
     if stopping.requested():
         return 0
+    stopping.start_watchdog()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

@@ -9,6 +9,8 @@ second signal while stopping is just recorded again.
 
 from __future__ import annotations
 
+import faulthandler
+import os
 import signal
 import sys
 import threading
@@ -17,6 +19,8 @@ from pathlib import Path
 from types import FrameType
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+TEARDOWN_LIMIT_S = 5.0
+"""Longest a node may take from a stop request to its exit before the watchdog ends it, s."""
 NODE_PROGRAMS = ('wheel_node', 'spacecraft_node', 'attitude_controller_node')
 """The node programs (script names, and module names under rw_ros.nodes)."""
 
@@ -82,3 +86,25 @@ def wait(timeout_s: float, poll_s: float = 0.02) -> bool:
 def received() -> tuple[int, ...]:
     """The signals received so far, in order."""
     return tuple(_received)
+
+
+def start_watchdog(limit_s: float = TEARDOWN_LIMIT_S, poll_s: float = 0.1) -> threading.Thread:
+    """Bound the time from a stop request to the exit: after limit_s (s) print every thread's
+    stack to stderr and end the process with status 0.
+
+    A node's own teardown takes a few tenths of a second; once, in CI, a wheel_node under load
+    did not exit within 15 s of SIGTERM (its launch killed it) and left no trace. The stacks say
+    where such a teardown hangs; the process still ends as it was asked to.
+    """
+    def watch() -> None:
+        while not requested():
+            time.sleep(poll_s)
+        time.sleep(limit_s)
+        os.write(2, f'[WARN] teardown took over {limit_s:g} s after the stop request: '
+                    'ending the process; every thread\'s stack follows\n'.encode())
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        os._exit(0)
+
+    thread = threading.Thread(target=watch, name='stop_watchdog', daemon=True)
+    thread.start()
+    return thread
