@@ -335,6 +335,13 @@ def wait_for(predicate: Callable[[], Any], timeout: float = WAIT_S,
         time.sleep(interval)
 
 
+def start_wheel(directory: Path, ns: str, values: dict[str, Any]) -> WheelProcess:
+    """A wheel_node in namespace ns with the given parameters (file and log in directory)."""
+    params = write_params(directory, f'{ns.strip("/")}.yaml', values)
+    return WheelProcess(['--params-file', str(params), '-r', f'__ns:={ns}'],
+                        directory / f'{ns.strip("/")}.log')
+
+
 def stamp_ns(msg: Any) -> int:
     """The header stamp of a message, ns."""
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec

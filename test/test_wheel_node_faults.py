@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_helpers import Probe, WheelProcess, stamp_ns, statuses, wait_for, write_params
+from node_helpers import Probe, stamp_ns, start_wheel, statuses, wait_for, write_params
 from sensor_msgs.msg import JointState
 
 from rw_ros.model.inputs import load_scenario
@@ -32,13 +32,6 @@ def probe() -> Iterator[Probe]:
     p.close()
 
 
-def start(tmp_path: Path, ns: str, values: dict) -> WheelProcess:
-    """A wheel in namespace ns with the given parameters."""
-    params = write_params(tmp_path, f'{ns.strip("/")}.yaml', values)
-    return WheelProcess(['--params-file', str(params), '-r', f'__ns:={ns}'],
-                        tmp_path / f'{ns.strip("/")}.log')
-
-
 def test_a_campaign_gives_the_same_telemetry_on_the_node_and_offline(
         tmp_path: Path, probe: Probe) -> None:
     """One scenario file through wheel_node (scenario_file) and rw-ros simulate (--scenario):
@@ -57,7 +50,7 @@ def test_a_campaign_gives_the_same_telemetry_on_the_node_and_offline(
                  if float(got[i]['model_time_s']) < float(got[i - 1]['model_time_s'])]
         return got[drops[-1]:] if drops else []
 
-    with start(tmp_path, '/camp', values) as proc:
+    with start_wheel(tmp_path, '/camp', values) as proc:
         assert wait_for(status.last, 20.0), proc.output()
         assert probe.reset('/camp/wheel_node').success
         assert wait_for(lambda: any(float(s['model_time_s']) >= 2.5 for s in after_reset()),
@@ -90,7 +83,7 @@ def test_overspeed_latch_and_clear_faults(tmp_path: Path, probe: Probe) -> None:
     ns = '/latch'
     status = probe.collect(f'{ns}/status', DiagnosticArray)
     diagnostics = probe.collect('/diagnostics', DiagnosticArray)
-    with start(tmp_path, ns, {'model': 'ideal', 'fault.overspeed_latch_speed': 5.0}) as proc:
+    with start_wheel(tmp_path, ns, {'model': 'ideal', 'fault.overspeed_latch_speed': 5.0}) as proc:
         assert wait_for(status.last, 20.0), proc.output()
         probe.send(f'{ns}/cmd/torque', 0.31)  # ω = 10 t rad/s
         tripped = wait_for(lambda: next((s for s in statuses(status)
@@ -138,7 +131,7 @@ def test_joint_states_carry_the_reading_and_truth_the_exact_state(tmp_path: Path
     ns = '/tacho'
     measured = probe.collect(f'{ns}/joint_states', JointState)
     truth = probe.collect(f'{ns}/truth/joint_states', JointState)
-    with start(tmp_path, ns, {'model': 'ideal', 'wheel.initial_speed': 2.0}) as proc:
+    with start_wheel(tmp_path, ns, {'model': 'ideal', 'wheel.initial_speed': 2.0}) as proc:
         assert wait_for(lambda: len(measured.snapshot()) > 5 and len(truth.snapshot()) > 5), \
             proc.output()
         result = probe.set_parameters(f'{ns}/wheel_node', {'fault.tachometer': 'bias',

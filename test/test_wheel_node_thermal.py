@@ -8,7 +8,15 @@ from pathlib import Path
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from node_helpers import Probe, WheelProcess, stamp_ns, statuses, wait_for, write_params
+from node_helpers import (
+    Probe,
+    WheelProcess,
+    stamp_ns,
+    start_wheel,
+    statuses,
+    wait_for,
+    write_params,
+)
 from sensor_msgs.msg import Temperature
 
 H = 'imbalance.harmonics.'
@@ -19,13 +27,6 @@ def probe() -> Iterator[Probe]:
     p = Probe('thermal_probe')
     yield p
     p.close()
-
-
-def start(tmp_path: Path, ns: str, values: dict) -> WheelProcess:
-    """A wheel in namespace ns with the given parameters."""
-    params = write_params(tmp_path, f'{ns.strip("/")}.yaml', values)
-    return WheelProcess(['--params-file', str(params), '-r', f'__ns:={ns}'],
-                        tmp_path / f'{ns.strip("/")}.log')
 
 
 def test_the_temperature_topic_carries_the_status_value(tmp_path: Path, probe: Probe) -> None:
@@ -39,7 +40,7 @@ def test_the_temperature_topic_carries_the_status_value(tmp_path: Path, probe: P
     temps = probe.collect('/th/temperature', Temperature)
     status = probe.collect('/th/status', DiagnosticArray)
     diagnostics = probe.collect('/diagnostics', DiagnosticArray)
-    with start(tmp_path, '/th', values) as proc:
+    with start_wheel(tmp_path, '/th', values) as proc:
         assert wait_for(temps.last, 20.0), proc.output()
         probe.send('/th/cmd/current', 1.5, reliable=False)
         assert wait_for(lambda: temps.last().temperature > 22.0, 20.0), proc.output()
