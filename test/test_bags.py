@@ -58,7 +58,7 @@ def test_types_counts_and_stamps_on_the_contracts_grid(run: tuple[Path, Path]) -
         (0, 0.05), (1_000_000_000, -0.05)]
     status = bag.messages['/rw1/status'][5][1].status[0]
     assert status.name == '/rw1/wheel_node: wheel'
-    assert status.hardware_id == 'rw_ros simulated wheel /rw1'
+    assert status.hardware_id == '/rw1'
 
 
 def test_bag_columns_equal_the_csv_columns(run: tuple[Path, Path]) -> None:

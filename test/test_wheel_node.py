@@ -145,7 +145,7 @@ def test_frames_joint_name_and_status_keys(wheels: dict[str, Wheel]) -> None:
     status = w.topics['status'].last().status[0]
     assert [kv.key for kv in status.values][:len(STATUS_KEYS)] == list(STATUS_KEYS)
     assert status.name == '/t_ideal/wheel_node: wheel'
-    assert status.hardware_id == 'rw_ros simulated wheel /t_ideal'
+    assert status.hardware_id == '/t_ideal'
     assert w.latest()['mode'] == 'idle'
 
 
@@ -387,7 +387,7 @@ def test_diagnostics_at_1_hz(probe: Probe, wheels: dict[str, Wheel]) -> None:
     diag = probe.collect('/diagnostics', DiagnosticArray)
 
     def two() -> list:
-        return [m for m in diag.snapshot() if m.status[0].hardware_id.endswith(' /t_prop')][:2]
+        return [m for m in diag.snapshot() if m.status[0].hardware_id == '/t_prop'][:2]
     got = wait_for(lambda: len(two()) == 2, timeout=10.0) and two()
     assert got
     a, b = got

@@ -92,7 +92,7 @@ def test_overspeed_latch_and_clear_faults(tmp_path: Path, probe: Probe) -> None:
         assert 5.0 < float(tripped['speed_rad_s']) < 5.1
 
         def error_report() -> bool:
-            return any(st.hardware_id.endswith(f' {ns}') and st.level == DiagnosticStatus.ERROR
+            return any(st.hardware_id == ns and st.level == DiagnosticStatus.ERROR
                        and 'overspeed_latch' in st.message
                        for m in diagnostics.snapshot() for st in m.status)
         assert wait_for(error_report), proc.output()

@@ -286,7 +286,7 @@ def test_a_reset_storm_is_coalesced_into_one_reset_per_cycle(probe: Probe,
             clock.publish(Clock(clock=time_from_ns(t0 + cycle_offset_ns(k, 100.0))))
             time.sleep(0.003)
         mine = lambda: [m for m in diag.snapshot()  # noqa: E731
-                        if m.status[0].hardware_id.endswith(f' {ns}')]
+                        if m.status[0].hardware_id == ns]
         last = Clock(clock=time_from_ns(t0 + cycle_offset_ns(100, 100.0)))
         assert wait_for(lambda: mine() or clock.publish(last), interval=0.1), proc.output()
         values = {kv.key: kv.value for kv in mine()[-1].status[0].values}

@@ -71,7 +71,7 @@ def test_first_report_covers_a_second_and_names_the_unit(started: tuple) -> None
     assert report is not None, proc.output()
     values = {kv.key: kv.value for kv in report.values}
     assert 0.0 < float(values['achieved_rate_hz']) <= RATE, values['achieved_rate_hz']
-    assert report.hardware_id == f'rw_ros simulated wheel {NS}'
+    assert report.hardware_id == NS
     assert report.level == DiagnosticStatus.OK and report.message == 'idle'
 
 

@@ -87,8 +87,8 @@ def status_name(node_fqn: str) -> str:
 
 
 def hardware_id(namespace: str) -> str:
-    """The `hardware_id` of a wheel's DiagnosticStatus: the simulated unit, by its namespace."""
-    return f'rw_ros simulated wheel {namespace}'
+    """The `hardware_id` of a wheel's DiagnosticStatus: its namespace, as the contract fixes."""
+    return namespace
 
 
 def status_level(out: Output) -> tuple[bytes, str]:
