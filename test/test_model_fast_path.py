@@ -92,8 +92,38 @@ def test_models_without_a_motor(model: str) -> None:
                                            ('idle', 0.0, 20)]) > 500
 
 
+DRIVE_TERMS = {'motor.ripple': 0.02, 'motor.cogging': 2e-4, 'motor.torque_noise': 1e-5,
+               'motor.driver_time_constant': 1e-3}
+
+
+@pytest.mark.parametrize('terms', [['motor.ripple'], ['motor.cogging'], ['motor.torque_noise'],
+                                   ['motor.driver_time_constant'], list(DRIVE_TERMS)])
+def test_ripple_cogging_noise_and_a_lagging_driver(terms: list[str]) -> None:
+    """The varying-drive loop (K_t and the added torque per step) and a settled lagging current:
+    through breakaway, the limiter, the EMF piece and reversals, on an accelerating body."""
+    flat = dict(SEED_WHEEL, **{name: DRIVE_TERMS[name] for name in terms})
+    script = [('torque', 0.05, 60), ('torque', -0.08, 120), ('idle', 0.0, 30),
+              ('current', 2.5, 1500), ('torque', -0.02, 50), ('current', 0.0, 50)]
+    assert _run(flat, script, alpha=0.02) > 10000
+    assert _run(flat, script[:2], inputs=True) > 500
+
+
+@pytest.mark.parametrize('model', ['ideal', 'near_ideal', 'proposed', 'lagging'])
+def test_at_rest_held_by_stiction(model: str) -> None:
+    """From rest: idle, a torque within breakaway, breakaway, a coast back to rest, on a body
+    at rest and on an accelerating one."""
+    flat = dict(SEED_WHEEL, **{'wheel.initial_speed': 0.0, 'command_timeout': 0.0})
+    if model == 'lagging':
+        flat['motor.driver_time_constant'] = 2e-3
+    else:
+        flat['model'] = model
+    script = [('idle', 0.0, 20), ('torque', 0.002, 20), ('torque', 0.05, 2), ('idle', 0.0, 400)]
+    assert _run(flat, script) > 3000
+    assert _run(flat, script, alpha=1e-3) > 400
+
+
 @pytest.mark.parametrize('seed', range(20))
 def test_random_wheels(seed: int) -> None:
-    """The invariants' random wheels and command sequences (lag, noise, ripple: walk only)."""
+    """The invariants' random wheels and command sequences (lag, noise, ripple included)."""
     cfg, commands = random_case(random.Random(seed))
     _run(cfg, commands, alpha=0.01 * (seed % 3))

@@ -34,6 +34,7 @@ from rw_ros.model.drive import (
     swept_mean_sin,
 )
 from rw_ros.model.errors import ParameterError
+from rw_ros.model.fast_path import _NOISE_BLOCK, FastPath
 from rw_ros.model.friction import (
     degraded_friction,
     slip_friction_nm,
@@ -52,7 +53,6 @@ from rw_ros.model.imbalance import (
     rotate_plane,
 )
 from rw_ros.model.parameters import WheelConfig
-from rw_ros.model.rotor import phi
 from rw_ros.model.segments import Step, run_step
 from rw_ros.model.sensor import SpeedSensor
 from rw_ros.model.thermal import BearingThermal
@@ -65,7 +65,6 @@ INJECTED_FAULTS = ('bearing_degradation', 'seized', 'motor_derating', 'bus_under
 """Names of the injected faults (parameters `fault.*`) in `Output.faults`, while active."""
 
 _TWO_PI = 2.0 * math.pi
-_NOISE_BLOCK = 4096
 # Commands (N·m, A, rad/s) and bus voltages beyond this magnitude are refused as corrupt: no wheel
 # comes near them, and with a limit disabled they would overflow the state to inf.
 IMPLAUSIBLE = 1e9
@@ -142,7 +141,7 @@ class Output:
     temperature_c: float = 20.0  # bearing temperature, °C (thermal.*; off: the reference one)
 
 
-class Wheel:
+class Wheel(FastPath):
     """A reaction wheel of one of the seed paper's three models, stepped at `physics_rate`."""
 
     def __init__(self, config: WheelConfig, namespace: str = '/') -> None:
@@ -555,138 +554,6 @@ class Wheel:
         self._mode = 'idle'
         self._cmd = 0.0
         self._cmd_clipped = False
-
-    def _fast_steps(self, count: int, jf: list) -> int:
-        """Up to `count` steps of the one-segment affine regime on a fast path; steps taken.
-
-        It applies where a step is certain to be one `affine` segment of `segments` with no
-        event (no ripple, cogging, noise, lag, speed loop; away from zero, the Stribeck band,
-        every drive piece boundary and wheel.max_speed; the timeout not due) and evaluates the
-        same formulas in the same order, so the state is the step-by-step walk's bit for bit
-        (test_model_fast_path). Any other step is left to `_step_once`; `jf` accumulates
-        ∫ω² û dt (two components) and the limit flags as `advance` does.
-        """
-        mode = self._mode
-        if (count <= 0 or mode == 'speed' or self._seized or self._latch_speed
-                or self._jitter_on or self._thermal_on):
-            return 0  # seizure, latch, harmonics and b(T) are decided step by step
-        st = self._st
-        has_motor = self._has_motor
-        if has_motor and (self._noise_sigma != 0.0 or self._angle_terms[0]
-                          or self._angle_terms[2] or (st.lam != 0.0 and mode != 'idle')):
-            return 0
-        w = self._w
-        if w == 0.0:
-            return 0
-        s = 1.0 if w > 0.0 else -1.0
-        idle = mode == 'idle'
-        key = (mode, self._cmd, s, self._limits_now, self._config)
-        const = self._fast_const if key == self._fast_key else None
-        if const is None or not const[0] < s * w < const[1]:
-            const = self._fast_constants(s, abs(w), idle)
-            self._fast_key, self._fast_const = key, const
-        if const is None:
-            return 0
-        _, _, lo, hi, m0, m1, scf, j0, j1, phi1, phi2, psi, cmd_flags = const
-        b, inertia, alpha, h = st.b, st.inertia, self._alpha, self._dt
-        kk = self._k
-        count = min(count, self._steps_before_timeout(kk, idle))
-        th = self._th
-        jf_c, jf_s = jf[0], jf[1]
-        mwork, fwork = self._motor_work, self._friction_work
-        sin, cos = math.sin, math.cos
-        done = 0
-        w_prev = self._w_before
-        while done < count:
-            aw = s * w
-            a0 = (m0 + m1 * w - scf - b * w) / inertia - alpha
-            margin = 2.0 * abs(a0) * h
-            if aw - lo <= margin or hi - aw <= margin:
-                break
-            w_end = w + a0 * phi1
-            dth = w * h + a0 * phi2
-            w2 = w * w * h + 2.0 * w * a0 * phi2 + a0 * a0 * psi
-            mwork += 0.0 + (m0 * dth + m1 * w2)  # 0.0 + : the Step's sums start at 0.0
-            fwork += 0.0 + (scf * dth + b * w2)
-            dth = 0.0 + dth
-            w2 = 0.0 + w2
-            half = 0.5 * dth
-            sinc = sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0
-            th_mid = th + half
-            th = th + dth
-            jf_c += w2 * (sinc * cos(th_mid))
-            jf_s += w2 * (sinc * sin(th_mid))
-            w_prev = w
-            w = w_end
-            done += 1
-        if done == 0:
-            return 0
-        kk += done
-        tau_m = m0 + m1 * w
-        i_end = s * (j0 + j1 * abs(w))
-        self._w_before = w_prev
-        self._k = kk
-        self._w = w
-        self._th = th
-        self._i = i_end
-        if has_motor:
-            self._consume_noise(done)
-        self._tau_m_now = tau_m
-        self._tau_f_now = b * w + scf
-        self._i_now = i_end
-        self._motor_work, self._friction_work = mwork, fwork
-        jf[0], jf[1] = jf_c, jf_s
-        jf[2] |= cmd_flags
-        return done
-
-    def _fast_constants(self, s: float, aw: float, idle: bool) -> tuple | None:
-        """The fast path's constants for one command, direction and drive piece (or None).
-
-        (piece inner, outer, event levels lo, hi, m0, m1, s·τ_c, j0, j1, φ1, φ2, ψ, flags),
-        computed as `_step_once` and `segments` compute them.
-        """
-        st = self._st
-        if self._has_motor:
-            i_c, cmd_flags = self._command_current()
-            st.idle, st.i_c, st.lim, st.kt = idle, i_c, self._limits_now, self._kt
-            add = 0.0 + 0.0  # cogging and noise are off: st.add as _step_once makes it
-        else:
-            cmd_flags = 0
-            st.idle = idle
-            add = self._cmd if self._mode == 'torque' else 0.0
-        p = st.piece(s, aw, True)
-        kt = st.kt
-        m0 = add + kt * s * p.j0
-        m1 = kt * p.j1
-        k = (st.b - m1) / st.inertia
-        if not k >= 0.0:
-            return None
-        wmax = st.wmax
-        lo = max(p.inner, 0.0, st.band)  # the event levels below and above |ω| (EVENTS)
-        hi = min(p.outer, wmax) if wmax > 0.0 else p.outer
-        return (p.inner, p.outer, lo, hi, m0, m1, s * st.tc, p.j0, p.j1, *phi(k, self._dt),
-                cmd_flags | p.flags)
-
-    def _steps_before_timeout(self, k: int, idle: bool) -> int:
-        """Steps from step k on before `_step_once`'s command-timeout test fires (or a bound)."""
-        timeout = self._config.command_timeout
-        if timeout <= 0.0 or idle:
-            return 1 << 62
-        rate, last, due = self._config.physics_rate, self._last_cmd_time, timeout - 1e-12
-        k_due = max(k, math.ceil((last + due) * rate) - 2)
-        while k_due / rate - last < due:  # the same test as _step_once, from just below
-            k_due += 1
-        return k_due - k
-
-    def _consume_noise(self, n: int) -> None:
-        """Skip n draws of the noise stream, as n calls of `_next_noise` would."""
-        while n > 0:
-            if self._noise_pos >= len(self._noise):
-                self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
-                self._noise_pos = 0
-            take = min(n, len(self._noise) - self._noise_pos)
-            self._noise_pos += take
-            n -= take
 
     def _command_current(self) -> tuple[float, int]:
         """The step's command current (torque limit, speed loop), A, and limit bits."""
