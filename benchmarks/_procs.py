@@ -32,6 +32,7 @@ with warnings.catch_warnings():  # a third-party DeprecationWarning of lark (ros
 import numpy as np
 import rclpy
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -81,8 +82,9 @@ def sub(out: str, *topics: str) -> None:
             stamps.append(_stamp_ns(msg))
         return cb
 
-    for t in topics:
-        node.create_subscription(JointState, t, make(t), QOS)
+    quiet = SubscriptionEventCallbacks(use_default_callbacks=False)  # as rw_ros.nodes.runtime's
+    for t in topics:  # QUIET_SUBSCRIPTION: the receiver's own cost per message, lower
+        node.create_subscription(JointState, t, make(t), QOS, event_callbacks=quiet)
     count = Path(out + '.count')
     next_count = 0.0
     while not _stop:

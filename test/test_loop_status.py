@@ -11,7 +11,7 @@ from types import SimpleNamespace
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from rw_ros.nodes.loop_conversions import control_status, loop_hardware_id, loop_status_name
+from rw_ros.nodes.loop_conversions import control_status
 from rw_ros.nodes.spacecraft_node import CONTROLLER_NAME
 from rw_ros.telemetry import status_node
 
@@ -45,8 +45,8 @@ def test_the_offline_bag_names_the_controller_as_the_node_does() -> None:
     """rw-ros loop --out writes the controller's status with control_status' defaults: the
     root node's name, as attitude_controller_node started by rw-ros launch has it."""
     (status,) = control_status(0, tick()).status
-    assert status.name == loop_status_name('/attitude_controller_node', 'attitude controller')
-    assert status.hardware_id == loop_hardware_id('rw_ros attitude controller', '/')
+    assert status.name == '/attitude_controller_node: attitude controller'
+    assert status.hardware_id == 'rw_ros attitude controller /'
 
 
 @pytest.mark.parametrize('name, node', [

@@ -30,20 +30,26 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
+from rw_ros.nodes.conversions import hardware_id, status_name
 from rw_ros.nodes.loop_conversions import (
     CONTROLLER_COMPONENT,
     CONTROLLER_UNIT,
     control_messages,
     control_status,
     is_finite,
-    loop_hardware_id,
-    loop_status_name,
     quaternion_of,
     stamp_of,
     status_array,
     vector_of,
 )
-from rw_ros.nodes.runtime import ParameterChanges, RefusalCounter, declare_config, run_node
+from rw_ros.nodes.runtime import (
+    QUIET_PUBLISHER,
+    QUIET_SUBSCRIPTION,
+    ParameterChanges,
+    RefusalCounter,
+    declare_config,
+    run_node,
+)
 
 NODE_NAME = 'attitude_controller_node'
 NEXT_TICK_KEY = 'next_tick_ns'
@@ -87,19 +93,25 @@ class AttitudeControllerNode(Node):
         command = 'cmd/torque' if c.command_mode == 'torque' else 'cmd/current'
         # depth 100 as the other outputs: a recorder stalled for ten ticks under a fast paced
         # clock lost commands from a depth-10 history (CI, two of 900 in a bag)
-        self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', RELIABLE)
+        self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', RELIABLE,
+                                                event_callbacks=QUIET_PUBLISHER)
                           for ns in c.wheels]
-        self._torque_pub = self.create_publisher(Vector3Stamped, 'control_torque', RELIABLE)
-        self._error_pub = self.create_publisher(Vector3Stamped, 'attitude_error', RELIABLE)
-        self._status_pub = self.create_publisher(DiagnosticArray, 'status', RELIABLE)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
-        self.create_subscription(Imu, 'imu', self._on_imu, RELIABLE)
+        self._torque_pub = self.create_publisher(Vector3Stamped, 'control_torque', RELIABLE,
+                                                 event_callbacks=QUIET_PUBLISHER)
+        self._error_pub = self.create_publisher(Vector3Stamped, 'attitude_error', RELIABLE,
+                                                event_callbacks=QUIET_PUBLISHER)
+        self._status_pub = self.create_publisher(DiagnosticArray, 'status', RELIABLE,
+                                                 event_callbacks=QUIET_PUBLISHER)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE,
+                                               event_callbacks=QUIET_PUBLISHER)
+        self.create_subscription(Imu, 'imu', self._on_imu, RELIABLE,
+                                 event_callbacks=QUIET_SUBSCRIPTION)
         self.create_subscription(QuaternionStamped, 'target_attitude', self._on_target, RELIABLE)
         for i, ns in enumerate(c.wheels):
             self.create_subscription(Vector3Stamped, f'{ns}/momentum', self._on_momentum(i),
-                                     RELIABLE)
+                                     RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
             self.create_subscription(JointState, f'{ns}/joint_states', self._on_joints(i),
-                                     RELIABLE)
+                                     RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
         self.create_timer(1.0 / c.control_rate, self._on_timer)  # node clock: sim time capable
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -252,8 +264,8 @@ class AttitudeControllerNode(Node):
                  ('refused_inputs', self.refusals.count()), *extra]
         self._diag_pub.publish(status_array(
             self.get_clock().now().nanoseconds,
-            loop_status_name(self.get_fully_qualified_name(), CONTROLLER_COMPONENT),
-            loop_hardware_id(CONTROLLER_UNIT, self.get_namespace()), DiagnosticStatus.WARN,
+            status_name(self.get_fully_qualified_name(), CONTROLLER_COMPONENT),
+            hardware_id(self.get_namespace(), CONTROLLER_UNIT), DiagnosticStatus.WARN,
             waiting, pairs))
 
 

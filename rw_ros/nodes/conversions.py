@@ -81,14 +81,16 @@ def status_values(out: Output) -> list[tuple[str, str]]:
     ]
 
 
-def status_name(node_fqn: str) -> str:
-    """The `name` of a wheel's DiagnosticStatus, "<node>: <component>" as aggregators group it."""
-    return f'{node_fqn}: wheel'
+def status_name(node_fqn: str, component: str = 'wheel') -> str:
+    """The `name` of a node's DiagnosticStatus, "<node>: <component>" as aggregators group it
+    (every rw_ros node's: wheel_node's component is "wheel")."""
+    return f'{node_fqn}: {component}'
 
 
-def hardware_id(namespace: str) -> str:
-    """The `hardware_id` of a wheel's DiagnosticStatus: its namespace, as the contract fixes."""
-    return namespace
+def hardware_id(namespace: str, unit: str = '') -> str:
+    """The `hardware_id` of a node's DiagnosticStatus: a wheel's is its namespace, as the
+    contract fixes; another node's names its unit, then its namespace."""
+    return f'{unit} {namespace}' if unit else namespace
 
 
 def status_level(out: Output) -> tuple[bytes, str]:

@@ -18,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
-from rw_ros.nodes.conversions import fmt_float, time_from_ns, vector3
+from rw_ros.nodes.conversions import fmt_float, hardware_id, status_name, time_from_ns, vector3
 
 BODY = 'body'
 INERTIAL = 'inertial'
@@ -34,18 +34,8 @@ CONTROLLER_UNIT = 'rw_ros attitude controller'
 __all__ = ['BODY', 'CONTROLLER_COMPONENT', 'CONTROLLER_UNIT', 'INERTIAL', 'SPACECRAFT_COMPONENT',
            'SPACECRAFT_UNIT', 'accel_msg',
            'body_messages', 'clock_msg', 'control_messages', 'control_status', 'fmt_float',
-           'imu_msg', 'is_finite', 'loop_hardware_id', 'loop_status_name', 'quaternion_of',
+           'imu_msg', 'is_finite', 'quaternion_of',
            'stamp_of', 'status_array', 'vector3_stamped', 'vector_of']
-
-
-def loop_status_name(node_fqn: str, component: str) -> str:
-    """The `name` of a closed-loop node's DiagnosticStatus, "<node>: <component>"."""
-    return f'{node_fqn}: {component}'
-
-
-def loop_hardware_id(unit: str, namespace: str) -> str:
-    """The `hardware_id` of a closed-loop node's DiagnosticStatus: the unit, by namespace."""
-    return f'{unit} {namespace}'
 
 
 def stamp_of(msg: object) -> int:
@@ -132,8 +122,8 @@ def control_status(stamp_ns: int, out: object, node_fqn: str = '/attitude_contro
     ]
     level = (DiagnosticStatus.ERROR if missing else DiagnosticStatus.WARN if flags
              else DiagnosticStatus.OK)
-    return status_array(stamp_ns, loop_status_name(node_fqn, CONTROLLER_COMPONENT),
-                        loop_hardware_id(CONTROLLER_UNIT, namespace), level, message, pairs)
+    return status_array(stamp_ns, status_name(node_fqn, CONTROLLER_COMPONENT),
+                        hardware_id(namespace, CONTROLLER_UNIT), level, message, pairs)
 
 
 def clock_msg(t_ns: int) -> Clock:

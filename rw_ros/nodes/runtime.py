@@ -25,6 +25,7 @@ import rclpy
 import rclpy.logging
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -42,9 +43,9 @@ from rw_ros.nodes.params import (
     to_python,
 )
 
-__all__ = ['CLOCK_JUMP_LIMIT_NS', 'MAX_STAMP_NS', 'SWITCH_INTERVAL_S', 'ParameterChanges',
-           'RefusalCounter', 'SimClock', 'StartupError', 'Table', 'declare_config',
-           'read_files', 'read_start_values', 'run_node', 'usage']
+__all__ = ['CLOCK_JUMP_LIMIT_NS', 'MAX_STAMP_NS', 'QUIET_PUBLISHER', 'QUIET_SUBSCRIPTION',
+           'SWITCH_INTERVAL_S', 'ParameterChanges', 'RefusalCounter', 'SimClock', 'StartupError',
+           'Table', 'declare_config', 'read_files', 'read_start_values', 'run_node', 'usage']
 
 SPIN_POLL_S = 0.1
 """Longest the executor waits before looking for a stop request."""
@@ -58,6 +59,21 @@ CLOCK_JUMP_LIMIT_NS = 10 * 1_000_000_000
 
 MAX_STAMP_NS = (2**31 - 1) * 1_000_000_000 + 999_999_999
 """The last time a builtin_interfaces/Time (int32 seconds) can carry."""
+
+# rclpy gives every publisher and subscription two QoS-event handlers by default (warnings of
+# an incompatible QoS and of an incompatible type), and its executor rebuilds every handler on
+# each wake-up: ~4 µs each per wake-up here (an empty spin_once of a node with 18 endpoints,
+# 260 µs with them, 110 µs without; benchmarks/CPU_PROFILE.md). The loop's nodes wake on every
+# message they receive, about a thousand a second for the controller. So publishers, and the
+# subscriptions to topics only rw_ros's own nodes publish, go without them; the subscribing
+# side of a publisher still warns of an incompatible QoS, and the subscriptions that take a
+# user's input (commands, bus voltage, /clock, accel, target attitude, external torque) keep
+# rclpy's defaults.
+QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
+"""`event_callbacks` of a publisher: no QoS-event handlers (see above)."""
+
+QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
+"""`event_callbacks` of a subscription to rw_ros's own telemetry: no QoS-event handlers."""
 
 
 class StartupError(Exception):

@@ -36,18 +36,19 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
+from rw_ros.nodes.conversions import hardware_id, status_name
 from rw_ros.nodes.loop_conversions import (
     SPACECRAFT_COMPONENT,
     SPACECRAFT_UNIT,
     body_messages,
     clock_msg,
-    loop_hardware_id,
-    loop_status_name,
     stamp_of,
     status_array,
     vector_of,
 )
 from rw_ros.nodes.runtime import (
+    QUIET_PUBLISHER,
+    QUIET_SUBSCRIPTION,
     ParameterChanges,
     RefusalCounter,
     declare_config,
@@ -97,19 +98,24 @@ class SpacecraftNode(Node):
         self._stamps = {ns: [-1, -1] for ns in c.wheels}
         self._silent: set[str] = set()
         self._state: BodyState = self._body.state()
-        self._pubs = {name: self.create_publisher(kind, name, RELIABLE) for name, kind in (
+        self._pubs = {name: self.create_publisher(kind, name, RELIABLE,
+                                                  event_callbacks=QUIET_PUBLISHER)
+                      for name, kind in (
             ('imu', Imu), ('angular_momentum', Vector3Stamped), ('accel', AccelStamped),
             ('status', DiagnosticArray))}
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
-        self._status_name = loop_status_name(self.get_fully_qualified_name(),
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE,
+                                               event_callbacks=QUIET_PUBLISHER)
+        self._status_name = status_name(self.get_fully_qualified_name(),
                                              SPACECRAFT_COMPONENT)
-        self._hardware_id = loop_hardware_id(SPACECRAFT_UNIT, self.get_namespace())
+        self._hardware_id = hardware_id(self.get_namespace(), SPACECRAFT_UNIT)
         self._subs = []
         for ns in c.wheels:
             self._subs.append(self.create_subscription(
-                WrenchStamped, f'{ns}/wrench', self._on_wheel(ns, 0), RELIABLE))
+                WrenchStamped, f'{ns}/wrench', self._on_wheel(ns, 0), RELIABLE,
+                event_callbacks=QUIET_SUBSCRIPTION))
             self._subs.append(self.create_subscription(
-                Vector3Stamped, f'{ns}/momentum', self._on_wheel(ns, 1), RELIABLE))
+                Vector3Stamped, f'{ns}/momentum', self._on_wheel(ns, 1), RELIABLE,
+                event_callbacks=QUIET_SUBSCRIPTION))
         self.create_subscription(Vector3Stamped, 'external_torque', self._on_external, RELIABLE)
         self._steps = 0
         self._diag_steps = 0
@@ -237,9 +243,12 @@ class _Pacer:
         self.status_tick_ns = -1  # the latest tick its status described
         self.controller_state = 'not heard'
         self._last_send = 0.0
-        self.clock_pub = node.create_publisher(Clock, '/clock', RELIABLE)
-        node.create_subscription(Vector3Stamped, 'control_torque', self._on_control, RELIABLE)
-        node.create_subscription(DiagnosticArray, 'status', self._on_controller_status, RELIABLE)
+        self.clock_pub = node.create_publisher(Clock, '/clock', RELIABLE,
+                                              event_callbacks=QUIET_PUBLISHER)
+        node.create_subscription(Vector3Stamped, 'control_torque', self._on_control, RELIABLE,
+                                 event_callbacks=QUIET_SUBSCRIPTION)
+        node.create_subscription(DiagnosticArray, 'status', self._on_controller_status,
+                                 RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
         node.create_timer(0.02, self.poll, clock=_steady())
 
     # ------------------------------------------------------------------ the controller

@@ -49,6 +49,7 @@ from rw_ros.nodes.conversions import (
     time_from_ns,
 )
 from rw_ros.nodes.runtime import (
+    QUIET_PUBLISHER,
     ParameterChanges,
     RefusalCounter,
     SimClock,
@@ -162,9 +163,11 @@ class WheelNode(Node):
         if as_objects:  # only where this middleware encodes otherwise than plain CDR
             self.get_logger().warn(f'telemetry {", ".join(as_objects)} published as message '
                                    'objects: its bytes encoder disagrees with rclpy\'s own')
-        self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS)
+        self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS,
+                                                        event_callbacks=QUIET_PUBLISHER)
                       for name, kind in TELEMETRY_TOPICS.items()}
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', TELEMETRY_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', TELEMETRY_QOS,
+                                               event_callbacks=QUIET_PUBLISHER)
         subs = [self.create_subscription(Float64, topic, self._command_callback(mode),
                                          COMMAND_QOS) for topic, mode in COMMAND_TOPICS.items()]
         subs.append(self.create_subscription(Float64, 'bus_voltage', self._on_bus_voltage,
