@@ -8,7 +8,9 @@
 - RSS of every process is read every 10 s; growth is the last reading less the one at the end of
   the first tenth of the run (start-up allocations settle first). Target below 5 MB each;
 - messages lost: cycles missing between the first and the last message of each topic in the bag
-  (stamps read straight from the CDR header). Target 0.
+  (stamps read straight from the CDR header); `/imu`, which follows the wheels rather than a
+  fixed grid in real time, against the spacecraft's own count of its publications
+  (`periods_published` in its `status`, recorded too). Target 0.
 
 Writes a run with part 7's table to benchmarks/RESULTS.md (the earlier runs kept below), exit 0.
 
@@ -51,35 +53,67 @@ from rw_ros.domain import use_free_domain  # noqa: E402
 
 TOPICS = {**{f'/rw{i}/joint_states': 100.0 for i in range(1, 5)},
           '/soak/joint_states': 1000.0}
-RECORDED = [*TOPICS, '/imu']
+RECORDED = [*TOPICS, '/imu', '/status']
 
 
 def bag_losses(bag: Path) -> dict[str, tuple[int, int]]:
-    """Per recorded topic (rate known): (messages, cycles missing between first and last)."""
+    """Per recorded topic: (messages, messages missing between its first and last)."""
     from rosbags.rosbag2 import Reader
+
+    from rw_ros.bags import typestore
+    store = typestore()
     stamps: dict[str, list[int]] = {}
+    published: list[tuple[int, int]] = []  # (stamp, the spacecraft's periods_published)
     with Reader(bag) as reader:
         for conn, _, raw in reader.messages():
             sec, nsec = struct.unpack_from('<iI', raw, 4)  # after the 4-byte CDR header
-            stamps.setdefault(conn.topic, []).append(sec * 1_000_000_000 + nsec)
+            stamp = sec * 1_000_000_000 + nsec
+            if conn.topic == '/status':
+                published += _periods_published(store.deserialize_cdr(raw, conn.msgtype), stamp)
+            else:
+                stamps.setdefault(conn.topic, []).append(stamp)
     out = {}
     for topic, values in stamps.items():
-        rate = TOPICS.get(topic, 100.0 if topic == '/imu' else None)
-        if rate is None:
-            continue
-        idx = np.unique(cycle_indices(np.array(values, np.int64), rate))
-        out[topic] = (len(values), int(idx[-1] - idx[0] + 1 - idx.size))
+        if topic == '/imu':
+            out[topic] = _imu_losses(values, published)
+        elif topic in TOPICS:
+            idx = np.unique(cycle_indices(np.array(values, np.int64), TOPICS[topic]))
+            out[topic] = (len(values), int(idx[-1] - idx[0] + 1 - idx.size))
     return out
+
+
+def _periods_published(msg: object, stamp: int) -> list[tuple[int, int]]:
+    """[(stamp, periods_published)] of a spacecraft_node status array, else []."""
+    from rw_ros.telemetry import status_node
+    for status in msg.status:  # type: ignore[attr-defined]
+        if status_node(status.name).endswith('spacecraft_node'):
+            for kv in status.values:
+                if kv.key == 'periods_published':
+                    return [(stamp, int(kv.value))]
+    return []
+
+
+def _imu_losses(imu_stamps: list[int], published: list[tuple[int, int]]) -> tuple[int, int]:
+    """(imu messages, imu publications missing) between the first and last spacecraft status
+    recorded: the rise of its count, less the distinct imu stamps the bag holds there."""
+    if len(published) < 2:
+        raise RuntimeError('the bag holds fewer than two spacecraft statuses')
+    (t0, c0), (t1, c1) = min(published), max(published)
+    held = {t for t in imu_stamps if t0 <= t <= t1}
+    return len(imu_stamps), (c1 - c0 + 1) - len(held)
 
 
 def soak(ctx: Ctx, minutes: float) -> Part:
     """Run the soak; its table."""
     seconds = 60.0 * minutes
     part = Part('7. Soak', f'{minutes:g} min: `rw-ros launch config/closed_loop.yaml` (100 Hz), '
-                'wheel_node `/soak` at 1 kHz, `rw-ros record` of the five `joint_states` and '
-                '`/imu`, a separate subscriber of the five `joint_states`. RSS growth: last '
-                'reading less the one after the first tenth of the run. Lost in the bag: '
-                'cycles missing between the first and last stamp of a topic.')
+                'wheel_node `/soak` at 1 kHz, `rw-ros record` of the five `joint_states`, '
+                '`/imu` and `/status`, a separate subscriber of the five `joint_states`. RSS '
+                'growth: last reading less the one after the first tenth of the run. Lost in '
+                'the bag: cycles missing between the first and last stamp of a topic; for '
+                '`/imu`, which in real time follows the wheels\' stamps rather than a grid, '
+                'the rise of the spacecraft\'s `periods_published` over the statuses recorded '
+                'less the distinct imu stamps there.')
     bag = ctx.tmp / 'bag'
     loop = Proc(launch_cmd(LOOP_YAML), ctx.name('launch.log'))
     fast = wheel(ctx, '/soak', 1000.0)
@@ -114,15 +148,20 @@ def soak(ctx: Ctx, minutes: float) -> Part:
         part.rows.append(Row(f'RSS growth: {name}', target='below 5 MB',
                              figure=f'{growth:+.1f} MB ({first:.0f} → {values[-1]:.0f} MB)',
                              verdict=verdict(growth < 5.0)))
+    in_bag = bag_losses(bag)
     for topic, s in got.items():
+        whole = (s.lost and topic in in_bag and in_bag[topic][1] == 0)
         part.rows.append(Row(f'missed cycles: {topic}', target='0',
                              figure=f'{s.lost} lost, {s.doubled} doubled of {s.expected}',
                              verdict=verdict(s.lost + s.doubled == 0),
                              note=f'{s.late} more than a period late; jitter p99 '
-                             f'{s.jitter_p99_ms:.2f} ms, max {s.jitter_max_ms:.1f} ms'))
-    for topic, (n, lost) in bag_losses(bag).items():
+                             f'{s.jitter_p99_ms:.2f} ms, max {s.jitter_max_ms:.1f} ms'
+                             + ('; the bag, written by another process, holds every cycle: '
+                                'the measuring subscriber lost these' if whole else '')))
+    for topic, (n, lost) in sorted(in_bag.items()):
         part.rows.append(Row(f'messages lost in the bag: {topic}', target='0',
-                             figure=f'{lost} of {n + lost}', verdict=verdict(lost == 0)))
+                             figure=f'{lost} of {n + lost}', verdict=verdict(lost == 0),
+                             note='against periods_published' if topic == '/imu' else ''))
     return part
 
 

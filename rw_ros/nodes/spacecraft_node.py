@@ -176,8 +176,8 @@ class SpacecraftNode(Node):
         target_s = (t_ns - self._t0_ns) * 1e-9
         if target_s > self._body.time_s:
             self._state = self._body.advance(target_s)
-        self._publish(t_ns)
         self._steps += 1
+        self._publish(t_ns)
         return self._state
 
     def _publish(self, t_ns: int) -> None:
@@ -210,6 +210,9 @@ class SpacecraftNode(Node):
             ('wheels_timed_out', ','.join(timed_out)),
             ('rejected_messages', s.rejected_messages),
             ('refused_inputs', self.refusals.count()),
+            # the body's publications so far, this one included (a republish is the same one):
+            # what a recording lost of `imu` is its shortfall over the stamps it holds
+            ('periods_published', self._steps),
             ('rate_x', float(s.rate_body_rad_s[0])), ('rate_y', float(s.rate_body_rad_s[1])),
             ('rate_z', float(s.rate_body_rad_s[2])),
         ]
