@@ -67,18 +67,19 @@ class Ctx:
         return self.deadline - time.monotonic()
 
 
-def rate_params(ctx: Ctx, rate_hz: float) -> Path:
-    """A params file overriding the wheel's publish rate (physics stays 1 kHz)."""
-    path = ctx.name(f'rate_{rate_hz:g}.yaml')
+def rate_params(ctx: Ctx, rate_hz: float, physics_hz: float | None = None) -> Path:
+    """A params file overriding the wheel's publish rate (physics: 1 kHz, or the rate above)."""
+    physics = physics_hz or max(1000.0, float(rate_hz))
+    path = ctx.name(f'rate_{rate_hz:g}_{physics:g}.yaml')
     path.write_text(f'/**:\n  ros__parameters:\n    publish_rate: {float(rate_hz)!r}\n'
-                    f'    physics_rate: {max(1000.0, float(rate_hz))!r}\n')
+                    f'    physics_rate: {float(physics)!r}\n')
     return path
 
 
-def wheel(ctx: Ctx, ns: str, rate_hz: float) -> Proc:
-    """wheel_node in namespace `ns` on config/wheel.yaml at `rate_hz`."""
+def wheel(ctx: Ctx, ns: str, rate_hz: float, physics_hz: float | None = None) -> Proc:
+    """wheel_node in namespace `ns` on config/wheel.yaml at `rate_hz` (physics as rate_params)."""
     cmd = node_cmd(WHEEL, '--params-file', str(WHEEL_YAML), '--params-file',
-                   str(rate_params(ctx, rate_hz)), '-r', f'__ns:={ns}')
+                   str(rate_params(ctx, rate_hz, physics_hz)), '-r', f'__ns:={ns}')
     return Proc(cmd, ctx.name(f'wheel{ns.replace("/", "_")}.log'))
 
 
@@ -217,15 +218,21 @@ def latency(ctx: Ctx) -> Part:
                 f'A separate process publishes {ctx.steps} torque steps (±0.02 N·m, at random '
                 'phases, 30–60 ms apart) and times each to the first `joint_states` whose '
                 'effort has the new sign. The floor: a bare rclpy process echoing each command '
-                'at once as a JointState (transport only, no period to wait for).')
+                'at once as a JointState (transport only, no period to wait for). A command acts '
+                'from the first physics step that starts after it arrives (a zero-order hold at '
+                'physics_rate), so with physics_rate = publish_rate (1 kHz, config/wheel.yaml) '
+                'it shows one cycle later than with finer physics steps: the expected figure '
+                'is the transport plus 1.5 periods there, plus about half a period with 10 kHz '
+                'physics.')
     floor = run_steps(ctx, Proc(helper('echo', '/echo'), ctx.name('echo.log')), '/echo')
     fb = f'{floor[0] * 1e3:.2f} / {floor[1] * 1e3:.2f} ms'
-    for rate in (100.0, 1000.0):
+    for rate, physics in ((100.0, 1000.0), (1000.0, 1000.0), (1000.0, 10000.0)):
         tag = f'{rate:g}'
-        got = run_steps(ctx, wheel(ctx, f'/l{tag}', rate), f'/l{tag}')
+        got = run_steps(ctx, wheel(ctx, f'/l{tag}_{physics:g}', rate, physics),
+                        f'/l{tag}_{physics:g}')
         target_s = 1.0 / rate + 1e-3
-        part.rows.append(Row(f'wheel_node at {tag} Hz: p50 / p99', target=f'p50 ≤ '
-                             f'{target_s * 1e3:g} ms (one period + 1 ms)',
+        part.rows.append(Row(f'wheel_node at {tag} Hz, physics {physics:g} Hz: p50 / p99',
+                             target=f'p50 ≤ {target_s * 1e3:g} ms (one period + 1 ms)',
                              figure=f'{got[0] * 1e3:.2f} / {got[1] * 1e3:.2f} ms', baseline=fb,
                              ratio=ratio(got[0], floor[0]) + ' (p50)',
                              verdict=verdict(got[0] <= target_s), note=got[2]))
