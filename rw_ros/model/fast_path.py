@@ -4,12 +4,10 @@
 same one (`affine`: a lag-free, or settled, current piecewise affine in |ω|, away from zero, the
 Stribeck band, every drive piece boundary and wheel.max_speed). `FastPath._fast_steps` takes such
 steps without the walk and evaluates the same formulas in the same order, so the state is the
-walk's bit for bit (test_model_fast_path). Two loops:
-
-- fixed drive: no ripple, cogging or noise, so the step's motor torque m0 + m1 ω and φ(k, h)
-  are constants of the command;
-- varying drive: ripple and cogging (their mean over the swept angle) and one noise draw change
-  K_t and the added torque every step, as `Wheel._step_once` computes them.
+walk's bit for bit (test_model_fast_path). Without ripple, cogging or noise the step's motor
+torque m0 + m1 ω and φ(k, h) are constants of the command; with them (a varying drive) the
+ripple and cogging (their mean over the swept angle) and one noise draw change K_t and the added
+torque every step, as `Wheel._step_once` computes them.
 
 A driver lag does not stop it once the current has settled on the lag-free one below the
 overspeed limiter (where the walk's `lagging` and `coupled` regimes pass the step on to `affine`).
@@ -59,7 +57,7 @@ class FastPath:
             return 0
         count = min(count, self._steps_before_timeout(self._k, idle))
         varying = self._varying_drive()
-        done = (self._varying_steps if varying else self._fixed_steps)(count, s, const, jf)
+        done = self._affine_steps(count, s, const, jf, varying)
         if done == 0:
             return 0
         if has_motor and not varying:
@@ -129,48 +127,10 @@ class FastPath:
         target = s * (const[7] + const[8] * abs(self._w))
         return i == target or abs(i - target) <= 1e-15 * (abs(i) + abs(target)) + 1e-300
 
-    def _fixed_steps(self, count: int, s: float, const: tuple, jf: list) -> int:
-        """The fast loop with the step's motor torque and φ constants of the command."""
-        _, _, lo, hi, m0, m1, scf, _, _, phi1, phi2, psi, _ = const
-        st = self._st
-        b, inertia, alpha, h = st.b, st.inertia, self._alpha, self._dt
-        w, th, w_prev = self._w, self._th, self._w_before
-        jf_c, jf_s = jf[0], jf[1]
-        mwork, fwork = self._motor_work, self._friction_work
-        sin, cos = math.sin, math.cos
-        done = 0
-        while done < count:
-            aw = s * w
-            a0 = (m0 + m1 * w - scf - b * w) / inertia - alpha
-            margin = 2.0 * abs(a0) * h
-            if aw - lo <= margin or hi - aw <= margin:
-                break
-            w_end = w + a0 * phi1
-            dth = w * h + a0 * phi2
-            w2 = w * w * h + 2.0 * w * a0 * phi2 + a0 * a0 * psi
-            mwork += 0.0 + (m0 * dth + m1 * w2)  # 0.0 + : the Step's sums start at 0.0
-            fwork += 0.0 + (scf * dth + b * w2)
-            dth = 0.0 + dth
-            w2 = 0.0 + w2
-            half = 0.5 * dth
-            sinc = sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0
-            th_mid = th + half
-            th = th + dth
-            jf_c += w2 * (sinc * cos(th_mid))
-            jf_s += w2 * (sinc * sin(th_mid))
-            w_prev = w
-            w = w_end
-            done += 1
-        if done:
-            self._w_before, self._w, self._th = w_prev, w, th
-            self._tau_m_now = m0 + m1 * w
-            self._motor_work, self._friction_work = mwork, fwork
-            jf[0], jf[1] = jf_c, jf_s
-        return done
-
-    def _varying_steps(self, count: int, s: float, const: tuple, jf: list) -> int:
-        """The fast loop with ripple, cogging and noise: K_t and the added torque per step."""
-        _, _, lo, hi, _, _, scf, j0, j1, _, _, _, _ = const
+    def _affine_steps(self, count: int, s: float, const: tuple, jf: list, varying: bool) -> int:
+        """The fast loop; steps taken. With `varying` (ripple, cogging, noise) K_t and the added
+        torque are the step's, as `_step_once` makes them; else the command's constants."""
+        _, _, lo, hi, m0, m1, scf, j0, j1, phi1, phi2, psi, _ = const
         st = self._st
         b, inertia, alpha, h = st.b, st.inertia, self._alpha, self._dt
         kt_nominal, sigma = self._kt, self._noise_sigma
@@ -179,35 +139,37 @@ class FastPath:
         jf_c, jf_s = jf[0], jf[1]
         mwork, fwork = self._motor_work, self._friction_work
         sin, cos = math.sin, math.cos
-        k_last, phis = math.nan, (0.0, 0.0, 0.0)
-        m0 = m1 = 0.0
+        k_last = math.nan
+        m0_s, m1_s = m0, m1
         done = 0
         while done < count:
-            swept = h * (1.5 * w - 0.5 * w_prev)  # as _step_once: the angle terms' swept angle
-            kt = kt_nominal * (1.0 + ripple * swept_mean_sin(ripple_n, th, swept)) if ripple \
-                else kt_nominal
-            cog = cogging * swept_mean_sin(cogging_n, th, swept) if cogging else 0.0
-            if self._noise_pos >= len(self._noise):  # peek: drawn only if the step is taken
-                self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
-                self._noise_pos = 0
-            add = cog + sigma * self._noise[self._noise_pos]
-            m0_s = add + kt * s * j0
-            m1_s = kt * j1
+            if varying:
+                swept = h * (1.5 * w - 0.5 * w_prev)  # the angle terms' swept angle
+                kt = kt_nominal * (1.0 + ripple * swept_mean_sin(ripple_n, th, swept)) \
+                    if ripple else kt_nominal
+                cog = cogging * swept_mean_sin(cogging_n, th, swept) if cogging else 0.0
+                if self._noise_pos >= len(self._noise):  # peek: drawn if the step is taken
+                    self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+                    self._noise_pos = 0
+                m0_s = (cog + sigma * self._noise[self._noise_pos]) + kt * s * j0
+                m1_s = kt * j1
+                k = (b - m1_s) / inertia
+                if not k >= 0.0:
+                    break
             aw = s * w
             a0 = (m0_s + m1_s * w - scf - b * w) / inertia - alpha
-            k = (b - m1_s) / inertia
             margin = 2.0 * abs(a0) * h
-            if not k >= 0.0 or aw - lo <= margin or hi - aw <= margin:
+            if aw - lo <= margin or hi - aw <= margin:
                 break
-            if k != k_last:
-                k_last, phis = k, phi(k, h)
-            phi1, phi2, psi = phis
-            self._noise_pos += 1
-            m0, m1 = m0_s, m1_s
+            if varying:
+                if k != k_last:
+                    k_last, (phi1, phi2, psi) = k, phi(k, h)
+                self._noise_pos += 1
+                m0, m1 = m0_s, m1_s
             w_end = w + a0 * phi1
             dth = w * h + a0 * phi2
             w2 = w * w * h + 2.0 * w * a0 * phi2 + a0 * a0 * psi
-            mwork += 0.0 + (m0 * dth + m1 * w2)
+            mwork += 0.0 + (m0 * dth + m1 * w2)  # 0.0 + : the Step's sums start at 0.0
             fwork += 0.0 + (scf * dth + b * w2)
             dth = 0.0 + dth
             w2 = 0.0 + w2
