@@ -220,10 +220,11 @@ def latency(ctx: Ctx) -> Part:
                 'effort has the new sign. The floor: a bare rclpy process echoing each command '
                 'at once as a JointState (transport only, no period to wait for). A command acts '
                 'from the first physics step that starts after it arrives (a zero-order hold at '
-                'physics_rate), so with physics_rate = publish_rate (1 kHz, config/wheel.yaml) '
-                'it shows one cycle later than with finer physics steps: the expected figure '
-                'is the transport plus 1.5 periods there, plus about half a period with 10 kHz '
-                'physics.')
+                'physics_rate): with physics_rate = publish_rate that is the next cycle, so the '
+                'hold alone predicts the floor plus 1.5 periods at 1 kHz and the floor plus '
+                'half a period with 10 kHz physics. Where the figure exceeds that, the rest is '
+                'the node\'s own path from arrival to publish (executor callback, the physics '
+                'thread\'s wake-up and cycle), not measured apart.')
     floor = run_steps(ctx, Proc(helper('echo', '/echo'), ctx.name('echo.log')), '/echo')
     fb = f'{floor[0] * 1e3:.2f} / {floor[1] * 1e3:.2f} ms'
     for rate, physics in ((100.0, 1000.0), (1000.0, 1000.0), (1000.0, 10000.0)):
