@@ -67,19 +67,23 @@ class Ctx:
         return self.deadline - time.monotonic()
 
 
-def rate_params(ctx: Ctx, rate_hz: float, physics_hz: float | None = None) -> Path:
-    """A params file overriding the wheel's publish rate (physics: 1 kHz, or the rate above)."""
+def rate_params(ctx: Ctx, rate_hz: float, physics_hz: float | None = None,
+                speed_rad_s: float = 0.0) -> Path:
+    """A params file overriding the wheel's publish rate (physics: 1 kHz, or the rate above)
+    and its initial speed."""
     physics = physics_hz or max(1000.0, float(rate_hz))
-    path = ctx.name(f'rate_{rate_hz:g}_{physics:g}.yaml')
+    path = ctx.name(f'rate_{rate_hz:g}_{physics:g}_{speed_rad_s:g}.yaml')
     path.write_text(f'/**:\n  ros__parameters:\n    publish_rate: {float(rate_hz)!r}\n'
-                    f'    physics_rate: {float(physics)!r}\n')
+                    f'    physics_rate: {float(physics)!r}\n'
+                    f'    wheel:\n      initial_speed: {float(speed_rad_s)!r}\n')
     return path
 
 
-def wheel(ctx: Ctx, ns: str, rate_hz: float, physics_hz: float | None = None) -> Proc:
-    """wheel_node in namespace `ns` on config/wheel.yaml at `rate_hz` (physics as rate_params)."""
+def wheel(ctx: Ctx, ns: str, rate_hz: float, physics_hz: float | None = None,
+          speed_rad_s: float = 0.0) -> Proc:
+    """wheel_node in namespace `ns` on config/wheel.yaml at `rate_hz` (as rate_params)."""
     cmd = node_cmd(WHEEL, '--params-file', str(WHEEL_YAML), '--params-file',
-                   str(rate_params(ctx, rate_hz, physics_hz)), '-r', f'__ns:={ns}')
+                   str(rate_params(ctx, rate_hz, physics_hz, speed_rad_s)), '-r', f'__ns:={ns}')
     return Proc(cmd, ctx.name(f'wheel{ns.replace("/", "_")}.log'))
 
 
@@ -215,24 +219,28 @@ def telemetry(ctx: Ctx) -> Part:
 def latency(ctx: Ctx) -> Part:
     """cmd/torque step to the first joint_states showing it, wheel_node against a bare echo."""
     part = Part('2. Latency: `cmd/torque` step to the first telemetry that shows it',
-                f'A separate process publishes {ctx.steps} torque steps (±0.02 N·m, at random '
-                'phases, 30–60 ms apart) and times each to the first `joint_states` whose '
-                'effort has the new sign. The floor: a bare rclpy process echoing each command '
-                'at once as a JointState (transport only, no period to wait for). A command acts '
+                f'A separate process publishes {ctx.steps} torque steps (±0.02 N·m, 30–70 ms '
+                'apart, each after a random sleep of up to a period off its executor, so at '
+                'random phases to the cycle) and times each to the first `joint_states` whose '
+                'effort has the new sign. The floor: a bare rclpy process echoing each command at'
+                ' once as a JointState (transport only, no period to wait for). A command acts '
                 'from the first physics step that starts after it arrives (a zero-order hold at '
-                'physics_rate): with physics_rate = publish_rate that is the next cycle, so the '
-                'hold alone predicts the floor plus 1.5 periods at 1 kHz and the floor plus '
-                'half a period with 10 kHz physics. Where the figure exceeds that, the rest is '
-                'the node\'s own path from arrival to publish (executor callback, the physics '
-                'thread\'s wake-up and cycle), not measured apart.')
+                'physics_rate): with physics_rate = publish_rate that is the next cycle, one '
+                'period more than with finer steps. From rest the steps keep the wheel in the '
+                'Stribeck band, where the core integrates numerically (a dearer cycle); a HIL '
+                'wheel usually spins at a bias speed, the last row. benchmarks/_latency_split.py '
+                'splits each latency at the stamp of the cycle that shows it '
+                '(benchmarks/CPU_PROFILE.md).')
     floor = run_steps(ctx, Proc(helper('echo', '/echo'), ctx.name('echo.log')), '/echo')
     fb = f'{floor[0] * 1e3:.2f} / {floor[1] * 1e3:.2f} ms'
-    for rate, physics in ((100.0, 1000.0), (1000.0, 1000.0), (1000.0, 10000.0)):
-        tag = f'{rate:g}'
-        got = run_steps(ctx, wheel(ctx, f'/l{tag}_{physics:g}', rate, physics),
-                        f'/l{tag}_{physics:g}')
+    for rate, physics, speed in ((100.0, 1000.0, 0.0), (1000.0, 1000.0, 0.0),
+                                 (1000.0, 10000.0, 0.0), (1000.0, 10000.0, 50.0)):
+        tag = f'{rate:g}_{physics:g}_{speed:g}'
+        got = run_steps(ctx, wheel(ctx, f'/l{tag}', rate, physics, speed), f'/l{tag}',
+                        1.0 / rate)
         target_s = 1.0 / rate + 1e-3
-        part.rows.append(Row(f'wheel_node at {tag} Hz, physics {physics:g} Hz: p50 / p99',
+        part.rows.append(Row(f'wheel_node at {rate:g} Hz, physics {physics:g} Hz, from '
+                             f'{speed:g} rad/s: p50 / p99',
                              target=f'p50 ≤ {target_s * 1e3:g} ms (one period + 1 ms)',
                              figure=f'{got[0] * 1e3:.2f} / {got[1] * 1e3:.2f} ms', baseline=fb,
                              ratio=ratio(got[0], floor[0]) + ' (p50)',
@@ -240,10 +248,13 @@ def latency(ctx: Ctx) -> Part:
     return part
 
 
-def run_steps(ctx: Ctx, target: Proc, ns: str) -> tuple[float, float, str]:
-    """Step the torque of `ns` from a separate process; (p50 s, p99 s, note)."""
+def run_steps(ctx: Ctx, target: Proc, ns: str, period_s: float = 1e-3
+              ) -> tuple[float, float, str]:
+    """Step the torque of `ns` from a separate process, each at a random phase within one
+    period; (p50 s, p99 s, note)."""
     out = ctx.name('step')
-    stepper = Proc(helper('step', ns, str(out), str(ctx.steps), '0.03'), ctx.name('step.log'))
+    stepper = Proc(helper('step', ns, str(out), str(ctx.steps), '0.03', repr(period_s)),
+                   ctx.name('step.log'))
     try:
         if stepper.proc.wait(60.0 + ctx.steps * 0.2) != 0:
             raise RuntimeError(f'the stepper failed: {stepper.tail()}')

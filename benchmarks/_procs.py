@@ -152,7 +152,7 @@ def echo(ns: str) -> None:
     _end(node)
 
 
-def step(ns: str, out: str, n: str, interval: str) -> None:
+def step(ns: str, out: str, n: str, interval: str, phase: str = '0.01') -> None:
     """`n` torque steps; per step the seconds to the first joint_states whose effort shows it."""
     node, ex = _start('bench_step')
     cmd = node.create_publisher(Float64, f'{ns}/cmd/torque', 10)
@@ -174,6 +174,11 @@ def step(ns: str, out: str, n: str, interval: str) -> None:
         if _stop:
             break
         value = 0.02 if i % 2 == 0 else -0.02
+        # A random phase: the spin loop wakes on each telemetry arrival, so a command sent
+        # straight from it keeps one phase to the publisher's cycle (biasing the wait for it).
+        # At most `phase` s (one period): what arrives meanwhile waits in the executor, and a
+        # longer backlog would delay the callback that times the answer.
+        time.sleep(rng.uniform(0.0, float(phase)))
         seen.clear()
         t_send = time.monotonic_ns()
         cmd.publish(Float64(data=value))
