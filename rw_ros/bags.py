@@ -5,7 +5,10 @@ out of bags. Nothing here imports rclpy at module level: the writer takes serial
 (from a raw subscription, or ``serialize_message``).
 
 Writing (`BagWriter`) survives SIGKILL: every `flush` (the recorder calls it twice a second)
-ends the pending MCAP chunk, hands it to the operating system and rewrites ``metadata.yaml``.
+ends the pending MCAP chunk, hands it to the operating system and rewrites ``metadata.yaml``;
+a chunk is also ended at CHUNK_BYTES. It survives a full disk: a write the system refuses
+(ENOSPC, EFBIG past ``ulimit -f``) cuts the file after its last chunk handed over whole, ends it
+readable and raises `BagWriteError` naming the file and the error.
 rosbags' MCAP writer on its own keeps up to 1 MiB of messages in memory and writes the summary,
 footer and ``metadata.yaml`` only on close, so a killed process would leave a file no reader
 opens. A bag cut off that way is refused by `open_bag` as truncated until `repair_bag` rewrites
@@ -16,9 +19,11 @@ the ROS 2 counterpart).
 from __future__ import annotations
 
 import importlib.metadata
+import os
 import shutil
 import struct
 import tempfile
+from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +32,7 @@ from typing import Any
 import yaml
 from rosbags.interfaces import (
     Connection,
+    Nodetype,
     Qos,
     QosDurability,
     QosHistory,
@@ -46,11 +52,29 @@ BAG_VERSION = 9
 """rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+MCAP_END = (struct.pack('<BQI', 0x0F, 4, 0) + struct.pack('<BQQQI', 0x02, 20, 0, 0, 0)
+            + MCAP_MAGIC)
+"""DataEnd, then a footer without summary, then the magic: readers then scan the chunks."""
+CHUNK_BYTES = 2**19
+"""A chunk is ended once it holds this many bytes (below rosbags' own 1 MiB, so that every
+chunk end is one `BagWriter` knows is complete)."""
 
 _YAML_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 class BagError(ValueError):
     """A bag that cannot be read or written: not a bag, truncated, or without what is needed."""
+
+
+class BagWriteError(BagError):
+    """The system refused a write (a full disk): the bag is closed readable up to the last
+    complete chunk; the message names the file, the error and the messages kept."""
+
+
+def leading_stamp(store: Typestore, msgtype: str) -> bool:
+    """Whether a type starts with a stamp (a std_msgs/Header or a builtin_interfaces/Time)."""
+    fields = store.fielddefs.get(msgtype, ((), ()))[1]
+    return bool(fields) and fields[0][1][0] == Nodetype.NAME and fields[0][1][1] in (
+        'std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
 
 
 def typestore() -> Typestore:
@@ -92,10 +116,21 @@ COMMAND_QOS = qos(reliable=True, depth=10)
 
 
 # ---------------------------------------------------------------------------------- writing
+@dataclass(frozen=True)
+class _Committed:
+    """What the MCAP file holds up to `end` once a chunk has been handed over whole."""
+
+    end: int
+    counts: dict[int, int]
+    min_ns: int
+    max_ns: int
+
+
 class BagWriter:
     """A rosbag2 directory (MCAP) being written: topics added on first use, flushed on demand.
 
     Use as a context manager; leaving it on an exception removes the half-written directory.
+    A write the system refuses raises `BagWriteError` with the bag closed readable (`_salvage`).
     """
 
     def __init__(self, path: str | Path, store: Typestore | None = None) -> None:
@@ -106,6 +141,7 @@ class BagWriter:
                            'directory')
         self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         self._connections: dict[str, Connection] = {}
+        self._committed: deque[_Committed] = deque(maxlen=3)
         self.bytes_written = 0
         self._open = False
 
@@ -116,7 +152,7 @@ class BagWriter:
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
         if exc_type is None:
             self.close()
-        else:
+        elif not isinstance(exc, BagWriteError):  # that one leaves what it kept readable
             self.abort()
 
     def open(self) -> None:
@@ -126,6 +162,12 @@ class BagWriter:
         except WriterError as exc:
             raise BagError(str(exc)) from None
         self._open = True
+        self._guarded(self._commit)
+
+    @property
+    def file(self) -> Path:
+        """The MCAP file."""
+        return self.path / f'{self.path.name}.mcap'
 
     @property
     def topics(self) -> dict[str, str]:
@@ -159,8 +201,10 @@ class BagWriter:
 
     def write(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
         """Write one serialized (CDR) message of an added topic at receive time ``log_time_ns``."""
-        self._writer.write(self._connections[topic], int(log_time_ns), data)
+        self._guarded(self._writer.write, self._connections[topic], int(log_time_ns), data)
         self.bytes_written += len(data)
+        if self._writer.storage.chunk.bio.tell() > CHUNK_BYTES:
+            self._guarded(self._commit)
 
     def write_message(self, topic: str, log_time_ns: int, msg: Any,
                       msgtype: str | None = None) -> None:
@@ -175,21 +219,64 @@ class BagWriter:
         Relies on rosbags 0.11's MCAP writer (``close_chunk``, ``bio``; pinned in
         requirements.txt; test_bags_record's SIGKILL test fails if that changes).
         """
-        storage = self._writer.storage
-        if storage is None:
+        if self._writer.storage is None:
             return
-        if storage.chunk.msgs:  # never a chunk without messages (its time range is invalid)
-            storage.close_chunk()
-        storage.bio.flush()
-        self._write_metadata()
+        self._guarded(self._commit)
+        self._guarded(self._write_metadata, self._committed[-1])
 
-    def _write_metadata(self) -> None:
-        """``metadata.yaml`` of what is in the file so far (rosbags writes the final one)."""
+    def _commit(self) -> None:
+        """End the pending chunk (never one without messages: its time range would be invalid),
+        hand the file's buffer to the operating system, and note how far the file is whole."""
         w = self._writer
-        count = self.message_count
-        start = w.min_timestamp if count else 0
-        duration = max(0, w.max_timestamp - w.min_timestamp) if count else 0
-        name = w.storage.path.name
+        if w.storage.chunk.msgs:
+            w.storage.close_chunk()
+        w.storage.bio.flush()
+        self._committed.append(_Committed(w.storage.bio.tell(), dict(w.counts),
+                                          w.min_timestamp, w.max_timestamp))
+
+    def _guarded(self, action: Any, *args: Any) -> None:
+        """Run a writing step; on an OSError (a full disk), salvage and raise BagWriteError."""
+        try:
+            action(*args)
+        except OSError as exc:
+            kept = self._salvage()
+            raise BagWriteError(f'{self.file}: {exc.strerror or exc} '
+                                f'({os.strerror(exc.errno) if exc.errno else "write failed"}'
+                                f'): closed with the {kept} messages of its complete chunks'
+                                ) from None
+
+    def _salvage(self) -> int:
+        """Cut the file after its last complete chunk and end it there (a chunk earlier when
+        even the end does not fit); ``metadata.yaml`` to match. The messages kept."""
+        storage, self._writer.storage = self._writer.storage, None  # rosbags writes no more
+        self._open = False
+        try:
+            if storage is not None:
+                storage.bio.close()
+        except OSError:
+            pass  # the buffer the system refused
+        for committed in reversed(self._committed):
+            try:
+                with self.file.open('r+b') as f:
+                    f.truncate(committed.end)
+                    f.seek(committed.end)
+                    f.write(MCAP_END)
+            except OSError:
+                continue
+            try:
+                self._write_metadata(committed)
+            except OSError:
+                (self.path / 'metadata.yaml.tmp').unlink(missing_ok=True)
+            return sum(committed.counts.values())
+        return 0
+
+    def _write_metadata(self, committed: _Committed) -> None:
+        """``metadata.yaml`` of what the file holds (rosbags writes the final one)."""
+        w = self._writer
+        count = sum(committed.counts.values())
+        start = committed.min_ns if count else 0
+        duration = max(0, committed.max_ns - committed.min_ns) if count else 0
+        name = self.file.name
         info = {
             'version': w.version, 'storage_identifier': 'mcap', 'relative_file_paths': [name],
             'duration': {'nanoseconds': duration}, 'starting_time': {
@@ -201,7 +288,8 @@ class BagWriter:
                                     'offered_qos_profiles': dump_qos_v9(
                                         c.ext.offered_qos_profiles),
                                     'type_description_hash': c.digest},
-                 'message_count': w.counts[c.id]} for c in w.connections],
+                 'message_count': committed.counts[c.id]}
+                for c in w.connections if c.id in committed.counts],
             'compression_format': '', 'compression_mode': '',
             'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
                        'duration': {'nanoseconds': duration}, 'message_count': count}],
@@ -218,8 +306,9 @@ class BagWriter:
     def close(self) -> None:
         """Write the MCAP summary and footer and the final ``metadata.yaml``."""
         if self._open:
+            self._guarded(self._commit)
+            self._guarded(self._writer.close)
             self._open = False
-            self._writer.close()
 
     def abort(self) -> None:
         """Stop writing and remove the directory (nothing half-written left behind)."""
@@ -420,9 +509,7 @@ def repair_bag(path: str | Path) -> int:
         shutil.copy(directory / 'metadata.yaml', cut / 'metadata.yaml')
         with files[0].open('rb') as src, (cut / files[0].name).open('wb') as dst:
             dst.write(src.read(end))
-            # DataEnd, then a footer without summary: readers then scan the chunks.
-            dst.write(struct.pack('<BQI', 0x0F, 4, 0))
-            dst.write(struct.pack('<BQQQI', 0x02, 20, 0, 0, 0) + MCAP_MAGIC)
+            dst.write(MCAP_END)
         fixed = Path(tmp, 'fixed')
         kept = 0
         try:
