@@ -201,7 +201,6 @@ class Recorder(Node):
         put = self.recording.put
         for data in batch:
             put(topic, now, data)
-        self.recording.notify()
 
     def _release_early(self, now: int) -> None:
         """Queue the messages held back before the first /clock, at `now` (ns)."""

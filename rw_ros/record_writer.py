@@ -26,6 +26,11 @@ FLUSH_PERIOD_S = 0.5
 """How often what is written is made SIGKILL-safe (`BagWriter.flush`)."""
 WRITE_BATCH = 500
 """Messages written per hold of the bag's lock (the receive path adds topics under it)."""
+WRITE_PERIOD_S = 0.02
+"""How long the writer sleeps once it has emptied the queue. Waking per message instead would
+hand the GIL between the two threads at every message; on a loaded machine a thread preempted
+while it holds the GIL then delays the other's next receive by its time slice (tens of ms:
+commands heard that late in test_bags_replay.py)."""
 OTHER_CLOCK_S = 3600.0
 """A topic whose stamps are this far from the receive times is on another clock (no lag)."""
 
@@ -80,12 +85,9 @@ class Recording:
                 self._stamped.add(topic)
 
     def put(self, topic: str, receive_ns: int, data: bytes) -> None:
-        """Queue one message received (the receive path; the writer is woken by `notify`)."""
+        """Queue one message received (the receive path; the writer takes it within
+        WRITE_PERIOD_S)."""
         self.queue.append((topic, receive_ns, data, time.monotonic()))
-
-    def notify(self) -> None:
-        """Wake the writer: messages are queued."""
-        self._wake.set()
 
     def queue_age_s(self) -> float:
         """How long the oldest message queued has waited, s (0 with none)."""
@@ -137,9 +139,8 @@ class Recording:
                 if time.monotonic() >= next_flush:
                     self.bag.flush()
                     next_flush = time.monotonic() + FLUSH_PERIOD_S
-                if not written:
-                    self._wake.wait(FLUSH_PERIOD_S / 5)
-                    self._wake.clear()
+                if written < WRITE_BATCH:
+                    self._wake.wait(WRITE_PERIOD_S)
             self._finish.wait()
             self.unwritten = len(self.queue)
             self.queue.clear()
