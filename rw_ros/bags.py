@@ -18,6 +18,7 @@ the ROS 2 counterpart).
 
 from __future__ import annotations
 
+import errno
 import importlib.metadata
 import os
 import shutil
@@ -240,10 +241,9 @@ class BagWriter:
             action(*args)
         except OSError as exc:
             kept = self._salvage()
-            raise BagWriteError(f'{self.file}: {exc.strerror or exc} '
-                                f'({os.strerror(exc.errno) if exc.errno else "write failed"}'
-                                f'): closed with the {kept} messages of its complete chunks'
-                                ) from None
+            code = errno.errorcode.get(exc.errno or 0, 'OSError')
+            raise BagWriteError(f'{self.file}: {exc.strerror or exc} ({code}): closed with the '
+                                f'{kept} messages of its complete chunks') from None
 
     def _salvage(self) -> int:
         """Cut the file after its last complete chunk and end it there (a chunk earlier when
@@ -262,6 +262,7 @@ class BagWriter:
                     f.seek(committed.end)
                     f.write(MCAP_END)
             except OSError:
+                os.truncate(self.file, committed.end)  # no part of an end left behind
                 continue
             try:
                 self._write_metadata(committed)

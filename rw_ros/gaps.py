@@ -21,6 +21,8 @@ from pathlib import Path
 
 MAX_STEPS = 64
 """Distinct stamp differences a topic may show and still be taken as on a fixed-rate grid."""
+MAX_OFF_GRID = 0.01
+"""Share of the steps that may be off the grid (a clock jump, a restart) on a grid topic."""
 MAX_NAMED = 1000
 """Gaps whose bounds are kept per topic (all are counted)."""
 GRID_TOLERANCE_NS = 2
@@ -94,9 +96,12 @@ class StampTally:
         mode = self.steps.most_common(1)[0][0]
         near = {s: n for s, n in self.steps.items() if abs(s - mode) <= 1}
         regular = sum(near.values())
-        if regular < 2 or 2 * regular < sum(self.steps.values()):
+        total = sum(self.steps.values())
+        if regular < 2 or 2 * regular < total:
             return None
-        return sum(s * n for s, n in near.items()) / regular
+        period = sum(s * n for s, n in near.items()) / regular
+        off_grid = sum(n for s, n in self.steps.items() if self._periods(s, period) is None)
+        return None if off_grid > max(1, int(total * MAX_OFF_GRID)) else period
 
     def _periods(self, step: int, period: float) -> int | None:
         """The whole number of periods a step is, or None if it is off the grid."""
