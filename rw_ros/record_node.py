@@ -107,6 +107,7 @@ class Recorder(Node):
         self._early: list[tuple[str, bytes]] = []  # taken before the first /clock
         self._refused: set[str] = set()
         self._warned_at = -math.inf
+        self._take_lag_ns = 0  # the longest a message waited in DDS for the receive path
         self._told_other_clock: set[str] = set()
         self._status_pubs = [self.create_publisher(DiagnosticArray, name, 10)
                              for name in ('~/status', '/diagnostics')]
@@ -171,12 +172,15 @@ class Recorder(Node):
         self._say(f'+ {topic} [{type_name}]')
 
     # ------------------------------------------------------------------ the receive path
-    def _receiver(self, topic: str, holder: list[Any]) -> Callable[[bytes], None]:
+    def _receiver(self, topic: str, holder: list[Any]) -> Callable[[bytes, dict], None]:
         """The callback of a topic: queue the message and what else its reader holds."""
         clock = self.get_clock()
 
-        def on_message(data: bytes) -> None:
+        def on_message(data: bytes, info: dict) -> None:
             now = clock.now().nanoseconds
+            waited = time.time_ns() - info.get('source_timestamp', 0)  # the batch's oldest
+            if waited > self._take_lag_ns:
+                self._take_lag_ns = waited
             batch = [data]
             sub = holder[0]
             with sub.handle:
@@ -216,19 +220,27 @@ class Recorder(Node):
         rec = self.recording
         lag_s, lag_topic = rec.take_lag()
         queued, waited_s = len(rec.queue), rec.queue_age_s()
-        behind = max(lag_s if math.isfinite(lag_s) else 0.0, waited_s)
+        taken_s, self._take_lag_ns = max(0, self._take_lag_ns) * 1e-9, 0
+        # On /clock the lag is in clock seconds, which a clock run faster than real time makes
+        # many of a harmless wall delay: there the WARN follows the waits, in wall seconds.
+        behind = max(taken_s if self._sim or not math.isfinite(lag_s) else lag_s, waited_s)
         level, message = DiagnosticStatus.OK, 'recording'
         if behind > LAG_WARN_S:
             level = DiagnosticStatus.WARN
-            message = (f'{behind:.1f} s behind (lag {lag_s:.3f} s on {lag_topic or "-"}, '
-                       f'{queued} messages queued for {waited_s:.1f} s)')
+            message = (f'{behind:.1f} s behind: lag {lag_s:.3f} s on {lag_topic or "-"} '
+                       f'(receive time minus stamp), {queued} messages queued for '
+                       f'{waited_s:.1f} s, taken at most {taken_s:.3f} s after publication')
+            if max(waited_s, taken_s) <= LAG_WARN_S:
+                message += ' (the recorder keeps up: the publisher stamps late)'
+
             self._warn(message)
         elif self._warned_at > -math.inf:
             self._say(f'rw-ros record: caught up ({queued} messages queued)')
             self._warned_at = -math.inf
+        self._take_lag_ns = 0  # the longest a message waited in DDS for the receive path
         self._tell_other_clock()
         pairs = [('lag_s', lag_s), ('lag_topic', lag_topic), ('queue', queued),
-                 ('queue_age_s', waited_s), ('received', self.received),
+                 ('queue_age_s', waited_s), ('take_lag_s', taken_s), ('received', self.received),
                  ('written', rec.message_count), ('topics', len(rec.topics)),
                  ('bytes_written', rec.bag.bytes_written), ('lost', sum(rec.lost.values()))]
         msg = status_array(self.get_clock().now().nanoseconds,
