@@ -149,6 +149,11 @@ class Recording:
         except BagError as exc:
             self.error = exc
             self._finish.wait()  # what the receive path still queues is not written
+        except Exception as exc:  # noqa: BLE001 - a bug here must still end the recording
+            self.error = BagError(f'{self.bag.file}: writing failed: {type(exc).__name__}: '
+                                  f'{exc}')
+            self._finish.wait()
+            self.bag.close()
 
     def _write_some(self) -> int:
         """Write up to WRITE_BATCH queued messages; how many."""
