@@ -65,6 +65,7 @@ def _recorded_s(out: Path) -> float:
 
 def test_a_1khz_wheel_recorded_for_60_s_under_a_cpu_hog_loses_nothing(
         tmp_path: Path, hog: list[subprocess.Popen]) -> None:
+    """The suite's one long test: 60 s of recording (issue 18), about 75-150 s in all."""
     out = tmp_path / 'hogged'
     topics = ['/rw1/joint_states', '/rw1/momentum', '/rw1/status', '/diagnostics']
     with _wheel(tmp_path) as wheel:
