@@ -110,15 +110,17 @@ def record(out: str | Path, topics: Sequence[str] = (), all_topics: bool = False
         if recording.error is None:
             _drain(executor, node, context, status, hurry)
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
         if node is not None:
             node.destroy_node()
         context.try_shutdown()
-        if len(recording.queue) > 10000 and not hurry.is_set():
-            status.line(f'rw-ros record: stopping: writing the {len(recording.queue)} messages '
-                        'queued (signal again to close now)')
-        recording.finish()
+        try:  # the handlers stay for the writing of the queue: a second signal cuts it short
+            if len(recording.queue) > 10000 and not hurry.is_set():
+                status.line(f'rw-ros record: stopping: writing the {len(recording.queue)} '
+                            'messages queued (signal again to close now)')
+            recording.finish()
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
     status.update(recording, final=True)
     return recording
 
