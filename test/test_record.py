@@ -78,7 +78,8 @@ def test_every_cycle_of_a_1khz_wheel_for_10_s_on_every_topic(tmp_path: Path) -> 
         stamps = [stamp_ns(m) for _, m in bag.messages[topic]]
         first = round((stamps[0] - t_start) * rate / 1e9)
         expected = [t_start + round(k * 1e9 / rate) for k in range(first, first + len(stamps))]
-        assert stamps == expected, f'{topic}: a cycle missing, doubled or off the grid'
+        assert stamps == expected, (f'{topic}: a cycle missing, doubled or off the grid; the '
+                                    f'recorder\'s report:\n{recorder.output()}')
         assert len(stamps) >= 9 * rate, f'{topic}: {len(stamps)} cycles in 10 s'
         ranges.append((first, first + len(stamps)))
     # Every cycle between the latest first and the earliest last is on every topic.
