@@ -38,6 +38,37 @@ def test_torque_limit_applies_to_current_commands() -> None:
     np.testing.assert_allclose(outs[-1].speed_rad_s, 0.01 * 0.2 / I_SEED, rtol=1e-12)
 
 
+@pytest.mark.parametrize('rate_hz', [100.0, 1000.0, 10000.0])
+@pytest.mark.parametrize(('inertia', 'w0'), [(1e-4, 0.0), (0.031, 675.0)])
+@pytest.mark.parametrize('mode', ['current', 'torque'])
+def test_limiter_reduces_the_command_before_the_current_limit(mode: str, inertia: float,
+                                                              w0: float, rate_hz: float) -> None:
+    """§4 (Bialke): the limiter acts on the commanded 10 A, then the 3 A limit clamps.
+
+    K_t (i_c − K_s (ω − ω_lim)) = τ_c + b ω: ω_lim + 0.549 rad/s (K_s = 18.05 A·s/rad; 0.554
+    without friction), not the ω_lim + 0.162 of a command clamped to 3 A first; on a small and
+    a large rotor.
+    """
+    i_c, i_max, w_lim, ks, b = 10.0, 3.0, 680.0, 18.05, 1e-6
+    w = make('proposed', rate_hz, wheel__inertia=inertia, wheel__initial_speed=w0,
+             friction__coulomb=TC_SEED, friction__viscous=b, motor__max_current=i_max,
+             motor__bus_voltage=40.0, motor__speed_limit=w_lim, motor__speed_limit_gain=ks)
+    res = w.set_command(mode, i_c if mode == 'current' else KT * i_c)
+    assert res.accepted
+    tau = inertia / (KT * ks + b)  # the settling time constant above ω_lim
+    outs = run(w, 0.5 + 30.0 * tau + (680.0 - w0) * inertia / (KT * i_max))
+    w_eq = (KT * i_c + KT * ks * w_lim - TC_SEED) / (KT * ks + b)
+    i_eq = (TC_SEED + b * w_eq) / KT
+    assert w_eq - w_lim == pytest.approx(0.549, abs=5e-4)
+    assert outs[-1].speed_rad_s == pytest.approx(w_eq, rel=1e-12)
+    # i = i_c − K_s (ω − ω_lim) turns the speed's rounding into K_s times as much current
+    assert outs[-1].current_a == pytest.approx(i_eq, abs=1e-11 * ks * w_eq)
+    assert 'speed' in outs[-1].limits
+    # on the way up the current limit clamped the command: 3 A, never more
+    assert max(o.current_a for o in outs) <= i_max
+    assert any('current' in o.limits and o.current_a == i_max for o in outs[1:])
+
+
 @pytest.mark.parametrize('rate_hz', [1000.0, 10000.0])
 def test_overspeed_limiter_settles_just_above_its_threshold(rate_hz: float) -> None:
     """K_t (i_c − K_s(ω − ω_lim)) = τ_c: the wheel settles slightly above ω_lim."""

@@ -45,7 +45,7 @@ class FastPath:
         if w == 0.0:
             return self._rest_steps(count, idle, jf)
         s = 1.0 if w > 0.0 else -1.0
-        key = (mode, self._cmd, s, self._limits_now, self._config)
+        key = (mode, self._cmd_drive, s, self._limits_now, self._config)
         const = self._fast_const if key == self._fast_key else None
         if const is None or not const[0] < s * w < const[1]:
             const = self._fast_constants(s, abs(w), idle)

@@ -245,7 +245,7 @@ class Wheel(FastPath):
         self._i = 0.0
         self._integ = 0.0
         self._mode = 'idle'
-        self._cmd = 0.0
+        self._cmd = self._cmd_drive = 0.0
         self._cmd_clipped = False
         self._last_cmd_time = 0.0
         self._timed_out = False
@@ -361,11 +361,17 @@ class Wheel(FastPath):
         if clipped:
             applied = math.copysign(limit, applied)
             self._clipped += 1
-        applied = quantised_command(applied, self._config.motor.command_resolution, limit)
+        resolution = self._config.motor.command_resolution
+        applied = quantised_command(applied, resolution, limit)
         if mode == 'speed' and self._mode != 'speed':
             self._integ = 0.0
         self._mode = mode
         self._cmd = applied
+        # A current command is reported clipped to motor.max_current (the current never exceeds
+        # it), but the drive takes it as commanded: the overspeed limiter reduces the command
+        # and the current limit clamps after it (doc/model.md §4, steps 2 and 4).
+        self._cmd_drive = (quantised_command(float(value), resolution) if mode == 'current'
+                           else applied)
         self._cmd_clipped = clipped
         self._last_cmd_time = self.time_s
         self._timed_out = False
@@ -466,7 +472,7 @@ class Wheel(FastPath):
         if (timeout > 0.0 and self._mode != 'idle'
                 and self.time_s - self._last_cmd_time >= timeout - 1e-12):
             self._mode = 'idle'
-            self._cmd = 0.0
+            self._cmd = self._cmd_drive = 0.0
             self._cmd_clipped = False
             self._timed_out = True
         if self._seized:
@@ -552,7 +558,7 @@ class Wheel(FastPath):
         """The overspeed latch trips: the drive goes idle and stays so until cleared."""
         self._latched = True
         self._mode = 'idle'
-        self._cmd = 0.0
+        self._cmd = self._cmd_drive = 0.0
         self._cmd_clipped = False
 
     def _command_current(self) -> tuple[float, int]:
@@ -567,7 +573,7 @@ class Wheel(FastPath):
         if mode == 'torque':
             i_c = self._cmd / kt
         elif mode == 'current':
-            i_c = self._cmd
+            i_c = self._cmd_drive  # not clipped to motor.max_current: the limits clamp it
         else:
             w = self._w
             err = self._cmd - w
