@@ -112,3 +112,31 @@ def test_check_inputs_applies_changes_in_order() -> None:
     with pytest.raises(ScheduleError, match='not set'):
         check_inputs(NEAR_IDEAL, timed)
     check_inputs(NEAR_IDEAL, timed[:1])
+
+
+@pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
+@pytest.mark.parametrize('model', ['near_ideal', 'proposed'])
+def test_a_scenario_lowers_max_speed_under_a_wheel_spinning_from_the_start(
+        tmp_path: Path, model: str, rate_hz: float) -> None:
+    """wheel.max_speed 200 → 80 rad/s at 1 s under a wheel started at 150 rad/s and driven
+    outward (issue 25.4): accepted; the drive is cut above the limit, so ω = ω(1 s) − τ_c
+    (t − 1 s) / I down to 80 rad/s, then held there by the drive."""
+    w0, inertia, tau = 150.0, 1e-3, 0.005
+    config = WHEEL.from_flat({'model': model, 'physics_rate': rate_hz, 'friction.coulomb': TC,
+                              'wheel.inertia': inertia, 'wheel.max_speed': 200.0,
+                              'wheel.initial_speed': w0})
+    path = write(tmp_path, '- {time: 1.0, parameter: wheel.max_speed, value: 80.0}\n')
+    scenario = load_scenario(path, config)
+    rows = list(simulate_outputs(config, [Command(0.0, 'torque', tau)], 45.0, rate_hz=10.0,
+                                 scenario=scenario))
+    t = [time for time, _ in rows]
+    om = [out.speed_rad_s for _, out in rows]
+    w1 = w0 + (tau - TC) / inertia  # at 1 s
+    t_star = 1.0 + (w1 - 80.0) * inertia / TC
+    expected = [w0 + (tau - TC) * x / inertia if x <= 1.0 else
+                w1 - TC * (x - 1.0) / inertia if x < t_star else 80.0 for x in t]
+    assert max(abs(a - b) for a, b in zip(om, expected, strict=True)) <= 1e-11 * w1
+    assert om[-1] == 80.0
+    # the start is still checked against the initial speed
+    with pytest.raises(Exception, match='wheel.initial_speed'):
+        WHEEL.from_flat({'model': model, 'wheel.max_speed': 100.0, 'wheel.initial_speed': w0})

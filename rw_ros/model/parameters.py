@@ -331,6 +331,11 @@ def _check_relations(c: WheelConfig, source: str) -> None:
         raise ParameterError('sensor.latency_cycles', c.sensor.latency_cycles,
                              'a whole number of cycles, e.g. 2.0', source)
     _check_harmonics(c.imbalance.harmonics, source)
+
+
+def _check_start(c: WheelConfig, source: str) -> None:
+    """Checks of a starting configuration only: a later wheel.max_speed below the speed is a
+    limit lowered under a spinning wheel, which comes down on friction and the drive (§2)."""
     if c.wheel.max_speed > 0.0 and abs(c.wheel.initial_speed) > c.wheel.max_speed:
         raise ParameterError('wheel.initial_speed', c.wheel.initial_speed,
                              f'at most wheel.max_speed = {c.wheel.max_speed!r} rad/s in '
@@ -354,7 +359,8 @@ def _flat_overrides(c: WheelConfig) -> dict[str, Any]:
     return {'friction.static': c.friction.breakaway_nm}
 
 
-WHEEL: ParamTable[WheelConfig] = ParamTable(WheelConfig, _check_relations, _flat_overrides)
+WHEEL: ParamTable[WheelConfig] = ParamTable(WheelConfig, _check_relations, _flat_overrides,
+                                             _check_start)
 """The wheel's parameter table (wheel_node, `rw-ros simulate`, `rw-ros loop`)."""
 
 # The names the wheel's code and tests used before the tables were shared; thin aliases.

@@ -128,15 +128,19 @@ class ParamTable(Generic[C]):
     """The parameter table of one node, from its frozen config dataclass.
 
     `relations(config, source)` checks the rules that involve more than one parameter and raises
-    `ParameterError`; `flat_overrides(config)` gives flat values that differ from the fields as
+    `ParameterError`; `start_relations(config, source)` those that hold for a starting
+    configuration only (not checked on a run-time change: the wheel's initial speed within
+    wheel.max_speed); `flat_overrides(config)` gives flat values that differ from the fields as
     stored (the wheel's `friction.static`, stored as None for "= coulomb", resolved).
     """
 
     def __init__(self, config_cls: type[C],
                  relations: Callable[[C, str], None] | None = None,
-                 flat_overrides: Callable[[C], Mapping[str, Any]] | None = None) -> None:
+                 flat_overrides: Callable[[C], Mapping[str, Any]] | None = None,
+                 start_relations: Callable[[C, str], None] | None = None) -> None:
         self.config_cls = config_cls
         self._relations = relations
+        self._start_relations = start_relations
         self._flat_overrides = flat_overrides
         self._fields: dict[str, tuple[str, ...]] = {}  # dotted name -> path of field names
         specs: dict[str, Spec] = {}
@@ -178,10 +182,12 @@ class ParamTable(Generic[C]):
                                  f'doc/interface.md and by --help (e.g. {known})', source)
         return check_spec(info.spec, name, value, source)
 
-    def from_flat(self, values: Mapping[str, Any], source: str = '', base: C | None = None) -> C:
+    def from_flat(self, values: Mapping[str, Any], source: str = '', base: C | None = None,
+                  start: bool = True) -> C:
         """Build a validated config from dotted names over `base` (default: the defaults).
 
-        Without `base`, every required parameter must be among `values`.
+        Without `base`, every required parameter must be among `values`; `start` false (a
+        run-time change) skips the rules that only a starting configuration must meet.
         """
         checked = {name: self.check_value(name, value, source) for name, value in values.items()}
         if base is None:
@@ -192,6 +198,8 @@ class ParamTable(Generic[C]):
         config = self._replace_fields(base, (), checked)
         if self._relations is not None:
             self._relations(config, source)
+        if start and self._start_relations is not None:
+            self._start_relations(config, source)
         return config
 
     def _replace_fields(self, obj: Any, path: tuple[str, ...], checked: dict[str, Any]) -> Any:
@@ -213,7 +221,7 @@ class ParamTable(Generic[C]):
             if name in self.specs and name not in self.runtime:
                 raise ParameterError(name, value, 'read-only while running (structural: restart '
                                      'the node to change it)', source)
-        return self.from_flat(changes, source, base=config)
+        return self.from_flat(changes, source, base=config, start=False)
 
 
 def check_spec(spec: Spec, name: str, value: Any, source: str = '') -> Any:
