@@ -55,6 +55,66 @@ def test_ripple_at_the_aliasing_speed_averages_out(rate_hz: float) -> None:
     assert np.max(np.abs(om - spin)) < 2.0 * cr * KT * i_c / (I_SEED * 36.0 * 174.0)
 
 
+def _cogging_energy(w, tau_cog: float, n: float) -> float:  # noqa: ANN001
+    """½ I ω² + (τ_cog / N) cos(N θ): conserved by a frictionless wheel under cogging, J."""
+    inertia = w.config.wheel.inertia
+    return 0.5 * inertia * w.speed_rad_s ** 2 + tau_cog / n * math.cos(n * w.angle_unwrapped_rad)
+
+
+@pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
+@pytest.mark.parametrize('cycles_per_step', [0.5, 0.37])  # 0.5: the Nyquist speed
+@pytest.mark.parametrize('start_phase', [0.5, 0.37])  # N θ0 / 2π
+def test_cogging_conserves_energy_at_any_rate(rate_hz: float, cycles_per_step: float,
+                                              start_phase: float) -> None:
+    """Issue 25.1: a zero-mean position-dependent torque does no work over its periods, so a
+    frictionless wheel keeps ½ I ω² + (τ_cog/N) cos(N θ) over 150 s, also under-sampled at
+    N ω h = π (36 per rev, 0.002 N·m, I = 1e-3 kg·m²); before, it gained 3 % at 100 Hz."""
+    tau_cog, n, inertia = 0.002, 36.0, 1e-3
+    h = 1.0 / rate_hz
+    w0 = 2.0 * math.pi * cycles_per_step / (n * h)
+    w = make('proposed', rate_hz, wheel__inertia=inertia, motor__cogging=tau_cog,
+             motor__cogging_harmonic=n, wheel__initial_speed=w0,
+             wheel__initial_angle=2.0 * math.pi * start_phase / n)
+    e0 = _cogging_energy(w, tau_cog, n)
+    worst = 0.0
+    for _ in range(150):
+        for _ in range(100):
+            w.advance(round(rate_hz / 100.0))
+        worst = max(worst, abs(_cogging_energy(w, tau_cog, n) - e0))
+    assert worst <= 1e-10 * e0
+    assert w.speed_rad_s > 0.9 * w0  # it kept turning: ~4000 cogging periods swept
+
+
+@pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
+@pytest.mark.parametrize('cycles_per_step', [0.5, 0.37])
+def test_ripple_of_a_constant_current_does_no_net_work(rate_hz: float,
+                                                       cycles_per_step: float) -> None:
+    """K_t i c_r sin(N θ) at a constant current is −d/dθ of (K_t i c_r/N) cos(N θ): the
+    frictionless wheel keeps ½ I ω² − K_t i θ + (K_t i c_r/N) cos(N θ) through the Nyquist
+    speed and beyond."""
+    cr, n, inertia, i_c = 0.05, 36.0, 1e-3, 0.01
+    h = 1.0 / rate_hz
+    w0 = 2.0 * math.pi * cycles_per_step / (n * h)
+    w = make('proposed', rate_hz, wheel__inertia=inertia, motor__ripple=cr,
+             motor__ripple_harmonic=n, wheel__initial_speed=w0)
+    w.set_command('current', i_c)
+
+    def energy() -> float:
+        th = w.angle_unwrapped_rad
+        return (0.5 * inertia * w.speed_rad_s ** 2 - KT * i_c * th
+                + KT * i_c * cr / n * math.cos(n * th))
+
+    e0 = energy()
+    worst = 0.0
+    for _ in range(30):
+        for _ in range(100):
+            w.advance(round(rate_hz / 100.0))
+        worst = max(worst, abs(energy() - e0))
+    scale = 0.5 * inertia * w.speed_rad_s ** 2 + KT * i_c * w.angle_unwrapped_rad
+    assert worst <= 1e-10 * scale
+    assert w.speed_rad_s > w0 + 0.9 * KT * i_c * 30.0 / inertia
+
+
 # ---------------------------------------------------------------- 2. overspeed limiter
 ITHACO = {'wheel__inertia': 1e-4, 'friction__coulomb': TC_SEED, 'friction__viscous': 1e-6,
           'motor__max_current': 3.0, 'motor__speed_limit': 680.0,

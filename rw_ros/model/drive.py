@@ -13,6 +13,7 @@ physics rate.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 # Limit flags, as bits, OR-ed over an interval.
@@ -28,6 +29,37 @@ def swept_mean_sin(harmonic: float, angle_rad: float, swept_rad: float) -> float
     if abs(half) < 1e-4:
         return math.sin(mid) * (1.0 - half * half / 6.0)
     return math.sin(mid) * math.sin(half) / half
+
+
+_SWEEP_ITERATIONS = 16
+
+
+def consistent_sweep(step_sweep: Callable[[float], float], guess_rad: float,
+                     active: bool = True) -> float:
+    """The swept angle x (rad) with step_sweep(x) = x; the last call made is for the x returned.
+
+    `step_sweep(x)` solves the step with the angle-dependent terms averaged over x rad and
+    returns the angle it then sweeps. Held at their mean over the angle actually swept, cogging
+    and a constant current's ripple do work equal to their potential's change over the step,
+    so they add no energy at any rate (the predicted sweep does: not conservative near the
+    Nyquist speed). Secant steps from the prediction; the map's slope is about h² N τ / (4 I),
+    far below 1 but on a tiny rotor at a coarse rate. Without `active` terms: one call.
+    """
+    x0, d0 = guess_rad, step_sweep(guess_rad)
+    g0 = d0 - x0
+    if not active or abs(g0) <= 1e-15 * abs(x0) + 1e-300:
+        return x0
+    x1 = d0
+    g1 = step_sweep(x1) - x1
+    for _ in range(_SWEEP_ITERATIONS):
+        if abs(g1) <= 1e-15 * abs(x1) + 1e-300:
+            break
+        x2 = x1 - g1 * (x1 - x0) / (g1 - g0) if g1 != g0 else x1 + g1
+        if not math.isfinite(x2):
+            x2 = x1 + g1
+        x0, g0, x1 = x1, g1, x2
+        g1 = step_sweep(x1) - x1
+    return x1  # (not converged only across a stiction jump: the last solution stands)
 
 
 class Limits(NamedTuple):

@@ -6,8 +6,9 @@ Stribeck band, every drive piece boundary and wheel.max_speed). `FastPath._fast_
 steps without the walk and evaluates the same formulas in the same order, so the state is the
 walk's bit for bit (test_model_fast_path). Without ripple, cogging or noise the step's motor
 torque m0 + m1 ω and φ(k, h) are constants of the command; with them (a varying drive) the
-ripple and cogging (their mean over the swept angle) and one noise draw change K_t and the added
-torque every step, as `Wheel._step_once` computes them.
+ripple and cogging (their mean over the angle the step's own solution sweeps, the fixed point of
+`drive.consistent_sweep` over the same trial solutions as the walk's) and one noise draw change
+K_t and the added torque every step, as `Wheel._step_once` computes them.
 
 A driver lag does not stop it once the current has settled on the lag-free one below the
 overspeed limiter (where the walk's `lagging` and `coupled` regimes pass the step on to `affine`).
@@ -19,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-from rw_ros.model.drive import L_SPEED, swept_mean_sin
+from rw_ros.model.drive import L_SPEED, consistent_sweep
 from rw_ros.model.friction import stick_friction_nm
 from rw_ros.model.rotor import phi
 
@@ -133,39 +134,51 @@ class FastPath:
         _, _, lo, hi, m0, m1, scf, j0, j1, phi1, phi2, psi, _ = const
         st = self._st
         b, inertia, alpha, h = st.b, st.inertia, self._alpha, self._dt
-        kt_nominal, sigma = self._kt, self._noise_sigma
-        ripple, ripple_n, cogging, cogging_n = self._angle_terms
+        sigma = self._noise_sigma
+        angle_terms = bool(self._angle_terms[0] or self._angle_terms[2])
+        angle_drive = self._angle_drive
         w, th, w_prev = self._w, self._th, self._w_before
         jf_c, jf_s = jf[0], jf[1]
         mwork, fwork = self._motor_work, self._friction_work
         sin, cos = math.sin, math.cos
-        k_last = math.nan
-        m0_s, m1_s = m0, m1
+        trial: list = [math.nan, None]  # (k of φ, the last trial's (m0, m1, a0, φ) or None)
         done = 0
         while done < count:
+            aw = s * w
             if varying:
-                swept = h * (1.5 * w - 0.5 * w_prev)  # the angle terms' swept angle
-                kt = kt_nominal * (1.0 + ripple * swept_mean_sin(ripple_n, th, swept)) \
-                    if ripple else kt_nominal
-                cog = cogging * swept_mean_sin(cogging_n, th, swept) if cogging else 0.0
                 if self._noise_pos >= len(self._noise):  # peek: drawn if the step is taken
                     self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
                     self._noise_pos = 0
-                m0_s = (cog + sigma * self._noise[self._noise_pos]) + kt * s * j0
-                m1_s = kt * j1
-                k = (b - m1_s) / inertia
-                if not k >= 0.0:
+                noise = sigma * self._noise[self._noise_pos]
+
+                def swept_by(swept: float, w: float = w, th: float = th, aw: float = aw,
+                             noise: float = noise) -> float:
+                    """The walk's one affine segment with the angle terms over `swept`."""
+                    kt, cog = angle_drive(th, swept)
+                    m0_t = (cog + noise) + kt * s * j0
+                    m1_t = kt * j1
+                    k = (b - m1_t) / inertia
+                    a0_t = (m0_t + m1_t * w - scf - b * w) / inertia - alpha
+                    margin = 2.0 * abs(a0_t) * h
+                    if not k >= 0.0 or aw - lo <= margin or hi - aw <= margin:
+                        trial[1] = None  # not the one segment: the walk takes the step
+                        return swept
+                    if k != trial[0]:
+                        trial[0], trial[2:] = k, phi(k, h)
+                    trial[1] = (m0_t, m1_t, a0_t)
+                    return 0.0 + (w * h + a0_t * trial[3])
+
+                consistent_sweep(swept_by, h * (1.5 * w - 0.5 * w_prev), angle_terms)
+                if trial[1] is None:
                     break
-            aw = s * w
-            a0 = (m0_s + m1_s * w - scf - b * w) / inertia - alpha
-            margin = 2.0 * abs(a0) * h
-            if aw - lo <= margin or hi - aw <= margin:
-                break
-            if varying:
-                if k != k_last:
-                    k_last, (phi1, phi2, psi) = k, phi(k, h)
+                m0, m1, a0 = trial[1]
+                phi1, phi2, psi = trial[2:]
                 self._noise_pos += 1
-                m0, m1 = m0_s, m1_s
+            else:
+                a0 = (m0 + m1 * w - scf - b * w) / inertia - alpha
+                margin = 2.0 * abs(a0) * h
+                if aw - lo <= margin or hi - aw <= margin:
+                    break
             w_end = w + a0 * phi1
             dth = w * h + a0 * phi2
             w2 = w * w * h + 2.0 * w * a0 * phi2 + a0 * a0 * psi

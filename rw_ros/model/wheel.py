@@ -28,6 +28,7 @@ from rw_ros.model.drive import (
     L_TORQUE,
     Limits,
     bus_in_force,
+    consistent_sweep,
     derated_constants,
     quantised_command,
     speed_loop_current,
@@ -139,6 +140,16 @@ class Output:
     measured_speed_rad_s: float = 0.0  # the tachometer's reading (= speed with the sensor off)
     measured_angle_rad: float = 0.0  # the tachometer's angle, wrapped (= angle with it off)
     temperature_c: float = 20.0  # bearing temperature, °C (thermal.*; off: the reference one)
+
+
+def _start_step(st: Step, h: float, w0: float, i0: float, flags: int) -> None:
+    """Put the step's state at its start: the whole step h (s) left from ω0, i0, no sums."""
+    st.t_rem = h
+    st.w = w0
+    st.dth = st.w2 = st.motor_work = st.friction_work = 0.0
+    st.s0 = 1.0
+    st.i = i0
+    st.flags = flags
 
 
 class Wheel(FastPath):
@@ -480,31 +491,33 @@ class Wheel(FastPath):
         st = self._st
         w0 = self._w
         th0 = self._th
-        st.t_rem = h
-        st.w = w0
-        st.dth = st.w2 = st.motor_work = st.friction_work = 0.0
         st.alpha = self._alpha
-        st.s0 = 1.0
         idle = self._mode == 'idle'
         st.idle = idle
         if self._has_motor:
-            st.i_c, st.flags = self._command_current()
-            st.i = 0.0 if idle else self._i  # idle switches the driver off at once
-            # Ripple and cogging: their mean over the angle this step sweeps (predicted from
-            # the speed and its last change), so that over a revolution they average to zero.
-            swept = h * (1.5 * w0 - 0.5 * self._w_before)
-            ripple, ripple_n, cogging, cogging_n = self._angle_terms
-            st.kt = self._kt * (1.0 + ripple * swept_mean_sin(ripple_n, th0, swept)) if ripple \
-                else self._kt
-            cog = cogging * swept_mean_sin(cogging_n, th0, swept) if cogging else 0.0
-            st.add = cog + self._noise_sigma * self._next_noise()
-            st.lim = self._limits_now
+            i_c, flags = self._command_current()
+            i0 = 0.0 if idle else self._i  # idle switches the driver off at once
+            noise = self._noise_sigma * self._next_noise()
+            st.i_c, st.lim = i_c, self._limits_now
+
+            def swept_by(swept: float) -> float:  # the step with the angle terms over `swept`
+                st.kt, cog = self._angle_drive(th0, swept)
+                st.add = cog + noise
+                _start_step(st, h, w0, i0, flags)
+                run_step(st)
+                return st.dth
+
+            # Ripple and cogging: their mean over the angle the step then actually sweeps (a
+            # fixed point, from the prediction of the speed and its last change), so that
+            # their work over the step is exactly the potential's change (doc/model.md §11).
+            consistent_sweep(swept_by, h * (1.5 * w0 - 0.5 * self._w_before),
+                             bool(self._angle_terms[0] or self._angle_terms[2]))
         else:
-            st.flags = 0
-            st.i = st.i_c = 0.0
+            i0 = 0.0
+            st.i_c = 0.0
             st.add = self._cmd if self._mode == 'torque' else 0.0
-        i0 = st.i
-        run_step(st)
+            _start_step(st, h, w0, 0.0, 0)
+            run_step(st)
         if self._thermal_on:
             copper = self._winding_heat(i0, st.i) if self._has_motor else 0.0
             self._thermal.step(st.friction_work + copper, h)
@@ -531,6 +544,13 @@ class Wheel(FastPath):
         if self._jitter_on:
             self._jitter.add_step(st.w2, th_mid, half)
         return st.flags
+
+    def _angle_drive(self, th0: float, swept: float) -> tuple[float, float]:
+        """(K_t with ripple N·m/A, cogging N·m): their means over `swept` rad from `th0`."""
+        ripple, ripple_n, cogging, cogging_n = self._angle_terms
+        kt = self._kt * (1.0 + ripple * swept_mean_sin(ripple_n, th0, swept)) if ripple \
+            else self._kt
+        return kt, cogging * swept_mean_sin(cogging_n, th0, swept) if cogging else 0.0
 
     def _winding_heat(self, i_start: float, i_end: float) -> float:
         """I²R heat of one step, J: at the step's current (the end one) when the driver settles
