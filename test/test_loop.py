@@ -461,3 +461,36 @@ def test_live_coupling_lag_stays_within_its_bound(tmp_path: Path) -> None:
     difference = np.abs(errors[1] - errors[0]).max()
     assert bound / 100.0 < difference < bound / 2.0  # one period of lag: half the bound
     assert coupling_lag_bound_deg(variant(PYRAMID, wheel={'body_accel_topic': ''})) == 0.0
+
+
+def _saturated_step(anti_windup: str) -> tuple[float, int]:
+    """The three-wheel loop (friction, K_I 0.01, integral_limit 2.0) asked for a 90° step with
+    torques capped at 0.005 N·m: saturated for about 160 s. (settle time to 0.01°, ticks with
+    the integral at its clamp)."""
+    rates = {'physics_rate': 10.0, 'publish_rate': 10.0}
+    setup = variant(THREE, wheel=rates, spacecraft={'publish_rate': 10.0},
+                    controller={'gains.anti_windup': anti_windup, 'max_slew_rate': 0.0,
+                                'wheel_max_torque': [0.005] * 3,
+                                'wheel_max_speed': [680.0] * 3})
+    loop = ClosedLoop(setup)
+    clamped = [0]
+    tick = loop._control
+
+    def counting(body, outputs):  # noqa: ANN001, ANN202
+        out = tick(body, outputs)
+        clamped[0] += out.integral_clamped
+        return out
+
+    loop._control = counting
+    rows = np.array(list(loop.run(700.0, 1.0)))
+    return settle_time_s(rows[:, 0], rows[:, loop.columns.index('error_deg')], 0.01), clamped[0]
+
+
+def test_conditional_integration_settles_a_saturated_step_sooner() -> None:
+    """Issue 25.3: without anti-windup the integral runs into its clamp during the saturated
+    approach and the loop settles late; holding what deepens the saturation, it never reaches
+    the clamp and settles over 10 % sooner."""
+    settle_none, clamped_none = _saturated_step('none')
+    settle, clamped = _saturated_step('conditional')
+    assert clamped_none > 1000 and clamped == 0
+    assert settle < 0.9 * settle_none < 700.0

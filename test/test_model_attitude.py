@@ -324,3 +324,58 @@ def test_runtime_changes_keep_a_target_from_a_message() -> None:
     assert (ctl.target.inv() * new).magnitude() < 1e-12
     with pytest.raises(Exception, match='read-only'):
         CONTROLLER.replace(ctl.config, {'control_rate': 20.0})
+
+
+def _ticks(ctl: AttitudeController, attitude: np.ndarray, rate: list[float],
+           speeds: list[float], n: int = 20) -> list:
+    return [ctl.tick(k * 0.1, attitude, rate, [0.0] * 3, speeds) for k in range(n)]
+
+
+@pytest.mark.parametrize('anti_windup', ['conditional', 'none'])
+def test_conditional_integration_holds_what_deepens_a_torque_saturation(anti_windup: str
+                                                                        ) -> None:
+    """Issue 25.3: K σ far above wheel_max_torque, the body at rest: the integral's step
+    −P K_I K σ dt points along the saturated torque, so it is held (none: it grows); the
+    torque is then the PD law's, scaled."""
+    flat = {'gains.ki': 0.01, 'wheel_max_torque': [0.01] * 3, 'gains.anti_windup': anti_windup}
+    ctl = controller(**flat)
+    attitude = Rotation.from_rotvec([0.4, -0.4, 0.0]).as_quat()
+    ticks = _ticks(ctl, attitude, [0.0] * 3, [0.0] * 3)
+    assert all(t.saturated for t in ticks)
+    pd = _ticks(controller(**dict(flat, **{'gains.ki': 0.0})), attitude, [0.0] * 3, [0.0] * 3)
+    if anti_windup == 'conditional':
+        assert np.all(ctl._integral == 0.0)
+        np.testing.assert_allclose(ticks[-1].control_torque_body, pd[-1].control_torque_body,
+                                   rtol=0, atol=1e-15)
+    else:
+        np.testing.assert_allclose(ctl._integral, 1.9 * ticks[0].sigma_br, rtol=1e-12)
+
+
+def test_conditional_integration_lets_the_integral_relieve_a_saturation() -> None:
+    """The damping term dominates and saturates against the attitude term: the integral's step
+    (along −σ) works against the saturation, so it proceeds as without anti-windup."""
+    flat = {'gains.ki': 0.01, 'wheel_max_torque': [0.01] * 3}
+    attitude = Rotation.from_rotvec([0.02, 0.0, 0.0]).as_quat()
+    rate = [-0.05, 0.0, 0.0]  # −P ω = +0.1 N·m against −K σ ≈ −0.002 N·m
+    on = controller(**flat)
+    off = controller(**flat, **{'gains.anti_windup': 'none'})
+    a, b = _ticks(on, attitude, rate, [0.0] * 3), _ticks(off, attitude, rate, [0.0] * 3)
+    assert all(t.saturated for t in a)
+    assert on._integral[0] > 0.0
+    np.testing.assert_array_equal(on._integral, off._integral)
+    np.testing.assert_array_equal(a[-1].commands, b[-1].commands)
+
+
+@pytest.mark.parametrize(('speed', 'held'), [(680.0, True), (679.0, False), (-680.0, False)])
+def test_conditional_integration_holds_while_a_wheel_is_at_its_max_speed(speed: float,
+                                                                         held: bool) -> None:
+    """A wheel at wheel_max_speed that the law pushes on cannot deliver its torque: that
+    integral component is held. Below the limit, or pushed back from it, it integrates."""
+    flat = {'gains.ki': 0.01, 'wheel_max_speed': [680.0] * 3}
+    attitude = Rotation.from_rotvec([0.1, 0.0, 0.0]).as_quat()  # u_1 = K σ_x > 0
+    ctl = controller(**flat)
+    ticks = _ticks(ctl, attitude, [0.0] * 3, [speed, 0.0, 0.0])
+    assert not any(t.saturated for t in ticks)  # the torque itself is within its limit
+    assert ticks[-1].motor_torque_nm[0] > 0.0
+    assert (ctl._integral[0] == 0.0) == held
+    assert ctl._integral[1] == ctl._integral[2] == 0.0

@@ -9,7 +9,7 @@ momentum and speeds) into one command per wheel. Attitude algebra goes through s
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,6 +38,7 @@ from rw_ros.model.specs import (
 Vector = NDArray[np.float64]
 
 COMMAND_MODES = ('torque', 'current')
+ANTI_WINDUP = ('conditional', 'none')
 _SPAN_TOLERANCE = 1e-6  # smallest singular value of the unit axes below this: no 3-D span
 
 
@@ -52,6 +53,10 @@ class GainParams:
                       low=0.0, runtime=True)
     integral_limit: float = param(0.0, DOUBLE, 's', 'bound on each component of the integral '
                                   'of sigma; 0.0: none', low=0.0, runtime=True)
+    anti_windup: str = param('conditional', STRING, '-', 'conditional: a component of the '
+                             'integral does not grow while that deepens a saturation (torque '
+                             'scaled, a wheel at wheel_max_speed); none: the clamp only',
+                             choices=ANTI_WINDUP, runtime=True)
 
 
 @dataclass(frozen=True)
@@ -100,6 +105,10 @@ class ControllerConfig:
     wheel_torque_constants: tuple[float, ...] = param(
         (), DOUBLE_ARRAY, 'N·m/A', 'one per wheel; needed by command_mode current', low=0.0,
         low_open=True)
+    wheel_max_speed: tuple[float, ...] = param(
+        (), DOUBLE_ARRAY, 'rad/s', "one per wheel, its wheel.max_speed: at it a wheel takes no "
+        "more momentum outward, which the anti-windup counts as saturated; [] = not known",
+        low=0.0, low_open=True)
     coupled_wheels: bool = param(
         False, BOOL, '-', "the wheels follow the body's angular acceleration (wheel_node "
         'body_accel_topic): the body answers a motor torque with J − Σ I_i â_i â_iᵀ, which the '
@@ -145,7 +154,7 @@ def _check_lengths(c: ControllerConfig, source: str) -> None:
     if len(c.wheel_max_torque) != n:
         raise ParameterError('wheel_max_torque', list(c.wheel_max_torque),
                              f'one per wheel: {n} values for the {n} wheels of wheels', source)
-    for name in ('wheel_inertias', 'wheel_torque_constants'):
+    for name in ('wheel_inertias', 'wheel_torque_constants', 'wheel_max_speed'):
         values = getattr(c, name)
         if values and len(values) != n:
             raise ParameterError(name, list(values), f'one per wheel: {n} values for the {n} '
@@ -272,13 +281,14 @@ class AttitudeController:
         self._j_response = c.response_inertia
         self._max_torque = np.array(c.wheel_max_torque)
         self._wheel_inertia = np.array(c.wheel_inertias) if c.wheel_inertias else None
+        self._max_speed = np.array(c.wheel_max_speed) if c.wheel_max_speed else None
 
     def update_config(self, config: ControllerConfig) -> None:
         """Take run-time changes (gains, target, slew rate, null space); others are refused."""
         old = self._config
         for name in ('wheels', 'wheel_axes', 'wheel_max_torque', 'inertia', 'control_rate',
                      'command_mode', 'wheel_inertias', 'wheel_torque_constants',
-                     'coupled_wheels'):
+                     'coupled_wheels', 'wheel_max_speed'):
             if getattr(config, name) != getattr(old, name):
                 raise ParameterError(name, getattr(config, name), 'read-only while running')
         self._apply_config(config)
@@ -333,12 +343,23 @@ class AttitudeController:
         rate_ref, accel_ref = ref_to_body.apply(rate_ref_r), ref_to_body.apply(accel_ref_r)
         dt = 0.0 if self._last_time_s is None else max(0.0, time_s - self._last_time_s)
         self._last_time_s = time_s
+        held = self._integral
         clamped = self._integrate(sigma, dt)
+
         # ω̇_R: the reference turns about an axis fixed in it and in inertial space, so its
         # inertial derivative is the profile's angular acceleration about that axis.
-        torque = feedback_torque(c.gains, self._j, sigma, rate, rate_ref, accel_ref, h,
-                                 self._integral, self._j_response)
+        def law(integral: Vector) -> Vector:
+            return feedback_torque(c.gains, self._j, sigma, rate, rate_ref, accel_ref, h,
+                                   integral, self._j_response)
+
+        torque = law(self._integral)
         u, scale = self.allocate(torque, speeds)
+        if c.gains.anti_windup == 'conditional' and c.gains.ki > 0.0:
+            keep = self._deepening(law, held, u / scale, speeds)
+            if np.any(keep):
+                self._integral = np.where(keep, held, self._integral)
+                torque = law(self._integral)
+                u, scale = self.allocate(torque, speeds)
         commands = u / np.array(c.wheel_torque_constants) if c.command_mode == 'current' else u
         return ControlOutput(
             time_s, commands, u, torque * scale, sigma,
@@ -358,6 +379,34 @@ class AttitudeController:
             integral = np.clip(integral, -limit, limit)
         self._integral = integral
         return clamped
+
+    def _deepening(self, law: Callable[[Vector], Vector], held: Vector, u_raw: Vector,
+                   speeds: Vector) -> NDArray[np.bool_]:
+        """Which components of this tick's integral step deepen a saturation (§10).
+
+        Conditional integration (Åström & Hägglund, Advanced PID Control, 2006, §3.5): a wheel
+        is saturated outward along d_i when its unscaled torque exceeds wheel_max_torque
+        (d_i = sgn u_i) or it is at wheel_max_speed with u_i pushing it on (d_i = sgn Ω_i); a
+        component j is held if its step alone moves a saturated u_i further along d_i. The
+        law is affine in the integral, so the step's effect is law(held + δ_j) − law(held).
+        """
+        direction = np.where(np.abs(u_raw) > self._max_torque, np.sign(u_raw), 0.0)
+        if self._max_speed is not None:
+            at_limit = (np.abs(speeds) >= self._max_speed) & (u_raw * speeds > 0.0)
+            direction = np.where(at_limit, np.sign(speeds), direction)
+        keep = np.zeros(3, dtype=bool)
+        if not np.any(direction):
+            return keep
+        base = law(held)
+        for j in range(3):
+            step = self._integral[j] - held[j]
+            if step == 0.0:
+                continue
+            trial = held.copy()
+            trial[j] += step
+            du = -self._g_pinv @ (law(trial) - base)  # the null-space term does not change
+            keep[j] = bool(np.any(direction * du > 0.0))
+        return keep
 
     def _reference_at(self, time_s: float, body: Rotation) -> tuple[Rotation, Vector, Vector]:
         """Reference attitude, rate ω_R (rad/s) and ω̇_R (rad/s²), reference frame, at time_s."""
