@@ -494,3 +494,17 @@ def test_conditional_integration_settles_a_saturated_step_sooner() -> None:
     settle, clamped = _saturated_step('conditional')
     assert clamped_none > 1000 and clamped == 0
     assert settle < 0.9 * settle_none < 700.0
+
+
+def test_full_imbalance_coupling_conserves_momentum_over_five_minutes() -> None:
+    """Issue 25.5: the three-wheel loop with the seed imbalance as shipped, under
+    imbalance.coupling full: the inertial momentum stays to 1e-9 of its size over 300 s of
+    slewing (with simple, the imbalance's external wrench moves it by 5e-4 N·m·s here)."""
+    rates = {'physics_rate': 20.0, 'publish_rate': 20.0, 'imbalance.coupling': 'full'}
+    setup = variant(THREE, wheel=rates, spacecraft={'publish_rate': 10.0})
+    assert all(c.imbalance.static > 0.0 and c.imbalance.enable for c in setup.wheels.values())
+    columns, rows = run(setup, 300.0)
+    momentum = rows[:, [columns.index(f'momentum_{a}') for a in 'xyz']]
+    size = np.linalg.norm(momentum[0])
+    assert np.abs(momentum - momentum[0]).max() < 1e-9 * size
+    assert rows[-1, columns.index('error_deg')] < 0.1  # and the slew was flown

@@ -321,3 +321,40 @@ def test_speed_limit_reached_and_never_exceeded(model: str, rate_hz: float) -> N
     # and it leaves the limit when the command turns
     w.set_command('torque', 0.1)
     assert w.advance(10).speed_rad_s > -wmax
+
+
+@pytest.mark.parametrize('rate_hz', [100.0, 1000.0])
+@pytest.mark.parametrize('harmonics', [False, True])
+def test_full_imbalance_coupling_wrench(rate_hz: float, harmonics: bool) -> None:
+    """imbalance.coupling full: the wrench is −Δh/Δt of the wheel's whole momentum, which at
+    constant speed is the simple model's imbalance wrench exactly (doc/model.md §5); under a
+    spin-up they differ only by the tangential term, at most (U_d + |r| U_s) |ω̇|."""
+    flat = dict(wheel__axis=(0.0, 0.6, 0.8), wheel__position=(0.1, 0.2, -0.3),
+                wheel__initial_speed=300.0, imbalance__static=1.5e-5, imbalance__dynamic=4e-6)
+    if harmonics:
+        flat.update(imbalance__harmonics__force_numbers=[2.0, 14.5],
+                    imbalance__harmonics__force_coefficients=[1e-6, 8e-9],
+                    imbalance__harmonics__force_phases=[0.3, 0.0],
+                    imbalance__harmonics__torque_numbers=[1.01],
+                    imbalance__harmonics__torque_coefficients=[6.3e-7],
+                    imbalance__harmonics__torque_phases=[0.0])
+    simple, full = (make('ideal', rate_hz, imbalance__coupling=c, **flat)
+                    for c in ('simple', 'full'))
+    for w in (simple, full):
+        w.initial_output()
+    scale = 1.5e-5 * 300.0 ** 2
+    for _ in range(20):
+        a, b = simple.advance(round(rate_hz / 100)), full.advance(round(rate_hz / 100))
+        np.testing.assert_allclose(b.wrench_torque_body, a.wrench_torque_body, rtol=0,
+                                   atol=1e-12 * scale)
+        off_axis = np.linalg.norm(b.momentum_body - a.momentum_body)  # simple: I ω â alone
+        assert 0.0 < off_axis <= 2.0 * (4e-6 + 0.375 * 1.5e-5) * 300.0
+    accel = 0.05 / I_SEED
+    for w in (simple, full):
+        w.set_command('torque', 0.05)
+    bound = (4e-6 + np.linalg.norm([0.1, 0.2, -0.3]) * 1.5e-5) * accel
+    worst = 0.0
+    for _ in range(20):
+        a, b = simple.advance(round(rate_hz / 100)), full.advance(round(rate_hz / 100))
+        worst = max(worst, float(np.abs(b.wrench_torque_body - a.wrench_torque_body).max()))
+    assert 0.0 < worst <= bound * (1.0 if not harmonics else 2.0)

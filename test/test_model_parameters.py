@@ -315,6 +315,8 @@ CONTRACT_DEFAULTS = {
     'thermal.initial_temperature_c': 20.0, 'thermal.reference_temperature_c': 20.0,
     'thermal.viscous_activation': 3000.0, 'thermal.heat_capacity': 50.0,
     'thermal.thermal_resistance': 5.0,
+    # Imbalance as an internal exchange, an addition (issue 25)
+    'imbalance.coupling': 'simple',
 }
 
 

@@ -202,3 +202,50 @@ def test_wheels_on_offset_grids_conserve_momentum() -> None:
     assert np.linalg.norm(h) > 0.1
     np.testing.assert_allclose(np.reshape(J_TILTED, (3, 3)) @ state.rate_body_rad_s + h, 0.0,
                                atol=1e-14)
+
+
+def _imbalanced_flight(coupling: str, scale: float, duration_s: float, **flat: object
+                       ) -> tuple[np.ndarray, float, float]:
+    """A seed-imbalance wheel off the centre of mass, at 300 rad/s, on a body at rest: (body
+    rates per cycle, largest drift of the inertial total momentum, |H|)."""
+    wheel = Wheel(config_from_flat({
+        'model': 'ideal', 'wheel.axis': (0.0, 0.6, 0.8), 'wheel.position': (0.1, 0.2, -0.3),
+        'wheel.inertia': 0.031, 'wheel.initial_speed': 300.0, 'imbalance.coupling': coupling,
+        'imbalance.static': 1.5e-5 * scale, 'imbalance.dynamic': 4e-6 * scale, **flat}), '/rw1')
+    sc = body(J_TILTED)
+    out = wheel.initial_output()
+    sc.wheel_telemetry('/rw1', 0.0, out.wrench_torque_body, out.momentum_body)
+    h0 = sc.state().momentum_inertial
+    rates, drift = [], 0.0
+    for k in range(1, round(duration_s * 100) + 1):
+        out = wheel.advance(10)
+        sc.wheel_telemetry('/rw1', k / 100, out.wrench_torque_body, out.momentum_body)
+        state = sc.advance(k / 100)
+        rates.append(state.rate_body_rad_s)
+        drift = max(drift, float(np.abs(state.momentum_inertial - h0).max()))
+    return np.array(rates), drift, float(np.linalg.norm(h0))
+
+
+def test_full_imbalance_coupling_conserves_the_total_momentum() -> None:
+    """Issue 25.5: under imbalance.coupling full the imbalance is internal, so R(q) H stays to
+    rounding; simple (an external wrench, Basilisk's simple jitter) lets it drift."""
+    _, drift_full, size = _imbalanced_flight('full', 1.0, 20.0)
+    _, drift_simple, _ = _imbalanced_flight('simple', 1.0, 20.0)
+    assert drift_full < 1e-14 * size * 100.0
+    assert drift_simple > 1e-4  # N·m·s
+
+
+def test_full_imbalance_coupling_agrees_with_simple_to_first_order() -> None:
+    """The body's response to the imbalance (the rate it adds) is the same under both couplings
+    to first order: their difference is second order, a factor ten smaller for a tenth of the
+    imbalance, relative to the response."""
+    rest, _, _ = _imbalanced_flight('simple', 0.0, 10.0)
+    relative = []
+    for scale in (1.0, 0.1):
+        simple, _, _ = _imbalanced_flight('simple', scale, 10.0)
+        full, _, _ = _imbalanced_flight('full', scale, 10.0)
+        response = np.abs(simple - rest).max()
+        assert response > 1e-6 * scale  # rad/s: the imbalance does turn the body
+        relative.append(np.abs(full - simple).max() / response)
+    assert relative[0] < 1e-3
+    assert relative[1] == pytest.approx(0.1 * relative[0], rel=0.05)

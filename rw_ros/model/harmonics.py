@@ -93,6 +93,21 @@ class HarmonicJitter:
         self.clear()
         return out  # type: ignore[return-value]
 
+    def momentum(self, speed_rad_s: float, angle_rad: float
+                 ) -> tuple[float, float, float, float]:
+        """Plane terms whose torque (with r × F) is the terms' off-axis momentum, N·m·s:
+        Σ C (ω/h) û(h θ + α + π/2), minus whose rate at constant ω is `now` (full coupling)."""
+        def terms(ts: Terms) -> tuple[float, float]:
+            c = s = 0.0
+            for h, coef, alpha in ts:
+                if h == 0.0:  # a fixed direction: no internal form (left out under full)
+                    continue
+                arg = h * angle_rad + alpha + 0.5 * math.pi
+                c += coef / h * math.cos(arg)
+                s += coef / h * math.sin(arg)
+            return speed_rad_s * c, speed_rad_s * s
+        return (*terms(self._force), *terms(self._torque))
+
     def now(self, speed_rad_s: float, angle_rad: float) -> tuple[float, float, float, float]:
         """(force e1, e2 in N; torque e1, e2 in N·m) at this speed and unwrapped angle."""
         return (*plane_sum(self._force, speed_rad_s, angle_rad),

@@ -68,6 +68,20 @@ def imbalance_wrench(speed_rad_s: float, angle_rad: float, static_kgm: float,
     return force, add_cross(torque, position_m, force)
 
 
+def imbalance_momentum(speed_rad_s: float, angle_rad: float, static_kgm: float,
+                       dynamic_kgm2: float, static_phase_rad: float, dynamic_phase_rad: float,
+                       e1: V3, e2: V3, position_m: V3) -> V3:
+    """Off-axis angular momentum of the imbalanced rotor about the centre of mass, N·m·s.
+
+    U_d ω û(θ + φ_d + π/2) (products of inertia) plus r × U_s ω û(θ + φ_s + π/2) (the offset
+    mass's circle): at constant ω minus its rate is exactly `imbalance_wrench`'s torque
+    (doc/model.md §5, full coupling), so it is that torque at θ + π/2 with ω² → ω.
+    """
+    return imbalance_wrench(1.0, angle_rad + 0.5 * math.pi, static_kgm * speed_rad_s,
+                            dynamic_kgm2 * speed_rad_s, static_phase_rad, dynamic_phase_rad,
+                            e1, e2, position_m)[1]
+
+
 def plane_vector(scale: float, c: float, s: float, e1: V3, e2: V3) -> V3:
     """scale · (c e1 + s e2) for 3-tuples, as numpy evaluates it element by element."""
     return (scale * (c * e1[0] + s * e2[0]), scale * (c * e1[1] + s * e2[1]),

@@ -150,6 +150,9 @@ HARMONIC_SETS = ('force', 'torque')
 """The two sets of harmonic terms; each has `<set>_numbers`, `_coefficients` and `_phases`."""
 
 
+COUPLINGS = ('simple', 'full')
+
+
 @dataclass(frozen=True)
 class ImbalanceParams:
     """Flywheel imbalance: static (force) and dynamic (torque), their rotor phases, harmonics.
@@ -168,6 +171,11 @@ class ImbalanceParams:
     dynamic_phase: float = _p(0.0, DOUBLE, 'rad', 'angular position of the dynamic imbalance',
                               low=-1e4, high=1e4, runtime=True)
     harmonics: HarmonicParams = field(default_factory=HarmonicParams)
+    coupling: str = _p('simple', STRING, '-', 'simple: the imbalance is an external wrench on '
+                       'the body (the seed paper, Basilisk simple jitter); full: an internal '
+                       'exchange, the rotor\'s off-axis momentum in the momentum topic and '
+                       'the wrench, so total momentum is conserved (doc/model.md §5)',
+                       choices=COUPLINGS)
 
     @property
     def acting(self) -> bool:

@@ -44,9 +44,11 @@ from rw_ros.model.friction import (
 )
 from rw_ros.model.harmonics import HarmonicJitter
 from rw_ros.model.imbalance import (
+    V3,
     Vector,
     add_cross,
     add_plane_terms,
+    imbalance_momentum,
     imbalance_wrench,
     normalised,
     plane_vector,
@@ -272,6 +274,7 @@ class Wheel(FastPath):
         self._rng = np.random.default_rng(stream_seed(c.random_seed, self._namespace))
         self._noise: list[float] = []
         self._noise_pos = 0
+        self._last_momentum = self._full_momentum(self._w, self._th)  # (coupling full)
         self._tau_m_now = self._cogging(self._th) if self._has_motor else 0.0
         self._tau_f_now = self._friction_at(self._w, self._tau_m_now)
         self._i_now = 0.0
@@ -618,6 +621,20 @@ class Wheel(FastPath):
         p = m.quiescent_power + i * i * m.resistance + self._ke * i * w
         return (p if m.regenerative else max(p, m.quiescent_power)), p
 
+    def _full_momentum(self, w: float, th: float) -> V3:
+        """I ω â plus the imbalance's off-axis momentum (imbalance.coupling full), N·m·s."""
+        im = self._config.imbalance
+        e1, e2, ax, pos = self._frame
+        hw = self._config.wheel.inertia * w
+        if not im.enable:
+            return (hw * ax[0], hw * ax[1], hw * ax[2])
+        h = imbalance_momentum(w, th, im.static, im.dynamic, im.static_phase, im.dynamic_phase,
+                               e1, e2, pos)
+        if self._jitter_on:
+            h = add_plane_terms((0.0, 0.0, 0.0), h, self._jitter.momentum(w, th), 1.0, e1, e2,
+                                pos)[1]
+        return (hw * ax[0] + h[0], hw * ax[1] + h[1], hw * ax[2] + h[2])
+
     def initial_output(self) -> Output:
         """The state at the current instant with zero interval averages (telemetry cycle 0)."""
         return self._output(0.0, self._w, 0.0, 0.0, 0)
@@ -655,6 +672,14 @@ class Wheel(FastPath):
                     e1, e2, pos)
         else:
             reaction = wrench_force = wrench_torque = (0.0, 0.0, 0.0)
+        if im.coupling == 'full':  # the imbalance exchanges momentum with the body (§5)
+            momentum = self._full_momentum(w, th)
+            if length_s > 0.0:
+                last = self._last_momentum
+                reaction = wrench_torque = ((last[0] - momentum[0]) / length_s,
+                                            (last[1] - momentum[1]) / length_s,
+                                            (last[2] - momentum[2]) / length_s)
+            self._last_momentum = momentum
         p, p_raw = self._power(self._i_now, w)
         measured_w, measured_th = (self._sensor.sample(th, w, length_s) if length_s > 0.0
                                    else self._sensor.now(th, w))
