@@ -384,7 +384,7 @@ class AttitudeController:
                    speeds: Vector) -> NDArray[np.bool_]:
         """Which components of this tick's integral step deepen a saturation (§10).
 
-        Conditional integration (Åström & Hägglund, Advanced PID Control, 2006, §3.5): a wheel
+        Conditional integration (Åström & Hägglund, Advanced PID Control, 2006, ch. 3): a wheel
         is saturated outward along d_i when its unscaled torque exceeds wheel_max_torque
         (d_i = sgn u_i) or it is at wheel_max_speed with u_i pushing it on (d_i = sgn Ω_i); a
         component j is held if its step alone moves a saturated u_i further along d_i. The
