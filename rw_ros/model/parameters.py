@@ -150,6 +150,9 @@ HARMONIC_SETS = ('force', 'torque')
 """The two sets of harmonic terms; each has `<set>_numbers`, `_coefficients` and `_phases`."""
 
 
+COUPLINGS = ('simple', 'full')
+
+
 @dataclass(frozen=True)
 class ImbalanceParams:
     """Flywheel imbalance: static (force) and dynamic (torque), their rotor phases, harmonics.
@@ -168,6 +171,11 @@ class ImbalanceParams:
     dynamic_phase: float = _p(0.0, DOUBLE, 'rad', 'angular position of the dynamic imbalance',
                               low=-1e4, high=1e4, runtime=True)
     harmonics: HarmonicParams = field(default_factory=HarmonicParams)
+    coupling: str = _p('simple', STRING, '-', 'simple: the imbalance is an external wrench on '
+                       'the body (the seed paper, Basilisk simple jitter); full: an internal '
+                       'exchange, the rotor\'s off-axis momentum in the momentum topic and '
+                       'the wrench, so total momentum is conserved (doc/model.md §5)',
+                       choices=COUPLINGS)
 
     @property
     def acting(self) -> bool:
@@ -331,6 +339,11 @@ def _check_relations(c: WheelConfig, source: str) -> None:
         raise ParameterError('sensor.latency_cycles', c.sensor.latency_cycles,
                              'a whole number of cycles, e.g. 2.0', source)
     _check_harmonics(c.imbalance.harmonics, source)
+
+
+def _check_start(c: WheelConfig, source: str) -> None:
+    """Checks of a starting configuration only: a later wheel.max_speed below the speed is a
+    limit lowered under a spinning wheel, which comes down on friction and the drive (§2)."""
     if c.wheel.max_speed > 0.0 and abs(c.wheel.initial_speed) > c.wheel.max_speed:
         raise ParameterError('wheel.initial_speed', c.wheel.initial_speed,
                              f'at most wheel.max_speed = {c.wheel.max_speed!r} rad/s in '
@@ -354,7 +367,8 @@ def _flat_overrides(c: WheelConfig) -> dict[str, Any]:
     return {'friction.static': c.friction.breakaway_nm}
 
 
-WHEEL: ParamTable[WheelConfig] = ParamTable(WheelConfig, _check_relations, _flat_overrides)
+WHEEL: ParamTable[WheelConfig] = ParamTable(WheelConfig, _check_relations, _flat_overrides,
+                                             _check_start)
 """The wheel's parameter table (wheel_node, `rw-ros simulate`, `rw-ros loop`)."""
 
 # The names the wheel's code and tests used before the tables were shared; thin aliases.

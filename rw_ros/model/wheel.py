@@ -28,6 +28,7 @@ from rw_ros.model.drive import (
     L_TORQUE,
     Limits,
     bus_in_force,
+    consistent_sweep,
     derated_constants,
     quantised_command,
     speed_loop_current,
@@ -43,9 +44,11 @@ from rw_ros.model.friction import (
 )
 from rw_ros.model.harmonics import HarmonicJitter
 from rw_ros.model.imbalance import (
+    V3,
     Vector,
     add_cross,
     add_plane_terms,
+    imbalance_momentum,
     imbalance_wrench,
     normalised,
     plane_vector,
@@ -139,6 +142,16 @@ class Output:
     measured_speed_rad_s: float = 0.0  # the tachometer's reading (= speed with the sensor off)
     measured_angle_rad: float = 0.0  # the tachometer's angle, wrapped (= angle with it off)
     temperature_c: float = 20.0  # bearing temperature, °C (thermal.*; off: the reference one)
+
+
+def _start_step(st: Step, h: float, w0: float, i0: float, flags: int) -> None:
+    """Put the step's state at its start: the whole step h (s) left from ω0, i0, no sums."""
+    st.t_rem = h
+    st.w = w0
+    st.dth = st.w2 = st.motor_work = st.friction_work = 0.0
+    st.s0 = 1.0
+    st.i = i0
+    st.flags = flags
 
 
 class Wheel(FastPath):
@@ -245,7 +258,7 @@ class Wheel(FastPath):
         self._i = 0.0
         self._integ = 0.0
         self._mode = 'idle'
-        self._cmd = 0.0
+        self._cmd = self._cmd_drive = 0.0
         self._cmd_clipped = False
         self._last_cmd_time = 0.0
         self._timed_out = False
@@ -261,6 +274,7 @@ class Wheel(FastPath):
         self._rng = np.random.default_rng(stream_seed(c.random_seed, self._namespace))
         self._noise: list[float] = []
         self._noise_pos = 0
+        self._last_momentum = self._full_momentum(self._w, self._th)  # (coupling full)
         self._tau_m_now = self._cogging(self._th) if self._has_motor else 0.0
         self._tau_f_now = self._friction_at(self._w, self._tau_m_now)
         self._i_now = 0.0
@@ -361,11 +375,17 @@ class Wheel(FastPath):
         if clipped:
             applied = math.copysign(limit, applied)
             self._clipped += 1
-        applied = quantised_command(applied, self._config.motor.command_resolution, limit)
+        resolution = self._config.motor.command_resolution
+        applied = quantised_command(applied, resolution, limit)
         if mode == 'speed' and self._mode != 'speed':
             self._integ = 0.0
         self._mode = mode
         self._cmd = applied
+        # A current command is reported clipped to motor.max_current (the current never exceeds
+        # it), but the drive takes it as commanded: the overspeed limiter reduces the command
+        # and the current limit clamps after it (doc/model.md §4, steps 2 and 4).
+        self._cmd_drive = (quantised_command(float(value), resolution) if mode == 'current'
+                           else applied)
         self._cmd_clipped = clipped
         self._last_cmd_time = self.time_s
         self._timed_out = False
@@ -466,7 +486,7 @@ class Wheel(FastPath):
         if (timeout > 0.0 and self._mode != 'idle'
                 and self.time_s - self._last_cmd_time >= timeout - 1e-12):
             self._mode = 'idle'
-            self._cmd = 0.0
+            self._cmd = self._cmd_drive = 0.0
             self._cmd_clipped = False
             self._timed_out = True
         if self._seized:
@@ -474,31 +494,33 @@ class Wheel(FastPath):
         st = self._st
         w0 = self._w
         th0 = self._th
-        st.t_rem = h
-        st.w = w0
-        st.dth = st.w2 = st.motor_work = st.friction_work = 0.0
         st.alpha = self._alpha
-        st.s0 = 1.0
         idle = self._mode == 'idle'
         st.idle = idle
         if self._has_motor:
-            st.i_c, st.flags = self._command_current()
-            st.i = 0.0 if idle else self._i  # idle switches the driver off at once
-            # Ripple and cogging: their mean over the angle this step sweeps (predicted from
-            # the speed and its last change), so that over a revolution they average to zero.
-            swept = h * (1.5 * w0 - 0.5 * self._w_before)
-            ripple, ripple_n, cogging, cogging_n = self._angle_terms
-            st.kt = self._kt * (1.0 + ripple * swept_mean_sin(ripple_n, th0, swept)) if ripple \
-                else self._kt
-            cog = cogging * swept_mean_sin(cogging_n, th0, swept) if cogging else 0.0
-            st.add = cog + self._noise_sigma * self._next_noise()
-            st.lim = self._limits_now
+            i_c, flags = self._command_current()
+            i0 = 0.0 if idle else self._i  # idle switches the driver off at once
+            noise = self._noise_sigma * self._next_noise()
+            st.i_c, st.lim = i_c, self._limits_now
+
+            def swept_by(swept: float) -> float:  # the step with the angle terms over `swept`
+                st.kt, cog = self._angle_drive(th0, swept)
+                st.add = cog + noise
+                _start_step(st, h, w0, i0, flags)
+                run_step(st)
+                return st.dth
+
+            # Ripple and cogging: their mean over the angle the step then actually sweeps (a
+            # fixed point, from the prediction of the speed and its last change), so that
+            # their work over the step is exactly the potential's change (doc/model.md §11).
+            consistent_sweep(swept_by, h * (1.5 * w0 - 0.5 * self._w_before),
+                             bool(self._angle_terms[0] or self._angle_terms[2]))
         else:
-            st.flags = 0
-            st.i = st.i_c = 0.0
+            i0 = 0.0
+            st.i_c = 0.0
             st.add = self._cmd if self._mode == 'torque' else 0.0
-        i0 = st.i
-        run_step(st)
+            _start_step(st, h, w0, 0.0, 0)
+            run_step(st)
         if self._thermal_on:
             copper = self._winding_heat(i0, st.i) if self._has_motor else 0.0
             self._thermal.step(st.friction_work + copper, h)
@@ -526,6 +548,13 @@ class Wheel(FastPath):
             self._jitter.add_step(st.w2, th_mid, half)
         return st.flags
 
+    def _angle_drive(self, th0: float, swept: float) -> tuple[float, float]:
+        """(K_t with ripple N·m/A, cogging N·m): their means over `swept` rad from `th0`."""
+        ripple, ripple_n, cogging, cogging_n = self._angle_terms
+        kt = self._kt * (1.0 + ripple * swept_mean_sin(ripple_n, th0, swept)) if ripple \
+            else self._kt
+        return kt, cogging * swept_mean_sin(cogging_n, th0, swept) if cogging else 0.0
+
     def _winding_heat(self, i_start: float, i_end: float) -> float:
         """I²R heat of one step, J: at the step's current (the end one) when the driver settles
         at once, else by the trapezoid of the lagging current's ends."""
@@ -552,7 +581,7 @@ class Wheel(FastPath):
         """The overspeed latch trips: the drive goes idle and stays so until cleared."""
         self._latched = True
         self._mode = 'idle'
-        self._cmd = 0.0
+        self._cmd = self._cmd_drive = 0.0
         self._cmd_clipped = False
 
     def _command_current(self) -> tuple[float, int]:
@@ -567,7 +596,7 @@ class Wheel(FastPath):
         if mode == 'torque':
             i_c = self._cmd / kt
         elif mode == 'current':
-            i_c = self._cmd
+            i_c = self._cmd_drive  # not clipped to motor.max_current: the limits clamp it
         else:
             w = self._w
             err = self._cmd - w
@@ -591,6 +620,20 @@ class Wheel(FastPath):
         m = self._config.motor
         p = m.quiescent_power + i * i * m.resistance + self._ke * i * w
         return (p if m.regenerative else max(p, m.quiescent_power)), p
+
+    def _full_momentum(self, w: float, th: float) -> V3:
+        """I ω â plus the imbalance's off-axis momentum (imbalance.coupling full), N·m·s."""
+        im = self._config.imbalance
+        e1, e2, ax, pos = self._frame
+        hw = self._config.wheel.inertia * w
+        if not im.enable:
+            return (hw * ax[0], hw * ax[1], hw * ax[2])
+        h = imbalance_momentum(w, th, im.static, im.dynamic, im.static_phase, im.dynamic_phase,
+                               e1, e2, pos)
+        if self._jitter_on:
+            h = add_plane_terms((0.0, 0.0, 0.0), h, self._jitter.momentum(w, th), 1.0, e1, e2,
+                                pos)[1]
+        return (hw * ax[0] + h[0], hw * ax[1] + h[1], hw * ax[2] + h[2])
 
     def initial_output(self) -> Output:
         """The state at the current instant with zero interval averages (telemetry cycle 0)."""
@@ -629,6 +672,14 @@ class Wheel(FastPath):
                     e1, e2, pos)
         else:
             reaction = wrench_force = wrench_torque = (0.0, 0.0, 0.0)
+        if im.coupling == 'full':  # the imbalance exchanges momentum with the body (§5)
+            momentum = self._full_momentum(w, th)
+            if length_s > 0.0:
+                last = self._last_momentum
+                reaction = wrench_torque = ((last[0] - momentum[0]) / length_s,
+                                            (last[1] - momentum[1]) / length_s,
+                                            (last[2] - momentum[2]) / length_s)
+            self._last_momentum = momentum
         p, p_raw = self._power(self._i_now, w)
         measured_w, measured_th = (self._sensor.sample(th, w, length_s) if length_s > 0.0
                                    else self._sensor.now(th, w))
