@@ -21,9 +21,15 @@ from rw_ros.model.errors import ParameterError
 from rw_ros.model.imbalance import cross
 from rw_ros.model.spacecraft import (
     IDENTITY_XYZW,
+    MAX_INERTIA_KG_M2,
+    MAX_QUATERNION_COMPONENT,
+    MAX_RATE_HZ,
+    MAX_WHEEL_TORQUE_NM,
+    MIN_RATE_HZ,
     check_inertia,
     check_quaternion,
     check_wheel_names,
+    unit_quaternion,
 )
 from rw_ros.model.specs import (
     BOOL,
@@ -75,16 +81,17 @@ class ControllerConfig:
         '(normalised; together they span 3-D)', required=True)
     wheel_max_torque: tuple[float, ...] = param(
         (), DOUBLE_ARRAY, 'N·m', 'one per wheel: commands are scaled together so that none '
-        'exceeds it', low=0.0, low_open=True, required=True)
+        'exceeds it', low=0.0, low_open=True, high=MAX_WHEEL_TORQUE_NM, required=True)
     inertia: tuple[float, ...] = param(
         (), DOUBLE_ARRAY, 'kg·m²', "the controller's estimate of the spacecraft inertia, nine "
-        'doubles row-major', length=9, required=True)
+        'doubles row-major', length=9, required=True, low=-MAX_INERTIA_KG_M2,
+        high=MAX_INERTIA_KG_M2)
     gains: GainParams = field(default_factory=GainParams)
     control_rate: float = param(10.0, DOUBLE, 'Hz', 'control ticks on the node clock',
-                                low=0.0, low_open=True)
+                                low=MIN_RATE_HZ, high=MAX_RATE_HZ)
     target_attitude: tuple[float, ...] = param(
         IDENTITY_XYZW, DOUBLE_ARRAY, '-', 'target attitude of body in inertial, x y z w',
-        length=4, runtime=True)
+        length=4, runtime=True, low=-MAX_QUATERNION_COMPONENT, high=MAX_QUATERNION_COMPONENT)
     max_slew_rate: float = param(0.0, DOUBLE, 'rad/s', 'the reference turns towards the target '
                                  'at most this fast (eigenaxis); 0.0: step', low=0.0,
                                  runtime=True)
@@ -108,8 +115,7 @@ class ControllerConfig:
     @property
     def axes_matrix(self) -> NDArray[np.float64]:
         """G = [â_1 … â_N], unit axes as columns, shape (3, N), body frame."""
-        g = np.array(self.wheel_axes, dtype=np.float64).reshape(-1, 3).T
-        return g / np.linalg.norm(g, axis=0)
+        return unit_axes(self.wheel_axes).T
 
     @property
     def inertia_matrix(self) -> NDArray[np.float64]:
@@ -136,6 +142,19 @@ class ControllerConfig:
         return self.null_space.speed > 0.0 and self.null_space.gain > 0.0
 
 
+def unit_axes(wheel_axes: Sequence[float]) -> NDArray[np.float64]:
+    """The axes (three doubles per wheel) as unit rows, shape (N, 3); a zero axis stays zero.
+
+    Each is scaled by its largest component before it is normalised, so that axes of any finite
+    length (1e308 included) keep their direction instead of overflowing.
+    """
+    axes = np.array(wheel_axes, dtype=np.float64).reshape(-1, 3)
+    scale = np.max(np.abs(axes), axis=1, keepdims=True)
+    axes = np.divide(axes, scale, out=np.zeros_like(axes), where=scale > 0.0)
+    norms = np.linalg.norm(axes, axis=1, keepdims=True)
+    return np.divide(axes, norms, out=np.zeros_like(axes), where=norms > 0.0)
+
+
 def _check_lengths(c: ControllerConfig, source: str) -> None:
     """Every per-wheel list agrees with `wheels`."""
     n = len(c.wheels)
@@ -158,12 +177,12 @@ def _check_relations(c: ControllerConfig, source: str) -> None:
     check_wheel_names('wheels', c.wheels, source)
     check_quaternion('target_attitude', c.target_attitude, source)
     _check_lengths(c, source)
-    axes = np.array(c.wheel_axes, dtype=np.float64).reshape(-1, 3)
+    axes = unit_axes(c.wheel_axes)
     norms = np.linalg.norm(axes, axis=1)
-    if np.any(norms < 1e-9):
+    if np.any(norms < 0.5):
         raise ParameterError('wheel_axes', list(c.wheel_axes), 'non-zero axes (wheel '
                              f'{c.wheels[int(np.argmin(norms))]} has a zero axis)', source)
-    singular = np.linalg.svd(axes / norms[:, None], compute_uv=False)
+    singular = np.linalg.svd(axes, compute_uv=False)
     if len(singular) < 3 or singular[-1] < _SPAN_TOLERANCE:
         raise ParameterError('wheel_axes', list(c.wheel_axes), 'axes that span three '
                              'dimensions (at least three wheels, not all in one plane)', source)
@@ -254,7 +273,7 @@ class AttitudeController:
 
     def __init__(self, config: ControllerConfig) -> None:
         self._apply_config(config)
-        self._target = Rotation.from_quat(config.target_attitude)
+        self._target = Rotation.from_quat(unit_quaternion(config.target_attitude))
         self.reset()
 
     @property
@@ -283,7 +302,7 @@ class AttitudeController:
                 raise ParameterError(name, getattr(config, name), 'read-only while running')
         self._apply_config(config)
         if config.target_attitude != old.target_attitude:  # else a target_attitude message
-            self._target = Rotation.from_quat(config.target_attitude)  # stays in force
+            self._target = Rotation.from_quat(unit_quaternion(config.target_attitude))
         if (config.target_attitude != old.target_attitude
                 or config.max_slew_rate != old.max_slew_rate
                 or config.max_slew_accel != old.max_slew_accel):
@@ -299,9 +318,10 @@ class AttitudeController:
         self._reference: Rotation | None = None
 
     def set_target(self, target_xyzw: Sequence[float]) -> bool:
-        """Replace the target attitude (x y z w, body in inertial); False if zero or not finite."""
-        q = np.asarray(target_xyzw, dtype=np.float64)
-        if q.shape != (4,) or not np.all(np.isfinite(q)) or float(q @ q) < 1e-18:
+        """Replace the target attitude (x y z w, body in inertial); False if it is not a quaternion
+        `unit_quaternion` normalises (zero, not finite, a component beyond its bound)."""
+        q = unit_quaternion(target_xyzw)
+        if q is None:
             return False
         self._target = Rotation.from_quat(q)
         self._slew = None

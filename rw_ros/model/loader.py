@@ -14,12 +14,15 @@ exponentially) and without a key given twice in one mapping. It is parsed once.
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
+import yaml.reader
 from yaml.constructor import ConstructorError
 from yaml.events import AliasEvent, CollectionStartEvent, ScalarEvent
 
@@ -161,13 +164,31 @@ def parameters_for_node(doc: Any, node_fqn: str = DEFAULT_NODE,
 
 
 def _read_text(path: Path) -> str:
-    """The file's text: refused if unreadable, larger than MAX_FILE_BYTES or not UTF-8."""
+    """The file's text: refused if unreadable, not a regular file, larger than MAX_FILE_BYTES or
+    not UTF-8.
+
+    Opened without blocking and checked to be a regular file before any read: a FIFO with no
+    writer (or a device) would otherwise hang the reader for ever.
+    """
     try:
-        with path.open('rb') as f:
-            size = path.stat().st_size
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise ParamsFileError(f'cannot read params file {str(path)!r}: {exc.strerror}') from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ParamsFileError(f'{path}: not a regular file (a FIFO, a device or a '
+                                  'directory); a params file is read whole at start')
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, 'rb') as f:
+            fd = -1
+            size = info.st_size
             data = f.read(MAX_FILE_BYTES + 1) if size <= MAX_FILE_BYTES else b''
     except OSError as exc:
         raise ParamsFileError(f'cannot read params file {str(path)!r}: {exc.strerror}') from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
     if size > MAX_FILE_BYTES or len(data) > MAX_FILE_BYTES:
         raise ParamsFileError(f'{path}: {max(size, len(data))} bytes or more, over the limit of '
                               f'{MAX_FILE_BYTES} bytes for a params file')
@@ -180,21 +201,27 @@ def _read_text(path: Path) -> str:
 
 def parse_yaml(text: str, source: str) -> Any:
     """Parse one YAML document with the params-file rules; a refusal names `source`."""
-    loader = _RosYamlLoader(text)  # a SafeLoader subclass
-    loader.name = source  # marks in messages name the file, not "<unicode string>"
+    loader = None
     try:
+        # the reader refuses a non-printable character (a NUL byte) already here
+        loader = _RosYamlLoader(text)  # a SafeLoader subclass
+        loader.name = source  # marks in messages name the file, not "<unicode string>"
         return loader.get_single_data()
     except yaml.MarkedYAMLError as exc:  # one line: what, and where (not PyYAML's snippet)
         mark = exc.problem_mark or exc.context_mark
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
         what = '; '.join(str(x) for x in (exc.context, exc.problem) if x)
         raise ParamsFileError(f'{source}: not valid YAML{where}: {what}') from None
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow (NUL, ...)
+        raise ParamsFileError(f'{source}: not valid YAML: character {exc.character!r} at '
+                              f'offset {exc.position} is not allowed in YAML text') from None
     except yaml.YAMLError as exc:
         raise ParamsFileError(f'{source}: not valid YAML: {" ".join(str(exc).split())}') from None
     except RecursionError:  # a backstop: MAX_DEPTH refuses nesting long before this
         raise ParamsFileError(f'{source}: nested too deeply') from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def read_params_file(path: str | Path, node_fqn: str = DEFAULT_NODE) -> dict[str, Any]:

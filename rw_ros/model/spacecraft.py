@@ -42,6 +42,28 @@ Vector = NDArray[np.float64]
 IDENTITY_XYZW = (0.0, 0.0, 0.0, 1.0)
 _NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+\Z')
 
+# Physical bounds of what the closed loop takes in (doc/interface.md, "Bounds"): beyond them a
+# value is not a spacecraft's, and the nodes refuse it rather than let it reach the state.
+MAX_WHEELS = 32
+"""Most wheels one spacecraft (or controller) takes: flight designs carry three to six."""
+MAX_INERTIA_KG_M2 = 1e9
+"""Largest magnitude of an inertia element, kg·m² (the ISS is about 1e8)."""
+MAX_BODY_RATE_RAD_S = 1e3
+"""Largest body rate component, rad/s (gyros saturate near 35 rad/s)."""
+MAX_WHEEL_TORQUE_NM = 1e4
+"""Largest wheel `wrench` torque component, N·m (the ISS's CMGs give about 260)."""
+MAX_WHEEL_MOMENTUM_NMS = 1e6
+"""Largest wheel `momentum` component, N·m·s (the ISS's CMGs store about 4,800)."""
+MAX_WHEEL_SPEED_RAD_S = 1e5
+"""Largest wheel speed in `joint_states`, rad/s (about a million rpm; flight wheels stay below
+1,000 rad/s)."""
+MAX_EXTERNAL_TORQUE_NM = 1e4
+"""Largest `external_torque` component, N·m."""
+MAX_QUATERNION_COMPONENT = 1e3
+"""Largest magnitude of a quaternion component given to be normalised."""
+MIN_RATE_HZ, MAX_RATE_HZ = 1e-3, 1e4
+"""Range of the loop's rates (publish_rate, control_rate), Hz: as wheel_node's publish_rate."""
+
 
 @dataclass(frozen=True)
 class ClockParams:
@@ -58,16 +80,19 @@ class SpacecraftConfig:
 
     inertia: tuple[float, ...] = param(
         (), DOUBLE_ARRAY, 'kg·m²', 'inertia about the centre of mass, wheels included, nine '
-        'doubles row-major (symmetric, positive definite)', length=9, required=True)
+        'doubles row-major (symmetric, positive definite, a rigid body\'s: I1 + I2 >= I3)',
+        length=9, required=True, low=-MAX_INERTIA_KG_M2, high=MAX_INERTIA_KG_M2)
     wheels: tuple[str, ...] = param(
         (), STRING_ARRAY, '-', "wheel namespaces, e.g. ['/rw1', '/rw2', '/rw3']", required=True)
     initial_attitude: tuple[float, ...] = param(
         IDENTITY_XYZW, DOUBLE_ARRAY, '-', 'attitude of body in inertial at start, x y z w '
-        '(normalised on start; not zero)', length=4)
+        '(normalised on start; not zero)', length=4, low=-MAX_QUATERNION_COMPONENT,
+        high=MAX_QUATERNION_COMPONENT)
     initial_rate: tuple[float, ...] = param(
-        (0.0, 0.0, 0.0), DOUBLE_ARRAY, 'rad/s', 'body rates at start, body frame', length=3)
+        (0.0, 0.0, 0.0), DOUBLE_ARRAY, 'rad/s', 'body rates at start, body frame', length=3,
+        low=-MAX_BODY_RATE_RAD_S, high=MAX_BODY_RATE_RAD_S)
     publish_rate: float = param(100.0, DOUBLE, 'Hz', 'imu and angular_momentum rate',
-                                low=0.0, low_open=True)
+                                low=MIN_RATE_HZ, high=MAX_RATE_HZ)
     wheel_timeout: float = param(0.5, DOUBLE, 's', 'a wheel silent this long exerts nothing '
                                  'until heard again', low=0.0, low_open=True, runtime=True)
     clock: ClockParams = field(default_factory=ClockParams)
@@ -80,7 +105,8 @@ class SpacecraftConfig:
 
 # ------------------------------------------------ checks shared with the controller
 def check_inertia(name: str, values: Sequence[float], source: str) -> None:
-    """Refuse an inertia (nine doubles, row-major) that is not symmetric positive definite."""
+    """Refuse an inertia (nine doubles, row-major) that is not symmetric positive definite, or
+    whose principal moments break the triangle inequality (no rigid body has them)."""
     j = np.array(values, dtype=np.float64).reshape(3, 3)
     scale = float(np.max(np.abs(j)))
     if scale == 0.0 or float(np.max(np.abs(j - j.T))) > 1e-9 * scale:
@@ -91,20 +117,45 @@ def check_inertia(name: str, values: Sequence[float], source: str) -> None:
         raise ParameterError(name, list(values), 'positive definite (eigenvalues '
                              f'{", ".join(f"{e:.6g}" for e in eig)} must all be > 0), kg·m²',
                              source)
+    if eig[0] + eig[1] < eig[2] * (1.0 - 1e-9):
+        raise ParameterError(name, list(values), "a rigid body's inertia: principal moments "
+                             f'{", ".join(f"{e:.6g}" for e in eig)} break the triangle '
+                             'inequality (the two smaller must add up to at least the largest), '
+                             'kg·m²', source)
+
+
+def unit_quaternion(values: Sequence[float]) -> Q4 | None:
+    """A quaternion (x y z w) normalised, or None if it is not four finite components of at most
+    MAX_QUATERNION_COMPONENT with a norm of at least 1e-9 (nothing to normalise)."""
+    try:
+        q = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        return None
+    if len(q) != 4 or not all(math.isfinite(v) and abs(v) <= MAX_QUATERNION_COMPONENT
+                              for v in q):
+        return None
+    norm = math.sqrt(math.fsum(v * v for v in q))
+    if norm < 1e-9:
+        return None
+    return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
 
 
 def check_quaternion(name: str, values: Sequence[float], source: str) -> None:
     """Refuse a quaternion (x y z w) that cannot be normalised."""
-    if math.sqrt(math.fsum(v * v for v in values)) < 1e-9:
+    if unit_quaternion(values) is None:
         raise ParameterError(name, list(values), 'a non-zero quaternion x, y, z, w '
                              '(normalised on start)', source)
 
 
 def check_wheel_names(name: str, wheels: Sequence[str], source: str) -> None:
-    """Refuse an empty wheel list, duplicates, or names that are not ROS namespaces."""
+    """Refuse an empty wheel list, more than MAX_WHEELS, duplicates, or names that are not ROS
+    namespaces."""
     if not wheels:
         raise ParameterError(name, list(wheels), "at least one wheel namespace, e.g. ['/rw1']",
                              source)
+    if len(wheels) > MAX_WHEELS:
+        raise ParameterError(name, f'a list of {len(wheels)} wheels', f'at most {MAX_WHEELS} '
+                             'wheel namespaces', source)
     for ns in wheels:
         if not _NAMESPACE.match(ns):
             raise ParameterError(name, list(wheels), f'namespaces like /rw1 ({ns!r} is not '
@@ -136,7 +187,8 @@ class BodyState:
     wheel_momentum_body: Vector  # h = Σ h_i, N·m·s, body frame
     wheels_heard: tuple[str, ...]  # wheels whose messages covered the whole last step
     wheels_timed_out: tuple[str, ...]  # silent longer than wheel_timeout: exert nothing
-    rejected_messages: int  # non-finite, unknown wheel, or older than what was applied
+    rejected_messages: int  # non-finite, beyond bounds, unknown wheel, or older than applied
+    physics_errors: int = 0  # steps whose result was not finite: the state was kept instead
 
 
 @dataclass
@@ -252,6 +304,7 @@ class Spacecraft:
         self._accel: V3 = ZERO
         self._ext: V3 = ZERO
         self._rejected = 0
+        self._physics_errors = 0
         self._heard: tuple[str, ...] = ()
         self._timed_out: tuple[str, ...] = ()
 
@@ -282,7 +335,8 @@ class Spacecraft:
         """Take a wheel's `wrench` torque and `momentum` of one stamp at once (as the offline
         loop has them); the same as the two calls, False (counted) if either is refused."""
         index = self._index.get(wheel)
-        wrench, h = _vector3(torque_body), _vector3(momentum_body)
+        wrench = _vector3(torque_body, MAX_WHEEL_TORQUE_NM)
+        h = _vector3(momentum_body, MAX_WHEEL_MOMENTUM_NMS)
         track = self._tracks[index] if index is not None else None
         if (track is None or wrench is None or h is None or not math.isfinite(stamp_s)
                 or stamp_s <= track.last_stamp_s + _EPS_S / 2
@@ -295,8 +349,9 @@ class Spacecraft:
         return True
 
     def set_external_torque(self, torque_body: Sequence[float]) -> bool:
-        """Hold an external torque (N·m, body frame) from now on; False if non-finite."""
-        v = _vector3(torque_body)
+        """Hold an external torque (N·m, body frame) from now on; False if non-finite or beyond
+        MAX_EXTERNAL_TORQUE_NM."""
+        v = _vector3(torque_body, MAX_EXTERNAL_TORQUE_NM)
         if v is None:
             self._rejected += 1
             return False
@@ -305,7 +360,7 @@ class Spacecraft:
 
     def _receive(self, wheel: str, stamp_s: float, values: Sequence[float], slot: int) -> bool:
         index = self._index.get(wheel)
-        v = _vector3(values)
+        v = _vector3(values, MAX_WHEEL_TORQUE_NM if slot == 0 else MAX_WHEEL_MOMENTUM_NMS)
         track = self._tracks[index] if index is not None else None
         if (track is None or v is None or not math.isfinite(stamp_s)
                 or stamp_s <= track.last_stamp_s + _EPS_S / 2):
@@ -411,13 +466,17 @@ class Spacecraft:
         hs = (h0, h_mid, h1)
         q, big_h = self._rk4(self._q, self._h_inertial, torque, hs, dt)
         norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        self._q = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
-        self._h_inertial = big_h
+        q = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
+        rate1 = self._rate_from(q, big_h, h1)
+        accel = ((rate1[0] - rate0[0]) / dt, (rate1[1] - rate0[1]) / dt,
+                 (rate1[2] - rate0[2]) / dt)
+        if math.isfinite(math.fsum((*q, *big_h, *rate1, *accel))):
+            self._q, self._h_inertial, self._accel = q, big_h, accel
+        else:  # never a non-finite state: keep the last one, and say so (physics_errors)
+            self._physics_errors += 1
+            self._accel = ZERO
         self._t = t_end_s
         self._consume(t_end_s)
-        rate1 = self._rate_from(self._q, big_h, h1)
-        self._accel = ((rate1[0] - rate0[0]) / dt, (rate1[1] - rate0[1]) / dt,
-                       (rate1[2] - rate0[2]) / dt)
         return self.state()
 
     def _rk4(self, q: Q4, big_h: V3, torque_body: V3, hs: tuple[V3, V3, V3],
@@ -469,11 +528,11 @@ class Spacecraft:
         return BodyState(self._t, np.array(self._q),
                          np.array(self._rate_from(self._q, self._h_inertial, h)),
                          np.array(self._accel), np.array(self._h_inertial), np.array(h),
-                         self._heard, self._timed_out, self._rejected)
+                         self._heard, self._timed_out, self._rejected, self._physics_errors)
 
 
-def _vector3(values: Sequence[float]) -> V3 | None:
-    """A finite 3-vector as a tuple of floats, or None."""
+def _vector3(values: Sequence[float], bound: float = math.inf) -> V3 | None:
+    """A finite 3-vector with no component beyond `bound` as a tuple of floats, or None."""
     try:
         if isinstance(values, np.ndarray):
             values = values.tolist()
@@ -481,6 +540,6 @@ def _vector3(values: Sequence[float]) -> V3 | None:
         a, b, c = float(a), float(b), float(c)
     except (TypeError, ValueError):
         return None
-    if math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+    if abs(a) <= bound and abs(b) <= bound and abs(c) <= bound and math.isfinite(a + b + c):
         return (a, b, c)
     return None

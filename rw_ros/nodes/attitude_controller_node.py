@@ -30,7 +30,20 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
+from rw_ros.model.spacecraft import (
+    MAX_BODY_RATE_RAD_S,
+    MAX_WHEEL_MOMENTUM_NMS,
+    MAX_WHEEL_SPEED_RAD_S,
+    unit_quaternion,
+)
 from rw_ros.nodes.conversions import hardware_id, status_name
+from rw_ros.nodes.edge import (
+    STAMP_AHEAD_TOLERANCE_NS,
+    apply_refusal_status,
+    finite,
+    guard_time_source,
+    stamp_refusal,
+)
 from rw_ros.nodes.loop_conversions import (
     CONTROLLER_COMPONENT,
     CONTROLLER_UNIT,
@@ -70,11 +83,14 @@ class AttitudeControllerNode(Node):
     def __init__(self, files: Sequence[str], flat: dict[str, Any]) -> None:
         super().__init__(NODE_NAME)
         self.refusals = RefusalCounter(self.get_logger())
+        guard_time_source(self, self.refusals)
         c: ControllerConfig = declare_config(self, CONTROLLER, flat, ', '.join(files) or '-p')
         self._core = AttitudeController(c)
         self._changes = ParameterChanges(self, CONTROLLER, c, self._accept)
         self._wheels = c.wheels
         self._period_ns = round(1e9 / c.control_rate)
+        # a paced spacecraft may publish the imu of a tick before its /clock reaches this node
+        self._ahead_ns = max(STAMP_AHEAD_TOLERANCE_NS, 2 * self._period_ns)
         n = len(c.wheels)
         self._momentum = [(0.0, 0.0, 0.0)] * n
         self._speed = [0.0] * n
@@ -124,23 +140,31 @@ class AttitudeControllerNode(Node):
     def _on_momentum(self, i: int):  # noqa: ANN202
         def callback(msg: Vector3Stamped) -> None:
             h = vector_of(msg.vector)
-            if not is_finite(h):
-                self.refusals.refuse('momentum', f'{self._wheels[i]}: {h!r} (finite N·m·s)')
+            stamp = stamp_of(msg)
+            if not is_finite(h) or max(map(abs, h)) > MAX_WHEEL_MOMENTUM_NMS:
+                self.refusals.refuse('momentum', f'{self._wheels[i]}: {h!r} (finite, each '
+                                     f'component within ±{MAX_WHEEL_MOMENTUM_NMS:g} N·m·s)')
+                return
+            if self._refused_stamp('momentum', stamp, self._momentum_ns[i]):
                 return
             self._momentum[i] = h
-            self._momentum_ns[i] = stamp_of(msg)
+            self._momentum_ns[i] = stamp
             self._try_tick()
         return callback
 
     def _on_joints(self, i: int):  # noqa: ANN202
         def callback(msg: JointState) -> None:
             speed = float(msg.velocity[0]) if len(msg.velocity) else float('nan')
-            if not is_finite((speed,)):
+            stamp = stamp_of(msg)
+            if not is_finite((speed,)) or abs(speed) > MAX_WHEEL_SPEED_RAD_S:
                 self.refusals.refuse('joint_states', f'{self._wheels[i]}: velocity '
-                                     f'{list(msg.velocity)!r} (one finite speed, rad/s)')
+                                     f'{list(msg.velocity)[:3]!r} (one finite speed within '
+                                     f'±{MAX_WHEEL_SPEED_RAD_S:g} rad/s)')
+                return
+            if self._refused_stamp('joint_states', stamp, self._heard_ns[i]):
                 return
             self._speed[i] = speed
-            self._heard_ns[i] = stamp_of(msg)
+            self._heard_ns[i] = stamp
             self._try_tick()
         return callback
 
@@ -148,19 +172,32 @@ class AttitudeControllerNode(Node):
         q = quaternion_of(msg.quaternion)
         if not self._core.set_target(q):
             self.refusals.refuse('target_attitude', f'{q!r}: a finite non-zero quaternion '
-                                 'x, y, z, w')
+                                 'x, y, z, w, each component within ±1e3')
+
+    def _refused_stamp(self, topic: str, stamp: int, last_ns: int | None) -> bool:
+        """Refuse (and count) a message stamped ahead of the node clock or before `last_ns`."""
+        now = self.get_clock().now().nanoseconds
+        refusal = stamp_refusal(stamp, now, last_ns, self._ahead_ns)
+        if refusal is not None:
+            self.refusals.refuse(topic, refusal)
+        return refusal is not None
 
     def _on_imu(self, msg: Imu) -> None:
         stamp = stamp_of(msg)
-        q = quaternion_of(msg.orientation)
+        q = unit_quaternion(quaternion_of(msg.orientation))
         rate = vector_of(msg.angular_velocity)
-        if not is_finite(q + rate) or sum(x * x for x in q) < 1e-18:
-            self.refusals.refuse('imu', f'orientation {q!r}, angular_velocity {rate!r}: finite, '
-                                 'a non-zero quaternion')
+        if q is None or not is_finite(rate) or max(map(abs, rate)) > MAX_BODY_RATE_RAD_S:
+            self.refusals.refuse('imu', f'orientation {quaternion_of(msg.orientation)!r}, '
+                                 f'angular_velocity {rate!r}: a non-zero quaternion (components '
+                                 f'within ±1e3), rates within ±{MAX_BODY_RATE_RAD_S:g} rad/s')
             return
-        if self._imu is not None and (stamp < self._imu[0]
-                                      or (stamp == self._imu[0] and self._ticks > 0)):
-            return  # older, or the same sample again (a pacing spacecraft repeats the first)
+        if self.get_clock().now().nanoseconds == 0:
+            return  # on sim time before the first /clock: a pacing spacecraft sends it again
+        last = self._imu[0] if self._imu is not None else None
+        if self._refused_stamp('imu', stamp, last):
+            return
+        if last is not None and stamp == last and self._ticks > 0:
+            return  # the same sample again (a pacing spacecraft repeats the first)
         self._imu = (stamp, q, rate)
         if self._t0_ns is None:
             self._t0_ns = self._next_tick_ns = stamp
@@ -220,11 +257,15 @@ class AttitudeControllerNode(Node):
         stamp, q, rate = self._imu
         h = [sum(m[k] for m in self._momentum) for k in range(3)]
         out = self._core.tick((stamp - self._t0_ns) * 1e-9, q, rate, h, self._speed)
-        for pub, value in zip(self._cmd_pubs, out.commands, strict=True):
-            pub.publish(Float64(data=float(value)))
-        messages = control_messages(stamp, out)
-        self._torque_pub.publish(messages['control_torque'])
-        self._error_pub.publish(messages['attitude_error'])
+        if finite((*out.commands, *out.control_torque_body, *out.sigma_br, out.error_deg)):
+            for pub, value in zip(self._cmd_pubs, out.commands, strict=True):
+                pub.publish(Float64(data=float(value)))
+            messages = control_messages(stamp, out)
+            self._torque_pub.publish(messages['control_torque'])
+            self._error_pub.publish(messages['attitude_error'])
+        else:  # never a non-finite command: the wheels hold the last one, command_timeout acts
+            self.refusals.refuse('output', f'tick at {stamp} ns: commands '
+                                 f'{out.commands.tolist()!r} not finite')
         n = (stamp - self._t0_ns) // self._period_ns + 1
         self._next_tick_ns = max(self._t0_ns + n * self._period_ns, stamp + 1)
         self._ticks += 1
@@ -238,13 +279,14 @@ class AttitudeControllerNode(Node):
 
     def _status(self, stamp: int, out: ControlOutput,
                 extra: Sequence[tuple[str, object]] = ()) -> DiagnosticArray:
-        return control_status(stamp, out, self.get_fully_qualified_name(), self.get_namespace(),
-                              self._missing(stamp), [
-                                  ('tick_time_s', (stamp - (self._t0_ns or 0)) * 1e-9),
-                                  (NEXT_TICK_KEY, self._next_tick_ns),
-                                  ('control_rate_hz', self._core.config.control_rate),
-                                  ('ticks', self._ticks), ('late_ticks', self._late_ticks),
-                                  ('refused_inputs', self.refusals.count()), *extra])
+        return apply_refusal_status(control_status(
+            stamp, out, self.get_fully_qualified_name(), self.get_namespace(),
+            self._missing(stamp), [
+                ('tick_time_s', (stamp - (self._t0_ns or 0)) * 1e-9),
+                (NEXT_TICK_KEY, self._next_tick_ns),
+                ('control_rate_hz', self._core.config.control_rate),
+                ('ticks', self._ticks), ('late_ticks', self._late_ticks),
+                ('refused_inputs', self.refusals.count()), *extra]), self.refusals)
 
     def _publish_diagnostics(self) -> None:
         """The 1 Hz summary on /diagnostics: the latest tick's status and the tick rate achieved
@@ -262,11 +304,11 @@ class AttitudeControllerNode(Node):
             "waiting for the wheels' telemetry and command subscribers"
         pairs = [('ticks', 0), ('control_rate_hz', self._core.config.control_rate),
                  ('refused_inputs', self.refusals.count()), *extra]
-        self._diag_pub.publish(status_array(
+        self._diag_pub.publish(apply_refusal_status(status_array(
             self.get_clock().now().nanoseconds,
             status_name(self.get_fully_qualified_name(), CONTROLLER_COMPONENT),
             hardware_id(self.get_namespace(), CONTROLLER_UNIT), DiagnosticStatus.WARN,
-            waiting, pairs))
+            waiting, pairs), self.refusals))
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -45,7 +45,8 @@ from rw_ros.nodes.params import (
 
 __all__ = ['CLOCK_JUMP_LIMIT_NS', 'MAX_STAMP_NS', 'QUIET_PUBLISHER', 'QUIET_SUBSCRIPTION',
            'SWITCH_INTERVAL_S', 'ParameterChanges', 'RefusalCounter', 'SimClock', 'StartupError',
-           'Table', 'declare_config', 'read_files', 'read_start_values', 'run_node', 'usage']
+           'Table', 'clock_refusal', 'declare_config', 'read_files', 'read_start_values',
+           'run_node', 'usage']
 
 SPIN_POLL_S = 0.1
 """Longest the executor waits before looking for a stop request."""
@@ -287,6 +288,7 @@ class RefusalCounter:
         self._lock = threading.Lock()
         self._counts: dict[str, int] = {}
         self._last: dict[str, str] = {}
+        self._when: dict[str, float] = {}  # monotonic time of the latest refusal, by kind
         self._reported: dict[str, int] = {}
 
     def refuse(self, what: str, reason: str = '') -> None:
@@ -294,6 +296,7 @@ class RefusalCounter:
         with self._lock:
             self._counts[what] = self._counts.get(what, 0) + 1
             self._last[what] = reason
+            self._when[what] = time.monotonic()
 
     def count(self, what: str | None = None) -> int:
         """Refusals of kind `what` so far (all kinds if None)."""
@@ -304,6 +307,12 @@ class RefusalCounter:
         """Refusals so far by kind."""
         with self._lock:
             return dict(self._counts)
+
+    def recent(self, window_s: float = 1.0) -> dict[str, int]:
+        """Kinds refused within the last `window_s` of steady time, with their counts so far."""
+        since = time.monotonic() - window_s
+        with self._lock:
+            return {k: self._counts[k] for k, t in self._when.items() if t >= since}
 
     def report(self) -> str | None:
         """Log (WARN) and return a line of what was refused since the last report, or None."""
@@ -371,6 +380,16 @@ class ParameterChanges:
 
 
 # ---------------------------------------------------------------------------------- /clock
+def clock_refusal(msg: Any) -> str | None:
+    """Why a /clock message is refused (negative, nanosec of a second or more, time zero, past
+    MAX_STAMP_NS), or None for a valid time."""
+    sec, nsec = int(msg.clock.sec), int(msg.clock.nanosec)
+    t = sec * 1_000_000_000 + nsec
+    if sec < 0 or nsec >= 1_000_000_000 or t == 0 or t > MAX_STAMP_NS:
+        return f'sec={sec} nanosec={nsec}: a time of 1 ns up to int32 seconds, nanosec < 1e9'
+    return None
+
+
 class SimClock:
     """`/clock` as a node's own loop follows it: invalid times refused, jumps made explicit.
 
@@ -414,12 +433,11 @@ class SimClock:
 
     def on_clock(self, msg: Any) -> None:
         """The /clock subscription's callback (executor thread)."""
-        sec, nsec = int(msg.clock.sec), int(msg.clock.nanosec)
-        t = sec * 1_000_000_000 + nsec
-        if sec < 0 or nsec >= 1_000_000_000 or t == 0 or t > MAX_STAMP_NS:
-            self._refusals.refuse('clock', f'sec={sec} nanosec={nsec}: a time of 1 ns up to '
-                                  'int32 seconds, nanosec < 1e9')
+        reason = clock_refusal(msg)
+        if reason is not None:
+            self._refusals.refuse('clock', reason)
             return
+        t = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
         state = self._state
         if state is None:
             self._state = (t, 0)

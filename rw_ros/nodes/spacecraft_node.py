@@ -35,8 +35,21 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
-from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
+from rw_ros.model.spacecraft import (
+    MIN_RATE_HZ,
+    SPACECRAFT,
+    BodyState,
+    Spacecraft,
+    SpacecraftConfig,
+)
 from rw_ros.nodes.conversions import hardware_id, status_name
+from rw_ros.nodes.edge import (
+    STAMP_AHEAD_TOLERANCE_NS,
+    apply_refusal_status,
+    finite,
+    guard_time_source,
+    stamp_refusal,
+)
 from rw_ros.nodes.loop_conversions import (
     SPACECRAFT_COMPONENT,
     SPACECRAFT_UNIT,
@@ -70,6 +83,8 @@ CONTROLLER_NAME = 'attitude_controller_node'
 """The node whose `status` (name "<node>: <component>", the node ending so) paces the clock."""
 NEXT_TICK_KEY = 'next_tick_ns'
 """The controller's status key giving the stamp of the imu its next tick answers."""
+MAX_TICK_NS = round(1e9 / MIN_RATE_HZ)
+"""Longest control period (ns): a controller's next tick further ahead is refused."""
 
 RELIABLE = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
@@ -87,6 +102,7 @@ class SpacecraftNode(Node):
     def __init__(self, files: Sequence[str], flat: dict[str, Any]) -> None:
         super().__init__(NODE_NAME)
         self.refusals = RefusalCounter(self.get_logger())
+        guard_time_source(self, self.refusals)
         c: SpacecraftConfig = declare_config(self, SPACECRAFT, flat, ', '.join(files) or '-p')
         self._config = c
         self._body = Spacecraft(c)
@@ -139,11 +155,16 @@ class SpacecraftNode(Node):
         def callback(msg: Any) -> None:
             stamp = stamp_of(msg)
             values = vector_of(msg.wrench.torque if slot == 0 else msg.vector)
+            refusal = self._stamp_refusal(stamp)
+            if refusal is not None:
+                self.refusals.refuse(topic, refusal)
+                return
             if self._t0_ns is None:
                 self._t0_ns = stamp  # real time: model time 0 at the first wheel message
             if not take(ns, (stamp - self._t0_ns) * 1e-9, values):
                 self.refusals.refuse(topic, f'stamp {stamp} ns, {values!r}: a finite vector '
-                                     'stamped after the last one applied')
+                                     'within bounds (doc/interface.md), stamped after the last '
+                                     'one applied')
                 return
             stamps = self._stamps[ns]
             stamps[slot] = max(stamps[slot], stamp)
@@ -151,10 +172,23 @@ class SpacecraftNode(Node):
                 self._pacer.poll()
         return callback
 
+    def _stamp_refusal(self, stamp: int) -> str | None:
+        """Why a wheel message stamped `stamp` (ns) is refused, by the node's clock: when pacing,
+        the period published (a wheel cannot be ahead of it); else the node clock with
+        STAMP_AHEAD_TOLERANCE_NS, and a first message that would set model time 0 must not be
+        older than wheel_timeout."""
+        if self._pacer is not None:
+            return stamp_refusal(stamp, self._pacer.clock_ns, tolerance_ns=0)
+        now = self.get_clock().now().nanoseconds
+        oldest = None if self._t0_ns is not None else \
+            now - round(self._config.wheel_timeout * 1e9)
+        return stamp_refusal(stamp, now, oldest, STAMP_AHEAD_TOLERANCE_NS)
+
     def _on_external(self, msg: Vector3Stamped) -> None:
         values = vector_of(msg.vector)
         if not self._body.set_external_torque(values):
-            self.refusals.refuse('external_torque', f'{values!r}: a finite vector, N·m')
+            self.refusals.refuse('external_torque', f'{values!r}: a finite vector, each '
+                                 'component within ±1e4 N·m')
 
     def answered_ns(self, ns: str) -> int:
         """The latest stamp up to which wheel `ns` has sent both its wrench and momentum."""
@@ -181,10 +215,15 @@ class SpacecraftNode(Node):
         return self._state
 
     def _publish(self, t_ns: int) -> None:
-        """Publish the body's state (imu, angular_momentum, accel, status) stamped t_ns."""
+        """Publish the body's state (imu, angular_momentum, accel, status) stamped t_ns; a state
+        that is not finite is not published (counted as a failed output, status ERROR)."""
         s = self._state
-        for topic, msg in body_messages(t_ns, s).items():
-            self._pubs[topic].publish(msg)
+        if finite((*s.attitude_xyzw, *s.rate_body_rad_s, *s.accel_body_rad_s2,
+                   *s.momentum_inertial)):
+            for topic, msg in body_messages(t_ns, s).items():
+                self._pubs[topic].publish(msg)
+        else:  # a backstop: the core keeps its last finite state (physics_errors)
+            self.refusals.refuse('output', f'body state at {t_ns} ns not finite')
         self._pubs['status'].publish(self._status(t_ns, s))
 
     def republish_state(self, t_ns: int) -> None:
@@ -202,6 +241,8 @@ class SpacecraftNode(Node):
         faults = [f'wheels timed out: {",".join(timed_out)}'] if timed_out else []
         if self._pacer is not None and self._pacer.controller_state == 'timed out':
             faults.append('controller timed out')
+        if s.physics_errors:
+            faults.append(f'physics error: {s.physics_errors} steps not finite, state kept')
         level = DiagnosticStatus.ERROR if faults else DiagnosticStatus.OK
         message = ', '.join(faults) or 'ok'
         pairs: list[tuple[str, object]] = [
@@ -210,6 +251,7 @@ class SpacecraftNode(Node):
             ('wheels_timed_out', ','.join(timed_out)),
             ('rejected_messages', s.rejected_messages),
             ('refused_inputs', self.refusals.count()),
+            ('physics_errors', s.physics_errors),
             # the body's publications so far, this one included (a republish is the same one):
             # what a recording lost of `imu` is its shortfall over the stamps it holds
             ('periods_published', self._steps),
@@ -218,8 +260,9 @@ class SpacecraftNode(Node):
         ]
         if self._pacer is not None:
             pairs += self._pacer.status_pairs()
-        return status_array(t_ns, self._status_name, self._hardware_id, level, message,
-                            [*pairs, *extra])
+        return apply_refusal_status(status_array(t_ns, self._status_name, self._hardware_id,
+                                                 level, message, [*pairs, *extra]),
+                                    self.refusals)
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
@@ -256,7 +299,12 @@ class _Pacer:
 
     # ------------------------------------------------------------------ the controller
     def _on_control(self, msg: Vector3Stamped) -> None:
-        self.answered_tick_ns = max(self.answered_tick_ns, stamp_of(msg))
+        stamp = stamp_of(msg)
+        refusal = stamp_refusal(stamp, self.clock_ns, tolerance_ns=0)
+        if refusal is not None:  # an answer to an imu not yet published
+            self.node.refusals.refuse('control_torque', refusal)
+            return
+        self.answered_tick_ns = max(self.answered_tick_ns, stamp)
         self.poll()
 
     def _on_controller_status(self, msg: DiagnosticArray) -> None:
@@ -269,7 +317,15 @@ class _Pacer:
             except (KeyError, ValueError):
                 self.node.refusals.refuse('status', f'controller status without {NEXT_TICK_KEY}')
                 continue
-            self.status_tick_ns = max(self.status_tick_ns, stamp_of(msg))
+            stamp = stamp_of(msg)
+            refusal = stamp_refusal(stamp, self.clock_ns, tolerance_ns=0)
+            if refusal is None and not stamp < nxt <= stamp + MAX_TICK_NS:
+                refusal = f'{NEXT_TICK_KEY} {nxt}: after the stamp {stamp} ns, by at most ' \
+                    f'{MAX_TICK_NS * 1e-9:g} s (the slowest control_rate)'
+            if refusal is not None:
+                self.node.refusals.refuse('status', refusal)
+                continue
+            self.status_tick_ns = max(self.status_tick_ns, stamp)
             self.next_tick_ns = nxt if self.next_tick_ns is None else max(self.next_tick_ns, nxt)
             self.controller_state = 'answering'
         self.poll()

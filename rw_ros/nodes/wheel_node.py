@@ -48,6 +48,7 @@ from rw_ros.nodes.conversions import (
     status_name,
     time_from_ns,
 )
+from rw_ros.nodes.edge import guard_time_source
 from rw_ros.nodes.runtime import (
     QUIET_PUBLISHER,
     ParameterChanges,
@@ -155,6 +156,7 @@ class WheelNode(Node):
         self._last_error_s = -math.inf
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self._sim_clock = SimClock(self.refusals, self.get_logger())
+        guard_time_source(self, self.refusals, count=False)  # SimClock counts a refused /clock
         self._status_name = status_name(self.get_fully_qualified_name())
         self._hardware_id = hardware_id(self.get_namespace())
         self._messages = TelemetryMessages(c.frame_id, c.joint_name, self._status_name,
