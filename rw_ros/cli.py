@@ -72,6 +72,18 @@ def _finite_float(text: str) -> float:
     return value
 
 
+MAX_DURATION_S = 1e6
+"""Longest simulated time `simulate` and `loop` accept, s (11.6 days)."""
+
+
+def _duration(text: str) -> float:
+    """Parse a simulated duration: finite and at most MAX_DURATION_S (argparse type)."""
+    value = _finite_float(text)
+    if value > MAX_DURATION_S:
+        raise argparse.ArgumentTypeError(f'{text!r}: at most {MAX_DURATION_S:g} s')
+    return value
+
+
 def _positive_float(text: str) -> float:
     """Parse a finite float > 0 (argparse type)."""
     value = _finite_float(text)
@@ -227,7 +239,7 @@ def _loop(args: argparse.Namespace) -> int:
     from rw_ros.bags import BagError
     from rw_ros.loop import LoopError, coupling_note, load_loop, run_loop, settle_time_s, write_csv
     from rw_ros.model.errors import ParameterError, ParamsFileError
-    from rw_ros.simulate import ProgressBar
+    from rw_ros.simulate import MAX_ROWS, ProgressBar
 
     out = args.out
     bag = out is not None and out != '-' and (Path(out).is_dir() or Path(out).suffix != '.csv')
@@ -238,7 +250,12 @@ def _loop(args: argparse.Namespace) -> int:
         return _error('loop', f'--duration {args.duration!r}: expected a positive time, s')
     start = time.perf_counter()
     try:
-        note = coupling_note(load_loop(args.params_file), not args.fixed_base)
+        setup = load_loop(args.params_file)
+        cycles = args.duration * max(c.publish_rate for c in setup.wheels.values())
+        if cycles > MAX_ROWS:
+            return _error('loop', f'--duration {args.duration:g} s is {cycles:.0f} wheel cycles, '
+                          f'over the limit of {MAX_ROWS}: split the run')
+        note = coupling_note(setup, not args.fixed_base)
         if note is not None:
             print(f'rw-ros loop: note: {note}', file=sys.stderr)
         bar = ProgressBar(label='closed loop')
@@ -258,6 +275,9 @@ def _loop(args: argparse.Namespace) -> int:
             from rw_ros.plot_loop import plot_loop
             png = plot_loop(columns, rows, args.plot,
                             title=f'rw_ros closed loop: {Path(args.params_file).name}')
+    except BrokenPipeError:  # `rw-ros loop --out - | head`: the reader has had enough
+        _quiet_stdout()
+        return 0
     except (ParameterError, ParamsFileError, LoopError, BagError) as exc:
         return _error('loop', exc)
     except OSError as exc:
@@ -510,7 +530,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument('--node', default='/wheel_node', metavar='/NS/NAME',
                           help='node whose sections apply, matched as ROS does '
                           '(default: /wheel_node)')
-    simulate.add_argument('--duration', type=_finite_float, metavar='S',
+    simulate.add_argument('--duration', type=_duration, metavar='S',
                           help='simulated time, s (with --replay: default the recorded length)')
     simulate.add_argument('--mode', choices=('torque', 'current', 'speed'),
                           help='mode the profile drives (default torque); implied by --torque, '
@@ -555,7 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     loop.add_argument('--params-file', required=True, metavar='FILE',
                       help='closed-loop params file (e.g. config/closed_loop.yaml)')
-    loop.add_argument('--duration', required=True, type=_finite_float, metavar='S',
+    loop.add_argument('--duration', required=True, type=_duration, metavar='S',
                       help='simulated time, s')
     loop.add_argument('--out', metavar='FILE.csv | DIR',
                       help="output CSV ('-' for stdout), or a new directory: a rosbag2 (MCAP) "

@@ -191,12 +191,21 @@ def steps_per_row(config: WheelConfig, rate_hz: float | None = None) -> int:
     return n
 
 
+MAX_ROWS = 10_000_000
+"""Most rows (or closed-loop cycles) one offline run computes: a few GB of CSV, an hour or so."""
+
+
 def row_count(duration_s: float, rate_hz: float) -> int:
-    """Rows after the initial one: the last row is the last multiple of 1/rate within duration."""
+    """Rows after the initial one: the last row is the last multiple of 1/rate within duration;
+    a run of more than MAX_ROWS rows is refused."""
     if not (math.isfinite(duration_s) and duration_s >= 0.0):
         raise SimulationError(f'duration {duration_s!r} s: expected a finite number >= 0')
     x = duration_s * rate_hz
-    return math.floor(x + _STEP_TOLERANCE * max(1.0, x))
+    rows = math.floor(x + _STEP_TOLERANCE * max(1.0, x))
+    if rows > MAX_ROWS:
+        raise SimulationError(f'duration {duration_s:g} s at {rate_hz:g} Hz is {rows} rows, over '
+                              f'the limit of {MAX_ROWS}: split the run or lower --rate')
+    return rows
 
 
 def check_request(config: WheelConfig, profile: Profile | None,

@@ -213,8 +213,9 @@ def parse_yaml(text: str, source: str) -> Any:
         what = '; '.join(str(x) for x in (exc.context, exc.problem) if x)
         raise ParamsFileError(f'{source}: not valid YAML{where}: {what}') from None
     except yaml.reader.ReaderError as exc:  # a character YAML does not allow (NUL, ...)
-        raise ParamsFileError(f'{source}: not valid YAML: character {exc.character!r} at '
-                              f'offset {exc.position} is not allowed in YAML text') from None
+        code = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        raise ParamsFileError(f'{source}: not valid YAML: character U+{code:04X} at offset '
+                              f'{exc.position} is not allowed in YAML text') from None
     except yaml.YAMLError as exc:
         raise ParamsFileError(f'{source}: not valid YAML: {" ".join(str(exc).split())}') from None
     except RecursionError:  # a backstop: MAX_DEPTH refuses nesting long before this
