@@ -234,6 +234,43 @@ def read_params_file(path: str | Path, node_fqn: str = DEFAULT_NODE) -> dict[str
     return parameters_for_node(doc, node_fqn, str(path))
 
 
+def _doubles_where_mixed(value: Any) -> tuple[Any, bool]:
+    """The value with every list mixing integers and doubles made all doubles; whether any was.
+
+    doc/interface.md lets an integer stand for a double; rcl refuses a list of both
+    ("Sequence should be of same type"), so it is handed the doubles the list means.
+    """
+    if isinstance(value, Mapping):
+        changed = False
+        out = {}
+        for k, v in value.items():
+            out[k], c = _doubles_where_mixed(v)
+            changed = changed or c
+        return out, changed
+    if isinstance(value, list):
+        numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+        if numbers and any(isinstance(v, float) for v in value) \
+                and any(isinstance(v, int) for v in value):
+            return [float(v) for v in value], True
+        return value, False
+    return value, False
+
+
+def rcl_params_text(path: str | Path) -> str | None:
+    """A params file's text for rcl with mixed integer and double lists made doubles, or None
+    when the file has none (rcl then reads the file itself)."""
+    path = Path(path)
+    doc, changed = _doubles_where_mixed(parse_yaml(_read_text(path), str(path)))
+    return yaml.safe_dump(doc, default_flow_style=None, allow_unicode=True) if changed else None
+
+
+def rcl_value_text(text: str) -> str | None:
+    """A `-p` value's text for rcl with a mixed integer and double list made doubles, or None
+    when it is not such a list."""
+    value, changed = _doubles_where_mixed(parse_value(text))
+    return '[' + ', '.join(repr(v) for v in value) + ']' if changed else None
+
+
 def parse_value(text: str, source: str = '-p') -> Any:
     """A command-line value (`-p name:=VALUE`) read as rcl reads it: one YAML value."""
     if len(text) > MAX_FILE_BYTES:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import array
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -18,7 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rw_ros.model.errors import ParameterError, ParamsFileError
-from rw_ros.model.loader import parse_value
+from rw_ros.model.loader import parse_value, rcl_params_text, rcl_value_text
 from rw_ros.model.specs import (
     BOOL,
     DOUBLE,
@@ -159,6 +160,40 @@ def _ros_options(argv: Sequence[str], flags: tuple[str, ...]) -> Iterator[tuple[
             value = next(it, None)
             if value is not None:
                 yield arg, value
+
+
+def rcl_arguments(argv: Sequence[str], directory: str) -> list[str]:
+    """`argv` for rclpy.init with every params file and `-p` value that mixes integers and
+    doubles in a list given as the doubles it means (a copy written into `directory`).
+
+    rw_ros has read and checked these already (`read_start_values`), and the node runs with
+    what it read; rcl still parses them, and refuses such a list.
+    """
+    out: list[str] = []
+    in_ros = False
+    it = iter(argv)
+    for arg in it:
+        out.append(arg)
+        if arg == '--ros-args':
+            in_ros = True
+        elif arg == '--':
+            in_ros = False
+        elif in_ros and arg in ('--params-file', '-p', '--param'):
+            value = next(it, None)
+            if value is None:
+                break
+            if arg == '--params-file':
+                text = rcl_params_text(value)
+                if text is not None:
+                    value = str(Path(directory) / f'{len(out)}_{Path(value).name}')
+                    Path(value).write_text(text, encoding='utf-8')
+            else:
+                target, sep, text = value.partition(':=')
+                canonical = rcl_value_text(text) if sep else None
+                if canonical is not None:
+                    value = f'{target}:={canonical}'
+            out.append(value)
+    return out
 
 
 def params_files_from_args(argv: Sequence[str]) -> list[str]:

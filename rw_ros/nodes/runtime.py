@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -40,6 +41,7 @@ from rw_ros.nodes.params import (
     node_name_from_args,
     overrides_from_args,
     params_files_from_args,
+    rcl_arguments,
     to_python,
 )
 
@@ -186,7 +188,9 @@ def run_node(name: str, table: Table, node_factory: NodeFactory,
     stopping.start_watchdog()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        with tempfile.TemporaryDirectory(prefix='rw_ros_rcl_') as directory:
+            rclpy.init(args=rcl_arguments(argv, directory),
+                       signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rcl's errors have no common type; report in a line
         logger.fatal(_one_line(f'refusing to start: ROS refused the command line: {exc}'))
         return 1
