@@ -22,7 +22,8 @@ VENV_BIN = Path(sys.executable).parent
 # rosdep keys of the Python modules that are not ROS packages of the same name.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags',
-               'catkin_pkg': 'python3-catkin-pkg', 'pytest': 'python3-pytest'}
+               'catkin_pkg': 'python3-catkin-pkg', 'pytest': 'python3-pytest',
+               'hypothesis': 'python3-hypothesis'}
 # ROS packages whose Python module has the package's name.
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
                 'sensor_msgs', 'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs',
