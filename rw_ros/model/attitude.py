@@ -145,13 +145,19 @@ class ControllerConfig:
 def unit_axes(wheel_axes: Sequence[float]) -> NDArray[np.float64]:
     """The axes (three doubles per wheel) as unit rows, shape (N, 3); a zero axis stays zero.
 
-    Each is scaled by its largest component before it is normalised, so that axes of any finite
-    length (1e308 included) keep their direction instead of overflowing.
+    An axis whose norm overflows or underflows is first scaled by its largest component, so that
+    axes of any finite length (1e308 included) keep their direction; the others are divided by
+    their norm as they are (the same bits as ever).
     """
     axes = np.array(wheel_axes, dtype=np.float64).reshape(-1, 3)
-    scale = np.max(np.abs(axes), axis=1, keepdims=True)
-    axes = np.divide(axes, scale, out=np.zeros_like(axes), where=scale > 0.0)
-    norms = np.linalg.norm(axes, axis=1, keepdims=True)
+    with np.errstate(over='ignore', under='ignore'):
+        norms = np.linalg.norm(axes, axis=1, keepdims=True)
+    odd = ~np.isfinite(norms) | (norms < 1e-150)
+    if np.any(odd):
+        scale = np.max(np.abs(axes), axis=1, keepdims=True)
+        scaled = np.divide(axes, scale, out=np.zeros_like(axes), where=scale > 0.0)
+        axes = np.where(odd, scaled, axes)
+        norms = np.linalg.norm(axes, axis=1, keepdims=True)
     return np.divide(axes, norms, out=np.zeros_like(axes), where=norms > 0.0)
 
 

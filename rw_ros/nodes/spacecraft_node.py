@@ -180,9 +180,10 @@ class SpacecraftNode(Node):
         if self._pacer is not None:
             return stamp_refusal(stamp, self._pacer.clock_ns, tolerance_ns=0)
         now = self.get_clock().now().nanoseconds
-        oldest = None if self._t0_ns is not None else \
-            now - round(self._config.wheel_timeout * 1e9)
-        return stamp_refusal(stamp, now, oldest, STAMP_AHEAD_TOLERANCE_NS)
+        if self._t0_ns is None and stamp < now - round(self._config.wheel_timeout * 1e9):
+            return (f'stamped {stamp} ns, older than wheel_timeout on the node clock ({now} ns): '
+                    'it cannot set model time 0')
+        return stamp_refusal(stamp, now, None, STAMP_AHEAD_TOLERANCE_NS)
 
     def _on_external(self, msg: Vector3Stamped) -> None:
         values = vector_of(msg.vector)
