@@ -223,8 +223,9 @@ def test_the_cli_bounds_what_it_computes(tmp_path: Path, command: str, file: str
 
 
 def test_loop_to_a_closed_pipe_ends_as_simulate_does(tmp_path: Path) -> None:
+    # 5 s: 500 rows, more than a pipe's buffer, so the writer meets the closed pipe
     shell = (f'{sys.executable} -m rw_ros.cli loop --params-file {CONFIG / "closed_loop.yaml"} '
-             '--duration 1 --out - | head -1; exit ${PIPESTATUS[0]}')
+             '--duration 5 --out - | head -1; exit ${PIPESTATUS[0]}')
     run = subprocess.run(['bash', '-c', shell], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert run.stdout.startswith('time,') and 'Traceback' not in run.stderr, run.stderr
