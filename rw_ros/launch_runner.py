@@ -25,6 +25,7 @@ from typing import IO, Any
 
 from rw_ros.model.errors import ParamsFileError
 from rw_ros.model.loader import read_params_file
+from rw_ros.model.spacecraft import MAX_WHEELS
 
 EXECUTABLES = {
     'wheel_node': 'rw_ros.nodes.wheel_node',
@@ -107,6 +108,9 @@ def plan(params_file: str | Path, controller: bool = True) -> list[NodeLaunch]:
     if not isinstance(wheels, list) or not wheels:
         raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_NODE}: {wheels!r} "
                           "(required: a list of wheel namespaces, e.g. ['/rw1', '/rw2', '/rw3'])")
+    if len(wheels) > MAX_WHEELS:  # one process each: refused before any starts
+        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_NODE}: a list of "
+                          f'{len(wheels)} wheels (allowed: at most {MAX_WHEELS})')
     namespaces = [_namespace(w, source) for w in wheels]
     if len(set(namespaces)) != len(namespaces):
         raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_NODE}: {wheels!r} names "

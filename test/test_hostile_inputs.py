@@ -69,6 +69,16 @@ def test_twenty_thousand_wheels_are_refused_at_once() -> None:
     assert time.perf_counter() - t0 < 30.0  # not the 40 s start of the audit (a loose bound)
 
 
+def test_launch_refuses_twenty_thousand_wheels_before_starting_any(tmp_path: Path) -> None:
+    from rw_ros.launch_runner import LaunchError, plan
+    path = tmp_path / 'many.yaml'
+    wheels = ', '.join(f"'/rw{i}'" for i in range(20_000))
+    path.write_text(f'/spacecraft_node:\n  ros__parameters:\n    wheels: [{wheels}]\n')
+    with pytest.raises(LaunchError, match=f'at most {MAX_WHEELS}') as info:
+        plan(path)
+    assert len(str(info.value)) < 300
+
+
 # ------------------------------------------------------------------------------ points 4, 5, 7
 def test_axes_of_1e308_span_three_dimensions() -> None:
     c = CONTROLLER.from_flat({**CTL, 'wheel_axes': [1e308, 0, 0, 0, 1e308, 0, 0, 0, -1e308]})
