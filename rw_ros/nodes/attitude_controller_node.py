@@ -7,10 +7,12 @@ scheduled. Should that imu not come within a further period of the node clock, t
 the latest one (counted as late). Each tick publishes one command per wheel (`<wheel
 ns>/cmd/torque`, or `cmd/current`), `control_torque` and `attitude_error` stamped with the imu
 time it answers, and `status` (whose `next_tick_ns` tells a pacing spacecraft_node which imu the
-next tick answers). A non-finite `imu`, wheel `momentum`, `joint_states` or `target_attitude` is
-dropped and counted; nothing a publisher sends stops the node. Its status is named
-"<node>: attitude controller" with `hardware_id` "rw_ros attitude controller <namespace>"
-(ERROR while a wheel's telemetry is missing, WARN while saturated or clamped); `/diagnostics`
+next tick answers). An `imu`, wheel `momentum`, `joint_states` or `target_attitude` beyond its
+bounds or stamped out of time (`rw_ros.nodes.edge`, doc/interface.md) is dropped and counted,
+and no command that is not finite goes out; nothing a publisher sends stops the node. Its status
+is named "<node>: attitude controller" with `hardware_id` "rw_ros attitude controller
+<namespace>" (ERROR while a wheel's telemetry is missing or a callback or output failed in the
+last second, WARN while saturated or clamped or while it refused input); `/diagnostics`
 repeats it once a second with the tick rate achieved.
 """
 

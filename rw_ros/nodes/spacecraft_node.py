@@ -16,8 +16,10 @@ of wall time is flagged and no longer waited for; a wheel then exerts nothing un
 again. At the start the clock is held at its first period until everyone answered, at most
 STARTUP_WAIT_S of wall time, so a slow process start does not lose the beginning of a run.
 Its status is named "<node>: spacecraft" with `hardware_id` "rw_ros simulated spacecraft
-<namespace>" (ERROR while a wheel or the controller is timed out); `/diagnostics` repeats it
-once a second with the rate of published periods achieved.
+<namespace>" (ERROR while a wheel or the controller is timed out, WARN while it refused input in
+the last second: `rw_ros.nodes.edge`); `/diagnostics` repeats it once a second with the rate of
+published periods achieved. A wheel message beyond its bounds, stamped before what was applied
+or after the node's clock (pacing: after the period published) is refused and counted.
 """
 
 from __future__ import annotations
