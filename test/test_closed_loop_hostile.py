@@ -300,7 +300,10 @@ FLOATS = st.one_of(st.sampled_from([0.0, -0.0, 1e-3, -0.5, 1.0, math.nan, math.i
                    st.floats(-10.0, 10.0))
 STAMPS = st.sampled_from(['now', 'zero', 'past', 'future', 'far', 'max'])
 TOPICS = ('/imu', '/target_attitude', '/rw1/momentum', '/rw2/joint_states', '/rw3/wrench',
-          '/external_torque', '/control_torque', '/status', '/clock')
+          '/external_torque', '/control_torque', '/status', '/clock',
+          # the wheels' own inputs but cmd/torque (the controller's, which the probe records):
+          # under the ideal model current and speed commands are refused whatever their value
+          '/rw2/cmd/current', '/rw3/cmd/speed', '/rw1/bus_voltage')
 
 
 def _stamp(lp: Loop, which: str) -> int:
@@ -337,6 +340,8 @@ def _message(lp: Loop, topic: str, stamp: str, v: Sequence[float]) -> tuple[Any,
         return vector(t, *v[:3]), int(_bad(v[:3], MAX_EXTERNAL_TORQUE_NM)), 0
     if topic == '/control_torque':
         return vector(t, *v[:3]), 0, 0
+    if topic.startswith(('/rw2/cmd', '/rw3/cmd', '/rw1/bus')):  # best effort: not counted here
+        return Float64(data=float(v[0])), 0, 0
     if topic == '/status':
         status = DiagnosticStatus(name=CONTROLLER_STATUS[0], values=[
             KeyValue(key='next_tick_ns', value=str(_stamp(lp, stamp) + round(v[0])
@@ -354,10 +359,10 @@ def _message(lp: Loop, topic: str, stamp: str, v: Sequence[float]) -> tuple[Any,
                                                                           max_size=7)),
                       min_size=1, max_size=8))
 def test_fuzz_every_subscribed_topic(live: Loop, burst: list[Any]) -> None:
-    """Bursts on every topic the spacecraft and the controller subscribe to (the wheels' are
-    test_wheel_node_hostile's), /clock with invalid times only (a valid far one is a clock
-    jump, which the nodes follow by design): after each, every node publishes, all is finite,
-    and every refusal a value makes certain is counted."""
+    """Bursts on every topic the three nodes subscribe to, /clock with invalid times only (a
+    valid far one is a clock jump, which the nodes follow by design): after each, every node
+    publishes, all is finite, and every refusal a value makes certain on a reliable topic is
+    counted (the wheels' best-effort commands are counted in test_wheel_node_hostile)."""
     before = refused(live)
     certain = [0, 0]
     for topic, stamp, values in burst:
