@@ -13,7 +13,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rw_ros import __version__
+from rw_ros.nodes import stopping
 from rw_ros.resources import config_path, share_location
+
+# As the program: SIGINT and SIGTERM are recorded from here on, never a traceback (see main).
+stopping.install_if_cli_program()
 
 if TYPE_CHECKING:  # imported when used, so that `rw-ros --help` starts fast
     from rw_ros.model.parameters import WheelConfig
@@ -660,7 +664,30 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f'unrecognized arguments: {" ".join(unknown)}')
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else USAGE_ERROR
-    return args.handler(args)
+    return _run_command(args)
+
+
+STOPS_BY_ITSELF = ('record', 'launch')
+"""Commands that end on SIGINT/SIGTERM as a node does: they close what they have, exit 0."""
+INTERRUPTED = 130
+"""Exit status of an offline run ended by SIGINT or SIGTERM (128 + SIGINT, as a shell gives)."""
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    """Run the chosen command. As the program (stop handlers installed at import), `record` and
+    `launch` see a signal as a request to stop, one that came before they started included;
+    every other command is interrupted by the first signal, exit status 130, no traceback."""
+    if not stopping.installed() or args.command in STOPS_BY_ITSELF:
+        return args.handler(args)
+    try:
+        try:
+            stopping.interrupt_from_now()
+            return args.handler(args)
+        finally:
+            stopping.record_only()  # a signal after the command is done only recorded
+    except KeyboardInterrupt:
+        print(f'rw-ros {args.command}: interrupted', file=sys.stderr)
+        return INTERRUPTED
 
 
 if __name__ == '__main__':

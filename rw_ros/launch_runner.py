@@ -25,6 +25,7 @@ from typing import IO, Any
 
 from rw_ros.model.errors import ParamsFileError
 from rw_ros.model.loader import read_params_file
+from rw_ros.nodes import stopping
 
 EXECUTABLES = {
     'wheel_node': 'rw_ros.nodes.wheel_node',
@@ -37,6 +38,14 @@ SPACECRAFT_NODE = '/spacecraft_node'
 STOP_GRACE_S = 15.0
 """How long a node may take to end after the stop signal before it is killed (and failed)."""
 
+
+
+def _prepare_child() -> None:
+    """In the child, before exec: the stop signals held until the program's handlers are in
+    place (`stopping.hold_in_child`: one sent while it starts is not lost), and SIGTERM when
+    the launcher dies."""
+    stopping.hold_in_child()
+    _die_with_parent()
 
 
 def _die_with_parent() -> None:
@@ -128,7 +137,7 @@ class NodeProcess:
         # A launcher that dies without passing anything on (SIGKILL) takes its children along.
         self.proc = subprocess.Popen(list(command), stdout=out, stderr=subprocess.STDOUT
                                      if out is not None else None, start_new_session=True,
-                                     preexec_fn=_die_with_parent)
+                                     preexec_fn=_prepare_child)
         self.killed = False
 
     @property
@@ -219,10 +228,12 @@ def run(nodes: Sequence[NodeLaunch], duration_s: float | None = None,
         wake.set()
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    received.extend(stopping.received()[:1])  # one that came while `rw-ros launch` started
     launch = Launch(nodes, extra)
     early: list[NodeProcess] = []
     try:
-        launch.start()
+        if not received:
+            launch.start()
         end = None if duration_s is None else time.monotonic() + duration_s
         while not received and not early:
             if end is not None and time.monotonic() >= end:

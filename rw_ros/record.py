@@ -223,6 +223,8 @@ def record(out: str | Path, topics: Sequence[str] = (), all_topics: bool = False
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from rw_ros.nodes import stopping
+
     stop = stop if stop is not None else threading.Event()
     status = status if status is not None else Status()
     bag = BagWriter(out)
@@ -236,6 +238,8 @@ def record(out: str | Path, topics: Sequence[str] = (), all_topics: bool = False
     previous = {s: signal.signal(s, on_signal)
                 for s in (signal.SIGINT, signal.SIGTERM)
                 if threading.current_thread() is threading.main_thread()}
+    if stopping.requested():  # a signal while `rw-ros record` started (rw_ros.cli recorded it)
+        stop.set()
     node = None
     try:
         bag.open()

@@ -43,12 +43,16 @@ from rw_ros.nodes.params import (
     to_python,
 )
 
-__all__ = ['CLOCK_JUMP_LIMIT_NS', 'MAX_STAMP_NS', 'QUIET_PUBLISHER', 'QUIET_SUBSCRIPTION',
-           'SWITCH_INTERVAL_S', 'ParameterChanges', 'RefusalCounter', 'SimClock', 'StartupError',
-           'Table', 'declare_config', 'read_files', 'read_start_values', 'run_node', 'usage']
+__all__ = ['CLOCK_JUMP_LIMIT_NS', 'CLOCK_WAIT_WARN_S', 'MAX_STAMP_NS', 'QUIET_PUBLISHER',
+           'QUIET_SUBSCRIPTION', 'SWITCH_INTERVAL_S', 'ParameterChanges', 'RefusalCounter',
+           'SimClock', 'StartupError', 'Table', 'declare_config', 'read_files',
+           'read_start_values', 'run_node', 'usage', 'warn_while_no_clock']
 
 SPIN_POLL_S = 0.1
 """Longest the executor waits before looking for a stop request."""
+
+CLOCK_WAIT_WARN_S = 3.0
+"""How often a node on use_sim_time that has no /clock yet says that it waits for one, s."""
 
 SWITCH_INTERVAL_S = 2e-4
 """Python's GIL switch interval in a node (default 5 ms): a busy executor thread (a service or
@@ -180,6 +184,7 @@ def run_node(name: str, table: Table, node_factory: NodeFactory,
     except (ParameterError, ParamsFileError) as err:
         logger.fatal(_one_line(f'refusing to start: {err}'))
         return 1
+    stopping.now_running()
     if stopping.requested():
         return 0
     stopping.start_watchdog()
@@ -210,6 +215,7 @@ def _run(name: str, node_factory: NodeFactory, files: list[str], flat: dict[str,
     try:
         executor.add_node(node)
         watch_duplicate_names(node)
+        warn_while_no_clock(node)
         refusals = getattr(node, 'refusals', None)
         if isinstance(refusals, RefusalCounter):
             refusals.start_reporting(node)
@@ -257,6 +263,25 @@ def watch_duplicate_names(node: Node, period_s: float = 1.0) -> Any:
                 'and parameters mix; give each its own namespace (-r __ns:=/NAME)')
         seen[0] = n
     return node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def warn_while_no_clock(node: Node, period_s: float = CLOCK_WAIT_WARN_S) -> Any:
+    """On use_sim_time, WARN every `period_s` (steady time) until the first `/clock` arrives."""
+    if not node.get_parameter('use_sim_time').value:
+        return None
+    since = time.monotonic()
+    timer: list[Any] = []
+
+    def check() -> None:
+        if node.get_clock().now().nanoseconds != 0:  # ROS time is 0 until a /clock arrives
+            timer[0].cancel()
+            return
+        node.get_logger().warning(
+            f'use_sim_time is true and no /clock has arrived in {time.monotonic() - since:.0f} '
+            's: waiting for /clock (from spacecraft_node with clock.publish: true, or a '
+            'simulator); nothing runs until it comes')
+    timer.append(node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME)))
+    return timer[0]
 
 
 def declare_config(node: Node, table: Table, flat: Mapping[str, Any], source: str,

@@ -5,6 +5,16 @@ a few tenths of a second to import): a signal at any moment from then on is reco
 node's main loop stops cleanly at its next look. Nothing here raises KeyboardInterrupt, so a
 signal can no longer interrupt rclpy in the middle of a wait set or a `take_message`, and a
 second signal while stopping is just recorded again.
+
+The one moment no handler of a process's own can cover is its start: from the exec to the first
+import of rw_ros (the interpreter's start-up and its .pth files, among them the ROS wheels'
+bootstrapper, which re-executes the interpreter once), a stop signal meets the disposition the
+process inherited. From a script's `&` that is SIG_IGN: the signal is discarded and the node runs
+on for good (issue 18: a wheel_node SIGINTed in its first seconds under load); from a terminal it
+is Python's default, a KeyboardInterrupt traceback. A launcher closes that window with
+`hold_in_child` (the child starts with the stop signals blocked, so the kernel keeps one pending)
+and `install` unblocks them once the handlers are in place, so a held signal arrives then.
+rw_ros's launchers (`rw-ros launch`, `make demo`) do that for every process they start.
 """
 
 from __future__ import annotations
@@ -23,6 +33,8 @@ TEARDOWN_LIMIT_S = 5.0
 """Longest a node may take from a stop request to its exit before the watchdog ends it, s."""
 NODE_PROGRAMS = ('wheel_node', 'spacecraft_node', 'attitude_controller_node')
 """The node programs (script names, and module names under rw_ros.nodes)."""
+CLI_PROGRAM = ('rw-ros', 'rw_ros.cli')
+"""The command line's script name and module."""
 
 # Plain objects only: the handler runs between two bytecodes of the main thread, which may be
 # holding any lock at that moment (an Event's among them), so it takes none.
@@ -31,32 +43,100 @@ _asked: list[bool] = []
 _installed = False
 
 
+_exit_at_once: list[bool] = []
+
+
 def _handler(signum: int, frame: FrameType | None) -> None:
     _received.append(signum)
+    if _exit_at_once:  # nothing started yet that a teardown would close: end now, status 0
+        # os._exit, not SystemExit: the handler runs inside whatever import is under way, and
+        # a bare `except:` there would swallow SystemExit (the process then ran on for seconds).
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+        os._exit(0)
+
+
+def _interrupting_handler(signum: int, frame: FrameType | None) -> None:
+    first = not _received
+    _received.append(signum)
+    if first:  # later signals only recorded: they must not interrupt the unwinding (a bag's close)
+        raise KeyboardInterrupt
 
 
 def install() -> None:
-    """Turn SIGINT and SIGTERM into a stop request from now on (main thread only; idempotent)."""
+    """Turn SIGINT and SIGTERM into a stop request from now on (main thread only; idempotent).
+
+    Then unblocks them: a signal a launcher held pending (`hold_in_child`) is delivered now.
+    """
     global _installed
     if _installed or threading.current_thread() is not threading.main_thread():
         return
     for sig in STOP_SIGNALS:
         signal.signal(sig, _handler)
     _installed = True
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
-def running_a_node_program() -> bool:
-    """Whether this process runs a node as its program: its script, or `python -m` its module."""
-    if sys.argv and Path(sys.argv[0]).stem in NODE_PROGRAMS and sys.argv[0] != '-m':
+def hold_in_child() -> None:
+    """A `preexec_fn`: the child starts with SIGINT and SIGTERM blocked, so that one sent before
+    its `install` stays pending (the kernel keeps a blocked signal, even an ignored one) instead
+    of meeting an inherited SIG_IGN or Python's KeyboardInterrupt."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+
+
+def record_only() -> None:
+    """Back from `interrupt_from_now` to recording the signals only (main thread only)."""
+    if threading.current_thread() is threading.main_thread():
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, _handler)
+
+
+def interrupt_from_now() -> None:
+    """For an offline run: the first SIGINT/SIGTERM raises KeyboardInterrupt (exit status 130),
+    at once if one has already arrived; later ones are only recorded (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, _interrupting_handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    if requested():
+        raise KeyboardInterrupt
+
+
+def running_a_node_program(cli: bool = False) -> bool:
+    """Whether this process runs a node as its program: its script, or `python -m` its module
+    (`cli`: whether it runs the `rw-ros` command line instead)."""
+    scripts = (CLI_PROGRAM[0],) if cli else NODE_PROGRAMS
+    modules = {CLI_PROGRAM[1]} if cli else {f'rw_ros.nodes.{n}' for n in NODE_PROGRAMS}
+    if sys.argv and Path(sys.argv[0]).stem in scripts and sys.argv[0] != '-m':
         return True
     argv = list(getattr(sys, 'orig_argv', ()))
-    return any(a == '-m' and b in {f'rw_ros.nodes.{n}' for n in NODE_PROGRAMS}
-               for a, b in zip(argv, argv[1:], strict=False))
+    return any(a == '-m' and b in modules for a, b in zip(argv, argv[1:], strict=False))
 
 
 def install_if_node_program() -> None:
-    """Install now if this process runs a node program (rw_ros.nodes does, when imported)."""
+    """Install now if this process runs a node program (rw_ros.nodes does, when imported).
+
+    Until `now_running`, a stop request ends the process at once with status 0: under load the
+    imports before ROS starts take seconds, and there is nothing to tear down yet.
+    """
     if running_a_node_program():
+        _exit_at_once.append(True)
+        install()
+
+
+def now_running() -> None:
+    """From now on a stop request is only recorded, for the program's loop to see and tear down
+    what it has started (`requested`); before, a node program exits at once."""
+    _exit_at_once.clear()
+
+
+def install_if_cli_program() -> None:
+    """Install now if this process runs `rw-ros` (rw_ros.cli does, when imported)."""
+    if running_a_node_program(cli=True):
         install()
 
 
