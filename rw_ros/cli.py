@@ -678,7 +678,10 @@ def _run_command(args: argparse.Namespace) -> int:
     `launch` see a signal as a request to stop, one that came before they started included;
     every other command is interrupted by the first signal, exit status 130, no traceback."""
     if not stopping.installed() or args.command in STOPS_BY_ITSELF:
-        return args.handler(args)
+        try:
+            return args.handler(args)
+        finally:
+            stopping.ignore_from_now()  # the interpreter's finalization is not to be killed
     try:
         try:
             stopping.interrupt_from_now()
@@ -688,6 +691,8 @@ def _run_command(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f'rw-ros {args.command}: interrupted', file=sys.stderr)
         return INTERRUPTED
+    finally:
+        stopping.ignore_from_now()  # the interpreter's finalization is not to be killed
 
 
 if __name__ == '__main__':

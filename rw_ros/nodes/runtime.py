@@ -174,6 +174,15 @@ def run_node(name: str, table: Table, node_factory: NodeFactory,
              args: Sequence[str] | None = None) -> int:
     """Run one node until SIGINT or SIGTERM; the exit status (0 stopped, 1 refused or failed)."""
     stopping.install()
+    try:
+        return _start_and_run(name, table, node_factory, args)
+    finally:
+        stopping.ignore_from_now()  # the interpreter's finalization is not to be killed
+
+
+def _start_and_run(name: str, table: Table, node_factory: NodeFactory,
+                   args: Sequence[str] | None) -> int:
+    """run_node once the stop handlers are in place."""
     argv = list(sys.argv if args is None else args)
     if _wants_help(argv):
         sys.stdout.write(usage(name, table))

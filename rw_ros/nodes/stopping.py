@@ -87,6 +87,18 @@ def hold_in_child() -> None:
     signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
 
 
+def ignore_from_now() -> None:
+    """At the program's very end: SIGINT and SIGTERM ignored (if `install` ran; main thread).
+
+    Python's finalization puts the default action back for every signal that has a Python
+    handler, so a signal during it (a second Ctrl-C, launch_ros' SIGTERM) would kill the process
+    (status -2 or -15) after its teardown went well; an ignored one is left ignored.
+    """
+    if _installed and threading.current_thread() is threading.main_thread():
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+
+
 def record_only() -> None:
     """Back from `interrupt_from_now` to recording the signals only (main thread only)."""
     if threading.current_thread() is threading.main_thread():
