@@ -69,6 +69,15 @@
     initial_rate: [0.0, 0.0, 0.0]              # rad/s, body frame
     publish_rate: 100.0                        # Hz, imu and angular_momentum
     wheel_timeout: 0.5                         # s, contract default
+    # The live loop runs on this node's paced /clock (rw-ros launch then puts every node on
+    # use_sim_time): one period at a time, each once every wheel and the controller answered it,
+    # at most clock.speed model seconds per wall second. A busy machine slows the pace (a WARN
+    # says so) instead of losing periods. clock.publish: false is the wall-clock loop, an
+    # explicit choice: each node on its own timer, a late message applied late.
+    clock:
+      publish: true
+      speed: 1.0                               # model s per wall s: real time; 0.0 as fast as
+                                               # the nodes answer
 /attitude_controller_node:
   ros__parameters:
     wheels: ['/rw1', '/rw2', '/rw3']

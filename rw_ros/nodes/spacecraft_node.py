@@ -46,6 +46,7 @@ from rw_ros.nodes.loop_conversions import (
     status_array,
     vector_of,
 )
+from rw_ros.nodes.pace import BY_DESIGN, PACE_REPORT_S, PaceWatch
 from rw_ros.nodes.runtime import (
     QUIET_PUBLISHER,
     QUIET_SUBSCRIPTION,
@@ -64,6 +65,8 @@ STARTUP_WAIT_S = 30.0
 """Longest wall time the clock holds at its start for the wheels and the controller."""
 CONTROLLER_GRACE_S = 5.0
 """At the start, how long (wall) the clock waits for a controller that has no publisher yet."""
+LEFT_CHECK_S = 0.2
+"""Wall time a wheel or the controller owes an answer before the graph is asked if it left."""
 REJOIN_PERIODS = 10
 """A wheel given up on is waited for again once it answers within this many periods."""
 CONTROLLER_NAME = 'attitude_controller_node'
@@ -96,6 +99,7 @@ class SpacecraftNode(Node):
         self._t0_ns: int | None = CLOCK_START_NS if self._paced else None
         # Per wheel: the latest stamp (ns) of its wrench and of its momentum.
         self._stamps = {ns: [-1, -1] for ns in c.wheels}
+        self.heard_wall: dict[str, float] = {}  # per wheel: when it last sent anything (wall)
         self._silent: set[str] = set()
         self._state: BodyState = self._body.state()
         self._pubs = {name: self.create_publisher(kind, name, RELIABLE,
@@ -147,6 +151,7 @@ class SpacecraftNode(Node):
                 return
             stamps = self._stamps[ns]
             stamps[slot] = max(stamps[slot], stamp)
+            self.heard_wall[ns] = time.monotonic()
             if self._pacer is not None:
                 self._pacer.poll()
         return callback
@@ -204,6 +209,8 @@ class SpacecraftNode(Node):
             faults.append('controller timed out')
         level = DiagnosticStatus.ERROR if faults else DiagnosticStatus.OK
         message = ', '.join(faults) or 'ok'
+        if self._pacer is not None:
+            level, message = self._pacer.judged(level, message)
         pairs: list[tuple[str, object]] = [
             ('model_time_s', s.time_s),
             ('wheels_heard', ','.join(s.wheels_heard)),
@@ -245,6 +252,9 @@ class _Pacer:
         self.answered_tick_ns = -1  # the latest imu stamp the controller answered
         self.status_tick_ns = -1  # the latest tick its status described
         self.controller_state = 'not heard'
+        self.controller_heard_wall = self.start_wall  # when it last sent anything
+        self.watch = PaceWatch(self.start_wall, CLOCK_START_NS)
+        self.slow: str | None = None  # the last pace report's WARN line, while it holds
         self._last_send = 0.0
         self.clock_pub = node.create_publisher(Clock, '/clock', RELIABLE,
                                               event_callbacks=QUIET_PUBLISHER)
@@ -253,10 +263,12 @@ class _Pacer:
         node.create_subscription(DiagnosticArray, 'status', self._on_controller_status,
                                  RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
         node.create_timer(0.02, self.poll, clock=_steady())
+        node.create_timer(PACE_REPORT_S, self._report_pace, clock=_steady())
 
     # ------------------------------------------------------------------ the controller
     def _on_control(self, msg: Vector3Stamped) -> None:
         self.answered_tick_ns = max(self.answered_tick_ns, stamp_of(msg))
+        self.controller_heard_wall = time.monotonic()
         self.poll()
 
     def _on_controller_status(self, msg: DiagnosticArray) -> None:
@@ -270,6 +282,7 @@ class _Pacer:
                 self.node.refusals.refuse('status', f'controller status without {NEXT_TICK_KEY}')
                 continue
             self.status_tick_ns = max(self.status_tick_ns, stamp_of(msg))
+            self.controller_heard_wall = time.monotonic()
             self.next_tick_ns = nxt if self.next_tick_ns is None else max(self.next_tick_ns, nxt)
             self.controller_state = 'answering'
         self.poll()
@@ -325,28 +338,38 @@ class _Pacer:
     def poll(self) -> None:
         """Advance as far as the answers allow (called on every input and by a wall timer)."""
         node = self.node
+        watch = self.watch
         for _ in range(1000):  # bounded: a callback never spins for ever
             if not self.started and not self._subscriptions_matched():
+                watch.note(('publishers of the wheel topics',), time.monotonic())
                 return
             if not self.published:
                 wheels = self._wheels_due()
-                if wheels and not self._may_give_up():
+                gone = [ns for ns in wheels if self._gone(self.node.heard_wall.get(ns),
+                                                          f'{ns}/wrench')]
+                self._give_up(gone, False)
+                waiting = tuple(ns for ns in wheels if ns not in gone)
+                if waiting:  # alive, maybe slow: waited for (the pace report says so)
+                    watch.note(waiting, time.monotonic())
                     self._republish_clock()
                     return
-                self._give_up(wheels, False)
+                watch.stepped(self.clock_ns, time.monotonic())
                 node.step_to(self.clock_ns)
                 self.published = True
                 self.waiting_since = time.monotonic()
             if self._controller_due():
-                if not self._may_give_up():
+                if not self._gone(self.controller_heard_wall, 'control_torque'):
+                    watch.note(('controller',), time.monotonic())
                     if not self.started:  # a controller that starts late missed the first imu
                         self._republish_clock(imu=True)
                     return
                 self._give_up([], True)
             if not self._paced_ok():
+                watch.note((BY_DESIGN,), time.monotonic())
                 if not self.started:  # held at the start: a late subscriber gets the first state
                     self._republish_clock(imu=True)
                 return
+            watch.note((), time.monotonic())
             self.started = True
             self.clock_ns += node._period_ns
             self.published = False
@@ -358,9 +381,32 @@ class _Pacer:
         return all(s.get_publisher_count() > 0 for s in self.node._subs) or \
             time.monotonic() - self.start_wall > STARTUP_WAIT_S
 
-    def _may_give_up(self) -> bool:
+    def _gone(self, heard_wall: float | None, topic: str) -> bool:
+        """Whether a wheel or the controller that owes an answer is given up on: it sent
+        nothing for wheel_timeout of wall time (STARTUP_WAIT_S before the clock started), or
+        it has left the graph (no publisher of `topic` any more). One alive but slow is not."""
+        now = time.monotonic()
         allowed = STARTUP_WAIT_S if not self.started else self.node._config.wheel_timeout
-        return time.monotonic() - self.waiting_since > allowed
+        silent = now - max(heard_wall or self.start_wall, self.start_wall, self.waiting_since)
+        if silent > allowed:
+            return True
+        # a graph query is not free: only once it has been silent for a while
+        return self.started and silent > LEFT_CHECK_S and self.node.count_publishers(topic) == 0
+
+    def _report_pace(self) -> None:
+        """Every PACE_REPORT_S: WARN when the pace fell below clock.speed, naming who held it."""
+        self.slow = self.watch.report(self.node._config.clock.speed, time.monotonic())
+        if self.slow is not None:
+            self.node.get_logger().warning(self.slow)
+
+    def judged(self, level: bytes, message: str) -> tuple[bytes, str]:
+        """The status's level and message with the pace's: WARN while the pace is below
+        clock.speed or no period has been published for a while (saying what it waits for)."""
+        notes = [n for n in (self.watch.stall(time.monotonic()), self.slow) if n]
+        if not notes:
+            return level, message
+        words = ', '.join(notes if message == 'ok' else [message, *notes])
+        return max(level, DiagnosticStatus.WARN), words
 
     def _republish_clock(self, imu: bool = False) -> None:
         """Send the clock (and the body's state) again while waiting, for a late subscriber."""
@@ -384,7 +430,8 @@ class _Pacer:
 
     def status_pairs(self) -> list[tuple[str, object]]:
         """The pacing's status values."""
-        return [('clock_s', self.clock_ns * 1e-9), ('controller', self.controller_state)]
+        return [('clock_s', self.clock_ns * 1e-9), ('controller', self.controller_state),
+                ('waiting_for', ','.join(self.watch.waiting_for()))]
 
 
 def main(args: Sequence[str] | None = None) -> int:

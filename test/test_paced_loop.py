@@ -1,0 +1,94 @@
+"""The paced clock is honest when slow (issue 18, points 2 and 5).
+
+A wheel alive but slow is waited for: the pace drops, the spacecraft WARNs with the pace achieved
+and who held it back, its status says what it waits for once nothing moved for a few seconds,
+and the wheel is not flagged timed out. A node on use_sim_time without /clock says it waits.
+
+The slow wheel is a wheel process stopped with SIGSTOP: alive (in the graph) and answering
+nothing until SIGCONT, for as long as the test needs, whatever the machine's load.
+"""
+
+from __future__ import annotations
+
+import signal
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from node_helpers import WheelProcess, wait_for, write_params
+from test_closed_loop_live import RUN_WAIT_S, SPACECRAFT_STATUS, Loop, loop_yaml
+
+from rw_ros.nodes.pace import BY_DESIGN, STALL_S, PaceWatch
+
+
+def test_the_pace_report_names_who_held_the_clock_back() -> None:
+    watch = PaceWatch(now_s=0.0, clock_ns=0)
+    watch.note(('/rw2',), 0.0)
+    watch.note(('/rw2', 'controller'), 1.5)
+    watch.stepped(500_000_000, 1.8)  # 0.5 model s in 2 wall s
+    watch.note((), 1.8)
+    line = watch.report(speed=1.0, now_s=2.0)
+    assert line is not None
+    assert 'at 0.25 model s per wall s' in line and 'clock.speed 1' in line
+    assert line.index('/rw2 (90%') < line.index('controller (15%')
+    # keeping the pace asked for is no limit; at speed 0.0 no pace is asked for
+    watch.note((BY_DESIGN,), 2.0)
+    watch.stepped(2_600_000_000, 4.0)
+    assert watch.report(speed=1.0, now_s=4.0) is None
+    assert watch.report(speed=0.0, now_s=6.0) is None
+
+
+def test_a_loop_standing_still_says_what_it_waits_for() -> None:
+    watch = PaceWatch(now_s=10.0)
+    watch.note(('publishers of the wheel topics',), 10.0)
+    assert watch.stall(10.0 + STALL_S / 2) is None
+    words = watch.stall(10.0 + STALL_S + 1.0)
+    assert words is not None and 'waiting for publishers of the wheel topics' in words
+    watch.stepped(1_000_000_000, 20.0)
+    assert watch.stall(20.5) is None
+
+
+def test_a_wheel_alive_but_slow_is_waited_for_and_named(tmp_path) -> None:  # noqa: ANN001
+    loop = Loop(tmp_path, loop_yaml(timeout_s=600.0))
+    diagnostics = loop.probe.collect('/diagnostics', DiagnosticArray, depth=10000)
+
+    def spacecraft_diagnostics() -> list[DiagnosticStatus]:
+        return [s for m in diagnostics.snapshot() for s in m.status
+                if s.name == SPACECRAFT_STATUS[0]]
+    try:
+        loop.start_all()
+        (result,) = loop.probe.set_parameters('/spacecraft_node', {'clock.speed': 1.0})
+        assert result.successful, result.reason
+        loop.run_until(1.0)
+        wheel = loop.procs['/rw2'].proc
+        wheel.send_signal(signal.SIGSTOP)
+        try:
+            said = wait_for(lambda: any('waiting for /rw2' in s.message
+                                        and s.level == DiagnosticStatus.WARN
+                                        for s in spacecraft_diagnostics()), RUN_WAIT_S)
+            assert said, [s.message for s in spacecraft_diagnostics()][-5:]
+            warned = wait_for(lambda: any('paced clock at' in line and '/rw2' in line
+                                          for line in loop.procs['spacecraft'].output()
+                                          .splitlines()), RUN_WAIT_S)
+            assert warned, loop.logs()
+            held_at = loop.model_time()
+        finally:
+            wheel.send_signal(signal.SIGCONT)
+        loop.run_until(held_at + 1.0)  # it goes on once the wheel answers again
+        statuses = loop.spacecraft_status()
+        assert all(s['wheels_timed_out'] == '' for s in statuses), statuses[-3:]
+        assert 'timed out' not in loop.procs['spacecraft'].output()
+    finally:
+        codes = loop.close()
+    assert codes == dict.fromkeys(codes, 0)
+
+
+def test_a_node_on_sim_time_without_a_clock_says_it_waits(tmp_path) -> None:  # noqa: ANN001
+    params = write_params(tmp_path, 'p.yaml', {'model': 'ideal', 'publish_rate': 10.0})
+    proc = WheelProcess(['--params-file', str(params), '-r', '__ns:=/t_no_clock',
+                         '-p', 'use_sim_time:=true'], tmp_path / 'node.log')
+    try:
+        # every few seconds, not once: two such lines
+        assert wait_for(lambda: proc.output().count('waiting for /clock') >= 2, RUN_WAIT_S), \
+            proc.output()
+    finally:
+        code = proc.stop()
+    assert code == 0, proc.output()
