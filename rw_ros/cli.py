@@ -338,12 +338,9 @@ def _launch(args: argparse.Namespace) -> int:
         nodes = launch_runner.plan(args.file, controller=not args.no_controller)
     except launch_runner.LaunchError as exc:
         return _error('launch', exc)
-    extra = []
-    if args.record is not None:  # receive times on /clock when the spacecraft publishes it
-        sim = ['--use-sim-time'] if any(n.use_sim_time for n in nodes) else []
-        extra.append(('rw-ros record', [sys.executable, '-m', 'rw_ros.cli', 'record',
-                                        '--out', args.record, *sim]))
-    return launch_runner.run(nodes, duration_s=args.duration, extra=extra)
+    # --record: the recorder first, the clock held until it has subscribed to every topic
+    record = Path(args.record) if args.record is not None else None
+    return launch_runner.run(nodes, duration_s=args.duration, record=record)
 
 
 def _print_by_hand(commands: Sequence[str], note: str = '') -> None:

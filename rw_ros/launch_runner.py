@@ -76,6 +76,8 @@ class NodeLaunch:
     namespace: str
     params_file: str
     use_sim_time: bool
+    overrides: tuple[tuple[str, str], ...] = ()
+    """`-p NAME:=VALUE` after the params file (the staged start's held clock)."""
 
     @property
     def fqn(self) -> str:
@@ -87,6 +89,8 @@ class NodeLaunch:
         args = ['--ros-args', '-r', f'__ns:={self.namespace}', '--params-file', self.params_file]
         if self.use_sim_time:
             args += ['-p', 'use_sim_time:=true']
+        for name, value in self.overrides:
+            args += ['-p', f'{name}:={value}']
         return args
 
     def command(self) -> list[str]:
@@ -217,9 +221,29 @@ class Launch:
         return out
 
 
+def loop_settings(params_file: str | Path) -> tuple[float, str]:
+    """(the spacecraft's clock.speed, the controller's command_mode) of a loop file; a value
+    the file does not give validly is its table's default (its node refuses the file then)."""
+    from rw_ros.model.attitude import CONTROLLER
+    from rw_ros.model.errors import ParameterError
+    from rw_ros.model.spacecraft import SPACECRAFT
+
+    out: list[Any] = []
+    for table, fqn, name in ((SPACECRAFT, SPACECRAFT_NODE, 'clock.speed'),
+                             (CONTROLLER, '/attitude_controller_node', 'command_mode')):
+        try:
+            out.append(table.to_flat(table.from_flat(read_params_file(params_file, fqn)))[name])
+        except (ParameterError, ParamsFileError):
+            out.append(table.specs[name].default)
+    return out[0], out[1]
+
+
 def run(nodes: Sequence[NodeLaunch], duration_s: float | None = None,
-        extra: Sequence[tuple[str, list[str]]] = ()) -> int:
-    """Run a launch in the foreground until SIGINT, SIGTERM, --duration or a node's end."""
+        extra: Sequence[tuple[str, list[str]]] = (), record: Path | None = None) -> int:
+    """Run a launch in the foreground until SIGINT, SIGTERM, --duration or a node's end.
+
+    With `record` (a bag directory), the recorder and the nodes start in stages, the clock held
+    until the recorder has subscribed to every topic of the plan (`rw_ros.staged_start`)."""
     received: list[int] = []
     wake = threading.Event()
 
@@ -229,10 +253,19 @@ def run(nodes: Sequence[NodeLaunch], duration_s: float | None = None,
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     received.extend(stopping.received()[:1])  # one that came while `rw-ros launch` started
-    launch = Launch(nodes, extra)
+    launch: Any = Launch(nodes, extra)
+    if record is not None and nodes:
+        from rw_ros.staged_start import StagedStart
+
+        speed, mode = loop_settings(nodes[0].params_file)
+        launch = StagedStart(nodes, record, speed, mode)
     early: list[NodeProcess] = []
     try:
-        if not received:
+        if not received and record is not None:
+            problem = launch.start(stop=lambda: bool(received))
+            if problem:
+                launch._say(f'{problem}; the recording may miss the start')
+        elif not received:
             launch.start()
         end = None if duration_s is None else time.monotonic() + duration_s
         while not received and not early:

@@ -8,24 +8,19 @@ processes (the nodes `rw-ros launch` starts) on the spacecraft's paced `/clock` 
 telemetry rate to DEMO_RATE_HZ (physics stays at 1 kHz) so that the live run, a round trip
 between six processes per period, finishes in seconds of wall time.
 
-Nothing of model time 0 may be lost, though every node publishes its first period once (the
-wheels on the first `/clock`, the controller on the first `imu`) and the recorder subscribes
-only to topics it has seen a publisher of. So the live run starts in stages: the recorder, the
-wheels and the controller (which wait for `/clock` and `imu`) first; the spacecraft once the
-recorder has subscribed to all their topics (it prints `+ TOPIC [TYPE]` for each); the clock is
-released (clock.speed, held at HELD_SPEED, set to 0.0) once it has subscribed to the
-spacecraft's too, which republishes its first state while held.
+Nothing of model time 0 may be lost: the live run starts as `rw-ros launch FILE --record DIR`
+does, by one rule (`rw_ros.staged_start`): the recorder, the wheels and the controller first,
+the spacecraft once the recorder has subscribed to their topics, its clock held at the start
+until the recorder has subscribed to the spacecraft's too; then released to clock.speed 0.0.
+The derived file holds the clock as well (clock.speed HELD_SPEED), so that a user who launches
+it by hand sees the loop wait until told (the demo prints how).
 """
 
 from __future__ import annotations
 
 import math
-import re
 import shutil
-import sys
-import threading
 import time
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -34,12 +29,10 @@ import yaml
 
 from rw_ros.domain import use_free_domain
 from rw_ros.loop import BODY_COLUMNS, WHEEL_COLUMNS, LoopSetup, column_name, load_loop
-from rw_ros.telemetry import WHEEL_TELEMETRY
+from rw_ros.staged_start import HELD_SPEED
 
 DEMO_RATE_HZ = 10.0
 """Telemetry and imu rate of the demo's runs, Hz (the file's 100 Hz, lowered for wall time)."""
-HELD_SPEED = 1e-9
-"""clock.speed of the derived file: the clock holds at its start until the demo releases it."""
 LIVE_WAIT_S = 180.0
 """Longest wall time the live run may take before the demo gives up on it."""
 
@@ -93,89 +86,10 @@ def loop_columns(wheels: list[str]) -> tuple[str, ...]:
     return BODY_COLUMNS + tuple(f'{column_name(ns)}_{c}' for ns in wheels for c in WHEEL_COLUMNS)
 
 
-class ClockHelper:
-    """A small rclpy node of the demo: follows `/clock` and releases the held clock."""
-
-    def __init__(self) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
-
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('rw_ros_demo', context=self.context)
-        self.clock_ns = 0
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-
-        def on_clock(msg: Any) -> None:
-            self.clock_ns = max(self.clock_ns, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
-        self.node.create_subscription(Clock, '/clock', on_clock, qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        try:
-            while not self._stop.is_set() and self.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
-        except Exception:  # noqa: BLE001 - ends with the context
-            pass
-
-    def release_clock(self, speed: float = 0.0) -> bool:
-        """Set spacecraft_node's clock.speed (the standard parameter service); accepted?"""
-        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-        from rcl_interfaces.srv import SetParameters
-
-        client = self.node.create_client(SetParameters, '/spacecraft_node/set_parameters')
-        if not client.wait_for_service(timeout_sec=30.0):
-            return False
-        value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=speed)
-        request = SetParameters.Request(parameters=[Parameter(name='clock.speed', value=value)])
-        for _ in range(3):  # a response lost to discovery: the request is idempotent
-            future = client.call_async(request)
-            deadline = time.monotonic() + 10.0
-            while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.05)
-            if future.done():
-                return bool(future.result().results[0].successful)
-            client.remove_pending_request(future)
-        return False
-
-    def close(self) -> None:
-        """Stop listening: the spinning thread first (shutting the context down under a waiting
-        executor can deadlock in rclpy's logging shutdown), then the node and the context."""
-        self._stop.set()
-        self._thread.join(5.0)
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        self.context.try_shutdown()
-
-
-_ADDED = re.compile(r'^\+ (\S+) \[')
-
-
-def recorded_topics(log: Path) -> set[str]:
-    """The topics `rw-ros record` has subscribed to so far, from its `+ TOPIC [TYPE]` lines."""
-    try:
-        text = log.read_text(encoding='utf-8', errors='replace')
-    except FileNotFoundError:
-        return set()
-    return {m.group(1) for line in text.splitlines() if (m := _ADDED.match(line))}
-
-
-def recorder_command(bag_dir: Path) -> list[str]:
-    """`rw-ros record --out BAG --use-sim-time` from this Python environment."""
-    return [sys.executable, '-m', 'rw_ros.cli', 'record', '--out', str(bag_dir), '--use-sim-time']
-
-
-def _wait(what: str, done: Any, launches: Iterable[Any], deadline: float, log_dir: Path) -> None:
+def _wait(what: str, done: Any, staged: Any, deadline: float, log_dir: Path) -> None:
     """Poll `done()` until true; RuntimeError when a process ends first or the deadline passes."""
     while not done():
-        ended = [p.label for launch in launches for p in launch.ended()]
+        ended = [p.label for p in staged.ended()]
         if ended or time.monotonic() > deadline:
             why = f'{", ".join(ended)} ended' if ended else 'timed out'
             raise RuntimeError(f'waiting for {what}: {why}; logs in {log_dir}')
@@ -190,61 +104,35 @@ def run_live(params: Path, duration_s: float, bag_dir: Path,
     model time 0 to duration_s. An existing bag_dir is replaced. Raises RuntimeError.
     """
     from rw_ros.bags import open_bag
-    from rw_ros.launch_runner import Launch, plan
+    from rw_ros.launch_runner import plan
     from rw_ros.model.attitude import AttitudeController
     from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
+    from rw_ros.staged_start import StagedStart
     from rw_ros.telemetry import loop_columns as columns_of
 
     use_free_domain()  # before rclpy starts: the nodes inherit it
     setup = load_loop(params)
     wheels = list(setup.spacecraft.wheels)
-    nodes = plan(params)
-    first = [n for n in nodes if n.executable != 'spacecraft_node']
-    spacecraft = [n for n in nodes if n.executable == 'spacecraft_node']
-    mode = setup.controller.command_mode
-    first_topics = {f'{ns}/{t}' for ns in wheels for t in (*WHEEL_TELEMETRY, f'cmd/{mode}')}
-    first_topics |= {'/control_torque', '/attitude_error'}
-    all_topics = first_topics | {'/imu', '/angular_momentum', '/clock'}
     if bag_dir.exists():
         shutil.rmtree(bag_dir)
     bag_dir.parent.mkdir(parents=True, exist_ok=True)
-    log = log_dir / 'rw_ros_record.log'
-    launches = [Launch([], extra=[('rw_ros_record', recorder_command(bag_dir))],
-                       log_dir=log_dir, echo=None),
-                Launch(first, log_dir=log_dir, echo=None),
-                Launch(spacecraft, log_dir=log_dir, echo=None)]
+    # the one start rule of rw-ros launch --record: the clock held until the recorder has
+    # subscribed to every topic of the plan, then released to 0.0 (as fast as the nodes answer)
+    staged = StagedStart(plan(params), bag_dir, 0.0, setup.controller.command_mode,
+                         log_dir=log_dir, echo=None)
     period_ns = round(1e9 / setup.spacecraft.publish_rate)
     end_ns = CLOCK_START_NS + round(duration_s * 1e9) + 2 * period_ns
-    helper: ClockHelper | None = None
-    started: list[Any] = []
     statuses: list[str] = []
     try:
         deadline = time.monotonic() + LIVE_WAIT_S
-        for launch in launches[:2]:
-            launch.start()
-            started.append(launch)
-        # after the children have started: no thread of this process while they are forked
-        helper = ClockHelper()
-        _wait('the recorder to subscribe to the wheels and the controller',
-              lambda: first_topics <= recorded_topics(log), started, deadline, log_dir)
-        # the spacecraft's start (seconds) gives the wheels time to match the new subscriptions
-        helper.close()  # its thread stops while the spacecraft's process is forked
-        launches[2].start()
-        started.append(launches[2])
-        helper = ClockHelper()
-        _wait("the recorder to subscribe to the spacecraft's topics",
-              lambda: all_topics <= recorded_topics(log), started, deadline, log_dir)
-        time.sleep(0.5)  # subscribed there is not yet matched at the spacecraft
-        if not helper.release_clock():
-            raise RuntimeError('spacecraft_node did not accept clock.speed 0.0')
-        _wait(f'{duration_s:g} s of model time', lambda: helper.clock_ns >= end_ns, started,
+        problem = staged.start()
+        if problem:
+            raise RuntimeError(f'{problem}; logs in {log_dir}')
+        _wait(f'{duration_s:g} s of model time', lambda: staged.clock_ns() >= end_ns, staged,
               deadline, log_dir)
     finally:
         # the nodes first, then the recorder, which writes what it has received and closes
-        for launch in reversed(started):
-            statuses += launch.failures(launch.stop())
-        if helper is not None:
-            helper.close()
+        statuses += staged.failures(staged.stop())
     if statuses:
         raise RuntimeError(f'{"; ".join(statuses)}; logs in {log_dir}')
     bag = open_bag(bag_dir)

@@ -61,10 +61,16 @@ def test_a_wheel_alive_but_slow_is_waited_for_and_named(tmp_path) -> None:  # no
         wheel = loop.procs['/rw2'].proc
         wheel.send_signal(signal.SIGSTOP)
         try:
-            said = wait_for(lambda: any('waiting for /rw2' in s.message
-                                        and s.level == DiagnosticStatus.WARN
-                                        for s in spacecraft_diagnostics()), RUN_WAIT_S)
+            def waiting() -> DiagnosticStatus | None:
+                return next((s for s in spacecraft_diagnostics()
+                             if 'waiting for /rw2' in s.message), None)
+            said = wait_for(waiting, RUN_WAIT_S)
             assert said, [s.message for s in spacecraft_diagnostics()][-5:]
+            # waited for, not flagged: WARN, the wheel not timed out (a process stopped for
+            # longer than DDS's lease leaves the graph and is then flagged: not tested here)
+            assert waiting().level == DiagnosticStatus.WARN, waiting().message
+            values = {kv.key: kv.value for kv in waiting().values}
+            assert values['wheels_timed_out'] == '' and values['waiting_for'] == '/rw2', values
             warned = wait_for(lambda: any('paced clock at' in line and '/rw2' in line
                                           for line in loop.procs['spacecraft'].output()
                                           .splitlines()), RUN_WAIT_S)
@@ -73,9 +79,8 @@ def test_a_wheel_alive_but_slow_is_waited_for_and_named(tmp_path) -> None:  # no
         finally:
             wheel.send_signal(signal.SIGCONT)
         loop.run_until(held_at + 1.0)  # it goes on once the wheel answers again
-        statuses = loop.spacecraft_status()
-        assert all(s['wheels_timed_out'] == '' for s in statuses), statuses[-3:]
-        assert 'timed out' not in loop.procs['spacecraft'].output()
+        assert wait_for(lambda: any(s['wheels_timed_out'] == '' and float(s['t']) > held_at
+                                    for s in loop.spacecraft_status()), RUN_WAIT_S)
     finally:
         codes = loop.close()
     assert codes == dict.fromkeys(codes, 0)
@@ -92,3 +97,37 @@ def test_a_node_on_sim_time_without_a_clock_says_it_waits(tmp_path) -> None:  # 
     finally:
         code = proc.stop()
     assert code == 0, proc.output()
+
+
+def test_rw_ros_launch_records_from_the_first_period(tmp_path) -> None:  # noqa: ANN001
+    """`rw-ros launch FILE --record DIR` starts as the demo does: the bag's first /imu is model
+    time 0 and every fixed-rate topic holds every period from there on, read back."""
+    import sys
+
+    from rw_ros.bags import open_bag
+    from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
+    from rw_ros.telemetry import OPTIONAL_TELEMETRY, WHEEL_TELEMETRY, stamp_ns
+
+    params = tmp_path / 'loop.yaml'
+    params.write_text(loop_yaml().replace('speed: 1.0e-9', 'speed: 0.0'), encoding='utf-8')
+    bag = tmp_path / 'bag'
+    launch = WheelProcess([], tmp_path / 'launch.log', ros=False, command=[
+        sys.executable, '-m', 'rw_ros.cli', 'launch', str(params), '--record', str(bag),
+        '--duration', '20'])
+    try:
+        assert launch.wait(RUN_WAIT_S + 60.0) == 0, launch.output()
+    finally:
+        launch.stop()
+    assert 'clock released (clock.speed 0)' in launch.output(), launch.output()
+    recorded = open_bag(bag)
+    period_ns = round(1e9 / 20.0)  # the test loop's publish_rate
+    fixed_rate = [t for t in WHEEL_TELEMETRY if t not in OPTIONAL_TELEMETRY]
+    topics = ['/imu', '/angular_momentum'] + [f'{ns}/{t}' for ns in ('/rw1', '/rw2', '/rw3')
+                                               for t in fixed_rate]
+    for topic in topics:
+        stamps = sorted({stamp_ns(m) for _, m in recorded.messages[topic]})
+        assert len(stamps) > 5, topic
+        grid = [CLOCK_START_NS + k * period_ns for k in range(len(stamps))]
+        assert stamps == grid, f'{topic}: {stamps[:5]} ... of {len(stamps)}'
+    first_imu = min(stamp_ns(m) for _, m in recorded.messages['/imu'])
+    assert first_imu == CLOCK_START_NS  # model time 0

@@ -86,7 +86,9 @@ class PaceWatch:
             return None
         blamed = sorted(((s, who) for who, s in waited.items() if who != BY_DESIGN),
                         reverse=True)
+        if not blamed:  # held by clock.speed alone (changed in the window): the pace asked for
+            return None
         limits = ', '.join(f'{who} ({s / span:.0%} of the time)' for s, who in blamed[:3])
         return (f'paced clock at {pace:.3g} model s per wall s over the last {span:.1f} s, '
-                f'below clock.speed {speed:g}: waiting for {limits or "nothing it can name"}; '
-                'the loop is slowed, no period is lost')
+                f'below clock.speed {speed:g}: waiting for {limits}; the loop is slowed, no '
+                'period is lost')

@@ -247,6 +247,7 @@ class _Pacer:
         self.published = False  # whether the body was published at clock_ns
         self.start_wall = time.monotonic()
         self.pace_wall: float | None = None  # wall time of model time 0, for clock.speed
+        self._pace_speed = 0.0  # the clock.speed pace_wall was anchored for
         self.waiting_since = time.monotonic()
         self.next_tick_ns: int | None = None  # the controller's next tick, once heard
         self.answered_tick_ns = -1  # the latest imu stamp the controller answered
@@ -255,6 +256,7 @@ class _Pacer:
         self.controller_heard_wall = self.start_wall  # when it last sent anything
         self.watch = PaceWatch(self.start_wall, CLOCK_START_NS)
         self.slow: str | None = None  # the last pace report's WARN line, while it holds
+        self._ran_whole_window = False  # whether the clock ran through the report's window
         self._last_send = 0.0
         self.clock_pub = node.create_publisher(Clock, '/clock', RELIABLE,
                                               event_callbacks=QUIET_PUBLISHER)
@@ -341,7 +343,7 @@ class _Pacer:
         watch = self.watch
         for _ in range(1000):  # bounded: a callback never spins for ever
             if not self.started and not self._subscriptions_matched():
-                watch.note(('publishers of the wheel topics',), time.monotonic())
+                self._waiting(('publishers of the wheel topics',))
                 return
             if not self.published:
                 wheels = self._wheels_due()
@@ -350,7 +352,7 @@ class _Pacer:
                 self._give_up(gone, False)
                 waiting = tuple(ns for ns in wheels if ns not in gone)
                 if waiting:  # alive, maybe slow: waited for (the pace report says so)
-                    watch.note(waiting, time.monotonic())
+                    self._waiting(waiting)
                     self._republish_clock()
                     return
                 watch.stepped(self.clock_ns, time.monotonic())
@@ -359,7 +361,7 @@ class _Pacer:
                 self.waiting_since = time.monotonic()
             if self._controller_due():
                 if not self._gone(self.controller_heard_wall, 'control_torque'):
-                    watch.note(('controller',), time.monotonic())
+                    self._waiting(('controller',))
                     if not self.started:  # a controller that starts late missed the first imu
                         self._republish_clock(imu=True)
                     return
@@ -394,8 +396,13 @@ class _Pacer:
         return self.started and silent > LEFT_CHECK_S and self.node.count_publishers(topic) == 0
 
     def _report_pace(self) -> None:
-        """Every PACE_REPORT_S: WARN when the pace fell below clock.speed, naming who held it."""
-        self.slow = self.watch.report(self.node._config.clock.speed, time.monotonic())
+        """Every PACE_REPORT_S: WARN when the pace fell below clock.speed, naming who held it.
+
+        Not for a window the clock started in (or before): that is the start's hold, which the
+        status's stall rule reports."""
+        line = self.watch.report(self.node._config.clock.speed, time.monotonic())
+        self.slow = line if self._ran_whole_window else None
+        self._ran_whole_window = self.started
         if self.slow is not None:
             self.node.get_logger().warning(self.slow)
 
@@ -417,16 +424,30 @@ class _Pacer:
             if imu:
                 self.node.republish_state(self.clock_ns)
 
+    def _waiting(self, who: tuple[str, ...]) -> None:
+        """The clock waits for `who` (noted for the pace's account); before the start, the pace
+        is counted from the moment everyone has answered, not from now."""
+        self.watch.note(who, time.monotonic())
+        if not self.started:
+            self.pace_wall = None
+
     def _paced_ok(self) -> bool:
-        """Whether clock.speed lets the clock take its next step now."""
+        """Whether clock.speed lets the clock take its next step now.
+
+        The pace is anchored (model time now, at this wall time) once, when everyone answered
+        the first period, and again whenever clock.speed changes. (It was re-anchored at every
+        look before the start: with a speed above 0 the clock then never left model time 0.)
+        """
         speed = self.node._config.clock.speed
         now = time.monotonic()
-        if self.pace_wall is None or not self.started:
-            self.pace_wall = now
         if speed <= 0.0:
+            self.pace_wall = None
             return True
-        model_next_s = (self.clock_ns + self.node._period_ns - CLOCK_START_NS) * 1e-9
-        return now >= self.pace_wall + model_next_s / speed
+        model_s = (self.clock_ns - CLOCK_START_NS) * 1e-9
+        if self.pace_wall is None or speed != self._pace_speed:
+            self.pace_wall = now - model_s / speed
+            self._pace_speed = speed
+        return now >= self.pace_wall + (model_s + self.node._period_ns * 1e-9) / speed
 
     def status_pairs(self) -> list[tuple[str, object]]:
         """The pacing's status values."""
