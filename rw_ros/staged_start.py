@@ -15,8 +15,8 @@ period of every fixed-rate topic after it:
 
 On the wall clock (clock.publish false) there is no clock to hold: the recorder starts first
 and the nodes once it is on the graph, but it subscribes to a topic only once that topic's
-publisher is discovered, so the first messages of a topic can be missing (doc/bags.md); the
-paced clock is the way to record from the first period.
+publisher is discovered, so the first messages of a topic can be missing (doc/closed_loop.md);
+the paced clock is the way to record from the first period.
 """
 
 from __future__ import annotations
