@@ -100,6 +100,8 @@ class RecorderProcess(NodeProcess):
         """As NodeProcess.finish, then the rest of its output read."""
         status = super().finish(deadline)
         self._reader.join(5.0)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
         return status
 
 
