@@ -1,9 +1,10 @@
 """The paced loop's achieved pace at rest and under a CPU hog of twice the cores (issue 18).
 
 `rw-ros launch config/closed_loop.yaml` as shipped (four wheels, spacecraft, controller: six
-processes on the spacecraft's paced /clock at clock.speed 1.0, 100 Hz). A probe process follows
-`/clock` and measures the pace, model seconds per wall second, over a window once the clock
-runs; then 2 × cores busy-loop processes start and the same window is measured again. The
+processes on the spacecraft's paced /clock at clock.speed 1.0, 100 Hz). A probe node of this
+script follows `/clock` and measures the pace, model seconds per wall second, over a window once
+the clock runs, with the machine as it is (its load average is given: the machine is shared);
+then 2 × cores busy-loop processes start and the same window is measured again. The
 spacecraft's pace WARNs during each window are counted from the launch's output. Run by hand:
 
     .venv/bin/python benchmarks/bench_pace.py [--window S]
@@ -32,6 +33,7 @@ from rw_ros.domain import use_free_domain  # noqa: E402
 from rw_ros.resources import config_path  # noqa: E402
 
 HOG = 'while True: pass'
+REST = 'without a hog'
 
 
 class ClockProbe:
@@ -96,8 +98,8 @@ def measure(window_s: float, log: Path) -> tuple[Part, int]:
         deadline = time.monotonic() + 180.0
         while probe.latest_ns() < 3_000_000_000 and time.monotonic() < deadline:  # runs 2 s
             time.sleep(0.2)
-        for name in ('at rest', f'under a CPU hog of {2 * os.cpu_count()} processes'):
-            if name != 'at rest':
+        for name in (REST, f'with a CPU hog of {2 * os.cpu_count()} processes'):
+            if name != REST:
                 hogs = [subprocess.Popen([sys.executable, '-c', HOG])
                         for _ in range(2 * os.cpu_count())]
                 time.sleep(2.0)
@@ -114,19 +116,21 @@ def measure(window_s: float, log: Path) -> tuple[Part, int]:
         probe.close()
         launch.send_signal(signal.SIGINT)
         status = launch.wait(60.0)
-    rest = paces['at rest']
+    rest = paces[REST]
     rows = [Row(f'pace {name} (clock.speed 1.0)', target='1.0 (real time)',
-                figure=f'{pace:.3f} model s / wall s', baseline=f'{rest:.3f} (at rest)',
+                figure=f'{pace:.3f} model s / wall s', baseline=f'{rest:.3f} (no hog)',
                 ratio=ratio(pace, rest),
                 note=f'{warns[name]} pace WARNs in the window; load average {loads[name]}')
             for name, pace in paces.items()]
-    part = Part('Paced loop: pace at rest and under a CPU hog (issue 18)',
+    part = Part('Paced loop: pace without and with a CPU hog (issue 18)',
                 f'`rw-ros launch config/closed_loop.yaml` as shipped (six processes on the '
-                f'paced /clock, clock.speed 1.0, 100 Hz); a probe process follows /clock and '
-                f'divides the model time advanced by the wall time over {window_s:g} s once the '
-                f'clock runs, then again with 2 × cores busy-loop processes beside it (started '
-                f'2 s before the window). The spacecraft\'s pace WARNs (below 0.9 of clock.speed, '
-                f'naming who held the clock) are counted from the launch output. '
+                f'paced /clock, clock.speed 1.0, 100 Hz); a probe node of the script follows '
+                f'/clock and divides the model time advanced by the wall time over {window_s:g} s '
+                f'once the clock runs, first with the machine as it is ("no hog": a shared '
+                f'machine, its 1-minute load average in the note), then with 2 × cores '
+                f'busy-loop processes beside it (started 2 s before the window). The '
+                f'spacecraft\'s pace WARNs (below 0.9 of clock.speed, naming who held the '
+                f'clock) are counted from the launch output. '
                 f'`benchmarks/bench_pace.py`, run by hand; launch exit status {status}.', rows)
     return part, status
 
