@@ -115,3 +115,18 @@ def test_a_signal_at_any_moment_of_the_start_stops_it_cleanly(
             open_bag(run / 'bag')  # closed readable, however early it was stopped
         if name == 'launch':
             assert 'did not stop' not in out and 'exited with status' not in out, what
+
+
+def test_a_signal_held_by_the_launcher_reaches_the_handler_even_if_ignored() -> None:
+    """The mechanism under the held start: a SIGINT sent while blocked and ignored (as a
+    script's `&` leaves it) stays pending and reaches the handler `install` puts in place."""
+    code = ('import os, signal\n'
+            'signal.signal(signal.SIGINT, signal.SIG_IGN)\n'
+            'signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT,))\n'
+            'os.kill(os.getpid(), signal.SIGINT)\n'
+            'from rw_ros.nodes import stopping\n'
+            'stopping.install()\n'
+            'print(stopping.received())\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=EXIT_WAIT_S)
+    assert out.returncode == 0 and out.stdout.strip() == '(2,)', out.stdout + out.stderr
