@@ -13,7 +13,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rw_ros import __version__
+from rw_ros.nodes import stopping
 from rw_ros.resources import config_path, share_location
+
+# As the program: SIGINT and SIGTERM are recorded from here on, never a traceback (see main).
+stopping.install_if_cli_program()
 
 if TYPE_CHECKING:  # imported when used, so that `rw-ros --help` starts fast
     from rw_ros.model.parameters import WheelConfig
@@ -354,12 +358,9 @@ def _launch(args: argparse.Namespace) -> int:
         nodes = launch_runner.plan(args.file, controller=not args.no_controller)
     except launch_runner.LaunchError as exc:
         return _error('launch', exc)
-    extra = []
-    if args.record is not None:  # receive times on /clock when the spacecraft publishes it
-        sim = ['--use-sim-time'] if any(n.use_sim_time for n in nodes) else []
-        extra.append(('rw-ros record', [sys.executable, '-m', 'rw_ros.cli', 'record',
-                                        '--out', args.record, *sim]))
-    return launch_runner.run(nodes, duration_s=args.duration, extra=extra)
+    # --record: the recorder first, the clock held until it has subscribed to every topic
+    record = Path(args.record) if args.record is not None else None
+    return launch_runner.run(nodes, duration_s=args.duration, record=record)
 
 
 def _print_by_hand(commands: Sequence[str], note: str = '') -> None:
@@ -680,7 +681,35 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f'unrecognized arguments: {" ".join(unknown)}')
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else USAGE_ERROR
-    return args.handler(args)
+    return _run_command(args)
+
+
+STOPS_BY_ITSELF = ('record', 'launch')
+"""Commands that end on SIGINT/SIGTERM as a node does: they close what they have, exit 0."""
+INTERRUPTED = 130
+"""Exit status of an offline run ended by SIGINT or SIGTERM (128 + SIGINT, as a shell gives)."""
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    """Run the chosen command. As the program (stop handlers installed at import), `record` and
+    `launch` see a signal as a request to stop, one that came before they started included;
+    every other command is interrupted by the first signal, exit status 130, no traceback."""
+    if not stopping.installed() or args.command in STOPS_BY_ITSELF:
+        try:
+            return args.handler(args)
+        finally:
+            stopping.ignore_from_now()  # the interpreter's finalization is not to be killed
+    try:
+        try:
+            stopping.interrupt_from_now()
+            return args.handler(args)
+        finally:
+            stopping.record_only()  # a signal after the command is done only recorded
+    except KeyboardInterrupt:
+        print(f'rw-ros {args.command}: interrupted', file=sys.stderr)
+        return INTERRUPTED
+    finally:
+        stopping.ignore_from_now()  # the interpreter's finalization is not to be killed
 
 
 if __name__ == '__main__':

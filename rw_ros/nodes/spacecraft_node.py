@@ -61,6 +61,7 @@ from rw_ros.nodes.loop_conversions import (
     status_array,
     vector_of,
 )
+from rw_ros.nodes.pace import BY_DESIGN, PACE_REPORT_S, PaceWatch
 from rw_ros.nodes.runtime import (
     QUIET_PUBLISHER,
     QUIET_SUBSCRIPTION,
@@ -79,6 +80,8 @@ STARTUP_WAIT_S = 30.0
 """Longest wall time the clock holds at its start for the wheels and the controller."""
 CONTROLLER_GRACE_S = 5.0
 """At the start, how long (wall) the clock waits for a controller that has no publisher yet."""
+LEFT_CHECK_S = 0.2
+"""Wall time a wheel or the controller owes an answer before the graph is asked if it left."""
 REJOIN_PERIODS = 10
 """A wheel given up on is waited for again once it answers within this many periods."""
 CONTROLLER_NAME = 'attitude_controller_node'
@@ -114,6 +117,7 @@ class SpacecraftNode(Node):
         self._t0_ns: int | None = CLOCK_START_NS if self._paced else None
         # Per wheel: the latest stamp (ns) of its wrench and of its momentum.
         self._stamps = {ns: [-1, -1] for ns in c.wheels}
+        self.heard_wall: dict[str, float] = {}  # per wheel: when it last sent anything (wall)
         self._silent: set[str] = set()
         self._state: BodyState = self._body.state()
         self._pubs = {name: self.create_publisher(kind, name, RELIABLE,
@@ -170,6 +174,7 @@ class SpacecraftNode(Node):
                 return
             stamps = self._stamps[ns]
             stamps[slot] = max(stamps[slot], stamp)
+            self.heard_wall[ns] = time.monotonic()
             if self._pacer is not None:
                 self._pacer.poll()
         return callback
@@ -248,6 +253,8 @@ class SpacecraftNode(Node):
             faults.append(f'physics error: {s.physics_errors} steps not finite, state kept')
         level = DiagnosticStatus.ERROR if faults else DiagnosticStatus.OK
         message = ', '.join(faults) or 'ok'
+        if self._pacer is not None:
+            level, message = self._pacer.judged(level, message)
         pairs: list[tuple[str, object]] = [
             ('model_time_s', s.time_s),
             ('wheels_heard', ','.join(s.wheels_heard)),
@@ -286,11 +293,16 @@ class _Pacer:
         self.published = False  # whether the body was published at clock_ns
         self.start_wall = time.monotonic()
         self.pace_wall: float | None = None  # wall time of model time 0, for clock.speed
+        self._pace_speed = 0.0  # the clock.speed pace_wall was anchored for
         self.waiting_since = time.monotonic()
         self.next_tick_ns: int | None = None  # the controller's next tick, once heard
         self.answered_tick_ns = -1  # the latest imu stamp the controller answered
         self.status_tick_ns = -1  # the latest tick its status described
         self.controller_state = 'not heard'
+        self.controller_heard_wall = self.start_wall  # when it last sent anything
+        self.watch = PaceWatch(self.start_wall, CLOCK_START_NS)
+        self.slow: str | None = None  # the last pace report's WARN line, while it holds
+        self._ran_whole_window = False  # whether the clock ran through the report's window
         self._last_send = 0.0
         self.clock_pub = node.create_publisher(Clock, '/clock', RELIABLE,
                                               event_callbacks=QUIET_PUBLISHER)
@@ -299,6 +311,7 @@ class _Pacer:
         node.create_subscription(DiagnosticArray, 'status', self._on_controller_status,
                                  RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
         node.create_timer(0.02, self.poll, clock=_steady())
+        node.create_timer(PACE_REPORT_S, self._report_pace, clock=_steady())
 
     # ------------------------------------------------------------------ the controller
     def _on_control(self, msg: Vector3Stamped) -> None:
@@ -308,6 +321,7 @@ class _Pacer:
             self.node.refusals.refuse('control_torque', refusal)
             return
         self.answered_tick_ns = max(self.answered_tick_ns, stamp)
+        self.controller_heard_wall = time.monotonic()
         self.poll()
 
     def _on_controller_status(self, msg: DiagnosticArray) -> None:
@@ -329,6 +343,7 @@ class _Pacer:
                 self.node.refusals.refuse('status', refusal)
                 continue
             self.status_tick_ns = max(self.status_tick_ns, stamp)
+            self.controller_heard_wall = time.monotonic()
             self.next_tick_ns = nxt if self.next_tick_ns is None else max(self.next_tick_ns, nxt)
             self.controller_state = 'answering'
         self.poll()
@@ -384,28 +399,38 @@ class _Pacer:
     def poll(self) -> None:
         """Advance as far as the answers allow (called on every input and by a wall timer)."""
         node = self.node
+        watch = self.watch
         for _ in range(1000):  # bounded: a callback never spins for ever
             if not self.started and not self._subscriptions_matched():
+                self._waiting(('publishers of the wheel topics',))
                 return
             if not self.published:
                 wheels = self._wheels_due()
-                if wheels and not self._may_give_up():
+                gone = [ns for ns in wheels if self._gone(self.node.heard_wall.get(ns),
+                                                          f'{ns}/wrench')]
+                self._give_up(gone, False)
+                waiting = tuple(ns for ns in wheels if ns not in gone)
+                if waiting:  # alive, maybe slow: waited for (the pace report says so)
+                    self._waiting(waiting)
                     self._republish_clock()
                     return
-                self._give_up(wheels, False)
+                watch.stepped(self.clock_ns, time.monotonic())
                 node.step_to(self.clock_ns)
                 self.published = True
                 self.waiting_since = time.monotonic()
             if self._controller_due():
-                if not self._may_give_up():
+                if not self._gone(self.controller_heard_wall, 'control_torque'):
+                    self._waiting(('controller',))
                     if not self.started:  # a controller that starts late missed the first imu
                         self._republish_clock(imu=True)
                     return
                 self._give_up([], True)
             if not self._paced_ok():
+                watch.note((BY_DESIGN,), time.monotonic())
                 if not self.started:  # held at the start: a late subscriber gets the first state
                     self._republish_clock(imu=True)
                 return
+            watch.note((), time.monotonic())
             self.started = True
             self.clock_ns += node._period_ns
             self.published = False
@@ -417,9 +442,37 @@ class _Pacer:
         return all(s.get_publisher_count() > 0 for s in self.node._subs) or \
             time.monotonic() - self.start_wall > STARTUP_WAIT_S
 
-    def _may_give_up(self) -> bool:
+    def _gone(self, heard_wall: float | None, topic: str) -> bool:
+        """Whether a wheel or the controller that owes an answer is given up on: it sent
+        nothing for wheel_timeout of wall time (STARTUP_WAIT_S before the clock started), or
+        it has left the graph (no publisher of `topic` any more). One alive but slow is not."""
+        now = time.monotonic()
         allowed = STARTUP_WAIT_S if not self.started else self.node._config.wheel_timeout
-        return time.monotonic() - self.waiting_since > allowed
+        silent = now - max(heard_wall or self.start_wall, self.start_wall, self.waiting_since)
+        if silent > allowed:
+            return True
+        # a graph query is not free: only once it has been silent for a while
+        return self.started and silent > LEFT_CHECK_S and self.node.count_publishers(topic) == 0
+
+    def _report_pace(self) -> None:
+        """Every PACE_REPORT_S: WARN when the pace fell below clock.speed, naming who held it.
+
+        Not for a window the clock started in (or before): that is the start's hold, which the
+        status's stall rule reports."""
+        line = self.watch.report(self.node._config.clock.speed, time.monotonic())
+        self.slow = line if self._ran_whole_window else None
+        self._ran_whole_window = self.started
+        if self.slow is not None:
+            self.node.get_logger().warning(self.slow)
+
+    def judged(self, level: bytes, message: str) -> tuple[bytes, str]:
+        """The status's level and message with the pace's: WARN while the pace is below
+        clock.speed or no period has been published for a while (saying what it waits for)."""
+        notes = [n for n in (self.watch.stall(time.monotonic()), self.slow) if n]
+        if not notes:
+            return level, message
+        words = ', '.join(notes if message == 'ok' else [message, *notes])
+        return max(level, DiagnosticStatus.WARN), words
 
     def _republish_clock(self, imu: bool = False) -> None:
         """Send the clock (and the body's state) again while waiting, for a late subscriber."""
@@ -430,20 +483,35 @@ class _Pacer:
             if imu:
                 self.node.republish_state(self.clock_ns)
 
+    def _waiting(self, who: tuple[str, ...]) -> None:
+        """The clock waits for `who` (noted for the pace's account); before the start, the pace
+        is counted from the moment everyone has answered, not from now."""
+        self.watch.note(who, time.monotonic())
+        if not self.started:
+            self.pace_wall = None
+
     def _paced_ok(self) -> bool:
-        """Whether clock.speed lets the clock take its next step now."""
+        """Whether clock.speed lets the clock take its next step now.
+
+        The pace is anchored (model time now, at this wall time) once, when everyone answered
+        the first period, and again whenever clock.speed changes. (It was re-anchored at every
+        look before the start: with a speed above 0 the clock then never left model time 0.)
+        """
         speed = self.node._config.clock.speed
         now = time.monotonic()
-        if self.pace_wall is None or not self.started:
-            self.pace_wall = now
         if speed <= 0.0:
+            self.pace_wall = None
             return True
-        model_next_s = (self.clock_ns + self.node._period_ns - CLOCK_START_NS) * 1e-9
-        return now >= self.pace_wall + model_next_s / speed
+        model_s = (self.clock_ns - CLOCK_START_NS) * 1e-9
+        if self.pace_wall is None or speed != self._pace_speed:
+            self.pace_wall = now - model_s / speed
+            self._pace_speed = speed
+        return now >= self.pace_wall + (model_s + self.node._period_ns * 1e-9) / speed
 
     def status_pairs(self) -> list[tuple[str, object]]:
         """The pacing's status values."""
-        return [('clock_s', self.clock_ns * 1e-9), ('controller', self.controller_state)]
+        return [('clock_s', self.clock_ns * 1e-9), ('controller', self.controller_state),
+                ('waiting_for', ','.join(self.watch.waiting_for()))]
 
 
 def main(args: Sequence[str] | None = None) -> int:
