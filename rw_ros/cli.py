@@ -708,6 +708,13 @@ def _run_command(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f'rw-ros {args.command}: interrupted', file=sys.stderr)
         return INTERRUPTED
+    except Exception:
+        # A KeyboardInterrupt raised inside a C extension's import (numpy's, of datetime) comes
+        # out as that import's ImportError: after a stop signal, still an interruption.
+        if not stopping.requested():
+            raise
+        print(f'rw-ros {args.command}: interrupted', file=sys.stderr)
+        return INTERRUPTED
     finally:
         stopping.ignore_from_now()  # the interpreter's finalization is not to be killed
 
