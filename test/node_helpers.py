@@ -21,8 +21,11 @@ from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomic
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
+
+from rw_ros.nodes.conversions import time_from_ns
 
 # Message type support imports rosidl_generator_py, whose parser dependency (lark) imports the
 # deprecated sre_parse and sre_constants: third-party DeprecationWarnings that setup.cfg's "error"
@@ -187,6 +190,12 @@ class Collector:
     def __init__(self) -> None:
         self.msgs: list[Any] = []
         self._lock = threading.Lock()
+        self.subscription: Any = None
+        """The probe's subscription that fills it (set by `Probe.collect`)."""
+
+    def matched(self, publishers: int = 1) -> bool:
+        """Whether the subscription has matched at least `publishers` publishers (its side)."""
+        return self.subscription.get_publisher_count() >= publishers
 
     def __call__(self, msg: Any) -> None:
         with self._lock:
@@ -241,7 +250,7 @@ class Probe:
         collector = Collector()
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE if reliable
                          else ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(msg_type, topic, collector, qos)
+        collector.subscription = self.node.create_subscription(msg_type, topic, collector, qos)
         return collector
 
     def publisher(self, topic: str, msg_type: Any = Float64, reliable: bool = True) -> Any:
@@ -306,6 +315,80 @@ class Probe:
         resp = self.call(SetParameters, f'{node_fqn}/set_parameters',
                          SetParameters.Request(parameters=params))
         return list(resp.results)
+
+
+class HeldClock:
+    """A `/clock` the test owns, for nodes on `use_sim_time`: they do nothing until it ticks.
+
+    A test that needs a node's first messages starts the node on this clock, waits until its own
+    subscriptions have matched (`Collector.matched`) and the node hears the clock
+    (`subscribers`), and only then lets time begin; nothing depends on how fast discovery is.
+    The nodes subscribe to `/clock` best effort, so one tick can be lost: `hold` repeats the
+    current time until a condition holds, and a node catches up on every cycle a later tick
+    makes due.
+    """
+
+    def __init__(self, probe: Probe, start_ns: int = 1_000 * 1_000_000_000,
+                 period_ns: int = 10_000_000) -> None:
+        self.publisher = probe.publisher('/clock', Clock, reliable=False)
+        self.now_ns = start_ns
+        """The time last published (or to be published first), ns."""
+        self.period_ns = period_ns
+        """The step of `advance` and `run`, ns."""
+        self._lock = threading.Lock()
+        self._running: threading.Event | None = None
+        self._thread: threading.Thread | None = None
+
+    def subscribers(self) -> int:
+        """How many `/clock` subscriptions this clock's publisher has matched."""
+        return self.publisher.get_subscription_count()
+
+    def publish(self, t_ns: int | None = None) -> None:
+        """Publish `t_ns` (it becomes the current time), or the current time again."""
+        with self._lock:
+            if t_ns is not None:
+                self.now_ns = t_ns
+            self.publisher.publish(Clock(clock=time_from_ns(self.now_ns)))
+
+    def hold(self, predicate: Callable[[], Any], timeout: float = WAIT_S) -> Any:
+        """Publish the current time every 50 ms until `predicate` is truthy (its value) or
+        `timeout` passes (None): time stands still, and a lost tick is sent again."""
+        return wait_for(lambda: (self.publish(), predicate())[1], timeout, interval=0.05)
+
+    def advance(self, seconds: float, pace: float = 1.0) -> None:
+        """Tick `seconds` of model time forward in `period_ns` steps, tick k no sooner than
+        k periods / pace of wall time after the call (pace 1.0: never faster than real time)."""
+        t0, wall0 = self.now_ns, time.monotonic()
+        for k in range(1, round(seconds * 1e9 / self.period_ns) + 1):
+            delay = wall0 + k * self.period_ns * 1e-9 / pace - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)  # the pace of the clock, not a wait for something to happen
+            self.publish(t0 + k * self.period_ns)
+
+    def run(self, pace: float = 1.0) -> None:
+        """Let time go on by itself at `pace` (in a thread) until `stop`; again: no-op."""
+        if self._thread is not None:
+            return
+        self._running = running = threading.Event()
+        running.set()
+
+        def tick() -> None:
+            wall0, t0, k = time.monotonic(), self.now_ns, 0
+            while running.is_set():
+                k += 1
+                delay = wall0 + k * self.period_ns * 1e-9 / pace - time.monotonic()
+                if delay > 0.0:
+                    time.sleep(delay)
+                self.publish(t0 + k * self.period_ns)
+        self._thread = threading.Thread(target=tick, name='held_clock', daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the time that `run` lets go on (it stands at the last tick)."""
+        if self._thread is not None and self._running is not None:
+            self._running.clear()
+            self._thread.join(5.0)
+            self._thread = None
 
 
 def parameter_value(v: Any) -> ParameterValue:

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_helpers import Probe, WheelProcess, status_values, wait_for, write_params
+from node_helpers import HeldClock, Probe, WheelProcess, status_values, wait_for, write_params
 
 NS = '/t_start'
 FQN = f'{NS}/wheel_node'
@@ -17,25 +16,32 @@ RATE = 100.0
 
 @pytest.fixture(scope='module')
 def started(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Probe, WheelProcess,
-                                                                         Path, dict]]:
-    """One wheel with a short command timeout, /diagnostics and status collected from before
-    its start."""
+                                                                         Path, dict, HeldClock]]:
+    """One wheel with a short command timeout on a clock the test holds, heard from cycle 0.
+
+    The wheel runs on `use_sim_time`, so it publishes nothing before the test's first `/clock`.
+    The clock stays at its first time until the probe hears cycle 0's status: the wheel has then
+    matched the probe's status reader, which the probe announced after its /diagnostics reader
+    (discovery data of one participant arrives in order), so it has matched that one too. From
+    then on every report is heard, however long discovery took.
+    """
     tmp = tmp_path_factory.mktemp('start')
     params = write_params(tmp, 'wheel.yaml', {'model': 'near_ideal', 'wheel.inertia': 0.031,
                                               'wheel.max_torque': 0.02,
                                               'command_timeout': 0.2})
     probe = Probe('test_wheel_node_start_probe')
     topics = {'diag': probe.collect('/diagnostics', DiagnosticArray),
-              'status': probe.collect(f'{NS}/status', DiagnosticArray)}
-    # A participant made this instant misses the first seconds of a node started right after it
-    # (measured: reports 1.0 and 2.0 lost); one second later it hears cycle 0 on a quiet
-    # machine, and at a load average of 10 it sometimes still missed report 1.0, so two. A
-    # heuristic, as Probe.send's pause is.
-    time.sleep(2.0)
-    proc = WheelProcess(['--params-file', str(params), '-r', f'__ns:={NS}'], tmp / 'node.log')
+              'status': probe.collect(f'{NS}/status', DiagnosticArray)}  # the last one announced
+    clock = HeldClock(probe)
+    proc = WheelProcess(['--params-file', str(params), '-r', f'__ns:={NS}',
+                         '-p', 'use_sim_time:=true'], tmp / 'node.log')
     try:
-        yield probe, proc, params, topics
+        assert wait_for(lambda: clock.subscribers() >= 1 and topics['diag'].matched()
+                        and topics['status'].matched()), proc.output()
+        assert clock.hold(topics['status'].snapshot), proc.output()  # cycle 0, heard
+        yield probe, proc, params, topics, clock
     finally:
+        clock.stop()
         proc.stop()
         probe.close()
 
@@ -46,7 +52,7 @@ def _ours(diag: list[DiagnosticArray]) -> list[DiagnosticStatus]:
 
 def test_one_info_line_says_what_started(started: tuple) -> None:
     """Namespace, model, rates, the params file and every topic, in one INFO line."""
-    _, proc, params, _ = started
+    _, proc, params, _, _ = started
     assert wait_for(lambda: 'started in namespace' in proc.output()), proc.output()
     lines = [x for x in proc.output().splitlines() if 'started in namespace' in x]
     assert len(lines) == 1 and '[INFO]' in lines[0], lines
@@ -59,17 +65,17 @@ def test_one_info_line_says_what_started(started: tuple) -> None:
 
 
 def test_first_report_covers_a_second_and_names_the_unit(started: tuple) -> None:
-    """The first /diagnostics report counts cycle 1 to 100 over at least a second of the grid:
-    its rate is at most publish_rate. Name "<node>: wheel"; hardware_id names the unit."""
-    _, proc, _, topics = started
-
-    def first() -> DiagnosticStatus | None:
-        return next((s for s in _ours(topics['diag'].snapshot())
-                     if dict((kv.key, kv.value) for kv in s.values)['model_time_s'] == '1.0'),
-                    None)
-    report = wait_for(first)
-    assert report is not None, proc.output()
+    """The first /diagnostics report counts cycle 1 to 100 over at least a second: its rate is
+    at most publish_rate. Name "<node>: wheel"; hardware_id names the unit."""
+    _, proc, _, topics, clock = started
+    assert _ours(topics['diag'].snapshot()) == []  # nothing before time goes on
+    # Cycle 0 was heard after the wheel began counting, so a second of ticks from here on is at
+    # least a second of the wheel's own count as well.
+    clock.advance(1.0)
+    assert clock.hold(lambda: _ours(topics['diag'].snapshot())), proc.output()
+    report = _ours(topics['diag'].snapshot())[0]
     values = {kv.key: kv.value for kv in report.values}
+    assert values['model_time_s'] == '1.0', values
     assert 0.0 < float(values['achieved_rate_hz']) <= RATE, values['achieved_rate_hz']
     assert report.hardware_id == NS
     assert report.level == DiagnosticStatus.OK and report.message == 'idle'
@@ -77,7 +83,8 @@ def test_first_report_covers_a_second_and_names_the_unit(started: tuple) -> None
 
 def test_a_fault_is_an_error_and_a_clipped_command_a_warning(started: tuple) -> None:
     """A clipped torque is WARN; the command timeout that follows is a fault: ERROR."""
-    probe, proc, _, topics = started
+    probe, proc, _, topics, clock = started
+    clock.run()  # real time from here on
     assert wait_for(lambda: len(topics['status'].snapshot()) > 5), proc.output()
 
     def level_when(predicate) -> int | None:  # noqa: ANN001
