@@ -1,11 +1,16 @@
-"""Test scaffolding: a ROS domain of its own per session, numpy warnings as errors, helpers."""
+"""Test scaffolding: a ROS domain of its own per session, numpy warnings as errors, helpers,
+and the `ros` marker on every test that needs ROS 2."""
 
 from __future__ import annotations
 
+import ast
+import functools
+import importlib.abc
 import os
+import re
 import shutil
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +19,7 @@ import pytest
 from rw_ros.domain import DOMAIN_IDS, claim_domain_id, lock_domain_id, release_domain_id
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+TEST_DIR = REPO_ROOT / 'test'
 
 
 # The IDs ROS 2 accepts at all (the DDS port formula leaves the port range above 232).
@@ -50,6 +56,8 @@ def pytest_configure(config: pytest.Config) -> None:
     hear each other.
     """
     global _domain_source
+    if os.environ.get('RW_ROS_BLOCK_ROS') == '1':
+        sys.meta_path.insert(0, _NoRos())
     exported = os.environ.get('ROS_DOMAIN_ID', '').strip()
     if exported:
         _domain_source = 'from the environment'
@@ -91,6 +99,121 @@ def numpy_errors_raise() -> Iterator[None]:
     """
     with np.errstate(divide='raise', over='raise', invalid='raise', under='ignore'):
         yield
+
+
+# ---------------------------------------------------------------------------- the `ros` marker
+# A test needs ROS 2 when its module imports rclpy, a ROS interface package or the ament/colcon
+# tools, directly or through a module of this repository (at any depth, an import inside a
+# function included), or names a node program to run (`python -m` a node module).
+# Everything else is the pure core and its tooling: `pytest -m "not ros"` runs it alone.
+ROS_PACKAGES = frozenset({'rclpy', 'rcl_interfaces', 'rosidl_runtime_py', 'rosidl_generator_py',
+                          'rosidl_parser', 'builtin_interfaces', 'rosgraph_msgs', 'rmw',
+                          'ament_index_python', 'catkin_pkg', 'colcon_core', 'launch',
+                          'launch_ros'})
+"""Top-level packages of ROS 2 besides the `*_msgs`, `*_srvs` and `*_interfaces` families."""
+_NODE_PROGRAM = re.compile(r'rw_ros\.nodes\.(\{|\w+_node\b)')
+# Where this repository's own modules live: the source tree, test/ (helpers and other test
+# modules), benchmarks/ (which test_bench_harness puts on sys.path).
+_LOCAL_ROOTS = (REPO_ROOT, TEST_DIR, REPO_ROOT / 'benchmarks')
+
+
+def is_ros_package(module: str) -> bool:
+    """Whether a dotted module name belongs to ROS 2 (not to this repository)."""
+    top = module.split('.')[0]
+    return top in ROS_PACKAGES or top.endswith(('_msgs', '_srvs', '_interfaces'))
+
+
+def _local_module(module: str) -> Path | None:
+    """The file of one of this repository's modules, or None (a third-party or stdlib one)."""
+    parts = module.split('.')
+    for root in _LOCAL_ROOTS:
+        for candidate in (root.joinpath(*parts).with_suffix('.py'),
+                          root.joinpath(*parts, '__init__.py')):
+            if candidate.is_file():
+                return candidate
+    return None
+
+
+@functools.cache
+def _direct_use(path: Path) -> tuple[str | None, tuple[Path, ...]]:
+    """(what ROS 2 the file itself uses, or None; the repository modules it imports), from
+    every import anywhere in it (functions included) and the node programs it names."""
+    text = path.read_text(encoding='utf-8')
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(text, str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module)
+            names.update(f'{node.module}.{alias.name}' for alias in node.names)
+    names |= {'.'.join(n.split('.')[:i]) for n in names for i in range(1, n.count('.') + 1)}
+    ros = sorted(n for n in names if is_ros_package(n))
+    # Inside the package a node module's name is a lookup (the stop handler's list of node
+    # programs); in a test or benchmark it is a process to start.
+    runs_node = not path.is_relative_to(REPO_ROOT / 'rw_ros') and _NODE_PROGRAM.search(text)
+    use = f'imports {ros[0]}' if ros else 'runs a node program' if runs_node else None
+    local = {m for m in map(_local_module, sorted(names)) if m is not None and m != path}
+    return use, tuple(sorted(local))
+
+
+@functools.cache
+def ros_reason(path: Path) -> str | None:
+    """Why the module at `path` needs ROS 2 (the chain of imports to it), or None."""
+    start = path.resolve()
+    parent: dict[Path, Path | None] = {start: None}
+    queue = [start]
+    for module in queue:  # breadth first: the shortest chain
+        use, imported = _direct_use(module)
+        if use is not None:
+            chain = [module]
+            while parent[chain[-1]] is not None:
+                chain.append(parent[chain[-1]])
+            names = [str(m.relative_to(REPO_ROOT) if m.is_relative_to(REPO_ROOT) else m)
+                     for m in reversed(chain)]
+            return f'{" -> ".join(names)} {use}'
+        for m in imported:
+            if m not in parent:
+                parent[m] = module
+                queue.append(m)
+    return None
+
+
+def _markexpr_excludes_ros(config: pytest.Config) -> bool:
+    """Whether the session runs with `-m "not ros"` (the pure core alone)."""
+    return ' '.join(str(config.option.markexpr).split()) == 'not ros'
+
+
+def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
+    """With `-m "not ros"`, do not even import a module that needs ROS 2."""
+    if (_markexpr_excludes_ros(config) and collection_path.suffix == '.py'
+            and collection_path.name.startswith('test_') and ros_reason(collection_path)):
+        return True
+    return None
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: Sequence[pytest.Item]) -> None:
+    """Mark every test whose module needs ROS 2 with `ros`."""
+    for item in items:
+        if ros_reason(item.path) is not None:
+            item.add_marker(pytest.mark.ros)
+
+
+class _NoRos(importlib.abc.MetaPathFinder):
+    """Refuses every ROS 2 import (RW_ROS_BLOCK_ROS=1): proves a selection runs without ROS."""
+
+    def find_spec(self, fullname: str, path: object, target: object = None) -> None:
+        if is_ros_package(fullname):
+            raise ImportError(f'{fullname}: ROS 2 imports are blocked (RW_ROS_BLOCK_ROS=1)')
+
+
+@pytest.fixture(autouse=True)
+def non_ros_tests_import_no_ros(request: pytest.FixtureRequest) -> Iterator[None]:
+    """A test not marked `ros` that imports rclpy fails (seen where nothing had imported it)."""
+    watch = 'rclpy' not in sys.modules and request.node.get_closest_marker('ros') is None
+    yield
+    if watch and 'rclpy' in sys.modules:
+        pytest.fail(f'{request.node.nodeid} is not marked ros but imported rclpy: '
+                    'see ros_reason in test/conftest.py')
 
 
 # Source-tree entries that are not part of the package (environments, build output, caches).
