@@ -48,10 +48,11 @@ unexport PYTHONPATH
 AMENT_PREFIX_PATH := $(abspath $(VENV))$(if $(AMENT_PREFIX_PATH),:$(AMENT_PREFIX_PATH))
 export AMENT_PREFIX_PATH
 
-.PHONY: help venv test demo bench soak clean distclean
+.PHONY: help venv test test-under-load demo bench soak clean distclean
 
 help:
 	@echo 'make test       build $(VENV) on first use, then run the test suite (ROS 2 $(RW_ROS_DISTRO))'
+	@echo 'make test-under-load   make test beside a CPU hog of twice the cores (LOAD_RUNS=3: 3 runs)'
 	@echo 'make demo       the closed-loop slew offline and live (CSVs and plots in out/demo/)'
 	@echo 'make bench      the live benchmarks (at most 20 min); rewrites benchmarks/RESULTS.md'
 	@echo 'make soak       the 30-minute soak; adds its run to benchmarks/RESULTS.md'
@@ -96,6 +97,21 @@ $(INSTALL_STAMP): $(VENV_STAMP) $(INSTALL_INPUTS)
 
 test: $(INSTALL_STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS)
+
+# `make test` LOAD_RUNS times in a row beside a CPU hog of twice the cores (busy shell loops):
+# the load of a shared HIL bench, under which the suite must pass as it does at rest. The hogs
+# start with the recipe and are killed when it ends, however it ends (a failure, Ctrl-C).
+LOAD_RUNS ?= 1
+test-under-load: $(INSTALL_STAMP)
+	@hogs=(); trap 'kill $${hogs[@]+"$${hogs[@]}"} 2>/dev/null || true' EXIT; \
+	for _ in $$(seq $$((2 * $$(nproc)))); do (while :; do :; done) & hogs+=($$!); done; \
+	echo "make: $${#hogs[@]} CPU hogs beside the suite (pids $${hogs[*]})"; \
+	for run in $$(seq $(LOAD_RUNS)); do \
+	  echo "make: run $$run of $(LOAD_RUNS) under load"; \
+	  start=$$(date +%s); \
+	  $(MAKE) --no-print-directory test; \
+	  echo "make: run $$run passed in $$(( $$(date +%s) - start )) s under load"; \
+	done
 
 # The closed-loop slew offline and live through the nodes; `rw-ros demo --seed` is the seed case.
 demo: $(INSTALL_STAMP)

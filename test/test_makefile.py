@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -46,3 +47,36 @@ def test_a_sourced_pythonpath_does_not_reach_the_venv() -> None:
                    PYTHONPATH='/opt/ros/humble/lib/python3.10/site-packages')
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == 'PYTHONPATH=[]'
+
+
+def _hogs_of(output: str) -> list[int]:
+    """The CPU hogs' process IDs that `make test-under-load` names."""
+    line = next(x for x in output.splitlines() if 'CPU hogs beside the suite' in x)
+    return [int(pid) for pid in line.split('(pids ', 1)[1].rstrip(')').split()]
+
+
+def _running(pid: int) -> bool:
+    """Whether a process runs (a zombie, ended but not yet reaped, does not)."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text(encoding='ascii')
+    except OSError:
+        return False
+    return stat.rsplit(')', 1)[1].split()[0] != 'Z'
+
+
+@pytest.mark.parametrize('pytest_args, passes', [('--version', True),
+                                                 ('--no-such-option', False)],
+                         ids=['passing', 'failing'])
+def test_test_under_load_runs_the_suite_beside_hogs_and_always_stops_them(
+        pytest_args: str, passes: bool) -> None:
+    """Twice as many hogs as cores run while `make test` does; none is left when it ends, and
+    the suite's status is the target's. (INSTALL_STAMP= : no reinstall from inside a test.)"""
+    result = _make('test-under-load', f'PYTEST_ARGS={pytest_args}', 'INSTALL_STAMP=')
+    assert (result.returncode == 0) == passes, result.stdout + result.stderr
+    hogs = _hogs_of(result.stdout)
+    assert len(hogs) == 2 * len(os.sched_getaffinity(0))  # as nproc counts
+    assert ('run 1 passed' in result.stdout) == passes
+    deadline = time.monotonic() + 10.0  # a killed process may take a moment to be gone
+    while any(map(_running, hogs)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [pid for pid in hogs if _running(pid)]
