@@ -24,6 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
+from type_description_interfaces.srv import GetTypeDescription
 
 from rw_ros.nodes.conversions import time_from_ns
 
@@ -267,9 +268,42 @@ class Probe:
         fresh = (topic, reliable) not in self._pubs
         pub = self.publisher(topic, Float64, reliable)
         assert wait_for(lambda: pub.get_subscription_count() > 0), f'nobody subscribes {topic}'
-        if fresh:
-            time.sleep(0.3)  # matched here is not yet matched there: the first sample may be lost
+        if fresh:  # matched here is not yet matched there: the first sample could be lost
+            self.handshake(pub)
         pub.publish(Float64(data=float(value)))
+
+    def handshake(self, pub: Any, subscribers: int = 1) -> None:
+        """Return once every node subscribed to `pub`'s topic (at least `subscribers` of them)
+        has matched `pub` on its own side, so that the next sample reaches each of them.
+
+        A publisher's match count is this side's view only: the node may not have matched it
+        yet and would drop a sample (the nodes take commands best effort). So each node is
+        called on its `~/get_type_description` service (every rclpy node has it) by a client
+        made after `pub`: a node answers only once it has matched the client's request writer,
+        and this participant announced that writer after `pub`'s, in one ordered (reliable)
+        discovery stream, so the node had matched `pub` by then.
+        """
+        topic = pub.topic_name
+        assert wait_for(lambda: pub.get_subscription_count() >= subscribers), \
+            f'{topic}: {pub.get_subscription_count()} of {subscribers} subscribers matched'
+        me = (self.node.get_name(), self.node.get_namespace())
+        nodes = {(e.node_name, e.node_namespace)
+                 for e in self.node.get_subscriptions_info_by_topic(topic)} - {me}
+        for name, namespace in sorted(nodes):
+            fqn = f'{namespace.rstrip("/")}/{name}'
+            client = self.node.create_client(GetTypeDescription, f'{fqn}/get_type_description')
+            try:
+                assert client.wait_for_service(timeout_sec=WAIT_S), f'{fqn}: no service'
+                for _ in range(3):  # a response lost to discovery (see `call`) is asked again
+                    future = client.call_async(GetTypeDescription.Request(
+                        type_name='std_msgs/msg/Float64', include_type_sources=False))
+                    if wait_for(future.done, WAIT_S / 4):
+                        break
+                    client.remove_pending_request(future)
+                else:
+                    raise AssertionError(f'{fqn}/get_type_description: no response')
+            finally:
+                self.node.destroy_client(client)
 
     def call(self, srv_type: Any, name: str, request: Any) -> Any:
         """Call a service and return its response; a request lost to discovery is sent again.

@@ -26,7 +26,8 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'pyth
 # ROS packages whose Python module has the package's name.
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
                 'sensor_msgs', 'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs',
-                'rosidl_generator_py', 'ament_index_python', 'launch', 'launch_ros'}
+                'rosidl_generator_py', 'ament_index_python', 'launch', 'launch_ros',
+                'type_description_interfaces'}
 # Test tools the venv brings that have no rosdep key of their own (colcon runs the tests).
 NOT_ROSDEP = {'ruff', 'colcon_core'}
 
