@@ -277,11 +277,7 @@ class Probe:
         has matched `pub` on its own side, so that the next sample reaches each of them.
 
         A publisher's match count is this side's view only: the node may not have matched it
-        yet and would drop a sample (the nodes take commands best effort). So each node is
-        called on its `~/get_type_description` service (every rclpy node has it) by a client
-        made after `pub`: a node answers only once it has matched the client's request writer,
-        and this participant announced that writer after `pub`'s, in one ordered (reliable)
-        discovery stream, so the node had matched `pub` by then.
+        yet and would drop a sample (the nodes take commands best effort). See `known_to`.
         """
         topic = pub.topic_name
         assert wait_for(lambda: pub.get_subscription_count() >= subscribers), \
@@ -290,20 +286,30 @@ class Probe:
         nodes = {(e.node_name, e.node_namespace)
                  for e in self.node.get_subscriptions_info_by_topic(topic)} - {me}
         for name, namespace in sorted(nodes):
-            fqn = f'{namespace.rstrip("/")}/{name}'
-            client = self.node.create_client(GetTypeDescription, f'{fqn}/get_type_description')
-            try:
-                assert client.wait_for_service(timeout_sec=WAIT_S), f'{fqn}: no service'
-                for _ in range(3):  # a response lost to discovery (see `call`) is asked again
-                    future = client.call_async(GetTypeDescription.Request(
-                        type_name='std_msgs/msg/Float64', include_type_sources=False))
-                    if wait_for(future.done, WAIT_S / 4):
-                        break
-                    client.remove_pending_request(future)
-                else:
-                    raise AssertionError(f'{fqn}/get_type_description: no response')
-            finally:
-                self.node.destroy_client(client)
+            self.known_to(f'{namespace.rstrip("/")}/{name}')
+
+    def known_to(self, node_fqn: str) -> None:
+        """Return once the node has matched every publisher and subscription this probe made
+        before the call: its next samples reach them, and it hears theirs.
+
+        A client made now calls the node's `~/get_type_description` service (every rclpy node
+        has it). The node hears the request only once it has matched the client's request
+        writer, and the response reaches the probe only once it has matched the client's
+        response reader; this participant announced both after every earlier endpoint of its
+        kind, in ordered (reliable) discovery streams, so the node had matched those first.
+        """
+        client = self.node.create_client(GetTypeDescription, f'{node_fqn}/get_type_description')
+        try:
+            assert client.wait_for_service(timeout_sec=WAIT_S), f'{node_fqn}: no service'
+            for _ in range(3):  # a response lost to discovery (see `call`) is asked again
+                future = client.call_async(GetTypeDescription.Request(
+                    type_name='std_msgs/msg/Float64', include_type_sources=False))
+                if wait_for(future.done, WAIT_S / 4):
+                    return
+                client.remove_pending_request(future)
+            raise AssertionError(f'{node_fqn}/get_type_description: no response')
+        finally:
+            self.node.destroy_client(client)
 
     def call(self, srv_type: Any, name: str, request: Any) -> Any:
         """Call a service and return its response; a request lost to discovery is sent again.
@@ -470,10 +476,12 @@ def status_values(msg: Any) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.status[0].values}
 
 
-def statuses(collector: Collector) -> list[dict[str, str]]:
-    """Every status message so far as a dict, with `stamp_ns` added."""
+def statuses(collector: Collector, since: int = 0) -> list[dict[str, str]]:
+    """Every status message so far (from index `since`; -1: the last) as a dict, with
+    `stamp_ns` added. A poll passes `since`: converting every message at each poll of a long
+    run starves the probe's spin thread on a busy machine, and its messages arrive late."""
     out = []
-    for msg in collector.snapshot():
+    for msg in collector.snapshot()[since:]:
         values = status_values(msg)
         values['stamp_ns'] = str(stamp_ns(msg))
         out.append(values)

@@ -60,8 +60,7 @@ def test_replayed_session_matches_the_live_wheel(tmp_path: Path) -> None:
                 pub = probe.publisher('/rw4/cmd/torque')
                 assert wait_for(lambda: '+ /rw4/cmd/torque [' in recorder.output()), \
                     recorder.output()
-                assert wait_for(lambda: pub.get_subscription_count() >= 2)
-                time.sleep(0.5)
+                probe.handshake(pub, 2)  # the wheel and the recorder, each on its side
                 for value in COMMANDS:
                     probe.send('/rw4/cmd/torque', value)
                     time.sleep(0.7)

@@ -323,8 +323,7 @@ def test_nothing_a_publisher_sends_stops_a_node(loop: Loop) -> None:
                        ('/rw1/momentum', bad_momentum), ('/external_torque', bad_momentum)):
         pub = loop.probe.publisher(topic, type(msg))
         listeners = 2 if topic == '/imu' else 1  # the probe itself listens to /imu
-        assert wait_for(lambda p=pub, n=listeners: p.get_subscription_count() >= n)
-        time.sleep(0.3)
+        loop.probe.handshake(pub, listeners)  # matched on the nodes' side too
         for _ in range(5):
             pub.publish(msg)
     loop.run_until(loop.model_time() + 5.0)
@@ -344,8 +343,7 @@ def test_a_target_attitude_message_replaces_the_target(loop: Loop) -> None:
     back = QuaternionStamped()
     back.quaternion.w = 1.0  # back to the start attitude
     pub = loop.probe.publisher('/target_attitude', QuaternionStamped)
-    assert wait_for(lambda: pub.get_subscription_count() > 0)
-    time.sleep(0.3)
+    loop.probe.handshake(pub)  # matched on the nodes' side too
     pub.publish(back)
     sent_at = loop.model_time()
     loop.run_until(sent_at + 60.0)

@@ -98,8 +98,7 @@ def test_values_commands_and_qos_as_published(probe: Probe, tmp_path: Path) -> N
             _wait_subscribed(recorder, [f'/rw2/{t}' for t in TELEMETRY])
             pub = probe.publisher('/rw2/cmd/torque')
             _wait_subscribed(recorder, ['/rw2/cmd/torque'])
-            assert wait_for(lambda: pub.get_subscription_count() >= 2)  # the wheel, the recorder
-            time.sleep(0.3)
+            probe.handshake(pub, 2)  # the wheel and the recorder, each on its side
             probe.send('/rw2/cmd/torque', 0.02)
             time.sleep(0.5)
             probe.send('/rw2/cmd/torque', -0.01)
@@ -214,8 +213,7 @@ def test_record_from_python_all_topics_until_stopped(probe: Probe, tmp_path: Pat
     thread.start()
     try:
         assert wait_for(lambda: '+ /chatter_rw_ros [' in shown.getvalue()), shown.getvalue()
-        assert wait_for(lambda: pub.get_subscription_count() >= 1)
-        time.sleep(0.3)
+        probe.handshake(pub)  # the recorder on its side too
         for i in range(5):
             pub.publish(Float64(data=float(i)))
             time.sleep(0.05)

@@ -68,7 +68,7 @@ class Wheel:
         seen = len(self.topics['status'].snapshot()) if since is None else since
 
         def check() -> dict[str, str] | None:
-            for s in statuses(self.topics['status'])[seen:]:
+            for s in statuses(self.topics['status'], seen):
                 if predicate(s):
                     return s
             return None
@@ -176,7 +176,7 @@ def _send_until(w: Wheel, probe: Probe, topic: str, value: float, predicate,  # 
     for _ in range(5):
         seen = len(w.topics['status'].snapshot())
         probe.send(f'{w.ns}/{topic}', value, reliable)
-        found = wait_for(lambda seen=seen: next((s for s in statuses(w.topics['status'])[seen:]
+        found = wait_for(lambda seen=seen: next((s for s in statuses(w.topics['status'], seen)
                                                  if predicate(s)), None), 4.0)
         if found:
             return found

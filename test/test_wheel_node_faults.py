@@ -97,30 +97,30 @@ def test_overspeed_latch_and_clear_faults(tmp_path: Path, probe: Probe) -> None:
                        for m in diagnostics.snapshot() for st in m.status)
         assert wait_for(error_report), proc.output()
         probe.send(f'{ns}/cmd/torque', -0.31)
-        assert wait_for(lambda: statuses(status)[-1]['rejected_commands'] == '1')
-        assert statuses(status)[-1]['mode'] == 'idle'
+        assert wait_for(lambda: statuses(status, -1)[-1]['rejected_commands'] == '1')
+        assert statuses(status, -1)[-1]['mode'] == 'idle'
         # cleared while still above the latch speed, it trips again at the next step
         assert probe.clear_faults(f'{ns}/wheel_node').success
         n = len(statuses(status))
         assert wait_for(lambda: len(statuses(status)) > n + 10)
-        assert all('overspeed_latch' in s['faults'] for s in statuses(status)[n:])
+        assert all('overspeed_latch' in s['faults'] for s in statuses(status, n))
         result = probe.set_parameters(f'{ns}/wheel_node', {'fault.overspeed_latch_speed': 10.0})
         assert result[0].successful
         response = probe.clear_faults(f'{ns}/wheel_node')
         assert response.success and 'overspeed_latch' in response.message
-        assert wait_for(lambda: 'overspeed_latch' not in statuses(status)[-1]['faults'])
+        assert wait_for(lambda: 'overspeed_latch' not in statuses(status, -1)[-1]['faults'])
         probe.send(f'{ns}/cmd/torque', -0.31)
-        assert wait_for(lambda: statuses(status)[-1]['mode'] == 'torque')
+        assert wait_for(lambda: statuses(status, -1)[-1]['mode'] == 'torque')
         result = probe.set_parameters(f'{ns}/wheel_node', {'fault.friction_factor': -1.0})[0]
         assert not result.successful and 'fault.friction_factor' in result.reason
         assert '\n' not in result.reason
         result = probe.set_parameters(f'{ns}/wheel_node', {'fault.command_loss': True})[0]
         assert result.successful
-        assert wait_for(lambda: 'command_loss' in statuses(status)[-1]['faults'])
+        assert wait_for(lambda: 'command_loss' in statuses(status, -1)[-1]['faults'])
         probe.send(f'{ns}/cmd/torque', 0.0)  # lost: the wheel keeps decelerating
         n = len(statuses(status))
         assert wait_for(lambda: len(statuses(status)) > n + 20)
-        assert float(statuses(status)[-1]['command']) == -0.31
+        assert float(statuses(status, -1)[-1]['command']) == -0.31
         assert proc.proc.poll() is None
 
 

@@ -205,12 +205,12 @@ def test_clock_abuse_never_stops_freezes_replays_or_wraps(probe: Probe, tmp_path
     with WheelProcess(['--params-file', str(params), '-r', f'__ns:={ns}', '-p',
                        'use_sim_time:=true'], tmp_path / 'node.log') as proc:
         assert wait_for(lambda: probe.node.count_publishers(f'{ns}/status') == 1
-                        and clock.get_subscription_count() >= 1
+                        and status.matched() and clock.get_subscription_count() >= 1
                         and torque.get_subscription_count() == 1), proc.output()
-        # Seen in the graph is not yet matched: cycle 0 (published once, at the first clock)
-        # would be lost to a status reader not yet matched, and the clock stands still after
-        # it. Give matching a second, as Probe.send does for its first sample.
-        time.sleep(1.0)
+        # Seen in the graph is not yet matched on the wheel's side: cycle 0 (published once,
+        # at the first clock) would be lost to a status reader the wheel has not matched, and
+        # the clock stands still after it.
+        probe.known_to(f'{ns}/wheel_node')
         # a first clock 0.2 s before the last time an int32-seconds stamp can carry
         t_a = MAX_STAMP_NS - 200_000_000
         assert _start_clock(clock, t_a, status), proc.output()

@@ -84,6 +84,7 @@ def test_sim_time_advances_with_clock_faster_than_real_time(probe: Probe,
                         and probe.node.count_publishers(f'{ns}/joint_states') == 1
                         and clock.get_subscription_count() >= 1
                         and torque.get_subscription_count() == 1), proc.output()
+        probe.known_to(f'{ns}/wheel_node')  # the wheel has matched every endpoint above
         time.sleep(1.0)  # nothing happens without /clock
         assert status.snapshot() == []
         t0 = 1_000 * 1_000_000_000
