@@ -40,8 +40,10 @@ with warnings.catch_warnings():
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-WAIT_S = 20.0
-"""Upper bound of every wait: generous, since the test machines are shared and noisy."""
+WAIT_S = 60.0
+"""Upper bound of every wait: generous, since the test machines are shared and noisy (a passing
+test never waits for it). At a load average of 16 on two cores a wheel_node took over 20 s to
+print its start line."""
 
 NODE_MODULE = 'rw_ros.nodes.wheel_node'
 """The node a NodeProcess runs unless told another (`module=`)."""

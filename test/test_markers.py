@@ -18,7 +18,7 @@ def test_the_pure_selection_collects_with_every_ros_import_refused() -> None:
     env['RW_ROS_BLOCK_ROS'] = '1'
     result = subprocess.run(
         [sys.executable, '-m', 'pytest', '--collect-only', '-q', '-p', 'no:cacheprovider',
-         '-m', 'not ros'], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=300)
+         '-m', 'not ros'], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     modules = {line.split('::')[0] for line in result.stdout.splitlines() if '::' in line}
     model = {f'test/{p.name}' for p in TEST_DIR.glob('test_model_*.py') if not ros_reason(p)}
