@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from node_helpers import Probe, WheelProcess, record_command, wait_for, write_params
+from sensor_msgs.msg import JointState
 
 from rw_ros import bags, telemetry
 from rw_ros.cli import main
@@ -60,10 +61,16 @@ def test_replayed_session_matches_the_live_wheel(tmp_path: Path) -> None:
                 pub = probe.publisher('/rw4/cmd/torque')
                 assert wait_for(lambda: '+ /rw4/cmd/torque [' in recorder.output()), \
                     recorder.output()
+                joints = probe.collect('/rw4/joint_states', JointState)
                 probe.handshake(pub, 2)  # the wheel and the recorder, each on its side
+                heard = len(joints.snapshot())
                 for value in COMMANDS:
                     probe.send('/rw4/cmd/torque', value)
-                    time.sleep(0.7)
+                    time.sleep(0.7)  # the commands' spacing
+                # The bag must hold over two seconds of cycles: wait for the wheel to publish
+                # three from here (not for a time, which under load is fewer cycles).
+                assert wait_for(lambda: len(joints.snapshot()) - heard > 3 * RATE), \
+                    recorder.output()
             finally:
                 assert recorder.stop(signal.SIGINT, timeout=20.0) == 0, recorder.output()
     finally:
