@@ -21,8 +21,12 @@ from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomic
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
+from type_description_interfaces.srv import GetTypeDescription
+
+from rw_ros.nodes.conversions import time_from_ns
 
 # Message type support imports rosidl_generator_py, whose parser dependency (lark) imports the
 # deprecated sre_parse and sre_constants: third-party DeprecationWarnings that setup.cfg's "error"
@@ -36,8 +40,10 @@ with warnings.catch_warnings():
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-WAIT_S = 20.0
-"""Upper bound of every wait: generous, since the test machines are shared and noisy."""
+WAIT_S = 60.0
+"""Upper bound of every wait: generous, since the test machines are shared and noisy (a passing
+test never waits for it). At a load average of 16 on two cores a wheel_node took over 20 s to
+print its start line."""
 
 NODE_MODULE = 'rw_ros.nodes.wheel_node'
 """The node a NodeProcess runs unless told another (`module=`)."""
@@ -187,6 +193,12 @@ class Collector:
     def __init__(self) -> None:
         self.msgs: list[Any] = []
         self._lock = threading.Lock()
+        self.subscription: Any = None
+        """The probe's subscription that fills it (set by `Probe.collect`)."""
+
+    def matched(self, publishers: int = 1) -> bool:
+        """Whether the subscription has matched at least `publishers` publishers (its side)."""
+        return self.subscription.get_publisher_count() >= publishers
 
     def __call__(self, msg: Any) -> None:
         with self._lock:
@@ -241,7 +253,7 @@ class Probe:
         collector = Collector()
         qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE if reliable
                          else ReliabilityPolicy.BEST_EFFORT)
-        self.node.create_subscription(msg_type, topic, collector, qos)
+        collector.subscription = self.node.create_subscription(msg_type, topic, collector, qos)
         return collector
 
     def publisher(self, topic: str, msg_type: Any = Float64, reliable: bool = True) -> Any:
@@ -258,9 +270,48 @@ class Probe:
         fresh = (topic, reliable) not in self._pubs
         pub = self.publisher(topic, Float64, reliable)
         assert wait_for(lambda: pub.get_subscription_count() > 0), f'nobody subscribes {topic}'
-        if fresh:
-            time.sleep(0.3)  # matched here is not yet matched there: the first sample may be lost
+        if fresh:  # matched here is not yet matched there: the first sample could be lost
+            self.handshake(pub)
         pub.publish(Float64(data=float(value)))
+
+    def handshake(self, pub: Any, subscribers: int = 1) -> None:
+        """Return once every node subscribed to `pub`'s topic (at least `subscribers` of them)
+        has matched `pub` on its own side, so that the next sample reaches each of them.
+
+        A publisher's match count is this side's view only: the node may not have matched it
+        yet and would drop a sample (the nodes take commands best effort). See `known_to`.
+        """
+        topic = pub.topic_name
+        assert wait_for(lambda: pub.get_subscription_count() >= subscribers), \
+            f'{topic}: {pub.get_subscription_count()} of {subscribers} subscribers matched'
+        me = (self.node.get_name(), self.node.get_namespace())
+        nodes = {(e.node_name, e.node_namespace)
+                 for e in self.node.get_subscriptions_info_by_topic(topic)} - {me}
+        for name, namespace in sorted(nodes):
+            self.known_to(f'{namespace.rstrip("/")}/{name}')
+
+    def known_to(self, node_fqn: str) -> None:
+        """Return once the node has matched every publisher and subscription this probe made
+        before the call: its next samples reach them, and it hears theirs.
+
+        A client made now calls the node's `~/get_type_description` service (every rclpy node
+        has it). The node hears the request only once it has matched the client's request
+        writer, and the response reaches the probe only once it has matched the client's
+        response reader; this participant announced both after every earlier endpoint of its
+        kind, in ordered (reliable) discovery streams, so the node had matched those first.
+        """
+        client = self.node.create_client(GetTypeDescription, f'{node_fqn}/get_type_description')
+        try:
+            assert client.wait_for_service(timeout_sec=WAIT_S), f'{node_fqn}: no service'
+            for _ in range(3):  # a response lost to discovery (see `call`) is asked again
+                future = client.call_async(GetTypeDescription.Request(
+                    type_name='std_msgs/msg/Float64', include_type_sources=False))
+                if wait_for(future.done, WAIT_S / 4):
+                    return
+                client.remove_pending_request(future)
+            raise AssertionError(f'{node_fqn}/get_type_description: no response')
+        finally:
+            self.node.destroy_client(client)
 
     def call(self, srv_type: Any, name: str, request: Any) -> Any:
         """Call a service and return its response; a request lost to discovery is sent again.
@@ -308,6 +359,80 @@ class Probe:
         return list(resp.results)
 
 
+class HeldClock:
+    """A `/clock` the test owns, for nodes on `use_sim_time`: they do nothing until it ticks.
+
+    A test that needs a node's first messages starts the node on this clock, waits until its own
+    subscriptions have matched (`Collector.matched`) and the node hears the clock
+    (`subscribers`), and only then lets time begin; nothing depends on how fast discovery is.
+    The nodes subscribe to `/clock` best effort, so one tick can be lost: `hold` repeats the
+    current time until a condition holds, and a node catches up on every cycle a later tick
+    makes due.
+    """
+
+    def __init__(self, probe: Probe, start_ns: int = 1_000 * 1_000_000_000,
+                 period_ns: int = 10_000_000) -> None:
+        self.publisher = probe.publisher('/clock', Clock, reliable=False)
+        self.now_ns = start_ns
+        """The time last published (or to be published first), ns."""
+        self.period_ns = period_ns
+        """The step of `advance` and `run`, ns."""
+        self._lock = threading.Lock()
+        self._running: threading.Event | None = None
+        self._thread: threading.Thread | None = None
+
+    def subscribers(self) -> int:
+        """How many `/clock` subscriptions this clock's publisher has matched."""
+        return self.publisher.get_subscription_count()
+
+    def publish(self, t_ns: int | None = None) -> None:
+        """Publish `t_ns` (it becomes the current time), or the current time again."""
+        with self._lock:
+            if t_ns is not None:
+                self.now_ns = t_ns
+            self.publisher.publish(Clock(clock=time_from_ns(self.now_ns)))
+
+    def hold(self, predicate: Callable[[], Any], timeout: float = WAIT_S) -> Any:
+        """Publish the current time every 50 ms until `predicate` is truthy (its value) or
+        `timeout` passes (None): time stands still, and a lost tick is sent again."""
+        return wait_for(lambda: (self.publish(), predicate())[1], timeout, interval=0.05)
+
+    def advance(self, seconds: float, pace: float = 1.0) -> None:
+        """Tick `seconds` of model time forward in `period_ns` steps, tick k no sooner than
+        k periods / pace of wall time after the call (pace 1.0: never faster than real time)."""
+        t0, wall0 = self.now_ns, time.monotonic()
+        for k in range(1, round(seconds * 1e9 / self.period_ns) + 1):
+            delay = wall0 + k * self.period_ns * 1e-9 / pace - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)  # the pace of the clock, not a wait for something to happen
+            self.publish(t0 + k * self.period_ns)
+
+    def run(self, pace: float = 1.0) -> None:
+        """Let time go on by itself at `pace` (in a thread) until `stop`; again: no-op."""
+        if self._thread is not None:
+            return
+        self._running = running = threading.Event()
+        running.set()
+
+        def tick() -> None:
+            wall0, t0, k = time.monotonic(), self.now_ns, 0
+            while running.is_set():
+                k += 1
+                delay = wall0 + k * self.period_ns * 1e-9 / pace - time.monotonic()
+                if delay > 0.0:
+                    time.sleep(delay)
+                self.publish(t0 + k * self.period_ns)
+        self._thread = threading.Thread(target=tick, name='held_clock', daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the time that `run` lets go on (it stands at the last tick)."""
+        if self._thread is not None and self._running is not None:
+            self._running.clear()
+            self._thread.join(5.0)
+            self._thread = None
+
+
 def parameter_value(v: Any) -> ParameterValue:
     """A ParameterValue message of a Python value."""
     if isinstance(v, bool):
@@ -353,10 +478,12 @@ def status_values(msg: Any) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.status[0].values}
 
 
-def statuses(collector: Collector) -> list[dict[str, str]]:
-    """Every status message so far as a dict, with `stamp_ns` added."""
+def statuses(collector: Collector, since: int = 0) -> list[dict[str, str]]:
+    """Every status message so far (from index `since`; -1: the last) as a dict, with
+    `stamp_ns` added. A poll passes `since`: converting every message at each poll of a long
+    run starves the probe's spin thread on a busy machine, and its messages arrive late."""
     out = []
-    for msg in collector.snapshot():
+    for msg in collector.snapshot()[since:]:
         values = status_values(msg)
         values['stamp_ns'] = str(stamp_ns(msg))
         out.append(values)
