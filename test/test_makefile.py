@@ -71,7 +71,11 @@ def test_test_under_load_runs_the_suite_beside_hogs_and_always_stops_them(
         pytest_args: str, passes: bool) -> None:
     """Twice as many hogs as cores run while `make test` does; none is left when it ends, and
     the suite's status is the target's. (INSTALL_STAMP= : no reinstall from inside a test.)"""
-    result = _make('test-under-load', f'PYTEST_ARGS={pytest_args}', 'INSTALL_STAMP=')
+    # The session's own distribution: its venv is the one a fresh clone has built (a Kilted run
+    # has no .venv of Jazzy's).
+    distro = os.environ.get('RW_ROS_DISTRO', 'jazzy')
+    result = _make('test-under-load', f'PYTEST_ARGS={pytest_args}', 'INSTALL_STAMP=',
+                   RW_ROS_DISTRO=distro)
     assert (result.returncode == 0) == passes, result.stdout + result.stderr
     hogs = _hogs_of(result.stdout)
     assert len(hogs) == 2 * len(os.sched_getaffinity(0))  # as nproc counts
