@@ -58,6 +58,7 @@ def test_a_flood_of_refused_commands_is_counted_and_summarised(probe: Probe,
     ns = '/t_flood'
     params = write_params(tmp_path, 'p.yaml', {'model': 'ideal'})
     status = probe.collect(f'{ns}/status', DiagnosticArray, depth=5000)
+    diagnostics = probe.collect('/diagnostics', DiagnosticArray, depth=100)
     with WheelProcess(['--params-file', str(params), '-r', f'__ns:={ns}'],
                       tmp_path / 'node.log') as proc:
         assert wait_for(lambda: len(status.snapshot()) > 5), proc.output()
@@ -83,6 +84,13 @@ def test_a_flood_of_refused_commands_is_counted_and_summarised(probe: Probe,
         lines = [x for x in proc.output().splitlines() if SUMMARY in x]
         assert len(lines) <= span_s + 2, lines
         assert 'cmd/torque refused' not in proc.output()  # no line per refusal
+        # a wheel that refused input in the last second is never OK on /diagnostics
+        assert wait_for(lambda: any(
+            ns in st.name and st.level == b'\x01'
+            and any(kv.key == 'refused_recently' and 'cmd/torque' in kv.value
+                    for kv in st.values)
+            for m in diagnostics.snapshot() for st in m.status), 10.0), \
+            [(st.name, st.level, st.message) for m in diagnostics.snapshot() for st in m.status]
         got = statuses(status)
     # the loop never fell out of step: stamps and model time advance together
     ks = [round(float(s['model_time_s']) * 100.0) for s in got]

@@ -48,7 +48,7 @@ from rw_ros.nodes.conversions import (
     status_name,
     time_from_ns,
 )
-from rw_ros.nodes.edge import guard_time_source
+from rw_ros.nodes.edge import apply_refusal_status, guard_time_source
 from rw_ros.nodes.runtime import (
     QUIET_PUBLISHER,
     ParameterChanges,
@@ -454,7 +454,9 @@ class WheelNode(Node):
         ))
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = time_from_ns(stamp_ns)
-        self._diag_pub.publish(msg)
+        # the rule of every node: WARN while it refused something in the last second (ERROR
+        # for a failed callback), so an aggregator never reads OK over refused input
+        self._diag_pub.publish(apply_refusal_status(msg, self.refusals))
 
 
 _COMMAND_KINDS = {mode: f'cmd/{mode}' for mode in (*COMMAND_TOPICS.values(), 'idle')}
