@@ -44,6 +44,8 @@ WAIT_S = 60.0
 """Upper bound of every wait: generous, since the test machines are shared and noisy (a passing
 test never waits for it). At a load average of 16 on two cores a wheel_node took over 20 s to
 print its start line."""
+UNKNOWN_NODE = ('_NODE_NAME_UNKNOWN_', '_NODE_NAMESPACE_UNKNOWN_')
+"""How rcl lists the name and namespace of an endpoint's node that it has not heard named yet."""
 
 NODE_MODULE = 'rw_ros.nodes.wheel_node'
 """The node a NodeProcess runs unless told another (`module=`)."""
@@ -285,9 +287,18 @@ class Probe:
         assert wait_for(lambda: pub.get_subscription_count() >= subscribers), \
             f'{topic}: {pub.get_subscription_count()} of {subscribers} subscribers matched'
         me = (self.node.get_name(), self.node.get_namespace())
-        nodes = {(e.node_name, e.node_namespace)
-                 for e in self.node.get_subscriptions_info_by_topic(topic)} - {me}
-        for name, namespace in sorted(nodes):
+
+        def named() -> set[tuple[str, str]] | None:
+            # An endpoint is discovered before its node's name (which comes on the graph's own
+            # topic), and is listed meanwhile as _NODE_NAME_UNKNOWN_: wait for the names.
+            nodes = {(e.node_name, e.node_namespace)
+                     for e in self.node.get_subscriptions_info_by_topic(topic)} - {me}
+            unknown = any(n in UNKNOWN_NODE or ns.strip('/') in UNKNOWN_NODE for n, ns in nodes)
+            return None if unknown else nodes
+
+        assert wait_for(lambda: named() is not None), \
+            f'{topic}: subscribers without a node name yet'
+        for name, namespace in sorted(named() or ()):
             self.known_to(f'{namespace.rstrip("/")}/{name}')
 
     def known_to(self, node_fqn: str) -> None:
