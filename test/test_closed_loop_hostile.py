@@ -221,7 +221,14 @@ def test_a_future_stamped_imu_is_refused_and_the_controller_goes_on(live: Loop) 
     run_on(live, 2.0)
     assert counted(live, (0, before), (0, 1))
     assert said(controller(live), 'imu', t), controller(live)[-3:]
-    assert controller(live)[-1]['wheels_missing'] == ''
+    # The loop goes on: the controller hears the wheels again (the bug stopped it for good, every
+    # status after it "wheels missing"). Not the last status alone: a late tick on a fast-paced
+    # loop can run before the wheels' telemetry of its time has come in.
+    n = len(controller(live))
+    if controller(live)[-1]['wheels_missing']:
+        run_on(live, 1.0)
+    assert wait_for(lambda: any(s['wheels_missing'] == '' for s in controller(live)[n - 1:]),
+                    30.0), controller(live)[-3:]
 
 
 def test_an_impostor_wheel_pair_cannot_take_over_a_track(live: Loop) -> None:
