@@ -20,10 +20,10 @@ def started(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Probe, W
     """One wheel with a short command timeout on a clock the test holds, heard from cycle 0.
 
     The wheel runs on `use_sim_time`, so it publishes nothing before the test's first `/clock`.
-    The clock stays at its first time until the probe hears cycle 0's status: the wheel has then
-    matched the probe's status reader, which the probe announced after its /diagnostics reader
-    (discovery data of one participant arrives in order), so it has matched that one too. From
-    then on every report is heard, however long discovery took.
+    Time begins only once the wheel has matched the probe's readers on its own side
+    (`Probe.known_to`): cycle 0's status, published once while time stands still, is then heard.
+    The clock stays at its first time until the probe hears it; from then on every report is
+    heard, however long discovery took.
     """
     tmp = tmp_path_factory.mktemp('start')
     params = write_params(tmp, 'wheel.yaml', {'model': 'near_ideal', 'wheel.inertia': 0.031,
@@ -38,6 +38,9 @@ def started(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Probe, W
     try:
         assert wait_for(lambda: clock.subscribers() >= 1 and topics['diag'].matched()
                         and topics['status'].matched()), proc.output()
+        # Those counts are the probe's side only; cycle 0 is published once while time stands
+        # still, so the wheel must have matched the readers on its side before time begins.
+        probe.known_to(FQN)
         assert clock.hold(topics['status'].snapshot), proc.output()  # cycle 0, heard
         yield probe, proc, params, topics, clock
     finally:
