@@ -18,7 +18,7 @@ CONSOLE_SCRIPTS = {
         'rw_ros/nodes/attitude_controller_node.py',
         'rw_ros.nodes.attitude_controller_node:main',
     ),
-    'rw-ros': ('rw_ros/cli.py', 'rw_ros.cli:main'),
+    'rw-ros': ('rw_ros/cli/__init__.py', 'rw_ros.cli:main'),
 }
 
 

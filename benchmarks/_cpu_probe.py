@@ -35,7 +35,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from rw_ros.domain import claim_domain_id  # noqa: E402
+from rw_ros.live.domain import claim_domain_id  # noqa: E402
 
 TOPICS = {'joint_states': 'sensor_msgs.msg:JointState',
           'truth/joint_states': 'sensor_msgs.msg:JointState',

@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 from _harness import Proc, helper, node_cmd, stop_all  # noqa: E402
 
-from rw_ros.domain import use_free_domain  # noqa: E402
+from rw_ros.live.domain import use_free_domain  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 CASES = ((1000.0, 1000.0, 0.0), (1000.0, 10000.0, 0.0), (1000.0, 10000.0, 50.0),

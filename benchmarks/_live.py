@@ -411,7 +411,7 @@ the table."""
 
 
 def _function(frame: str) -> str:
-    """'advance (rw_ros/model/wheel.py:120)' -> 'advance (wheel.py)'."""
+    """'advance (rw_ros/model/wheel/wheel.py:120)' -> 'advance (wheel.py)'."""
     m = re.match(r'(.*?) \((.*?)(?::\d+)?\)$', frame.strip())
     return f'{m.group(1)} ({Path(m.group(2)).name})' if m else frame.strip()
 

@@ -49,7 +49,7 @@ from _harness import (  # noqa: E402
 from _live import LOOP_YAML, START_S, Ctx, Subscriber, launch_cmd, launched, stats_of, wheel  # noqa: E402
 from bench_system import INTRO, RESULTS  # noqa: E402
 
-from rw_ros.domain import use_free_domain  # noqa: E402
+from rw_ros.live.domain import use_free_domain  # noqa: E402
 
 TOPICS = {**{f'/rw{i}/joint_states': 100.0 for i in range(1, 5)},
           '/soak/joint_states': 1000.0}
@@ -60,7 +60,7 @@ def bag_losses(bag: Path) -> dict[str, tuple[int, int]]:
     """Per recorded topic: (messages, messages missing between its first and last)."""
     from rosbags.rosbag2 import Reader
 
-    from rw_ros.bags import typestore
+    from rw_ros.files.bags import typestore
     store = typestore()
     stamps: dict[str, list[int]] = {}
     published: list[tuple[int, int]] = []  # (stamp, the spacecraft's periods_published)
@@ -84,7 +84,7 @@ def bag_losses(bag: Path) -> dict[str, tuple[int, int]]:
 
 def _periods_published(msg: object, stamp: int) -> list[tuple[int, int]]:
     """[(stamp, periods_published)] of a spacecraft_node status array, else []."""
-    from rw_ros.telemetry import status_node
+    from rw_ros.interface.telemetry import status_node
     for status in msg.status:  # type: ignore[attr-defined]
         if status_node(status.name).endswith('spacecraft_node'):
             for kv in status.values:

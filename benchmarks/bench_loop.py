@@ -16,7 +16,7 @@ import argparse
 import time
 from pathlib import Path
 
-from rw_ros.loop import ClosedLoop, load_loop
+from rw_ros.offline.loop import ClosedLoop, load_loop
 
 CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'closed_loop.yaml'
 

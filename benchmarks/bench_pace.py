@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _harness import Part, Row, load_average, machine_lines, ratio, render_results  # noqa: E402
 from bench_system import INTRO, RESULTS  # noqa: E402
 
-from rw_ros.domain import use_free_domain  # noqa: E402
+from rw_ros.live.domain import use_free_domain  # noqa: E402
 from rw_ros.resources import config_path  # noqa: E402
 
 HOG = 'while True: pass'

@@ -30,7 +30,7 @@ from _harness import Part, Row, load_average, machine_lines, render_results, sto
 from _live import Ctx, cost, latency, profile, scale, telemetry  # noqa: E402
 from _offline import shutdown, throughput  # noqa: E402
 
-from rw_ros.domain import use_free_domain  # noqa: E402
+from rw_ros.live.domain import use_free_domain  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / 'RESULTS.md'
 BUDGET_S = 19 * 60.0

@@ -1,10 +1,10 @@
 """The closed loop on a ROS 2 install: `ros2 launch rw_ros closed_loop.launch.py [params_file:=F]`.
 
-Starts the same processes as `rw-ros launch F` (rw_ros/launch_runner.py gives both the plan): one
-wheel_node per namespace in the spacecraft section's `wheels` list, spacecraft_node and
+Starts the same processes as `rw-ros launch F` (rw_ros/live/launch_runner.py gives both the plan):
+one wheel_node per namespace in the spacecraft section's `wheels` list, spacecraft_node and
 attitude_controller_node, all from the one params file, with `use_sim_time` when the spacecraft
-publishes `/clock`. `controller:=false` leaves the controller out, for flight software to take
-its place on the same command topics.
+publishes `/clock`. `controller:=false` leaves the controller out, for flight software to take its
+place on the same command topics.
 """
 
 from launch import LaunchDescription
@@ -12,7 +12,7 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from rw_ros.launch_runner import plan
+from rw_ros.live.launch_runner import plan
 from rw_ros.resources import config_path
 
 

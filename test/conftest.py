@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rw_ros.domain import DOMAIN_IDS, claim_domain_id, lock_domain_id, release_domain_id
+from rw_ros.live.domain import DOMAIN_IDS, claim_domain_id, lock_domain_id, release_domain_id
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 TEST_DIR = REPO_ROOT / 'test'

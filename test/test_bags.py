@@ -13,11 +13,18 @@ import yaml
 from node_helpers import write_params
 from rosbags.rosbag2 import Reader
 
-from rw_ros import bags, telemetry
 from rw_ros.cli import main
+from rw_ros.files import bags
+from rw_ros.interface import telemetry
 from rw_ros.model import config_from_flat
-from rw_ros.plot import figure_from_columns, read_csv_columns
-from rw_ros.simulate import REQUIRED_COLUMNS, Profile, simulate, simulate_outputs, write_bag
+from rw_ros.offline.simulate import (
+    REQUIRED_COLUMNS,
+    Profile,
+    simulate,
+    simulate_outputs,
+    write_bag,
+)
+from rw_ros.plots.plot import figure_from_columns, read_csv_columns
 
 FLAT = {'model': 'proposed', 'wheel.inertia': 0.031, 'friction.coulomb': 0.002,
         'imbalance.static': 15e-6, 'imbalance.dynamic': 4e-6, 'wheel.axis': [0.0, 0.6, 0.8],
@@ -235,5 +242,5 @@ def test_a_sqlite3_bag_as_older_ros2_bag_record_writes_reads_the_same(
     b = telemetry.wheel_columns(bags.open_bag(db3).messages, '/rw1')
     for name in ('time', 'speed', 'imbalance_force_x', 'wrench_torque_z', 'current'):
         np.testing.assert_array_equal(a[name], b[name])
-    from rw_ros.plot import plot_input
+    from rw_ros.plots.plot import plot_input
     assert plot_input(db3, tmp_path / 'db3.png') == [tmp_path / 'db3.png']

@@ -14,8 +14,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64
 
-from rw_ros import bags
-from rw_ros.gaps import StampTally, tally_bag
+from rw_ros.files import bags
+from rw_ros.files.gaps import StampTally, tally_bag
 from rw_ros.nodes.conversions import time_from_ns
 
 T0_NS = 1_700_000_000_123_456_789
@@ -114,7 +114,7 @@ def _limited(limit_bytes: int):
 
 WRITE_UNTIL_FULL = '''
 import sys
-from rw_ros.bags import BagWriteError, BagWriter
+from rw_ros.files.bags import BagWriteError, BagWriter
 from rw_ros.nodes.conversions import time_from_ns
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.serialization import serialize_message

@@ -11,9 +11,10 @@ import pytest
 from node_helpers import Probe, WheelProcess, record_command, wait_for, write_params
 from sensor_msgs.msg import JointState
 
-from rw_ros import bags, telemetry
 from rw_ros.cli import main
-from rw_ros.plot import read_csv_columns
+from rw_ros.files import bags
+from rw_ros.interface import telemetry
+from rw_ros.plots.plot import read_csv_columns
 
 INERTIA = 0.031
 RATE = 100.0

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from rw_ros.cli import DEMO_PROFILE, main
-from rw_ros.simulate import COLUMNS
+from rw_ros.offline.simulate import COLUMNS
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 INERTIA = 0.031  # kg·m²

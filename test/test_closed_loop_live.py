@@ -359,7 +359,7 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
     import re
     import sys
 
-    from rw_ros import bags
+    from rw_ros.files import bags
     params = tmp_path / 'loop.yaml'
     params.write_text(loop_yaml(), encoding='utf-8')
     probe = Probe('launch_probe')
@@ -476,15 +476,15 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     """The demo's 90° slew with four wheels coupled to the body, recorded by rw-ros record:
     nothing lost from model time 0, the settle time from the bag within 5 % of the offline
     loop's, and the error history (so also the final error) within what the live wheels'
-    later body acceleration can move it (`rw_ros.loop_demo.coupling_lag_bound_deg`)."""
-    from rw_ros.bags import open_bag
+    later body acceleration can move it (`rw_ros.live.demo.coupling_lag_bound_deg`)."""
     from rw_ros.cli import LOOP_DEMO_DURATION_S, LOOP_SETTLE_DEG
-    from rw_ros.loop import load_loop, run_loop
-    from rw_ros.loop import settle_time_s as loop_settle_time_s
-    from rw_ros.loop_demo import DEMO_RATE_HZ, coupling_lag_bound_deg, demo_params, run_live
+    from rw_ros.files.bags import open_bag
+    from rw_ros.interface.telemetry import WHEEL_TELEMETRY, stamp_ns
+    from rw_ros.live.demo import DEMO_RATE_HZ, coupling_lag_bound_deg, demo_params, run_live
     from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
+    from rw_ros.offline.loop import load_loop, run_loop
+    from rw_ros.offline.loop import settle_time_s as loop_settle_time_s
     from rw_ros.resources import config_path
-    from rw_ros.telemetry import WHEEL_TELEMETRY, stamp_ns
 
     params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')
     columns, offline = run_loop(params, LOOP_DEMO_DURATION_S)
@@ -533,14 +533,14 @@ def test_make_demo_records_its_live_run_and_plots_from_the_bag(tmp_path: Path) -
     import subprocess
     import sys
 
-    from rw_ros.loop import load_loop
-    from rw_ros.loop_demo import coupling_lag_bound_deg
+    from rw_ros.live.demo import coupling_lag_bound_deg
+    from rw_ros.offline.loop import load_loop
 
     out = tmp_path / 'demo'
     proc = subprocess.run([sys.executable, '-m', 'rw_ros.cli', 'demo', '--out-dir', str(out)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    from rw_ros.bags import open_bag
+    from rw_ros.files.bags import open_bag
     assert open_bag(out / 'loop_live').has_closed_loop()
     assert (out / 'loop_live.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     report = re.compile(r'  (offline|live): (?:settled below 0.01° from ([\d.]+) s|not settled '

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from conftest import VALID_DOMAIN_IDS
 
-from rw_ros.domain import LOCK_DIR as _LOCK_DIR
+from rw_ros.live.domain import LOCK_DIR as _LOCK_DIR
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 

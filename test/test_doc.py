@@ -16,8 +16,8 @@ from typing import Any
 import pytest
 
 from rw_ros.model.attitude import CONTROLLER
-from rw_ros.model.parameters import WHEEL
-from rw_ros.model.specs import DOUBLE, DOUBLE_ARRAY, INTEGER, ParamInfo, Spec
+from rw_ros.model.wheel.parameters import WHEEL
+from rw_ros.params.specs import DOUBLE, DOUBLE_ARRAY, INTEGER, ParamInfo, Spec
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DOC = REPO_ROOT / 'doc'

@@ -1,4 +1,4 @@
-"""Tests of rw_ros.domain: one ROS_DOMAIN_ID per process, shared by test sessions and the demo."""
+"""rw_ros.live.domain: one ROS_DOMAIN_ID per process, shared by test sessions and the demo."""
 
 from __future__ import annotations
 
@@ -6,12 +6,12 @@ import os
 import subprocess
 import sys
 
-from rw_ros.domain import LOCK_DIR, claim_domain_id
+from rw_ros.live.domain import LOCK_DIR, claim_domain_id
 
 HOLD = '''
 import os, sys, time
 os.environ.pop('ROS_DOMAIN_ID', None)
-from rw_ros.domain import use_free_domain
+from rw_ros.live.domain import use_free_domain
 print(use_free_domain(), os.environ['ROS_DOMAIN_ID'], flush=True)
 sys.stdin.readline()
 '''
@@ -43,7 +43,7 @@ def test_processes_holding_domains_get_distinct_ones_and_this_session_its_own() 
 
 def test_a_set_domain_id_is_kept() -> None:
     code = ("import os; os.environ['ROS_DOMAIN_ID'] = '77'\n"
-            'from rw_ros.domain import use_free_domain\nprint(use_free_domain())')
+            'from rw_ros.live.domain import use_free_domain\nprint(use_free_domain())')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True, timeout=30).stdout
     assert out.strip() == '77'

@@ -26,12 +26,12 @@ from node_helpers import (
 from test_closed_loop_live import loop_yaml
 
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, unit_axes
-from rw_ros.model.errors import ParameterError, ParamsFileError
-from rw_ros.model.loader import rcl_params_text, read_params_file
 from rw_ros.model.spacecraft import MAX_WHEELS, SPACECRAFT, Spacecraft, unit_quaternion
 from rw_ros.nodes.edge import STAMP_AHEAD_TOLERANCE_NS, apply_refusal_status, stamp_refusal
 from rw_ros.nodes.loop_conversions import status_array
 from rw_ros.nodes.runtime import RefusalCounter
+from rw_ros.params.errors import ParameterError, ParamsFileError
+from rw_ros.params.loader import rcl_params_text, read_params_file
 
 EYE = [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
 SC = {'inertia': EYE, 'wheels': ['/rw1', '/rw2', '/rw3']}
@@ -70,7 +70,7 @@ def test_twenty_thousand_wheels_are_refused_at_once() -> None:
 
 
 def test_launch_refuses_twenty_thousand_wheels_before_starting_any(tmp_path: Path) -> None:
-    from rw_ros.launch_runner import LaunchError, plan
+    from rw_ros.live.launch_runner import LaunchError, plan
     path = tmp_path / 'many.yaml'
     wheels = ', '.join(f"'/rw{i}'" for i in range(20_000))
     path.write_text(f'/spacecraft_node:\n  ros__parameters:\n    wheels: [{wheels}]\n')

@@ -10,8 +10,8 @@ from typing import Any
 
 import pytest
 
-from rw_ros import launch_runner
 from rw_ros.cli import main
+from rw_ros.live import launch_runner
 
 LAUNCH_FILE = Path(__file__).resolve().parent.parent / 'launch' / 'closed_loop.launch.py'
 

@@ -10,7 +10,10 @@ import numpy as np
 import pytest
 
 from rw_ros.cli import main
-from rw_ros.loop import (
+from rw_ros.model.attitude import CONTROLLER
+from rw_ros.model.spacecraft import SPACECRAFT
+from rw_ros.model.wheel.parameters import WHEEL
+from rw_ros.offline.loop import (
     ClosedLoop,
     LoopSetup,
     coupling_note,
@@ -18,9 +21,6 @@ from rw_ros.loop import (
     load_loop,
     settle_time_s,
 )
-from rw_ros.model.attitude import CONTROLLER
-from rw_ros.model.parameters import WHEEL
-from rw_ros.model.spacecraft import SPACECRAFT
 
 REPO = Path(__file__).resolve().parent.parent
 PYRAMID = REPO / 'config' / 'closed_loop.yaml'
@@ -245,7 +245,7 @@ def test_lyapunov_function_never_rises_in_a_frictionless_loop() -> None:
 
 def test_plot_of_a_loop_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """`--plot` draws error on a log axis, body rates, wheel speeds and torques into a PNG."""
-    from rw_ros.plot_loop import PANEL_LABELS, by_name, loop_figure
+    from rw_ros.plots.loop import PANEL_LABELS, by_name, loop_figure
 
     columns, rows = run(load_loop(THREE), 2.0)
     fig = loop_figure(by_name(columns, rows))
@@ -324,8 +324,8 @@ def test_body_coupling_on_a_free_body_against_the_coupled_equations(coupled: boo
 def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """`--out DIR`: the live nodes' topics and types, stamped as live, read back with rosbags;
     counts and values as the CSV of the same file; `rw-ros plot DIR` draws the loop."""
-    from rw_ros.bags import open_bag
-    from rw_ros.telemetry import WHEEL_TELEMETRY, stamp_ns
+    from rw_ros.files.bags import open_bag
+    from rw_ros.interface.telemetry import WHEEL_TELEMETRY, stamp_ns
 
     csv_path, bag_path = tmp_path / 'loop.csv', tmp_path / 'bag'
     for out in (csv_path, bag_path):
@@ -430,7 +430,7 @@ def test_coupled_wheels_let_the_body_follow_the_slew_as_a_fixed_base_does() -> N
 class _LastPeriodsAccel:
     """The body coupling as a live wheel_node has it: over each period the spacecraft's `accel`
     of the period just ended (what it applies when that message arrives before the next
-    /clock), instead of rw_ros.loop.BodyCoupling's prediction."""
+    /clock), instead of rw_ros.offline.loop.BodyCoupling's prediction."""
 
     def __init__(self) -> None:
         self.accel = (0.0, 0.0, 0.0)
@@ -446,7 +446,7 @@ def test_live_coupling_lag_stays_within_its_bound(tmp_path: Path) -> None:
     """The demo's slew with the wheels fed the body's acceleration a period late, as live:
     its error history parts from `rw-ros loop`'s by less than `coupling_lag_bound_deg` (which
     allows two periods), and by a measurable amount (the bound is not vacuous)."""
-    from rw_ros.loop_demo import coupling_lag_bound_deg, demo_params
+    from rw_ros.live.demo import coupling_lag_bound_deg, demo_params
 
     setup = load_loop(demo_params(PYRAMID, tmp_path / 'demo.yaml'))
     errors = []

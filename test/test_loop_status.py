@@ -11,9 +11,9 @@ from types import SimpleNamespace
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
+from rw_ros.interface.telemetry import status_node
 from rw_ros.nodes.loop_conversions import control_status
 from rw_ros.nodes.spacecraft_node import CONTROLLER_NAME
-from rw_ros.telemetry import status_node
 
 
 def tick(saturated: bool = False, clamped: bool = False) -> SimpleNamespace:

@@ -41,7 +41,7 @@ def test_the_blocker_refuses_ros_and_only_ros() -> None:
     ('def f():\n    import rclpy\n', True),  # an import inside a function counts
     ('from sensor_msgs.msg import JointState\n', True),
     ('from node_helpers import wait_for\n', True),  # through a helper of test/
-    ('from rw_ros import bags\n', True),  # through a module of the package
+    ('from rw_ros.files import bags\n', True),  # through a module of the package
     ("CMD = ['python', '-m', 'rw_ros.nodes.wheel_node']\n", True),  # runs a node
     ("from rw_ros.nodes import stopping\n", False),  # the stop handler alone is no ROS
 ], ids=['model', 'lazy-rclpy', 'message', 'helper', 'package-module', 'node-program',

@@ -133,7 +133,7 @@ def test_coupled_wheels_lyapunov_rate_with_the_response_inertia(ki: float) -> No
 
 def test_coupled_wheels_need_inertias_small_against_the_body() -> None:
     """coupled_wheels without wheel_inertias, or with rotors J cannot contain, is refused."""
-    from rw_ros.model.errors import ParameterError
+    from rw_ros.params.errors import ParameterError
 
     with pytest.raises(ParameterError, match='wheel_inertias'):
         controller(PYRAMID, coupled_wheels=True)

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rw_ros.model.parameters import HARMONIC_SETS, MODELS, WHEEL
-from rw_ros.model.specs import DOUBLE, DOUBLE_ARRAY, in_range
 from rw_ros.model.wheel import IMPLAUSIBLE, Output, Wheel
+from rw_ros.model.wheel.parameters import HARMONIC_SETS, MODELS, WHEEL
+from rw_ros.params.specs import DOUBLE, DOUBLE_ARRAY, in_range
 
 FIXED = ('publish_rate', 'physics_rate')  # the cost of a run, not its finiteness
 COMMANDS = [('torque', IMPLAUSIBLE), ('torque', -IMPLAUSIBLE), ('current', IMPLAUSIBLE),

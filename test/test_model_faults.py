@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from rw_ros.model.errors import ParameterError
-from rw_ros.model.inputs import ClearFaultsInput, ParameterInput, apply_input
-from rw_ros.model.parameters import WHEEL, WheelConfig
 from rw_ros.model.wheel import Wheel
+from rw_ros.model.wheel.inputs import ClearFaultsInput, ParameterInput, apply_input
+from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
+from rw_ros.params.errors import ParameterError
 
 I = 0.031  # noqa: E741 - the seed wheel's inertia, kg·m²
 TC, B = 0.002, 1e-4  # Coulomb N·m, viscous N·m·s/rad

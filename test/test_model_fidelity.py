@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 from test_model_closed_forms import I_SEED, TC_SEED, make, run, speeds
 
 from rw_ros.model import replace_parameters
-from rw_ros.model.sampling import required_physics_rate_hz, sampling_warning
+from rw_ros.model.wheel.sampling import required_physics_rate_hz, sampling_warning
 
 KT = 0.029
 

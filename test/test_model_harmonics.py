@@ -2,7 +2,7 @@
 
 At a constant speed Ω, harmonic i of a set adds C_i Ω² û(h_i θ + α_i) with θ = θ0 + Ω t: its
 e1 component is C_i Ω² cos(h_i Ω t + h_i θ0 + α_i), a line at h_i Ω / 2π Hz. The spectrum
-(scipy.signal through rw_ros.spectrum) and a least-squares fit of each line check amplitude
+(scipy.signal through rw_ros.plots.spectrum) and a least-squares fit of each line check amplitude
 and phase; the wrench (impulse over a period / period) is checked against its integral.
 """
 
@@ -15,12 +15,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rw_ros.model.errors import ParameterError
-from rw_ros.model.imbalance import radial_basis
-from rw_ros.model.loader import read_params_file
-from rw_ros.model.parameters import WHEEL
 from rw_ros.model.wheel import Output, Wheel
-from rw_ros.spectrum import amplitude_spectrum
+from rw_ros.model.wheel.imbalance import radial_basis
+from rw_ros.model.wheel.parameters import WHEEL
+from rw_ros.params.errors import ParameterError
+from rw_ros.params.loader import read_params_file
+from rw_ros.plots.spectrum import amplitude_spectrum
 
 pytestmark = pytest.mark.filterwarnings('error')
 

@@ -1,4 +1,4 @@
-"""The core's typed input schedule and scenario timelines (rw_ros/model/inputs.py, issue 11)."""
+"""The core's typed input schedule and scenario timelines (rw_ros/model/wheel/inputs.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from rw_ros.model.inputs import (
+from rw_ros.model.wheel.inputs import (
     CommandInput,
     FaultClearInput,
     ParameterInput,
@@ -17,8 +17,8 @@ from rw_ros.model.inputs import (
     check_inputs,
     load_scenario,
 )
-from rw_ros.model.parameters import WHEEL
-from rw_ros.simulate import Command, SimulationError, simulate_outputs
+from rw_ros.model.wheel.parameters import WHEEL
+from rw_ros.offline.simulate import Command, SimulationError, simulate_outputs
 
 I, TC, B = 0.031, 0.002, 1e-4  # noqa: E741 - inertia kg·m², Coulomb N·m, viscous
 NEAR_IDEAL = WHEEL.from_flat({'model': 'near_ideal', 'friction.coulomb': TC,

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from rw_ros.model import ParamsFileError, read_params_file
-from rw_ros.model.loader import MAX_DEPTH, MAX_FILE_BYTES, parse_value
+from rw_ros.params.errors import ParamsFileError
+from rw_ros.params.loader import MAX_DEPTH, MAX_FILE_BYTES, parse_value, read_params_file
 
 HEAD = b'/**:\n  ros__parameters:\n'
 

@@ -10,10 +10,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rw_ros.model import ParameterError, ParamsFileError, load_config, read_params_file
 from rw_ros.model.attitude import CONTROLLER
-from rw_ros.model.loader import node_matches
-from rw_ros.model.parameters import (
+from rw_ros.model.spacecraft import SPACECRAFT
+from rw_ros.model.wheel.parameters import (
     RUNTIME_PARAMETERS,
     SPECS,
     WHEEL,
@@ -22,7 +21,8 @@ from rw_ros.model.parameters import (
     config_to_flat,
     replace_parameters,
 )
-from rw_ros.model.spacecraft import SPACECRAFT
+from rw_ros.params.errors import ParameterError, ParamsFileError
+from rw_ros.params.loader import load_config, node_matches, read_params_file
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = sorted((REPO / 'config').glob('**/*.yaml'))
@@ -270,7 +270,7 @@ def test_core_imports_no_ros() -> None:
         import rw_ros.model as m
         for info in pkgutil.iter_modules(m.__path__):
             importlib.import_module('rw_ros.model.' + info.name)
-        import rw_ros.loop  # the offline closed loop runs on the core alone
+        import rw_ros.offline.loop  # the offline closed loop runs on the core alone
         bad = sorted(n for n in sys.modules if n.split('.')[0] in {
             'rclpy', 'rcl_interfaces', 'std_msgs', 'geometry_msgs', 'sensor_msgs',
             'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs', 'builtin_interfaces', 'rosidl_parser',

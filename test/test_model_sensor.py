@@ -1,4 +1,4 @@
-"""The tachometer model and its faults against their closed forms (rw_ros/model/sensor.py)."""
+"""The tachometer model and its faults against closed forms (rw_ros/model/wheel/sensor.py)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from rw_ros.model.inputs import ParameterInput, apply_input
-from rw_ros.model.parameters import WHEEL
 from rw_ros.model.wheel import Wheel
+from rw_ros.model.wheel.inputs import ParameterInput, apply_input
+from rw_ros.model.wheel.parameters import WHEEL
 
 I = 0.031  # noqa: E741 - inertia, kg·m²
 T = 0.01  # the default telemetry period, s

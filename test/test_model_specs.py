@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from rw_ros.loop import load_loop
 from rw_ros.model import ParameterError
 from rw_ros.model.attitude import CONTROLLER
-from rw_ros.model.parameters import WHEEL, parameter_specs
 from rw_ros.model.spacecraft import SPACECRAFT
-from rw_ros.model.specs import DOUBLE, DOUBLE_ARRAY, STRING_ARRAY, ParamTable, param
+from rw_ros.model.wheel.parameters import WHEEL, parameter_specs
+from rw_ros.offline.loop import load_loop
+from rw_ros.params.specs import DOUBLE, DOUBLE_ARRAY, STRING_ARRAY, ParamTable, param
 
 REPO = Path(__file__).resolve().parent.parent
 EYE = [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from test_model_closed_forms import make
 
-from rw_ros.model.speed_loop import speed_loop_map, speed_loop_radius, speed_loop_warning
+from rw_ros.model.wheel.speed_loop import speed_loop_map, speed_loop_radius, speed_loop_warning
 
 # (inertia kg·m², physics rate Hz, viscous N·m·s/rad, driver time constant s, steps, stable)
 CASES = [

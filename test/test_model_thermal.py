@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from rw_ros.model.errors import ParameterError
-from rw_ros.model.parameters import WHEEL
-from rw_ros.model.thermal import relax, viscous_factor
 from rw_ros.model.wheel import Output, Wheel
+from rw_ros.model.wheel.parameters import WHEEL
+from rw_ros.model.wheel.thermal import relax, viscous_factor
+from rw_ros.params.errors import ParameterError
 
 pytestmark = pytest.mark.filterwarnings('error')
 

@@ -12,7 +12,9 @@ from rcl_interfaces.msg import ParameterType as PT
 from rclpy.context import Context
 from rclpy.node import Node
 
-from rw_ros.model.specs import (
+from rw_ros.nodes.params import declare_from_specs, descriptor_for
+from rw_ros.nodes.runtime import declare_config
+from rw_ros.params.specs import (
     BOOL,
     DOUBLE,
     DOUBLE_ARRAY,
@@ -22,8 +24,6 @@ from rw_ros.model.specs import (
     ParamTable,
     param,
 )
-from rw_ros.nodes.params import declare_from_specs, descriptor_for
-from rw_ros.nodes.runtime import declare_config
 
 
 @dataclass(frozen=True)

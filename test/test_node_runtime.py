@@ -29,7 +29,7 @@ from node_helpers import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from rw_ros.model.loader import MAX_FILE_BYTES
+from rw_ros.params.loader import MAX_FILE_BYTES
 
 
 @dataclass(frozen=True)

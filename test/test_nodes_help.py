@@ -8,8 +8,8 @@ import sys
 import pytest
 
 from rw_ros.model.attitude import CONTROLLER
-from rw_ros.model.parameters import WHEEL
 from rw_ros.model.spacecraft import SPACECRAFT
+from rw_ros.model.wheel.parameters import WHEEL
 
 NODES = {'wheel_node': WHEEL, 'spacecraft_node': SPACECRAFT,
          'attitude_controller_node': CONTROLLER}

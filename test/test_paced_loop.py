@@ -104,9 +104,9 @@ def test_rw_ros_launch_records_from_the_first_period(tmp_path) -> None:  # noqa:
     time 0 and every fixed-rate topic holds every period from there on, read back."""
     import sys
 
-    from rw_ros.bags import open_bag
+    from rw_ros.files.bags import open_bag
+    from rw_ros.interface.telemetry import OPTIONAL_TELEMETRY, WHEEL_TELEMETRY, stamp_ns
     from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
-    from rw_ros.telemetry import OPTIONAL_TELEMETRY, WHEEL_TELEMETRY, stamp_ns
 
     params = tmp_path / 'loop.yaml'
     params.write_text(loop_yaml().replace('speed: 1.0e-9', 'speed: 0.0'), encoding='utf-8')

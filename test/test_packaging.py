@@ -60,7 +60,7 @@ CONSOLE_SCRIPTS = {
     'wheel_node': 'rw_ros/nodes/wheel_node.py',
     'spacecraft_node': 'rw_ros/nodes/spacecraft_node.py',
     'attitude_controller_node': 'rw_ros/nodes/attitude_controller_node.py',
-    'rw-ros': 'rw_ros/cli.py',
+    'rw-ros': 'rw_ros/cli/__init__.py',
 }
 
 

@@ -1,4 +1,4 @@
-"""Tests of rw_ros.plot: the Fig. 4 panels, their labels and data, and a real PNG file."""
+"""Tests of rw_ros.plots.plot: the Fig. 4 panels, their labels and data, and a real PNG file."""
 
 from __future__ import annotations
 
@@ -11,7 +11,10 @@ import numpy as np
 import pytest
 
 from rw_ros.model import config_from_flat
-from rw_ros.plot import (
+from rw_ros.offline.simulate import REQUIRED_COLUMNS, Profile, simulate, write_csv
+from rw_ros.plots.loop import PANEL_LABELS as LOOP_LABELS
+from rw_ros.plots.loop import loop_figure
+from rw_ros.plots.plot import (
     LOOP_REQUIRED,
     PANEL_LABELS,
     TIME_LABEL,
@@ -23,10 +26,7 @@ from rw_ros.plot import (
     spectrum_figure,
     spin_axis,
 )
-from rw_ros.plot_loop import PANEL_LABELS as LOOP_LABELS
-from rw_ros.plot_loop import loop_figure
-from rw_ros.simulate import REQUIRED_COLUMNS, Profile, simulate, write_csv
-from rw_ros.spectrum import amplitude_spectrum, is_sweep, scalloping_error, waterfall
+from rw_ros.plots.spectrum import amplitude_spectrum, is_sweep, scalloping_error, waterfall
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 README_IMAGE = 'test/data/seed_2015_fig4.png'
@@ -62,7 +62,7 @@ def test_figure_has_the_five_fig4_panels_sharing_time(run_csv: Path) -> None:
 def test_a_thermal_run_adds_the_bearing_temperature_panel(tmp_path: Path) -> None:
     """With thermal drag on, the temperature the CSV carries is drawn in a sixth panel; with it
     off the temperature stays at the reference and the figure keeps its five."""
-    from rw_ros.plot import TEMPERATURE_LABEL
+    from rw_ros.plots.plot import TEMPERATURE_LABEL
 
     config = config_from_flat({'model': 'proposed', 'thermal.enable': True,
                                'thermal.heat_capacity': 5.0, 'wheel.initial_speed': 300.0})
@@ -194,9 +194,9 @@ def _two_wheel_loop_bag(path: Path) -> None:
     from geometry_msgs.msg import Vector3Stamped
     from sensor_msgs.msg import Imu
 
-    from rw_ros.bags import write_messages
+    from rw_ros.files.bags import write_messages
     from rw_ros.nodes.conversions import TelemetryMessages, time_from_ns
-    from rw_ros.simulate import simulate_outputs
+    from rw_ros.offline.simulate import simulate_outputs
 
     config = config_from_flat({'model': 'ideal'})
     records = []
@@ -225,8 +225,8 @@ def test_a_bag_gives_a_figure_per_wheel_and_the_closed_loop(tmp_path: Path) -> N
     assert plot_input(bag, tmp_path / 'one.png', wheel='/rw2') == [tmp_path / 'one.png']
     with pytest.raises(PlotError, match=r"no wheel '/rw9'.*/rw1, /rw2"):
         plot_input(bag, tmp_path / 'x.png', wheel='/rw9')
-    from rw_ros.bags import open_bag
-    from rw_ros.telemetry import loop_columns
+    from rw_ros.files.bags import open_bag
+    from rw_ros.interface.telemetry import loop_columns
     fig = loop_figure(loop_columns(open_bag(bag).messages))
     assert [ax.get_ylabel() for ax in fig.axes] == list(LOOP_LABELS)
     t, angle = fig.axes[0].lines[0].get_data()  # no target, no controller status: 4·atan|σ|
@@ -237,9 +237,9 @@ def test_a_bag_gives_a_figure_per_wheel_and_the_closed_loop(tmp_path: Path) -> N
 
 def test_campaign_figure_shades_each_fault(tmp_path: Path) -> None:
     """The campaign figure: three panels, one legend entry per fault span set (issue 11)."""
-    from rw_ros.model.inputs import parse_scenario
-    from rw_ros.model.parameters import WHEEL
-    from rw_ros.plot_campaign import campaign_figure, fault_spans
+    from rw_ros.model.wheel.inputs import parse_scenario
+    from rw_ros.model.wheel.parameters import WHEEL
+    from rw_ros.plots.campaign import campaign_figure, fault_spans
 
     config = WHEEL.from_flat({'model': 'proposed', 'friction.coulomb': 0.002})
     scenario = parse_scenario([{'time': 0.0, 'command': 'speed', 'value': 10.0},
@@ -264,11 +264,11 @@ def _line_data(fig: object) -> list[tuple[str, np.ndarray, np.ndarray]]:
 def test_a_bag_and_a_csv_of_one_closed_loop_give_the_same_figure(tmp_path: Path) -> None:
     """`rw-ros plot BAG` and `rw-ros plot LOOP.csv` draw one figure from the same columns:
     `rw-ros loop --out DIR` and `--out FILE.csv` of one run, control at the imu's rate."""
-    from rw_ros.bags import open_bag
     from rw_ros.cli import main
-    from rw_ros.loop_demo import demo_params
+    from rw_ros.files.bags import open_bag
+    from rw_ros.interface.telemetry import loop_columns
+    from rw_ros.live.demo import demo_params
     from rw_ros.resources import config_path
-    from rw_ros.telemetry import loop_columns
 
     params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')  # 10 Hz
     csv_path, bag = tmp_path / 'loop.csv', tmp_path / 'bag'

@@ -21,7 +21,8 @@ from node_helpers import (
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from rw_ros import bags, telemetry
+from rw_ros.files import bags
+from rw_ros.interface import telemetry
 
 TELEMETRY = tuple(telemetry.WHEEL_TELEMETRY)
 
@@ -203,7 +204,7 @@ def test_record_from_python_all_topics_until_stopped(probe: Probe, tmp_path: Pat
 
     from std_msgs.msg import Float64
 
-    from rw_ros.record import Status, record
+    from rw_ros.files.record import Status, record
 
     stop = threading.Event()
     shown = io.StringIO()

@@ -19,7 +19,7 @@ import pytest
 import yaml
 from node_helpers import WAIT_S, WheelProcess, record_command, stamp_ns, wait_for, write_params
 
-from rw_ros import bags
+from rw_ros.files import bags
 
 HOG = [sys.executable, '-c', 'while 1: pass']
 RATE_HZ = 1000.0

@@ -1,4 +1,4 @@
-"""Tests of rw_ros.simulate against closed forms and the physics core (no ROS, no argparse)."""
+"""rw_ros.offline.simulate against closed forms and the physics core (no ROS, no argparse)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 from rw_ros.model import Wheel, config_from_flat
 from rw_ros.model.wheel import wrap_angle
-from rw_ros.simulate import (
+from rw_ros.offline.simulate import (
     COLUMNS,
     REQUIRED_COLUMNS,
     Profile,

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from rw_ros.bags import open_bag
+from rw_ros.files.bags import open_bag
 from rw_ros.nodes import stopping
 from rw_ros.resources import config_path
 

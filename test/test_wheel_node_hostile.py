@@ -29,8 +29,8 @@ from node_helpers import (
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
-from rw_ros.model.parameters import WheelConfig
 from rw_ros.model.wheel import Wheel
+from rw_ros.model.wheel.parameters import WheelConfig
 from rw_ros.nodes.conversions import cycle_offset_ns, time_from_ns
 from rw_ros.nodes.runtime import MAX_STAMP_NS, RefusalCounter, SimClock
 from rw_ros.nodes.wheel_node import non_finite_field, zero_output

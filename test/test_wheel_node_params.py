@@ -11,7 +11,7 @@ from node_helpers import Probe, WheelProcess, stop_processes, wait_for, write_pa
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters, ListParameters
 
-from rw_ros.model.parameters import parameter_specs
+from rw_ros.model.wheel.parameters import parameter_specs
 
 # name: (file content: dotted values or raw YAML, text the refusal must contain: the parameter
 # and the value; extra ros args)

@@ -17,8 +17,6 @@ import scipy.linalg
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from rw_ros.model.errors import ParameterError
-from rw_ros.model.imbalance import cross
 from rw_ros.model.spacecraft import (
     IDENTITY_XYZW,
     MAX_INERTIA_KG_M2,
@@ -31,7 +29,9 @@ from rw_ros.model.spacecraft import (
     check_wheel_names,
     unit_quaternion,
 )
-from rw_ros.model.specs import (
+from rw_ros.model.wheel.imbalance import cross
+from rw_ros.params.errors import ParameterError
+from rw_ros.params.specs import (
     BOOL,
     DOUBLE,
     DOUBLE_ARRAY,

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from rw_ros.model.errors import ParameterError
 from rw_ros.model.floatvec import (
     M3,
     Q4,
@@ -28,7 +27,8 @@ from rw_ros.model.floatvec import (
     quat_rate,
     sub,
 )
-from rw_ros.model.specs import (
+from rw_ros.params.errors import ParameterError
+from rw_ros.params.specs import (
     BOOL,
     DOUBLE,
     DOUBLE_ARRAY,

@@ -1,6 +1,6 @@
 """Declaring ROS 2 parameters from the core's specs; reading params files from the command line.
 
-Reusable by every node whose parameters are described by `rw_ros.model.specs.Spec`: the
+Reusable by every node whose parameters are described by `rw_ros.params.specs.Spec`: the
 descriptor carries description, unit, inclusive range and read-only flag; the core's own checks
 (open bounds, relations between parameters) stay in the core.
 """
@@ -18,9 +18,9 @@ from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from rw_ros.model.errors import ParameterError, ParamsFileError
-from rw_ros.model.loader import parse_value, rcl_params_text, rcl_value_text
-from rw_ros.model.specs import (
+from rw_ros.params.errors import ParameterError, ParamsFileError
+from rw_ros.params.loader import parse_value, rcl_params_text, rcl_value_text
+from rw_ros.params.specs import (
     BOOL,
     DOUBLE,
     DOUBLE_ARRAY,

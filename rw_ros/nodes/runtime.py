@@ -32,8 +32,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
-from rw_ros.model.errors import ParameterError, ParamsFileError
-from rw_ros.model.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, parse_value, read_params_file
 from rw_ros.nodes import stopping
 from rw_ros.nodes.params import (
     as_declared_kind,
@@ -44,6 +42,8 @@ from rw_ros.nodes.params import (
     rcl_arguments,
     to_python,
 )
+from rw_ros.params.errors import ParameterError, ParamsFileError
+from rw_ros.params.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, parse_value, read_params_file
 
 __all__ = ['CLOCK_JUMP_LIMIT_NS', 'CLOCK_WAIT_WARN_S', 'MAX_STAMP_NS', 'QUIET_PUBLISHER',
            'QUIET_SUBSCRIPTION', 'SWITCH_INTERVAL_S', 'ParameterChanges', 'RefusalCounter',
@@ -87,7 +87,7 @@ class StartupError(Exception):
 
 
 class Table(Protocol):
-    """What the runtime needs of a core parameter table (`rw_ros.model.specs.ParamTable`)."""
+    """What the runtime needs of a core parameter table (`rw_ros.params.specs.ParamTable`)."""
 
     specs: Mapping[str, Any]  # dotted name -> ParamInfo(name, default, spec)
 

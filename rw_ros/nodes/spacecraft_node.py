@@ -37,6 +37,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
+from rw_ros.interface.telemetry import status_node
 from rw_ros.model.spacecraft import (
     MIN_RATE_HZ,
     SPACECRAFT,
@@ -70,7 +71,6 @@ from rw_ros.nodes.runtime import (
     declare_config,
     run_node,
 )
-from rw_ros.telemetry import status_node
 
 NODE_NAME = 'spacecraft_node'
 CLOCK_START_NS = 1_000_000_000

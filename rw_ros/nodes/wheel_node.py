@@ -21,8 +21,8 @@ from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from rw_ros.model.errors import ParameterError, ParamsFileError
-from rw_ros.model.inputs import (
+from rw_ros.model.wheel import Output, Wheel
+from rw_ros.model.wheel.inputs import (
     BodyAccelInput,
     BusVoltageInput,
     ClearFaultsInput,
@@ -35,10 +35,9 @@ from rw_ros.model.inputs import (
     apply_input,
     load_scenario,
 )
-from rw_ros.model.parameters import WHEEL, WheelConfig
-from rw_ros.model.sampling import sampling_warning
-from rw_ros.model.speed_loop import speed_loop_warning
-from rw_ros.model.wheel import Output, Wheel
+from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
+from rw_ros.model.wheel.sampling import sampling_warning
+from rw_ros.model.wheel.speed_loop import speed_loop_warning
 from rw_ros.nodes.conversions import (
     STATUS_KEYS,
     TelemetryMessages,
@@ -59,6 +58,7 @@ from rw_ros.nodes.runtime import (
     read_files,
     run_node,
 )
+from rw_ros.params.errors import ParameterError, ParamsFileError
 
 NODE_NAME = 'wheel_node'
 COMMAND_TOPICS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed'}

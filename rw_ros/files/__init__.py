@@ -1,0 +1,1 @@
+"""Files: CSV, bags (rosbags) and `rw-ros record`."""

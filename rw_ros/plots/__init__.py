@@ -1,0 +1,1 @@
+"""Figures and spectra of runs, from CSV or bags."""
