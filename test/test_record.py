@@ -6,15 +6,20 @@ import signal
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from node_helpers import (
     WAIT_S,
+    Collector,
+    HeldClock,
     Probe,
     WheelProcess,
     record_command,
     stamp_ns,
+    status_values,
     wait_for,
     write_params,
 )
@@ -23,6 +28,7 @@ from sensor_msgs.msg import JointState
 
 from rw_ros.files import bags
 from rw_ros.interface import telemetry
+from rw_ros.nodes.conversions import time_from_ns
 
 TELEMETRY = tuple(telemetry.WHEEL_TELEMETRY)
 
@@ -50,25 +56,50 @@ def _model_cycle(msg: object, rate_hz: float) -> int:
     return round(float(values['model_time_s']) * rate_hz)
 
 
-def test_every_cycle_of_a_1khz_wheel_for_10_s_on_every_topic(tmp_path: Path) -> None:
+def _settled(status: Collector, now: Any) -> bool:
+    """Whether the recorder's last two status reports were both made at the clock's time `now`
+    (standing still) with one count of messages received: it has taken all it was sent."""
+    last = status.snapshot()[-2:]
+    return (len(last) == 2 and all(m.header.stamp == now for m in last)
+            and len({status_values(m)['received'] for m in last}) == 1)
+
+
+def test_every_cycle_of_a_1khz_wheel_for_10_s_on_every_topic(probe: Probe,
+                                                               tmp_path: Path) -> None:
+    """10 s of a 1 kHz wheel, every cycle on every topic, however busy the machine.
+
+    Both run on a `/clock` the test ticks at no more than real time, 0.9 s at a time (less
+    than the telemetry writers' history of 1000 samples); before the next 0.9 s it waits until
+    the recorder has taken everything sent (two status reports at that time, one count). A slow
+    recorder then slows the clock instead of losing samples, as a paced loop does.
+    """
     rate = 1000.0
     params = write_params(tmp_path, 'fast.yaml', {'model': 'ideal', 'publish_rate': rate,
                                                   'physics_rate': rate})
     out = tmp_path / 'fast'
     topics = [f'/rw1/{t}' for t in TELEMETRY]
-    wheel = WheelProcess(['--params-file', str(params), '-r', '__ns:=/rw1'],
-                         tmp_path / 'wheel.log')
-    recorder = _start_recording(tmp_path, out, *topics)
+    status = probe.collect('/rw_ros_record/status', DiagnosticArray)
+    joints = probe.collect('/rw1/joint_states', JointState)
+    clock = HeldClock(probe, period_ns=round(1e9 / rate))
+    wheel = WheelProcess(['--params-file', str(params), '-r', '__ns:=/rw1',
+                          '-p', 'use_sim_time:=true'], tmp_path / 'wheel.log')
+    recorder = _start_recording(tmp_path, out, '--use-sim-time', *topics)
     try:
         _wait_subscribed(recorder, topics)
-        time.sleep(10.0)
+        assert wait_for(lambda: clock.subscribers() >= 2 and joints.matched()), wheel.output()
+        probe.known_to('/rw1/wheel_node')
+        assert clock.hold(joints.snapshot), wheel.output()  # cycle 0 out
+        for _ in range(12):  # 10.8 s: the recorder's readers may match a little after cycle 0
+            clock.advance(0.9)
+            now = time_from_ns(clock.now_ns)
+            assert clock.hold(lambda t=now: joints.last().header.stamp == t
+                              and _settled(status, t)), recorder.output()
         assert wheel.proc.poll() is None, wheel.output()
     finally:
-        # The wheel first: on a busy machine the recorder may be behind, and on SIGINT it writes
-        # everything DDS has received for it (up to 10 s per topic at 1 kHz) before it closes.
+        clock.stop()
         assert wheel.stop(signal.SIGINT) == 0, wheel.output()
-        status = recorder.stop(signal.SIGINT, timeout=60.0)
-    assert status == 0, recorder.output()
+        result = recorder.stop(signal.SIGINT, timeout=60.0)
+    assert result == 0, recorder.output()
     bag = bags.open_bag(out)
     assert set(bag.types) == set(topics)
     status_msgs = [m for _, m in bag.messages['/rw1/status']]
@@ -81,10 +112,10 @@ def test_every_cycle_of_a_1khz_wheel_for_10_s_on_every_topic(tmp_path: Path) -> 
         expected = [t_start + round(k * 1e9 / rate) for k in range(first, first + len(stamps))]
         assert stamps == expected, (f'{topic}: a cycle missing, doubled or off the grid; the '
                                     f'recorder\'s report:\n{recorder.output()}')
-        assert len(stamps) >= 9 * rate, f'{topic}: {len(stamps)} cycles in 10 s'
+        assert len(stamps) >= 10 * rate, f'{topic}: {len(stamps)} cycles in 10.8 s'
         ranges.append((first, first + len(stamps)))
     # Every cycle between the latest first and the earliest last is on every topic.
-    assert max(r[0] for r in ranges) < min(r[1] for r in ranges) - 9 * rate
+    assert max(r[0] for r in ranges) < min(r[1] for r in ranges) - 10 * rate
     receive = [t for t, _ in bag.messages['/rw1/joint_states']]
     assert receive == sorted(receive)
 

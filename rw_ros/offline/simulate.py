@@ -439,21 +439,36 @@ def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config:
 def replay_inputs(bag_path: str | Path, node_fqn: str) -> tuple[list[Command], float]:
     """The commands a recorded wheel received, at their receive times, and the run's length (s).
 
-    Times are relative to the wheel's cycle-0 stamp (its first ``joint_states``), as the node's
-    own clock sees them. Raises BagError for a bag without that wheel.
+    Times are relative to the wheel's cycle 0, as the node's own clock sees them: the stamp of a
+    recorded ``status`` minus its ``model_time_s`` (a recording may start after the wheel did),
+    else the first ``joint_states``. Raises BagError for a bag without that wheel.
     """
     from rw_ros.files.bags import BagError, open_bag
     from rw_ros.interface.telemetry import WHEEL_COMMANDS, commands, stamp_ns
 
     prefix = namespace_of(node_fqn).rstrip('/')
-    topics = [f'{prefix}/joint_states'] + [f'{prefix}/{t}' for t in WHEEL_COMMANDS]
+    topics = [f'{prefix}/joint_states', f'{prefix}/status'] + [f'{prefix}/{t}'
+                                                               for t in WHEEL_COMMANDS]
     bag = open_bag(bag_path, topics)
     stamps = [stamp_ns(m) for _, m in bag.messages.get(f'{prefix}/joint_states', [])]
     if not stamps:
         wheels = ', '.join(w or '/' for w in bag.wheels()) or 'none'
         raise BagError(f'{str(bag_path)!r} has no {prefix}/joint_states to replay (wheels in it: '
                        f'{wheels}; pick one with --node /NS/wheel_node)')
-    t_start = stamps[0]
+    t_start = cycle_zero_ns(bag.messages.get(f'{prefix}/status', []), stamps[0])
     inputs = [Command((t - t_start) * 1e-9, kind, value)
               for t, kind, value in commands(bag.messages, prefix)]
     return inputs, (stamps[-1] - t_start) * 1e-9
+
+
+def cycle_zero_ns(status: Sequence[tuple[int, Any]], first_stamp_ns: int) -> int:
+    """The stamp (ns) of a wheel's cycle 0: a status stamp minus its model time, else the first
+    stamp recorded (a recording from the wheel's start)."""
+    from rw_ros.interface.telemetry import stamp_ns
+
+    for _, msg in status:
+        for entry in msg.status[:1]:
+            values = {kv.key: kv.value for kv in entry.values}
+            if 'model_time_s' in values:
+                return stamp_ns(msg) - round(float(values['model_time_s']) * 1e9)
+    return first_stamp_ns
