@@ -10,6 +10,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from node_helpers import (
+    WAIT_S,
     Collector,
     Probe,
     WheelProcess,
@@ -62,7 +63,7 @@ class Wheel:
         """The newest status."""
         return status_values(self.topics['status'].last())
 
-    def wait_status(self, predicate, timeout: float = 20.0,  # noqa: ANN001
+    def wait_status(self, predicate, timeout: float = WAIT_S,  # noqa: ANN001
                     since: int | None = None) -> dict[str, str]:
         """The first status after now (or index `since`) satisfying predicate; fails if none."""
         seen = len(self.topics['status'].snapshot()) if since is None else since
@@ -172,12 +173,15 @@ def test_stamps_exact_on_every_topic(wheels: dict[str, Wheel]) -> None:
 
 def _send_until(w: Wheel, probe: Probe, topic: str, value: float, predicate,  # noqa: ANN001
                 reliable: bool = True) -> dict[str, str]:
-    """Send a command (again, if a best-effort sample was lost) until a status shows its effect."""
-    for _ in range(5):
+    """Send a command (again, if a best-effort sample was lost) until a status shows its effect.
+
+    Each send waits 5 s for it, up to WAIT_S in all: on a busy machine the status that shows it
+    can reach the probe seconds later, and a sample sent again is harmless (same value)."""
+    for _ in range(round(WAIT_S / 5.0)):
         seen = len(w.topics['status'].snapshot())
         probe.send(f'{w.ns}/{topic}', value, reliable)
         found = wait_for(lambda seen=seen: next((s for s in statuses(w.topics['status'], seen)
-                                                 if predicate(s)), None), 4.0)
+                                                 if predicate(s)), None), 5.0)
         if found:
             return found
     raise AssertionError(f'{w.ns}: {topic} {value} had no effect; last: {w.latest()}')
@@ -307,7 +311,7 @@ def test_current_mode_and_bus_voltage(probe: Probe, wheels: dict[str, Wheel]) ->
 def test_speed_mode_reaches_its_set_point(probe: Probe, wheels: dict[str, Wheel]) -> None:
     w = wheels['/t_prop']
     _send_until(w, probe, 'cmd/speed', 20.0, lambda s: s['mode'] == 'speed')
-    s = w.wait_status(lambda s: abs(float(s['speed_rad_s']) - 20.0) < 0.05, timeout=30.0)
+    s = w.wait_status(lambda s: abs(float(s['speed_rad_s']) - 20.0) < 0.05, timeout=WAIT_S)
     assert s['mode'] == 'speed' and float(s['command']) == 20.0
 
 
@@ -388,7 +392,7 @@ def test_diagnostics_at_1_hz(probe: Probe, wheels: dict[str, Wheel]) -> None:
 
     def two() -> list:
         return [m for m in diag.snapshot() if m.status[0].hardware_id == '/t_prop'][:2]
-    got = wait_for(lambda: len(two()) == 2, timeout=10.0) and two()
+    got = wait_for(lambda: len(two()) == 2, timeout=WAIT_S) and two()
     assert got
     a, b = got
     assert stamp_ns(b) - stamp_ns(a) == 100 * PERIOD_NS  # every publish_rate cycles: 1 s
