@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import shutil
 import subprocess
 import sys
@@ -107,6 +108,23 @@ def test_metadata_has_what_ros2_bag_info_reads(run: tuple[Path, Path]) -> None:
         assert meta['serialization_format'] == 'cdr'
         assert meta['type_description_hash'].startswith('RIHS01_')
         assert meta['offered_qos_profiles'][0]['reliability'] == 'reliable'
+    # the distribution this session runs (the installed rclpy's), as rosbag2 writes it
+    rclpy_dists = {d.metadata['Name'] for d in importlib.metadata.distributions()}
+    session = 'kilted' if 'ros-kilted-rclpy' in rclpy_dists else 'jazzy'
+    assert 'ros-jazzy-rclpy' in rclpy_dists or session == 'kilted'
+    assert info['ros_distro'] == session
+
+
+def test_ros_distro_without_an_rclpy_wheel(monkeypatch: pytest.MonkeyPatch) -> None:
+    """ROS_DISTRO of a sourced ROS 2 install, else a clear 'unknown' (never 'rosbags')."""
+    def no_wheel(name: str) -> str:
+        raise importlib.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(bags.importlib.metadata, 'version', no_wheel)
+    monkeypatch.setenv('ROS_DISTRO', 'rolling')
+    assert bags.ros_distro() == 'rolling'
+    monkeypatch.delenv('ROS_DISTRO')
+    assert bags.ros_distro() == bags.UNKNOWN_DISTRO == 'unknown'
 
 
 def test_write_messages_of_rclpy_messages(tmp_path: Path) -> None:

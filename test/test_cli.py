@@ -287,7 +287,10 @@ def test_simulate_to_a_closed_pipe_ends_quietly(params: Path) -> None:
 
 
 def test_record_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    assert '--out DIR is needed' in error_of(['record'], capsys)
+    # the usage shows that one of --out and --repair is needed, and the error says so
+    err = error_of(['record'], capsys)
+    assert '(--out DIR | --repair DIR)' in err
+    assert 'rw-ros record: error: one of the arguments --out --repair is required' in err
     assert 'exists already' in error_of(['record', '--out', str(tmp_path)], capsys)
     assert 'not a bag written by rw-ros record' in error_of(
         ['record', '--repair', str(tmp_path)], capsys)
@@ -325,6 +328,22 @@ def test_help_lists_the_subcommands(capsys: pytest.CaptureFixture) -> None:
     out = capsys.readouterr().out
     for command in ('simulate', 'plot', 'demo'):
         assert command in out
+    # record and launch run through ROS: the help does not call the whole program ROS-free
+    listed = {line.split()[0]: line for line in out.splitlines() if line.startswith('    ')}
+    assert '(ROS)' in listed['record'] and '(ROS)' in listed['launch']
+    assert '(ROS)' not in listed['simulate'] + listed['loop'] + listed['plot']
+    assert 'command line without ROS' not in out
+
+
+@pytest.mark.parametrize('verb', ['simulate', 'loop'])
+def test_an_unknown_option_is_reported_by_its_verb(params: Path, tmp_path: Path, verb: str,
+                                                   capsys: pytest.CaptureFixture) -> None:
+    """`--torqe` is an error of `rw-ros simulate`, with its usage, not of `rw-ros`."""
+    argv = [verb, '--params-file', str(params), '--duration', '1', '--torqe', '0.1']
+    err = error_of(argv + (['--out', str(tmp_path / 'o.csv')] if verb == 'simulate' else []),
+                   capsys)
+    assert f'usage: rw-ros {verb} ' in err
+    assert f'rw-ros {verb}: error: unrecognized arguments: --torqe 0.1' in err
 
 
 def test_simulate_warns_of_an_unstable_speed_loop(tmp_path: Path,

@@ -84,12 +84,24 @@ def test_launch_refuses_a_bad_wheel_list_in_one_line(tmp_path: Path, wheels: str
     assert 'wheels' in err and why in err and str(path) in err
 
 
-def test_launch_without_a_spacecraft_section_is_refused(tmp_path: Path,
+@pytest.mark.parametrize('form', ['--params-file', 'positional'])
+def test_launch_without_a_spacecraft_section_is_refused(tmp_path: Path, form: str,
                                                         capsys: pytest.CaptureFixture) -> None:
+    """`--params-file FILE`, as for `loop`, `simulate` and a node; the positional FILE too."""
     path = write(tmp_path, '/rw1/wheel_node:\n  ros__parameters:\n    model: ideal\n')
-    assert main(['launch', str(path)]) == 2
+    args = ['--params-file', str(path)] if form == '--params-file' else [str(path)]
+    assert main(['launch', *args]) == 2
     err = capsys.readouterr().err
     assert "'/spacecraft_node'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_launch_needs_one_params_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(['launch']) == 2
+    assert 'rw-ros launch: error: the argument --params-file FILE is required' in \
+        capsys.readouterr().err
+    one, two = write(tmp_path, 'a: 1\n'), tmp_path / 'other.yaml'
+    assert main(['launch', str(two), '--params-file', str(one)]) == 2
+    assert 'two params files' in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ the launch file

@@ -21,6 +21,7 @@ from __future__ import annotations
 import errno
 import importlib.metadata
 import os
+import re
 import shutil
 import struct
 import tempfile
@@ -85,6 +86,39 @@ def typestore() -> Typestore:
         return get_typestore(Stores.ROS2_KILTED)
     except importlib.metadata.PackageNotFoundError:
         return get_typestore(Stores.ROS2_JAZZY)
+
+
+UNKNOWN_DISTRO = 'unknown'
+"""`ros_distro` of a bag written where no ROS 2 distribution can be told."""
+
+
+def ros_distro() -> str:
+    """The ROS 2 distribution this session runs, as rosbag2 writes it into a bag's metadata.
+
+    The distribution of the installed rclpy wheel (`ros-<distro>-rclpy`, the PyPI install), else
+    `ROS_DISTRO` (what a sourced /opt/ros/<distro>/setup.bash exports), else UNKNOWN_DISTRO.
+    """
+    for distro in ('kilted', 'jazzy'):
+        try:
+            importlib.metadata.version(f'ros-{distro}-rclpy')
+            return distro
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return os.environ.get('ROS_DISTRO', '').strip() or UNKNOWN_DISTRO
+
+
+def _set_ros_distro(metadata: Path) -> None:
+    """Replace rosbags' own `ros_distro: rosbags` in a closed bag's metadata.yaml by ros_distro().
+
+    rosbags' writer has no option for it; the rest of the file stays as rosbags wrote it.
+    """
+    text = metadata.read_text(encoding='utf-8')
+    fixed = re.sub(r'^(\s*ros_distro:) rosbags$', rf'\g<1> {ros_distro()}', text,
+                   flags=re.MULTILINE)
+    if fixed != text:
+        tmp = metadata.with_name('metadata.yaml.tmp')
+        tmp.write_text(fixed, encoding='utf-8')
+        tmp.replace(metadata)
 
 
 # ---------------------------------------------------------------------------------- QoS
@@ -294,7 +328,7 @@ class BagWriter:
             'compression_format': '', 'compression_mode': '',
             'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
                        'duration': {'nanoseconds': duration}, 'message_count': count}],
-            'custom_data': None, 'ros_distro': 'rosbags',
+            'custom_data': None, 'ros_distro': ros_distro(),
         }
         # PyYAML's C emitter: ruamel (rosbags' own, for the final file) takes about 0.2 s here,
         # twice a second, on the recorder's one thread.
@@ -309,6 +343,10 @@ class BagWriter:
         if self._open:
             self._guarded(self._commit)
             self._guarded(self._writer.close)
+            try:
+                _set_ros_distro(self.path / 'metadata.yaml')
+            except OSError:  # the bag is closed and readable; only its ros_distro stays rosbags'
+                pass
             self._open = False
 
     def abort(self) -> None:

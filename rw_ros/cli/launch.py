@@ -1,0 +1,59 @@
+"""`rw-ros launch` (ROS): the closed loop's nodes as processes, as the launch file starts them."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from rw_ros.cli.common import error, positive_float
+
+
+def add_parser(commands: Any) -> None:
+    """Add `launch` to the subparsers `commands`."""
+    launch = commands.add_parser(
+        'launch', help='(ROS) start the closed loop\'s nodes as processes, as the launch file '
+        'does',
+        description='Start one wheel_node per namespace of the spacecraft section\'s wheels '
+        'list, spacecraft_node and attitude_controller_node, each as its own process with '
+        '--ros-args -r __ns:=NS --params-file FILE (and use_sim_time when clock.publish); stop '
+        'them all on SIGINT or SIGTERM or after --duration. Exit status 1 if any node failed.',
+    )
+    # --params-file as for `loop`, `simulate` and a ROS node; the positional FILE of earlier
+    # versions still works
+    launch.add_argument('--params-file', dest='params_file', metavar='FILE',
+                        help='closed-loop params file (e.g. config/closed_loop.yaml)')
+    launch.add_argument('file', nargs='?', metavar='FILE', help=argparse.SUPPRESS)
+    launch.add_argument('--duration', type=positive_float, metavar='S',
+                        help='stop every node after S wall-clock seconds (default: run until '
+                        'SIGINT or SIGTERM)')
+    launch.add_argument('--record', metavar='DIR',
+                        help='also record the topics to a bag in DIR (rw-ros record)')
+    launch.add_argument('--no-controller', action='store_true',
+                        help='leave attitude_controller_node out: flight software publishes the '
+                        'wheel commands instead')
+    launch.set_defaults(handler=run)
+
+
+def params_file(args: argparse.Namespace) -> str | None:
+    """The params file of --params-file FILE or of the positional FILE; None if neither or two."""
+    given = {f for f in (args.params_file, args.file) if f is not None}
+    return given.pop() if len(given) == 1 else None
+
+
+def run(args: argparse.Namespace) -> int:
+    """`rw-ros launch` with parsed arguments; the exit status."""
+    from rw_ros.live import launch_runner
+
+    path = params_file(args)
+    if path is None:
+        both = args.file is not None and args.params_file is not None
+        return error('launch', 'two params files: give one, --params-file FILE' if both
+                     else 'the argument --params-file FILE is required')
+    try:
+        nodes = launch_runner.plan(path, controller=not args.no_controller)
+    except launch_runner.LaunchError as exc:
+        return error('launch', exc)
+    # --record: the recorder first, the clock held until it has subscribed to every topic
+    record = Path(args.record) if args.record is not None else None
+    return launch_runner.run(nodes, duration_s=args.duration, record=record)
