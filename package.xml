@@ -14,7 +14,7 @@
   <maintainer email="maintainers@users.noreply.rwros.example">Rwros maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- Every package the code imports (test/test_packaging.py checks the list). -->
+  <!-- Every package the code imports, each a rosdep key (test/test_packaging.py checks both). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
@@ -32,7 +32,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-rosbags</exec_depend>
+  <!-- rosbags (bags without the ros2 command) has no rosdep key: a pip dependency, pinned in
+       requirements.txt and installed with pip (README, "From a ROS 2 install"). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -9,16 +9,12 @@ from setuptools import find_packages, setup
 PACKAGE = 'rw_ros'
 HERE = Path(__file__).resolve().parent
 
-# Console scripts, each added only once its module exists, so that the package installs at every
-# stage of development.
+# The console scripts: the three nodes (for `ros2 run rw_ros NODE`) and the command line.
 CONSOLE_SCRIPTS = {
-    'wheel_node': ('rw_ros/nodes/wheel_node.py', 'rw_ros.nodes.wheel_node:main'),
-    'spacecraft_node': ('rw_ros/nodes/spacecraft_node.py', 'rw_ros.nodes.spacecraft_node:main'),
-    'attitude_controller_node': (
-        'rw_ros/nodes/attitude_controller_node.py',
-        'rw_ros.nodes.attitude_controller_node:main',
-    ),
-    'rw-ros': ('rw_ros/cli/__init__.py', 'rw_ros.cli:main'),
+    'wheel_node': 'rw_ros.nodes.wheel_node:main',
+    'spacecraft_node': 'rw_ros.nodes.spacecraft_node:main',
+    'attitude_controller_node': 'rw_ros.nodes.attitude_controller_node:main',
+    'rw-ros': 'rw_ros.cli:main',
 }
 
 
@@ -53,12 +49,8 @@ def data_files() -> list[tuple[str, list[str]]]:
 
 
 def console_scripts() -> list[str]:
-    """Return the entry points whose modules exist."""
-    return [
-        f'{name} = {target}'
-        for name, (module_file, target) in CONSOLE_SCRIPTS.items()
-        if (HERE / module_file).is_file()
-    ]
+    """Return the entry points, `NAME = module:function`."""
+    return [f'{name} = {target}' for name, target in CONSOLE_SCRIPTS.items()]
 
 
 setup(

@@ -88,7 +88,30 @@ def test_rate_option_and_refusals(tmp_path: Path, capsys: pytest.CaptureFixture)
     assert 'must divide' in capsys.readouterr().err
     assert main(['loop', '--params-file', str(REPO / 'config' / 'wheel.yaml'),
                  '--duration', '1']) == 2
-    assert "'model'" in capsys.readouterr().err  # its /** section reaches spacecraft_node
+    # a wheel's file: its /** wheel keys are left to the wheels, and no spacecraft is in it
+    err = capsys.readouterr().err
+    assert "'inertia' = <not given>" in err and "'model'" not in err
+
+
+def test_a_shared_section_of_wheel_keys_runs_as_its_wheel_section(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """The wheels' common keys under `/**:` (the ROS way to share values) instead of
+    `/**/wheel_node:`: the spacecraft and the controller leave them to the wheels (no refusal),
+    and the run is the same to the last digit. A typo there is still refused."""
+    shared = tmp_path / 'shared.yaml'
+    text = THREE.read_text(encoding='utf-8')
+    assert text.count('\n/**/wheel_node:\n') == 1
+    shared.write_text(text.replace('\n/**/wheel_node:\n', '\n/**:\n'), encoding='utf-8')
+    outs = []
+    for i, path in enumerate((THREE, shared)):
+        outs.append(tmp_path / f'{i}.csv')
+        assert main(['loop', '--params-file', str(path), '--duration', '1',
+                     '--out', str(outs[-1])]) == 0, capsys.readouterr().err
+    assert outs[0].read_bytes() == outs[1].read_bytes()
+    shared.write_text(text.replace('\n/**/wheel_node:\n', '\n/**:\n')
+                      .replace('physics_rate:', 'physics_rat:', 1), encoding='utf-8')
+    assert main(['loop', '--params-file', str(shared), '--duration', '1']) == 2
+    assert "'physics_rat'" in capsys.readouterr().err
 
 
 def test_error_angle_matches_scipy() -> None:

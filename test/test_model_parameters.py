@@ -327,3 +327,81 @@ def test_parameters_are_the_contracts() -> None:
     for name, default in CONTRACT_DEFAULTS.items():
         assert flat[name] == default, name
         assert type(flat[name]) is type(default), name
+
+
+# ------------------------------------------- shared sections, typos, where a value came from
+SHARED = textwrap.dedent("""\
+    /**:
+      ros__parameters:
+        wheel:
+          inertia: 0.05
+        publish_rate: 50.0
+    /spacecraft_node:
+      ros__parameters:
+        wheels: ['/rw1']
+        inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
+    """)
+
+
+def test_a_shared_section_leaves_another_nodes_keys_to_it(tmp_path: Path) -> None:
+    """`/**:` with wheel keys: the spacecraft ignores them (as a ROS node ignores keys it does
+    not declare) and takes the keys it knows; the wheel takes its own."""
+    path = tmp_path / 'shared.yaml'
+    path.write_text(SHARED, encoding='utf-8')
+    spacecraft = read_params_file(path, '/spacecraft_node', own=SPACECRAFT.specs)
+    assert sorted(spacecraft) == ['inertia', 'publish_rate', 'wheels']
+    assert SPACECRAFT.from_flat(spacecraft, str(path)).publish_rate == 50.0
+    wheel = WHEEL.from_flat(read_params_file(path, '/rw1/wheel_node', own=WHEEL.specs))
+    assert (wheel.wheel.inertia, wheel.publish_rate) == (0.05, 50.0)
+    # without the node's own names, the reader keeps every key (the node's table decides)
+    assert 'wheel.inertia' in read_params_file(path, '/spacecraft_node')
+
+
+@pytest.mark.parametrize('section, key', [('/**', 'wheel.inertai'),
+                                          ('/spacecraft_node', 'wheel.inertia')])
+def test_a_key_no_node_knows_or_in_a_nodes_own_section_is_refused(tmp_path: Path, section: str,
+                                                                   key: str) -> None:
+    """A typo is refused even in a shared section (with "did you mean"), and another node's key
+    in a section that names this node is refused as ever."""
+    group, name = key.split('.')
+    path = tmp_path / 'typo.yaml'
+    path.write_text(f"{section}:\n  ros__parameters:\n    wheels: ['/rw1']\n"
+                    f'    {group}:\n      {name}: 0.05\n', encoding='utf-8')
+    with pytest.raises(ParameterError, match=f"'{key}'.*unknown parameter") as err:
+        SPACECRAFT.from_flat(read_params_file(path, '/spacecraft_node', own=SPACECRAFT.specs),
+                             str(path))
+    assert str(path) in str(err.value)
+    if section == '/**':  # the closest names of every node, the wheel's among them
+        assert "did you mean 'wheel.inertia'" in str(err.value)
+    with pytest.raises(ParameterError, match="did you mean 'wheel.inertia'"):
+        load_config(_write(tmp_path, "/**:\n  ros__parameters:\n    wheel:\n      inertai: 1\n"))
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / 'wheel.yaml'
+    path.write_text(text, encoding='utf-8')
+    return path
+
+
+def test_an_unknown_parameter_gets_the_closest_names() -> None:
+    with pytest.raises(ParameterError, match="did you mean 'publish_rate'"):
+        WHEEL.from_flat({'publish_rat': 100.0}, '-p')
+    with pytest.raises(ParameterError, match="--help lists the known ones") as err:
+        WHEEL.from_flat({'zzz_qqq': 1.0}, '-p')
+    assert 'did you mean' not in str(err.value)
+
+
+def test_a_rule_between_parameters_names_where_each_value_came_from(tmp_path: Path) -> None:
+    """publish_rate given, physics_rate its default: the default is not blamed on the source."""
+    with pytest.raises(ParameterError) as err:
+        WHEEL.from_flat({'publish_rate': 300.0}, '-p')
+    assert str(err.value) == ("parameter 'physics_rate' = 1000.0 (the default; publish_rate = "
+                              "300.0 in -p): an integer multiple of publish_rate = 300.0 Hz")
+    # the value the rule refuses is among those given: named by their source, as before
+    with pytest.raises(ParameterError, match=r"'physics_rate' = 1050.0 \(in f.yaml\)"):
+        WHEEL.from_flat({'physics_rate': 1050.0}, 'f.yaml')
+    # a run-time change against a running value
+    running = WHEEL.from_flat({'friction.static': 0.003, 'friction.coulomb': 0.002})
+    with pytest.raises(ParameterError, match=r"'friction.static' = 0.003 \(the running value; "
+                       r"friction.coulomb = 0.004 in runtime change\)"):
+        WHEEL.replace(running, {'friction.coulomb': 0.004})

@@ -89,3 +89,42 @@ def test_a_required_parameter_no_file_gave_is_declared_typed_without_a_value(nod
     out = declare_from_specs(node, TABLE.specs.values(), {})
     assert out['wheels'] is None  # the table then refuses it as required
     assert node.describe_parameter('wheels').type == PT.PARAMETER_STRING_ARRAY
+
+
+# ------------------------------------------- the start values of the real nodes' tables
+def test_a_node_starts_from_a_shared_section_with_another_nodes_keys(tmp_path) -> None:
+    """`/**:` holding wheel keys, the ROS way to share values: the spacecraft node's start
+    values leave them to the wheels; a typo in the same section is refused, with "did you mean"."""
+    from rw_ros.model.spacecraft import SPACECRAFT
+    from rw_ros.nodes.runtime import read_start_values
+    from rw_ros.params.errors import ParameterError
+
+    path = tmp_path / 'shared.yaml'
+    text = ("/**:\n  ros__parameters:\n    publish_rate: 50.0\n    wheel:\n      inertia: 0.05\n"
+            "/spacecraft_node:\n  ros__parameters:\n    wheels: ['/rw1']\n"
+            '    inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n')
+    path.write_text(text, encoding='utf-8')
+    argv = ['spacecraft_node', '--ros-args', '--params-file', str(path)]
+    files, flat = read_start_values(argv, 'spacecraft_node', SPACECRAFT)
+    assert files == [str(path)] and flat['publish_rate'] == 50.0 and 'wheel.inertia' not in flat
+    path.write_text(text.replace('inertia: 0.05', 'inertai: 0.05'), encoding='utf-8')
+    with pytest.raises(ParameterError, match="'wheel.inertai'.*did you mean 'wheel.inertia'"):
+        read_start_values(argv, 'spacecraft_node', SPACECRAFT)
+
+
+def test_a_start_refusal_names_where_each_value_came_from(tmp_path) -> None:
+    """`-p publish_rate:=300.0` against physics_rate of the default or of a file: each named."""
+    from rw_ros.model.wheel.parameters import WHEEL
+    from rw_ros.nodes.runtime import read_start_values
+    from rw_ros.params.errors import ParameterError
+
+    argv = ['wheel_node', '--ros-args', '-p', 'publish_rate:=300.0']
+    with pytest.raises(ParameterError) as err:
+        read_start_values(argv, 'wheel_node', WHEEL)
+    assert "'physics_rate' = 1000.0 (the default; publish_rate = 300.0 in -p)" in str(err.value)
+    path = tmp_path / 'wheel.yaml'
+    path.write_text('/**:\n  ros__parameters:\n    physics_rate: 700.0\n', encoding='utf-8')
+    argv[2:2] = ['--params-file', str(path)]
+    with pytest.raises(ParameterError) as err:
+        read_start_values(argv, 'wheel_node', WHEEL)
+    assert f"'physics_rate' = 700.0 (from {path}; publish_rate = 300.0 in -p)" in str(err.value)

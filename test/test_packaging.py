@@ -21,16 +21,29 @@ VENV_BIN = Path(sys.executable).parent
 
 # rosdep keys of the Python modules that are not ROS packages of the same name.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
-               'matplotlib': 'python3-matplotlib', 'rosbags': 'python3-rosbags',
-               'catkin_pkg': 'python3-catkin-pkg', 'pytest': 'python3-pytest',
-               'hypothesis': 'python3-hypothesis'}
+               'matplotlib': 'python3-matplotlib', 'catkin_pkg': 'python3-catkin-pkg',
+               'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis'}
 # ROS packages whose Python module has the package's name.
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
                 'sensor_msgs', 'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs',
                 'rosidl_generator_py', 'ament_index_python', 'launch', 'launch_ros',
                 'type_description_interfaces'}
+# Imported modules without a rosdep key: pip dependencies, pinned in requirements.txt and named in
+# the README's ROS 2 install steps (`rosdep install` cannot resolve them).
+PIP_ONLY = {'rosbags'}
 # Test tools the venv brings that have no rosdep key of their own (colcon runs the tests).
 NOT_ROSDEP = {'ruff', 'colcon_core'}
+# The keys `rosdep install` resolves, as written in rosdistro: the ROS packages released in the
+# distribution (distribution.yaml) and the system packages of rosdep/base.yaml and python.yaml.
+# Written out here, not derived from the maps above, so that a made-up key (python3-rosbags)
+# fails the check below.
+RESOLVABLE_KEYS = {
+    'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs', 'sensor_msgs',
+    'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs', 'rosidl_generator_py', 'ament_index_python',
+    'launch', 'launch_ros', 'type_description_interfaces',
+    'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-matplotlib',
+    'python3-catkin-pkg', 'python3-pytest', 'python3-hypothesis',
+}
 
 
 def imported_modules(root: Path) -> set[str]:
@@ -49,13 +62,14 @@ def _key(module: str) -> str:
     if module in ROSDEP_KEYS:
         return ROSDEP_KEYS[module]
     assert module in ROS_PACKAGES, f'{module}: imported, but neither a known ROS package nor ' \
-        'in ROSDEP_KEYS: declare it in package.xml and name its rosdep key here'
+        'in ROSDEP_KEYS: declare it in package.xml and name its rosdep key here (or, without ' \
+        'a key, add it to PIP_ONLY, requirements.txt and the README)'
     return module
 
 
-EXEC_DEPENDS = {_key(m) for m in imported_modules(SOURCE_ROOT / 'rw_ros')
-                | imported_modules(SOURCE_ROOT / 'launch')}
-# Console scripts that setup.py installs once their module exists (see setup.py).
+EXEC_DEPENDS = {_key(m) for m in (imported_modules(SOURCE_ROOT / 'rw_ros')
+                                  | imported_modules(SOURCE_ROOT / 'launch')) - PIP_ONLY}
+# The console scripts setup.py installs, each with the module of its `main`.
 CONSOLE_SCRIPTS = {
     'wheel_node': 'rw_ros/nodes/wheel_node.py',
     'spacecraft_node': 'rw_ros/nodes/spacecraft_node.py',
@@ -83,8 +97,29 @@ def test_package_xml_parses_without_warnings() -> None:
     assert {d.name for d in package.exec_depends} == EXEC_DEPENDS
     # The tests' own modules, and the benchmark harness that test_bench_harness.py imports.
     local = {p.stem for d in ('test', 'benchmarks') for p in (SOURCE_ROOT / d).glob('*.py')}
-    test_only = {_key(m) for m in imported_modules(SOURCE_ROOT / 'test') - local - NOT_ROSDEP}
+    test_only = {_key(m) for m in imported_modules(SOURCE_ROOT / 'test') - local - NOT_ROSDEP
+                 - PIP_ONLY}
     assert {d.name for d in package.test_depends} == test_only - EXEC_DEPENDS
+
+
+def test_every_dependency_is_a_key_rosdep_resolves() -> None:
+    """`rosdep install --from-paths src` fails on one unknown key: every key must resolve."""
+    package = parse_package(SOURCE_ROOT / 'package.xml')
+    declared = {d.name for group in (package.build_depends, package.buildtool_depends,
+                                     package.build_export_depends, package.exec_depends,
+                                     package.test_depends, package.doc_depends)
+                for d in group}
+    assert declared, 'package.xml declares no dependency'
+    assert declared <= RESOLVABLE_KEYS, f'not rosdep keys: {sorted(declared - RESOLVABLE_KEYS)}'
+
+
+def test_pip_only_dependencies_are_pinned_and_documented() -> None:
+    """What rosdep cannot install is in requirements.txt and the README's ROS 2 install steps."""
+    pinned = (SOURCE_ROOT / 'requirements.txt').read_text(encoding='utf-8')
+    readme = (SOURCE_ROOT / 'README.md').read_text(encoding='utf-8')
+    for module in PIP_ONLY:
+        line = next(x for x in pinned.splitlines() if x.startswith(f'{module}=='))
+        assert f'pip install {line.split()[0]}' in readme, module
 
 
 def run(args: list[str], cwd: Path, env: dict[str, str], timeout: float = 300.0):
@@ -145,10 +180,8 @@ def test_config_and_launch_files_installed(workspace: Workspace) -> None:
 @pytest.mark.parametrize('name', sorted(CONSOLE_SCRIPTS))
 def test_console_script_installed_where_ros2_run_looks(workspace: Workspace, name: str) -> None:
     script = workspace.prefix / 'lib' / 'rw_ros' / name
-    if (SOURCE_ROOT / CONSOLE_SCRIPTS[name]).is_file():
-        assert script.is_file() and os.access(script, os.X_OK), script
-    else:
-        assert not script.exists(), f'{script} installed but {CONSOLE_SCRIPTS[name]} is missing'
+    assert (SOURCE_ROOT / CONSOLE_SCRIPTS[name]).is_file()
+    assert script.is_file() and os.access(script, os.X_OK), script
 
 
 def test_installed_rw_ros_answers_help(workspace: Workspace) -> None:

@@ -236,7 +236,8 @@ def loop_settings(params_file: str | Path) -> tuple[float, str]:
     for table, fqn, name in ((SPACECRAFT, SPACECRAFT_NODE, 'clock.speed'),
                              (CONTROLLER, '/attitude_controller_node', 'command_mode')):
         try:
-            out.append(table.to_flat(table.from_flat(read_params_file(params_file, fqn)))[name])
+            flat = read_params_file(params_file, fqn, own=table.specs)
+            out.append(table.to_flat(table.from_flat(flat))[name])
         except (ParameterError, ParamsFileError):
             out.append(table.specs[name].default)
     return out[0], out[1]

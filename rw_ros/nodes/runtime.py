@@ -91,8 +91,8 @@ class Table(Protocol):
 
     specs: Mapping[str, Any]  # dotted name -> ParamInfo(name, default, spec)
 
-    def from_flat(self, values: Mapping[str, Any], source: str = '',
-                  base: Any = None) -> Any: ...
+    def from_flat(self, values: Mapping[str, Any], source: str = '', base: Any = None,
+                  start: bool = True, origin: Callable[[str], str] | None = None) -> Any: ...
 
     def to_flat(self, config: Any) -> dict[str, Any]: ...
 
@@ -151,8 +151,10 @@ def read_start_values(argv: Sequence[str], name: str, table: Table) -> tuple[lis
         value = overrides.pop(key)  # ROS's own: rclpy checks them, but a bool must be a bool
         if key == 'use_sim_time' and not isinstance(value, bool):
             raise ParameterError(key, value, 'true or false', '-p')
-    if overrides:
-        table.from_flat(overrides, source='-p', base=base)
+    if overrides:  # a rule refusing a value the -p did not give names where that one came from
+        given = f'from {", ".join(files)}'
+        table.from_flat(overrides, source='-p', base=base,
+                        origin=lambda n: given if n in flat else 'the default')
         flat.update(overrides)
     return files, flat
 
@@ -161,7 +163,7 @@ def read_files(table: Table, paths: Sequence[str], node_fqn: str) -> dict[str, A
     """The node's values from the params files merged in order, each file checked by its name."""
     flat: dict[str, Any] = {}
     for path in paths:
-        values = read_params_file(path, node_fqn=node_fqn)
+        values = read_params_file(path, node_fqn=node_fqn, own=table.specs)
         table.from_flat(values, source=path)  # refuse a file by its own name
         flat.update(values)
     return flat

@@ -29,7 +29,7 @@ import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,13 +81,16 @@ def column_name(namespace: str) -> str:
 def load_loop(path: str | Path) -> LoopSetup:
     """Read and validate every node's section of a closed-loop params file, each by its table."""
     source = str(path)
-    sc = SPACECRAFT.from_flat(read_params_file(path, SPACECRAFT_NODE), source)
-    ctl = CONTROLLER.from_flat(read_params_file(path, CONTROLLER_NODE), source)
+
+    def read(table: Any, node_fqn: str) -> Any:  # another node's keys of `/**:` left to it
+        return table.from_flat(read_params_file(path, node_fqn, own=table.specs), source)
+
+    sc = read(SPACECRAFT, SPACECRAFT_NODE)
+    ctl = read(CONTROLLER, CONTROLLER_NODE)
     if sorted(ctl.wheels) != sorted(sc.wheels):
         raise ParameterError('wheels', list(ctl.wheels), 'the same wheels as spacecraft_node '
                              f'({list(sc.wheels)}), for the offline loop', source)
-    wheels = {ns: WHEEL.from_flat(read_params_file(path, wheel_node_name(ns)), source)
-              for ns in sc.wheels}
+    wheels = {ns: read(WHEEL, wheel_node_name(ns)) for ns in sc.wheels}
     rates = {c.publish_rate for c in wheels.values()}
     if len(rates) != 1:
         raise LoopError(f'{source}: the wheels publish at different rates {sorted(rates)} Hz; '

@@ -4,7 +4,10 @@ A file has one section per node (`/rw1/wheel_node:`, `/**:`, `/**/wheel_node:`, 
 namespaces `rw1: wheel_node:`), each with `ros__parameters:`. A bare `wheel_node:` means the node
 `/wheel_node` in the root namespace. The sections matching the node are merged in file order, as
 rcl does; sections for other nodes are ignored; ROS's own keys are skipped; unknown keys are
-refused by `config_from_flat`.
+refused by the node's table (`ParamTable.from_flat`), with one exception: a key of a wildcard
+section (`/**:`, `/*/x:`) that another kind of rw_ros node knows is left to that node, as a
+ROS node ignores the keys it does not declare (`read_params_file(..., own=...)`). A key that no
+rw_ros node knows is a typo wherever it stands, and is refused.
 
 A file is read defensively, since whatever a rig hands a node must end in one clear refusal:
 it must be at most `MAX_FILE_BYTES` (checked before reading it), UTF-8, nested at most
@@ -17,7 +20,7 @@ from __future__ import annotations
 import os
 import re
 import stat
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +29,9 @@ import yaml.reader
 from yaml.constructor import ConstructorError
 from yaml.events import AliasEvent, CollectionStartEvent, ScalarEvent
 
-from rw_ros.model.wheel.parameters import WheelConfig, config_from_flat
-from rw_ros.params.errors import ParamsFileError
+from rw_ros.model.wheel.parameters import WHEEL, WheelConfig, config_from_flat
+from rw_ros.params.errors import ParameterError, ParamsFileError
+from rw_ros.params.specs import unknown_parameter
 
 DEFAULT_NODE = '/wheel_node'
 ROS_OWN_KEYS = ('use_sim_time', 'start_type_description_service')
@@ -146,15 +150,40 @@ def _sections(doc: Any, path: str, source: str) -> list[tuple[str, Mapping[str, 
     return found
 
 
-def parameters_for_node(doc: Any, node_fqn: str = DEFAULT_NODE,
-                        source: str = '<yaml>') -> dict[str, Any]:
-    """Merge the flat parameters of every section of a parsed file that matches `node_fqn`."""
+def every_node_parameter() -> frozenset[str]:
+    """The parameter names of every kind of rw_ros node (wheel, spacecraft, controller)."""
+    # imported when needed: a wheel alone (wheel_node, `rw-ros simulate`) need not load scipy's
+    # rotations for the controller's table
+    from rw_ros.model.attitude import CONTROLLER
+    from rw_ros.model.spacecraft import SPACECRAFT
+
+    return frozenset(n for table in (WHEEL, SPACECRAFT, CONTROLLER) for n in table.specs)
+
+
+def _not_others(flat: dict[str, Any], own: Collection[str], source: str) -> dict[str, Any]:
+    """A wildcard section's keys without those of other rw_ros nodes; a key of none refused."""
+    every = every_node_parameter()
+    for key, value in flat.items():
+        if key not in every and key not in ROS_OWN_KEYS and not key.startswith(ROS_OWN_PREFIXES):
+            raise ParameterError(key, value, unknown_parameter(key, every), source)
+    return {k: v for k, v in flat.items() if k in own or k not in every}
+
+
+def parameters_for_node(doc: Any, node_fqn: str = DEFAULT_NODE, source: str = '<yaml>',
+                        own: Collection[str] | None = None) -> dict[str, Any]:
+    """Merge the flat parameters of every section of a parsed file that matches `node_fqn`.
+
+    With `own` (the node's parameter names), a key of a wildcard section that is not the node's
+    but another rw_ros node's is dropped: it is shared with that node, not meant for this one. A
+    key there that no rw_ros node knows is refused, with the closest names of any node.
+    """
     merged: dict[str, Any] = {}
     matched = False
     for pattern, params in _sections(doc, '', source):
         if node_matches(pattern, node_fqn):
             matched = True
-            merged.update(flatten(params))
+            flat = flatten(params)
+            merged.update(_not_others(flat, own, source) if '*' in pattern and own else flat)
     if not matched:
         raise ParamsFileError(f'{source}: no section matches node {node_fqn!r} (a section is '
                               "'/**:', '/**/wheel_node:' or the full name like "
@@ -225,13 +254,18 @@ def parse_yaml(text: str, source: str) -> Any:
             loader.dispose()
 
 
-def read_params_file(path: str | Path, node_fqn: str = DEFAULT_NODE) -> dict[str, Any]:
-    """Read a ROS parameter YAML file and return the node's flat parameters (not validated)."""
+def read_params_file(path: str | Path, node_fqn: str = DEFAULT_NODE,
+                     own: Collection[str] | None = None) -> dict[str, Any]:
+    """Read a ROS parameter YAML file and return the node's flat parameters (not validated).
+
+    `own`: the node's parameter names, to leave another node's keys in wildcard sections to it
+    (see `parameters_for_node`).
+    """
     path = Path(path)
     doc = parse_yaml(_read_text(path), str(path))
     if doc is None:
         raise ParamsFileError(f'{path}: the file is empty')
-    return parameters_for_node(doc, node_fqn, str(path))
+    return parameters_for_node(doc, node_fqn, str(path), own)
 
 
 def _doubles_where_mixed(value: Any) -> tuple[Any, bool]:
@@ -281,7 +315,7 @@ def parse_value(text: str, source: str = '-p') -> Any:
 
 def load_config(path: str | Path, node_fqn: str = DEFAULT_NODE) -> WheelConfig:
     """Read and validate a wheel parameter file for `node_fqn`; raise with the offending name."""
-    return config_from_flat(read_params_file(path, node_fqn), source=str(path))
+    return config_from_flat(read_params_file(path, node_fqn, own=WHEEL.specs), source=str(path))
 
 
 def namespace_of(node_fqn: str) -> str:

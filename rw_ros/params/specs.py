@@ -11,6 +11,7 @@ accepted or refused by the same rule everywhere.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -177,17 +178,18 @@ class ParamTable(Generic[C]):
         """Check one value against its parameter's type and range; return it in canonical form."""
         info = self.specs.get(name)
         if info is None:
-            known = ', '.join(list(self.specs)[:3])
-            raise ParameterError(name, value, 'unknown parameter; the known ones are listed in '
-                                 f'doc/interface.md and by --help (e.g. {known})', source)
+            raise ParameterError(name, value, unknown_parameter(name, self.specs), source)
         return check_spec(info.spec, name, value, source)
 
     def from_flat(self, values: Mapping[str, Any], source: str = '', base: C | None = None,
-                  start: bool = True) -> C:
+                  start: bool = True, origin: Callable[[str], str] | None = None) -> C:
         """Build a validated config from dotted names over `base` (default: the defaults).
 
         Without `base`, every required parameter must be among `values`; `start` false (a
         run-time change) skips the rules that only a starting configuration must meet.
+        `origin(name)` says where a value not among `values` came from (default: "the default"
+        without `base`, "the running value" with it), for a rule between parameters that
+        refuses such a value: it is not blamed on `source`.
         """
         checked = {name: self.check_value(name, value, source) for name, value in values.items()}
         if base is None:
@@ -195,11 +197,21 @@ class ParamTable(Generic[C]):
                 if info.spec.required and name not in checked:
                     raise ParameterError(name, MISSING, info.spec.allowed(), source)
             base = self.config_cls()
+            origin = origin or (lambda _: 'the default')
         config = self._replace_fields(base, (), checked)
-        if self._relations is not None:
-            self._relations(config, source)
-        if start and self._start_relations is not None:
-            self._start_relations(config, source)
+        try:
+            if self._relations is not None:
+                self._relations(config, source)
+            if start and self._start_relations is not None:
+                self._start_relations(config, source)
+        except ParameterError as err:
+            if err.name in checked or not checked:
+                raise
+            given = ', '.join(f'{n} = {v!r}' for n, v in checked.items())
+            where = f' in {source}' if source else ''
+            told = (origin or (lambda _: 'the running value'))(err.name)
+            raise ParameterError(err.name, err.value, err.allowed, source,
+                                 origin=f'{told}; {given}{where}') from None
         return config
 
     def _replace_fields(self, obj: Any, path: tuple[str, ...], checked: dict[str, Any]) -> Any:
@@ -222,6 +234,15 @@ class ParamTable(Generic[C]):
                 raise ParameterError(name, value, 'read-only while running (structural: restart '
                                      'the node to change it)', source)
         return self.from_flat(changes, source, base=config, start=False)
+
+
+def unknown_parameter(name: str, known: Mapping[str, Any]) -> str:
+    """The rule an unknown parameter breaks: known names only, the closest ones suggested."""
+    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
+    if close:
+        return f'unknown parameter; did you mean {" or ".join(repr(c) for c in close)}?'
+    examples = ', '.join(list(known)[:3])
+    return f'unknown parameter; the node\'s --help lists the known ones (e.g. {examples})'
 
 
 def check_spec(spec: Spec, name: str, value: Any, source: str = '') -> Any:
