@@ -28,7 +28,7 @@ def read_version() -> str:
 
 
 def data_files() -> list[tuple[str, list[str]]]:
-    """Return the ament index marker, package.xml, config/**/*.yaml and launch/*.py.
+    """Return the ament index marker, package.xml, config/**/*.yaml, launch/*.py and doc/*.md.
 
     Config files keep their subfolders: config/presets/a.yaml goes to share/rw_ros/config/presets.
     Paths are relative to this file's folder, as setuptools requires.
@@ -44,6 +44,8 @@ def data_files() -> list[tuple[str, list[str]]]:
         groups[f'{share}/{rel.parent.as_posix()}'].append(rel.as_posix())
     for path in sorted((HERE / 'launch').glob('*.py')):
         groups[f'{share}/launch'].append(path.relative_to(HERE).as_posix())
+    for path in sorted((HERE / 'doc').glob('*.md')):  # what a node's --help points to
+        groups[f'{share}/doc'].append(path.relative_to(HERE).as_posix())
     files.extend(sorted(groups.items()))
     return files
 

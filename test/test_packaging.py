@@ -173,7 +173,7 @@ def test_ament_index_marker_and_package_xml_installed(workspace: Workspace) -> N
 
 def test_config_and_launch_files_installed(workspace: Workspace) -> None:
     share = workspace.prefix / 'share' / 'rw_ros'
-    for pattern in ('config/**/*.yaml', 'launch/*.py'):
+    for pattern in ('config/**/*.yaml', 'launch/*.py', 'doc/*.md'):
         assert relative_files(share, pattern) == relative_files(SOURCE_ROOT, pattern), pattern
 
 
@@ -182,6 +182,15 @@ def test_console_script_installed_where_ros2_run_looks(workspace: Workspace, nam
     script = workspace.prefix / 'lib' / 'rw_ros' / name
     assert (SOURCE_ROOT / CONSOLE_SCRIPTS[name]).is_file()
     assert script.is_file() and os.access(script, os.X_OK), script
+
+
+def test_an_installed_node_points_its_help_to_the_installed_doc(workspace: Workspace) -> None:
+    """Not to the sources' doc/, which an installed package does not have."""
+    result = workspace.sourced(str(workspace.prefix / 'lib' / 'rw_ros' / 'wheel_node'), '--help')
+    assert result.returncode == 0, result.stderr
+    doc = workspace.prefix / 'share' / 'rw_ros' / 'doc' / 'interface.md'
+    assert f'Topics, units and the parameters below: {doc}\n' in result.stdout
+    assert doc.is_file()
 
 
 def test_installed_rw_ros_answers_help(workspace: Workspace) -> None:

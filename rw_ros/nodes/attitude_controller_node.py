@@ -68,6 +68,12 @@ from rw_ros.nodes.runtime import (
 
 NODE_NAME = 'attitude_controller_node'
 NEXT_TICK_KEY = 'next_tick_ns'
+HELP_TOPICS = (
+    'publishes:  WHEEL/cmd/torque (or WHEEL/cmd/current, by command_mode) for each WHEEL of the '
+    'wheels parameter, control_torque, attitude_error, status, /diagnostics',
+    'subscribes: imu, target_attitude, WHEEL/momentum and WHEEL/joint_states for each WHEEL',
+)
+"""The topics `attitude_controller_node --help` lists."""
 COMMAND_MATCH_WAIT_S = 10.0
 """Longest wall time the first tick waits for every wheel's command subscriber."""
 TELEMETRY_WAIT_S = 0.5
@@ -316,7 +322,8 @@ class AttitudeControllerNode(Node):
 def main(args: Sequence[str] | None = None) -> int:
     """Run attitude_controller_node until SIGINT or SIGTERM; the exit status (1: refused)."""
     return run_node(NODE_NAME, CONTROLLER,
-                    lambda files, flat: AttitudeControllerNode(files, flat), args)
+                    lambda files, flat: AttitudeControllerNode(files, flat), args,
+                    topics=HELP_TOPICS)
 
 
 if __name__ == '__main__':

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import sys
 import tempfile
+import textwrap
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -106,12 +107,29 @@ NodeFactory = Callable[[list[str], dict[str, Any]], Node]
 
 
 # ---------------------------------------------------------------------------------- start-up
-def usage(name: str, table: Table) -> str:
-    """The `--help` text: the command line and every parameter with its default and rule."""
+def _interface_doc() -> str:
+    """Where the interface document is here: the installed share/rw_ros/doc, else the sources'."""
+    from rw_ros.resources import share_location
+
+    try:
+        doc = share_location().path / 'doc' / 'interface.md'
+    except FileNotFoundError:
+        doc = None
+    return str(doc) if doc is not None and doc.is_file() else 'doc/interface.md in the sources'
+
+
+def usage(name: str, table: Table, topics: Sequence[str] = ()) -> str:
+    """The `--help` text: the command line, the node's topics (`topics`, one line each) and every
+    parameter with its default and rule."""
     lines = [f'usage: {name} [--ros-args [--params-file FILE]... [-p NAME:=VALUE]...',
-             '                 [-r __ns:=/NAMESPACE] [-r __node:=NAME]]', '',
-             'Topics, units and the parameters below: doc/interface.md of the rw_ros sources.',
-             '', f'{name}: parameters (default; allowed; "runtime" if changeable while running)']
+             '                 [-r __ns:=/NAMESPACE] [-r __node:=NAME]]', '']
+    if topics:
+        lines += [f'{name}: topics (relative ones in the node\'s namespace)',
+                  *(wrapped for line in topics
+                    for wrapped in textwrap.wrap(line, 99, initial_indent='  ',
+                                                 subsequent_indent=' ' * 14)), '']
+    lines += [f'Topics, units and the parameters below: {_interface_doc()}', '',
+              f'{name}: parameters (default; allowed; "runtime" if changeable while running)']
     for pname, info in table.specs.items():
         spec = info.spec
         runtime = '; runtime' if spec.runtime else ''
@@ -175,21 +193,22 @@ def _one_line(text: str) -> str:
 
 
 def run_node(name: str, table: Table, node_factory: NodeFactory,
-             args: Sequence[str] | None = None) -> int:
-    """Run one node until SIGINT or SIGTERM; the exit status (0 stopped, 1 refused or failed)."""
+             args: Sequence[str] | None = None, topics: Sequence[str] = ()) -> int:
+    """Run one node until SIGINT or SIGTERM; the exit status (0 stopped, 1 refused or failed).
+    `topics`: the lines of `--help` that list the node's topics."""
     stopping.install()
     try:
-        return _start_and_run(name, table, node_factory, args)
+        return _start_and_run(name, table, node_factory, args, topics)
     finally:
         stopping.ignore_from_now()  # the interpreter's finalization is not to be killed
 
 
 def _start_and_run(name: str, table: Table, node_factory: NodeFactory,
-                   args: Sequence[str] | None) -> int:
+                   args: Sequence[str] | None, topics: Sequence[str] = ()) -> int:
     """run_node once the stop handlers are in place."""
     argv = list(sys.argv if args is None else args)
     if _wants_help(argv):
-        sys.stdout.write(usage(name, table))
+        sys.stdout.write(usage(name, table, topics))
         return 0
     logger = rclpy.logging.get_logger(name)
     try:

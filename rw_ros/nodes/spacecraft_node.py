@@ -96,6 +96,17 @@ RELIABLE = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
 BEST_EFFORT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
 
+PUBLISHED = (('imu', Imu), ('angular_momentum', Vector3Stamped), ('accel', AccelStamped),
+             ('status', DiagnosticArray))
+"""The topics the spacecraft publishes every period, with their types."""
+HELP_TOPICS = (
+    f'publishes:  {", ".join(name for name, _ in PUBLISHED)}, /diagnostics, /clock '
+    '(clock.publish)',
+    'subscribes: WHEEL/wrench, WHEEL/momentum for each WHEEL of the wheels parameter, '
+    'external_torque; control_torque and the controller\'s status (clock.publish)',
+)
+"""The topics `spacecraft_node --help` lists."""
+
 
 def _steady() -> RosClock:
     return RosClock(clock_type=ClockType.STEADY_TIME)
@@ -122,9 +133,7 @@ class SpacecraftNode(Node):
         self._state: BodyState = self._body.state()
         self._pubs = {name: self.create_publisher(kind, name, RELIABLE,
                                                   event_callbacks=QUIET_PUBLISHER)
-                      for name, kind in (
-            ('imu', Imu), ('angular_momentum', Vector3Stamped), ('accel', AccelStamped),
-            ('status', DiagnosticArray))}
+                      for name, kind in PUBLISHED}
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE,
                                                event_callbacks=QUIET_PUBLISHER)
         self._status_name = status_name(self.get_fully_qualified_name(),
@@ -516,7 +525,8 @@ class _Pacer:
 
 def main(args: Sequence[str] | None = None) -> int:
     """Run spacecraft_node until SIGINT or SIGTERM; the exit status (1: refused to start)."""
-    return run_node(NODE_NAME, SPACECRAFT, lambda files, flat: SpacecraftNode(files, flat), args)
+    return run_node(NODE_NAME, SPACECRAFT, lambda files, flat: SpacecraftNode(files, flat), args,
+                    topics=HELP_TOPICS)
 
 
 if __name__ == '__main__':

@@ -66,6 +66,13 @@ TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
                     'reaction_torque': Vector3Stamped, 'imbalance': WrenchStamped,
                     'wrench': WrenchStamped, 'status': DiagnosticArray,
                     'truth/joint_states': JointState, 'temperature': Temperature}
+HELP_TOPICS = (
+    f'publishes:  {", ".join(TELEMETRY_TOPICS)}, /diagnostics',
+    f'subscribes: {", ".join(COMMAND_TOPICS)}, bus_voltage, /clock (use_sim_time), the '
+    'body_accel_topic parameter\'s (if set)',
+    'services:   ~/reset, ~/clear_faults',
+)
+"""The topics `wheel_node --help` lists."""
 
 # A best-effort subscription connects to reliable and best-effort publishers alike.
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
@@ -530,7 +537,8 @@ class _Stats:
 
 def main(args: Sequence[str] | None = None) -> int:
     """Run one wheel node until SIGINT or SIGTERM; return the exit status (1: refused to start)."""
-    return run_node(NODE_NAME, WHEEL, lambda files, flat: WheelNode(files, flat), args)
+    return run_node(NODE_NAME, WHEEL, lambda files, flat: WheelNode(files, flat), args,
+                    topics=HELP_TOPICS)
 
 
 if __name__ == '__main__':
