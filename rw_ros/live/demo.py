@@ -103,16 +103,11 @@ def run_live(params: Path, duration_s: float, bag_dir: Path,
     The columns are `rw-ros loop`'s (`rw_ros.interface.telemetry.loop_columns` of the bag), rows
     from model time 0 to duration_s. An existing bag_dir is replaced. Raises RuntimeError.
     """
-    from rw_ros.files.bags import open_bag
-    from rw_ros.interface.telemetry import loop_columns as columns_of
     from rw_ros.live.launch_runner import plan
     from rw_ros.live.staged_start import StagedStart
-    from rw_ros.model.attitude import AttitudeController
-    from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
 
     use_free_domain()  # before rclpy starts: the nodes inherit it
     setup = load_loop(params)
-    wheels = list(setup.spacecraft.wheels)
     if bag_dir.exists():
         shutil.rmtree(bag_dir)
     bag_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -120,6 +115,14 @@ def run_live(params: Path, duration_s: float, bag_dir: Path,
     # subscribed to every topic of the plan, then released to 0.0 (as fast as the nodes answer)
     staged = StagedStart(plan(params), bag_dir, 0.0, setup.controller.command_mode,
                          log_dir=log_dir, echo=None)
+    _run_to(staged, setup, duration_s, log_dir)
+    return _bag_columns(bag_dir, setup, duration_s)
+
+
+def _run_to(staged: Any, setup: LoopSetup, duration_s: float, log_dir: Path) -> None:
+    """Start the staged processes, wait for duration_s of model time, stop them all."""
+    from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
+
     period_ns = round(1e9 / setup.spacecraft.publish_rate)
     end_ns = CLOCK_START_NS + round(duration_s * 1e9) + 2 * period_ns
     statuses: list[str] = []
@@ -135,9 +138,17 @@ def run_live(params: Path, duration_s: float, bag_dir: Path,
         statuses += staged.failures(staged.stop())
     if statuses:
         raise RuntimeError(f'{"; ".join(statuses)}; logs in {log_dir}')
+
+
+def _bag_columns(bag_dir: Path, setup: LoopSetup, duration_s: float) -> dict[str, np.ndarray]:
+    """The loop's columns of the recorded bag, from model time 0 to duration_s."""
+    from rw_ros.files.bags import open_bag
+    from rw_ros.interface.telemetry import loop_columns as columns_of
+    from rw_ros.model.attitude import AttitudeController
+
     bag = open_bag(bag_dir)
     # the target as the offline loop's controller holds it (normalised), for the same error_deg
     target = AttitudeController(setup.controller).target.as_quat().tolist()
-    columns = columns_of(bag.messages, target, wheels)
+    columns = columns_of(bag.messages, target, list(setup.spacecraft.wheels))
     keep = columns['time'] <= duration_s + 1e-9
     return {name: values[keep] for name, values in columns.items()}

@@ -7,7 +7,7 @@ about the axis, held over the step) is one of three kinds:
   outside the Stribeck band. `phi` gives ω, θ and ∫ω² exactly; `time_to` the time to a speed.
 - affine plus the driver's exponential, `ω̇ = p − k ω + r e^(−λt)`: a lagging current that no
   limit clips during the segment. `ExpSegment` gives ω, ω̇ and θ exactly; ∫ω² and ∫ω e^(−λt)
-  by Gauss–Legendre quadrature on pieces with λ·length ≤ 2 (at rounding, see `_GL`).
+  by Gauss–Legendre quadrature on pieces with λ·length ≤ 2 (at rounding, see `_GL_X`, `_GL_W`).
 - anything else (inside the Stribeck band, the overspeed limiter with a lagging current, a
   lagging current that a limit clips): `integrate` sub-steps the exact right-hand side with the
   Dormand–Prince 5(4) pair under error control, and lands on speed levels (zero speed, the band's
