@@ -1,7 +1,7 @@
 # The closed loop: a small satellite (about 10 kg·m² per axis) with four seed-paper wheels in a
 # pyramid, spacecraft_node and attitude_controller_node, all from this one file:
 #   rw-ros loop --params-file config/closed_loop.yaml --duration 300 --out loop.csv   (offline)
-#   rw-ros launch config/closed_loop.yaml                                             (live)
+#   rw-ros launch --params-file config/closed_loop.yaml                               (live)
 # The case: a 90° eigenaxis slew about the oblique body axis (1, 1, 1)/√3 at 2 °/s, then hold.
 # Sections: `/**/wheel_node` is what every wheel shares, `/rwN/wheel_node` one wheel's own
 # (sections merge in file order, so a wheel's own wins), then one section per other node.
