@@ -1,13 +1,12 @@
 """The write path of ``rw-ros record``: a thread that writes what the receive path queued.
 
-The receive path (`rw_ros.files.record_node.Recorder`'s DDS callbacks) only appends ``(topic, receive
-time ns, CDR bytes, monotonic s)`` to `Recording.queue`; this thread writes the queue to the bag in
-batches, flushes it every FLUSH_PERIOD_S, and follows per topic the lag (receive time minus the
-message's stamp) and the stamps (`rw_ros.files.gaps.StampTally`). A slow disk or a busy CPU thus
-grows the queue, which `Recording.queue_age_s` and the recorder's status report, instead of
-stalling the DDS readers until their history overflows. No ROS here: rosbags and the standard
-library.
-"""
+The receive path (`rw_ros.files.record_node.Recorder`'s DDS callbacks) only appends ``(topic,
+receive time ns, CDR bytes, monotonic s)`` to `Recording.queue`; this thread writes the queue to
+the bag in batches, flushes it every FLUSH_PERIOD_S, and follows per topic the lag (receive time
+minus the message's stamp) and the stamps (`rw_ros.files.gaps.StampTally`). A slow disk or a busy
+CPU thus grows the queue, which `Recording.queue_age_s` and the recorder's status report, instead
+of stalling the DDS readers until their history overflows. No ROS here: rosbags and the standard
+library."""
 
 from __future__ import annotations
 

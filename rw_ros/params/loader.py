@@ -17,6 +17,7 @@ exponentially) and without a key given twice in one mapping. It is parsed once.
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import stat
@@ -150,6 +151,7 @@ def _sections(doc: Any, path: str, source: str) -> list[tuple[str, Mapping[str, 
     return found
 
 
+@functools.cache
 def every_node_parameter() -> frozenset[str]:
     """The parameter names of every kind of rw_ros node (wheel, spacecraft, controller)."""
     # imported when needed: a wheel alone (wheel_node, `rw-ros simulate`) need not load scipy's
