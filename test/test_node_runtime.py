@@ -248,3 +248,26 @@ def test_stop_handler_not_installed_by_a_mere_import(case: NodeCase) -> None:
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=60, env=dict(os.environ))
     assert out.stdout.strip() == 'True', out.stderr
+
+
+def test_the_spacecraft_starts_from_a_shared_section_of_wheel_keys(probe: Probe,
+                                                                    tmp_path: Path) -> None:
+    """`/**:` holding wheel keys (the ROS way to share values): spacecraft_node starts, takes
+    the shared key it declares, and leaves the wheel's keys undeclared, as ROS would."""
+    from rcl_interfaces.msg import ParameterType
+
+    path = write_params(tmp_path, 'shared.yaml', (
+        '/**:\n  ros__parameters:\n    publish_rate: 50.0\n    model: ideal\n'
+        '    wheel:\n      inertia: 0.05\n'
+        "/spacecraft_node:\n  ros__parameters:\n    wheels: ['/rw1']\n"
+        '    inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n'))
+    fqn = '/t_shared/spacecraft_node'
+    with WheelProcess(['--params-file', str(path), '-r', '__ns:=/t_shared'],
+                      tmp_path / 'node.log', module='rw_ros.nodes.spacecraft_node') as proc:
+        assert wait_for(lambda: f'{fqn}/get_parameters'
+                        in dict(probe.node.get_service_names_and_types())), proc.output()
+        rate, inertia = probe.get_parameters(fqn, ['publish_rate', 'wheel.inertia'])
+        assert rate.double_value == 50.0
+        assert inertia.type == ParameterType.PARAMETER_NOT_SET
+        assert proc.stop() == 0, proc.output()
+    assert fatal_lines(proc.output()) == []
