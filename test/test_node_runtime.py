@@ -259,15 +259,17 @@ def test_the_spacecraft_starts_from_a_shared_section_of_wheel_keys(probe: Probe,
     path = write_params(tmp_path, 'shared.yaml', (
         '/**:\n  ros__parameters:\n    publish_rate: 50.0\n    model: ideal\n'
         '    wheel:\n      inertia: 0.05\n'
-        "/spacecraft_node:\n  ros__parameters:\n    wheels: ['/rw1']\n"
+        "/t_shared/spacecraft_node:\n  ros__parameters:\n    wheels: ['/rw1']\n"
         '    inertia: [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]\n'))
     fqn = '/t_shared/spacecraft_node'
     with WheelProcess(['--params-file', str(path), '-r', '__ns:=/t_shared'],
                       tmp_path / 'node.log', module='rw_ros.nodes.spacecraft_node') as proc:
         assert wait_for(lambda: f'{fqn}/get_parameters'
                         in dict(probe.node.get_service_names_and_types())), proc.output()
-        rate, inertia = probe.get_parameters(fqn, ['publish_rate', 'wheel.inertia'])
+        [rate] = probe.get_parameters(fqn, ['publish_rate'])
         assert rate.double_value == 50.0
-        assert inertia.type == ParameterType.PARAMETER_NOT_SET
+        # undeclared: rclpy answers nothing (or NOT_SET) for it
+        assert all(v.type == ParameterType.PARAMETER_NOT_SET
+                   for v in probe.get_parameters(fqn, ['wheel.inertia']))
         assert proc.stop() == 0, proc.output()
     assert fatal_lines(proc.output()) == []
