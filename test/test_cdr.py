@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 
+from rw_ros.interface.names import hardware_id, status_name
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.parameters import WheelConfig
 from rw_ros.nodes import cdr
-from rw_ros.nodes.conversions import TelemetryMessages, hardware_id, status_name
+from rw_ros.nodes.conversions import TelemetryMessages
 
 
 def _outputs() -> list[Output]:

@@ -48,7 +48,10 @@ HOSTILE = 'hostile'
 """The frame_id of every message a test injects: the probe hears its own, and leaves them out."""
 # Subscribers of each topic: the nodes' and the probe's own (it listens to imu, status, torque
 # and /clock); /clock: three wheels, the spacecraft's and the controller's time sources, probe.
-LISTENERS = {'/imu': 2, '/status': 2, '/control_torque': 2, '/rw1/momentum': 2, '/clock': 6}
+CONTROLLER_STATUS_TOPIC = '/attitude_controller_node/status'
+"""The controller's `~/status`, which the pacing spacecraft and the probe listen to."""
+LISTENERS = {'/imu': 2, CONTROLLER_STATUS_TOPIC: 2, '/control_torque': 2, '/rw1/momentum': 2,
+             '/clock': 6}
 
 
 class HostileLoop(Loop):
@@ -307,7 +310,7 @@ FLOATS = st.one_of(st.sampled_from([0.0, -0.0, 1e-3, -0.5, 1.0, math.nan, math.i
                    st.floats(-10.0, 10.0))
 STAMPS = st.sampled_from(['now', 'zero', 'past', 'future', 'far', 'max'])
 TOPICS = ('/imu', '/target_attitude', '/rw1/momentum', '/rw2/joint_states', '/rw3/wrench',
-          '/external_torque', '/control_torque', '/status', '/clock',
+          '/external_torque', '/control_torque', CONTROLLER_STATUS_TOPIC, '/clock',
           # the wheels' own inputs but cmd/torque (the controller's, which the probe records):
           # under the ideal model current and speed commands are refused whatever their value
           '/rw2/cmd/current', '/rw3/cmd/speed', '/rw1/bus_voltage')
@@ -349,7 +352,7 @@ def _message(lp: Loop, topic: str, stamp: str, v: Sequence[float]) -> tuple[Any,
         return vector(t, *v[:3]), 0, 0
     if topic.startswith(('/rw2/cmd', '/rw3/cmd', '/rw1/bus')):  # best effort: not counted here
         return Float64(data=float(v[0])), 0, 0
-    if topic == '/status':
+    if topic == CONTROLLER_STATUS_TOPIC:
         status = DiagnosticStatus(name=CONTROLLER_STATUS[0], values=[
             KeyValue(key='next_tick_ns', value=str(_stamp(lp, stamp) + round(v[0])
                                                    if math.isfinite(v[0]) else 'nan'))])

@@ -42,9 +42,10 @@ TARGET = tuple(float(x) for x in Rotation.from_rotvec(
     [a / math.sqrt(3.0) * math.radians(ANGLE_DEG) for a in AXIS]).as_quat())
 WHEELS = ('/rw1', '/rw2', '/rw3')
 # The statuses' names and units, "<node>: <component>" as wheel_node's (doc/interface.md)
-SPACECRAFT_STATUS = ('/spacecraft_node: spacecraft', 'rw_ros simulated spacecraft /')
-CONTROLLER_STATUS = ('/attitude_controller_node: attitude controller',
-                     'rw_ros attitude controller /')
+SPACECRAFT_STATUS = ('/spacecraft_node: spacecraft', '/')
+CONTROLLER_STATUS = ('/attitude_controller_node: attitude controller', '/')
+# each node's status on its own `~/status` topic
+STATUS_TOPICS = ('/spacecraft_node/status', '/attitude_controller_node/status')
 LEVELS = {DiagnosticStatus.OK: 'OK', DiagnosticStatus.WARN: 'WARN',
           DiagnosticStatus.ERROR: 'ERROR', DiagnosticStatus.STALE: 'STALE'}
 
@@ -118,6 +119,17 @@ def model_time_s(msg: Any) -> float:
     return (stamp.sec * 1_000_000_000 + stamp.nanosec - CLOCK_START_NS) * 1e-9
 
 
+class Statuses:
+    """The statuses of the spacecraft and the controller, each heard on its own topic."""
+
+    def __init__(self, topics: list[Any]) -> None:
+        self.topics = topics
+
+    def snapshot(self) -> list[DiagnosticArray]:
+        """Every status heard so far, topic after topic (each in the order it came)."""
+        return [m for t in self.topics for m in t.snapshot()]
+
+
 class Loop:
     """The nodes of one closed loop, each its own process, and a probe listening to them."""
 
@@ -127,7 +139,8 @@ class Loop:
         self.params.write_text(yaml_text, encoding='utf-8')
         self.probe = Probe('loop_probe')
         self.imu = self.probe.collect('/imu', Imu, depth=10000)
-        self.status = self.probe.collect('/status', DiagnosticArray, depth=10000)
+        self.status = Statuses([self.probe.collect(t, DiagnosticArray, depth=10000)
+                                for t in STATUS_TOPICS])
         self.clock = self.probe.collect('/clock', Clock, depth=10, reliable=False)
         self.procs: dict[str, WheelProcess] = {}
 

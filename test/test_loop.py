@@ -342,19 +342,24 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
                 'geometry_msgs/msg/Vector3Stamped', '/accel': 'geometry_msgs/msg/AccelStamped',
                 '/control_torque': 'geometry_msgs/msg/Vector3Stamped',
                 '/attitude_error': 'geometry_msgs/msg/Vector3Stamped',
-                '/status': 'diagnostic_msgs/msg/DiagnosticArray'}  # the controller's, per tick
+                # the controller's ~/status, per tick
+                '/attitude_controller_node/status': 'diagnostic_msgs/msg/DiagnosticArray'}
     for ns in ('/rw1', '/rw2', '/rw3'):
         expected.update({f'{ns}/{t}': m for t, m in WHEEL_TELEMETRY.items()})
         expected[f'{ns}/cmd/torque'] = 'std_msgs/msg/Float64'
     assert bag.types == expected
     assert bag.has_closed_loop() and bag.wheels() == ['/rw1', '/rw2', '/rw3']
-    status = bag.messages['/status'][0][1].status[0]  # named as the live controller's
+    # named as the live controller's, and each wheel's as the live wheel's
+    status = bag.messages['/attitude_controller_node/status'][0][1].status[0]
     assert status.name == '/attitude_controller_node: attitude controller'
-    assert status.hardware_id == 'rw_ros attitude controller /'
+    assert status.hardware_id == '/'
+    for ns in ('/rw1', '/rw2', '/rw3'):
+        status = bag.messages[f'{ns}/status'][0][1].status[0]
+        assert (status.name, status.hardware_id) == (f'{ns}/wheel_node: wheel', ns)
     for topic, msgs in bag.messages.items():
         times = [t for t, _ in msgs]
         assert times == (ticks if topic.endswith(('cmd/torque', 'control_torque',
-                                                   'attitude_error')) or topic == '/status'
+                                                   'attitude_error', '_node/status'))
                          else stamps), topic
         if not topic.endswith('cmd/torque'):  # received at their stamps
             assert [stamp_ns(m) for _, m in msgs] == times, topic

@@ -1,7 +1,7 @@
 """The closed-loop nodes' statuses follow wheel_node's diagnostics conventions (no processes).
 
-`name` "<node>: <component>", `hardware_id` naming the unit, ERROR on a fault, WARN on a limit;
-the pacing spacecraft and the bag readers find the controller's status by its node.
+`name` "<node>: <component>", `hardware_id` the node's namespace, ERROR on a fault, WARN on a
+limit; the pacing spacecraft and the bag readers find the controller's status by its node.
 """
 
 from __future__ import annotations
@@ -11,9 +11,8 @@ from types import SimpleNamespace
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from rw_ros.interface.telemetry import status_node
+from rw_ros.interface.names import CONTROLLER_NODE, status_node
 from rw_ros.nodes.loop_conversions import control_status
-from rw_ros.nodes.spacecraft_node import CONTROLLER_NAME
 
 
 def tick(saturated: bool = False, clamped: bool = False) -> SimpleNamespace:
@@ -36,7 +35,7 @@ def test_controller_status_levels(out: SimpleNamespace, missing: tuple[str, ...]
                                missing).status
     assert status.level == level and status.message == message
     assert status.name == '/sat/attitude_controller_node: attitude controller'
-    assert status.hardware_id == 'rw_ros attitude controller /sat'
+    assert status.hardware_id == '/sat'
     values = {kv.key: kv.value for kv in status.values}
     assert values['error_deg'] == '1.5' and values['wheels_missing'] == ','.join(missing)
 
@@ -46,7 +45,7 @@ def test_the_offline_bag_names_the_controller_as_the_node_does() -> None:
     root node's name, as attitude_controller_node started by rw-ros launch has it."""
     (status,) = control_status(0, tick()).status
     assert status.name == '/attitude_controller_node: attitude controller'
-    assert status.hardware_id == 'rw_ros attitude controller /'
+    assert status.hardware_id == '/'
 
 
 @pytest.mark.parametrize('name, node', [
@@ -57,4 +56,4 @@ def test_the_offline_bag_names_the_controller_as_the_node_does() -> None:
 ])
 def test_status_node_finds_the_node_of_a_status(name: str, node: str) -> None:
     assert status_node(name) == node
-    assert status_node(name).endswith(CONTROLLER_NAME) is node.endswith(CONTROLLER_NAME)
+    assert status_node(name).endswith(CONTROLLER_NODE) is node.endswith(CONTROLLER_NODE)

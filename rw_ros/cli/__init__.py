@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rw_ros import __version__
+from rw_ros.interface.names import COMMAND_MODES, DEFAULT_WHEEL_FQN, NODE_MODULES
 from rw_ros.nodes import stopping
 from rw_ros.resources import config_path, share_location
 
@@ -33,9 +34,7 @@ ABOUT = (
 # (module, what it is), in the order the project builds them; `demo` reports which exist.
 COMPONENTS = (
     ('rw_ros.model', 'physics core (numpy/scipy, no ROS)'),
-    ('rw_ros.nodes.wheel_node', 'wheel_node'),
-    ('rw_ros.nodes.spacecraft_node', 'spacecraft_node'),
-    ('rw_ros.nodes.attitude_controller_node', 'attitude_controller_node'),
+    *((module, name) for name, module in NODE_MODULES.items()),
 )
 
 NOT_IMPLEMENTED = 2
@@ -123,7 +122,7 @@ def _simulate_inputs(args: argparse.Namespace, config: WheelConfig,
     if args.replay is not None:
         commands, recorded_s = replay_inputs(args.replay, node_fqn)
         return commands, args.duration if args.duration is not None else recorded_s, False
-    implied = next((m for m in ('torque', 'current', 'speed') if getattr(args, m) is not None),
+    implied = next((m for m in COMMAND_MODES if getattr(args, m) is not None),
                    None)
     if args.profile is not None:
         profile = read_profile(args.profile, args.mode or 'torque')
@@ -191,7 +190,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from rw_ros.params.errors import ParameterError, ParamsFileError
     from rw_ros.params.loader import load_config
 
-    implied = next((m for m in ('torque', 'current', 'speed') if getattr(args, m) is not None),
+    implied = next((m for m in COMMAND_MODES if getattr(args, m) is not None),
                    None)
     if implied is not None and args.mode is not None and args.mode != implied:
         return _error('simulate', f'--{implied} sets mode {implied}, but --mode is {args.mode}')
@@ -404,7 +403,7 @@ def _demo_simulation(out_dir: Path) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
         profile_csv.write_text('time,value\n' + ''.join(f'{t!r},{v!r}\n' for t, v in DEMO_PROFILE),
                                encoding='utf-8')
-        rows = _run_simulation(config, profile, DEMO_DURATION_S, None, None, '/wheel_node',
+        rows = _run_simulation(config, profile, DEMO_DURATION_S, None, None, DEFAULT_WHEEL_FQN,
                                csv_path)
         plot_csv(csv_path, png_path, title='rw_ros: seed 2015 test case, spin-up, coast, '
                  'reversal (cf. Fig. 4 of the seed paper)')
@@ -535,12 +534,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     simulate.add_argument('--params-file', required=True, metavar='FILE',
                           help='ROS parameter YAML (e.g. config/seed_2015.yaml)')
-    simulate.add_argument('--node', default='/wheel_node', metavar='/NS/NAME',
+    simulate.add_argument('--node', default=DEFAULT_WHEEL_FQN, metavar='/NS/NAME',
                           help='node whose sections apply, matched as ROS does '
                           '(default: /wheel_node)')
     simulate.add_argument('--duration', type=_duration, metavar='S',
                           help='simulated time, s (with --replay: default the recorded length)')
-    simulate.add_argument('--mode', choices=('torque', 'current', 'speed'),
+    simulate.add_argument('--mode', choices=COMMAND_MODES,
                           help='mode the profile drives (default torque); implied by --torque, '
                           '--current, --speed')
     command = simulate.add_mutually_exclusive_group()

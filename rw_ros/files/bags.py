@@ -47,6 +47,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, TypesysError, get_typestore
 from rosbags.typesys.store import Typestore
 
+from rw_ros.interface.names import STATUS_TOPIC
 from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY, wheel_namespace
 
 BAG_VERSION = 9
@@ -409,7 +410,7 @@ class Bag:
         for topic, msgtype in self.types.items():
             ns = wheel_namespace(topic)
             if ns is not None and msgtype == WHEEL_TELEMETRY['joint_states']:
-                if f'{ns}/momentum' in self.types or f'{ns}/status' in self.types:
+                if f'{ns}/momentum' in self.types or f'{ns}/{STATUS_TOPIC}' in self.types:
                     out.append(ns)
         return sorted(out)
 

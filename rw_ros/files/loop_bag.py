@@ -4,7 +4,7 @@ Every wheel's telemetry topics (the contract's six, `truth/joint_states`, `tempe
 wheel_node's own messages (`TelemetryMessages`), each
 wheel's `cmd/torque` (or `cmd/current`) at the control ticks, and the spacecraft's `imu`,
 `angular_momentum`, `accel` and the controller's `control_torque`, `attitude_error` and
-`status` (the values of its control output: `error_deg` and flags), stamped as
+`~/status` (the values of its control output: `error_deg` and flags), stamped as
 the live nodes stamp them and received at their stamps (commands: at the tick). `rw-ros plot
 DIR` draws it as it draws a recording of the live loop.
 
@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rw_ros.offline.loop import ClosedLoop, load_loop, wheel_node_name
+from rw_ros.interface.names import command_topic, hardware_id, status_name, status_topic
+from rw_ros.offline.loop import CONTROLLER_NODE, ClosedLoop, load_loop, wheel_node_name
 
 
 def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
@@ -43,9 +44,10 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
     for ns in loop.names:
         config = loop.setup.wheels[ns]
         builders.append(TelemetryMessages(config.frame_id, config.joint_name,
-                                          wheel_node_name(ns), ns))
+                                          status_name(wheel_node_name(ns)), hardware_id(ns)))
     prefixes = [ns.rstrip('/') for ns in loop.names]
-    command = f'cmd/{loop.mode}'
+    command = command_topic(loop.mode)
+    controller_status = status_topic(CONTROLLER_NODE)
     pending: list[tuple[str, int, Any]] = []
 
     def record(stamp_ns: int, what: str, value: object) -> None:
@@ -60,7 +62,7 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
             control, commands = value
             pending.extend((f'/{t}', stamp_ns, m)
                            for t, m in control_messages(stamp_ns, control).items())
-            pending.append(('/status', stamp_ns, control_status(stamp_ns, control)))
+            pending.append((controller_status, stamp_ns, control_status(stamp_ns, control)))
             pending.extend((f'{prefix}/{command}', stamp_ns, Float64(data=float(c)))
                            for prefix, c in zip(prefixes, commands, strict=True))
 

@@ -26,18 +26,23 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from rw_ros.files.bags import BagError, qos_from_policies
 from rw_ros.files.record_writer import OTHER_CLOCK_S, Recording
-from rw_ros.nodes.conversions import hardware_id, status_name
+from rw_ros.interface.names import (
+    DIAGNOSTICS_TOPIC,
+    NODE_PROGRAMS,
+    OWN_STATUS_TOPIC,
+    RECORDER_COMPONENT,
+    RECORDER_NODE,
+    ROS_OWN_TOPICS,
+    hardware_id,
+    status_name,
+)
 from rw_ros.nodes.loop_conversions import status_array
 
-RW_NODES = ('wheel_node', 'spacecraft_node', 'attitude_controller_node')
+RW_NODES = NODE_PROGRAMS
 """Node names whose topics are recorded by default, in any namespace."""
-SKIPPED = ('/rosout', '/parameter_events')
+SKIPPED = ROS_OWN_TOPICS
 """Topics every node has, left out unless named."""
-NODE_NAME = 'rw_ros_record'
-COMPONENT = 'recorder'
-"""The component in the recorder's status name, "/rw_ros_record: recorder"."""
-UNIT = 'rw_ros recorder'
-"""The recorder's `hardware_id`, followed by its namespace."""
+NODE_NAME = RECORDER_NODE
 
 DISCOVERY_PERIOD_S = 0.5
 STATUS_PERIOD_S = 1.0
@@ -110,7 +115,7 @@ class Recorder(Node):
         self._take_lag_ns = 0  # the longest a message waited in DDS for the receive path
         self._told_other_clock: set[str] = set()
         self._status_pubs = [self.create_publisher(DiagnosticArray, name, 10)
-                             for name in ('~/status', '/diagnostics')]
+                             for name in (OWN_STATUS_TOPIC, DIAGNOSTICS_TOPIC)]
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # not /clock: it may stand still
         self.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady)
         self.create_timer(STATUS_PERIOD_S, self.report, clock=steady)
@@ -244,8 +249,8 @@ class Recorder(Node):
                  ('written', rec.message_count), ('topics', len(rec.topics)),
                  ('bytes_written', rec.bag.bytes_written), ('lost', sum(rec.lost.values()))]
         msg = status_array(self.get_clock().now().nanoseconds,
-                           status_name(self.get_fully_qualified_name(), COMPONENT),
-                           hardware_id(self.get_namespace(), UNIT), level, message, pairs, '')
+                           status_name(self.get_fully_qualified_name(), RECORDER_COMPONENT),
+                           hardware_id(self.get_namespace()), level, message, pairs, '')
         for pub in self._status_pubs:
             pub.publish(msg)
 

@@ -226,9 +226,12 @@ def status_node(name: str) -> str:
 
 
 def _controller_status(messages: Messages, key: str) -> dict[int, float]:
-    """Stamp -> a float value of attitude_controller_node's status (root `status` topic)."""
+    """Stamp -> a float value of attitude_controller_node's status (its `~/status`; `/status`
+    in a bag written before issue 20)."""
+    from rw_ros.interface.names import CONTROLLER_STATUS_TOPICS
+
     out: dict[int, float] = {}
-    for _, msg in messages.get('/status', []):
+    for _, msg in (m for t in CONTROLLER_STATUS_TOPICS for m in messages.get(t, [])):
         for status in msg.status:
             if status_node(status.name).endswith('attitude_controller_node'):
                 value = {kv.key: kv.value for kv in status.values}.get(key)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rw_ros.interface.names import SPACECRAFT_NODE, WHEEL_NODE, fqn
 from rw_ros.live.domain import use_free_domain
 from rw_ros.live.staged_start import HELD_SPEED
 from rw_ros.offline.loop import BODY_COLUMNS, WHEEL_COLUMNS, LoopSetup, column_name, load_loop
@@ -40,9 +41,9 @@ LIVE_WAIT_S = 180.0
 def demo_params(source: str | Path, out: str | Path) -> Path:
     """Write `source` with the demo's rates and a paced clock (speed 0.0); the new file's path."""
     doc = yaml.safe_load(Path(source).read_text(encoding='utf-8'))
-    wheels = doc['/**/wheel_node']['ros__parameters']
+    wheels = doc[f'/**/{WHEEL_NODE}']['ros__parameters']
     wheels['publish_rate'] = DEMO_RATE_HZ
-    spacecraft = doc['/spacecraft_node']['ros__parameters']
+    spacecraft = doc[fqn('/', SPACECRAFT_NODE)]['ros__parameters']
     spacecraft['publish_rate'] = DEMO_RATE_HZ
     spacecraft['wheel_timeout'] = 5.0  # s of wall time a node may take to answer a period
     # The clock starts (all but) frozen; run_live releases it to 0.0, as fast as the wheels keep

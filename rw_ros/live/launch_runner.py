@@ -23,19 +23,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from rw_ros.interface.names import (
+    CONTROLLER_NODE,
+    NODE_MODULES,
+    SPACECRAFT_NODE,
+    WHEEL_NODE,
+    fqn,
+)
 from rw_ros.model.spacecraft import MAX_WHEELS
 from rw_ros.nodes import stopping
 from rw_ros.params.errors import ParamsFileError
 from rw_ros.params.loader import read_params_file
 
-EXECUTABLES = {
-    'wheel_node': 'rw_ros.nodes.wheel_node',
-    'spacecraft_node': 'rw_ros.nodes.spacecraft_node',
-    'attitude_controller_node': 'rw_ros.nodes.attitude_controller_node',
-}
+EXECUTABLES = NODE_MODULES
 """Console-script name (as `ros2 run rw_ros NAME`) -> the module whose `main` it runs."""
 
-SPACECRAFT_NODE = '/spacecraft_node'
+SPACECRAFT_FQN = fqn('/', SPACECRAFT_NODE)
 STOP_GRACE_S = 15.0
 """How long a node may take to end after the stop signal before it is killed (and failed)."""
 
@@ -83,7 +86,7 @@ class NodeLaunch:
     @property
     def fqn(self) -> str:
         """The node's fully qualified name with its default node name."""
-        return f'{self.namespace.rstrip("/")}/{self.executable}'
+        return fqn(self.namespace, self.executable)
 
     def ros_args(self) -> list[str]:
         """The `--ros-args` part of the command line."""
@@ -101,7 +104,7 @@ class NodeLaunch:
 
 def _namespace(value: Any, source: str) -> str:
     if not isinstance(value, str) or not value.strip('/') or value != '/' + value.strip('/'):
-        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_NODE}: {value!r} is not "
+        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_FQN}: {value!r} is not "
                           "a wheel namespace (allowed: a name like '/rw1')")
     return value
 
@@ -114,25 +117,25 @@ def plan(params_file: str | Path, controller: bool = True) -> list[NodeLaunch]:
     """
     source = str(params_file)
     try:
-        spacecraft = read_params_file(params_file, SPACECRAFT_NODE)
+        spacecraft = read_params_file(params_file, SPACECRAFT_FQN)
     except ParamsFileError as err:
         raise LaunchError(str(err)) from None
     wheels = spacecraft.get('wheels')
     if not isinstance(wheels, list) or not wheels:
-        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_NODE}: {wheels!r} "
+        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_FQN}: {wheels!r} "
                           "(required: a list of wheel namespaces, e.g. ['/rw1', '/rw2', '/rw3'])")
     if len(wheels) > MAX_WHEELS:  # one process each: refused before any starts
-        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_NODE}: a list of "
+        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_FQN}: a list of "
                           f'{len(wheels)} wheels (allowed: at most {MAX_WHEELS})')
     namespaces = [_namespace(w, source) for w in wheels]
     if len(set(namespaces)) != len(namespaces):
-        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_NODE}: {wheels!r} names "
+        raise LaunchError(f"{source}: parameter 'wheels' of {SPACECRAFT_FQN}: {wheels!r} names "
                           'a wheel twice (allowed: distinct namespaces)')
     sim_time = spacecraft.get('clock.publish') is True
-    nodes = [NodeLaunch('wheel_node', ns, source, sim_time) for ns in namespaces]
-    nodes.append(NodeLaunch('spacecraft_node', '/', source, sim_time))
+    nodes = [NodeLaunch(WHEEL_NODE, ns, source, sim_time) for ns in namespaces]
+    nodes.append(NodeLaunch(SPACECRAFT_NODE, '/', source, sim_time))
     if controller:
-        nodes.append(NodeLaunch('attitude_controller_node', '/', source, sim_time))
+        nodes.append(NodeLaunch(CONTROLLER_NODE, '/', source, sim_time))
     return nodes
 
 
@@ -233,10 +236,11 @@ def loop_settings(params_file: str | Path) -> tuple[float, str]:
     from rw_ros.params.errors import ParameterError
 
     out: list[Any] = []
-    for table, fqn, name in ((SPACECRAFT, SPACECRAFT_NODE, 'clock.speed'),
-                             (CONTROLLER, '/attitude_controller_node', 'command_mode')):
+    for table, node_fqn, name in ((SPACECRAFT, SPACECRAFT_FQN, 'clock.speed'),
+                                  (CONTROLLER, fqn('/', CONTROLLER_NODE), 'command_mode')):
         try:
-            out.append(table.to_flat(table.from_flat(read_params_file(params_file, fqn)))[name])
+            values = read_params_file(params_file, node_fqn)
+            out.append(table.to_flat(table.from_flat(values))[name])
         except (ParameterError, ParamsFileError):
             out.append(table.specs[name].default)
     return out[0], out[1]

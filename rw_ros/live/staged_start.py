@@ -32,6 +32,15 @@ from dataclasses import replace
 from pathlib import Path
 from typing import IO, Any
 
+from rw_ros.interface.names import (
+    CONTROLLER_NODE,
+    RECORDER_NODE,
+    SPACECRAFT_NODE,
+    WHEEL_NODE,
+    command_topic,
+    fqn,
+    status_topic,
+)
 from rw_ros.interface.telemetry import WHEEL_TELEMETRY
 from rw_ros.live.launch_runner import STOP_GRACE_S, Launch, NodeLaunch, NodeProcess
 
@@ -42,7 +51,7 @@ STAGE_WAIT_S = 120.0
 MATCH_S = 0.5
 """Wall time left after the recorder subscribed for the publishers to match it."""
 RECORDER_LABEL = 'rw-ros record'
-RECORDER_LOG = 'rw_ros_record.log'
+RECORDER_LOG = f'{RECORDER_NODE}.log'
 
 _ADDED = re.compile(r'^\+ (\S+) \[')
 
@@ -56,12 +65,14 @@ def recorder_command(bag_dir: Path, use_sim_time: bool) -> list[str]:
 def plan_topics(nodes: Sequence[NodeLaunch], command_mode: str) -> tuple[set[str], set[str]]:
     """(the topics of the wheels and the controller, every topic of the plan) to be recorded
     before the clock is released; `command_mode` is the controller's (cmd/<mode>)."""
-    wheels = [n.namespace for n in nodes if n.executable == 'wheel_node']
+    wheels = [n.namespace for n in nodes if n.executable == WHEEL_NODE]
     first = {f'{ns}/{t}' for ns in wheels for t in WHEEL_TELEMETRY}
-    if any(n.executable == 'attitude_controller_node' for n in nodes):
-        first |= {f'{ns}/cmd/{command_mode}' for ns in wheels}
-        first |= {'/control_torque', '/attitude_error'}
+    for n in nodes:
+        if n.executable == CONTROLLER_NODE:
+            first |= {f'{ns}/{command_topic(command_mode)}' for ns in wheels}
+            first |= {'/control_torque', '/attitude_error', status_topic(n.fqn)}
     every = first | {'/imu', '/angular_momentum'}
+    every |= {status_topic(n.fqn) for n in nodes if n.executable == SPACECRAFT_NODE}
     if any(n.use_sim_time for n in nodes):
         every.add('/clock')
     return first, every
@@ -142,7 +153,8 @@ class ClockHelper:
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
         from rcl_interfaces.srv import SetParameters
 
-        client = self.node.create_client(SetParameters, '/spacecraft_node/set_parameters')
+        client = self.node.create_client(SetParameters,
+                                         f'{fqn("/", SPACECRAFT_NODE)}/set_parameters')
         deadline = time.monotonic() + 30.0
         while not client.wait_for_service(timeout_sec=0.1):
             if stop() or time.monotonic() > deadline:
@@ -180,10 +192,10 @@ class StagedStart:
         self.release_speed = release_speed
         self.first_topics, self.all_topics = plan_topics(nodes, command_mode)
         hold = ('clock.speed', repr(HELD_SPEED))
-        self.first = Launch([n for n in nodes if n.executable != 'spacecraft_node'],
+        self.first = Launch([n for n in nodes if n.executable != SPACECRAFT_NODE],
                             log_dir=log_dir, echo=echo)
         self.last = Launch([replace(n, overrides=(*n.overrides, hold)) if self.paced else n
-                            for n in nodes if n.executable == 'spacecraft_node'],
+                            for n in nodes if n.executable == SPACECRAFT_NODE],
                            log_dir=log_dir, echo=echo)
         self.echo = echo
         self._bag_dir = bag_dir
@@ -211,7 +223,7 @@ class StagedStart:
         self._say(f'started {RECORDER_LABEL} (pid {self.recorder.pid})')
         if not self.paced:  # nothing to hold: the recorder on the graph, then every node
             self.helper = ClockHelper()
-            why = self._wait('the recorder to start', lambda: 'rw_ros_record' in
+            why = self._wait('the recorder to start', lambda: RECORDER_NODE in
                              self.helper.node.get_node_names(), stop)
             self._restart_helper_around(self.first.start, self.last.start)
             return why
@@ -229,7 +241,7 @@ class StagedStart:
         time.sleep(MATCH_S)  # subscribed there is not yet matched at the publisher
         # a stage that timed out (a topic never came) still releases the clock, and says so
         if not self.helper.set_clock_speed(self.release_speed, stop):
-            return f'spacecraft_node did not accept clock.speed {self.release_speed:g}'
+            return f'{SPACECRAFT_NODE} did not accept clock.speed {self.release_speed:g}'
         self._say(f'clock released (clock.speed {self.release_speed:g}): the recorder has '
                   f'subscribed to {len(self.all_topics & self.recorder.topics())} of the '
                   f'{len(self.all_topics)} topics of the plan')

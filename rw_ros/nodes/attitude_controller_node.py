@@ -6,14 +6,14 @@ or after that time, so that a run on a paced `/clock` is the same run however th
 scheduled. Should that imu not come within a further period of the node clock, the tick runs on
 the latest one (counted as late). Each tick publishes one command per wheel (`<wheel
 ns>/cmd/torque`, or `cmd/current`), `control_torque` and `attitude_error` stamped with the imu
-time it answers, and `status` (whose `next_tick_ns` tells a pacing spacecraft_node which imu the
+time it answers, and `~/status` (whose `next_tick_ns` tells a pacing spacecraft_node which imu the
 next tick answers). An `imu`, wheel `momentum`, `joint_states` or `target_attitude` beyond its
 bounds or stamped out of time (`rw_ros.nodes.edge`, doc/interface.md) is dropped and counted,
 and no command that is not finite goes out; nothing a publisher sends stops the node. Its status
-is named "<node>: attitude controller" with `hardware_id` "rw_ros attitude controller
-<namespace>" (ERROR while a wheel's telemetry is missing or a callback or output failed in the
-last second, WARN while saturated or clamped or while it refused input); `/diagnostics`
-repeats it once a second with the tick rate achieved.
+is named "<node>: attitude controller" with `hardware_id` its namespace (ERROR while a wheel's
+telemetry is missing or a callback or output failed in the last second, WARN while saturated or
+clamped or while it refused input); `/diagnostics` repeats it once a second with the tick rate
+achieved.
 """
 
 from __future__ import annotations
@@ -31,6 +31,16 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
+from rw_ros.interface.names import (
+    CONTROLLER_COMPONENT,
+    CONTROLLER_NODE,
+    DIAGNOSTICS_TOPIC,
+    NEXT_TICK_KEY,
+    OWN_STATUS_TOPIC,
+    command_topic,
+    hardware_id,
+    status_name,
+)
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import (
     MAX_BODY_RATE_RAD_S,
@@ -38,7 +48,6 @@ from rw_ros.model.spacecraft import (
     MAX_WHEEL_SPEED_RAD_S,
     unit_quaternion,
 )
-from rw_ros.nodes.conversions import hardware_id, status_name
 from rw_ros.nodes.edge import (
     STAMP_AHEAD_TOLERANCE_NS,
     apply_refusal_status,
@@ -47,8 +56,6 @@ from rw_ros.nodes.edge import (
     stamp_refusal,
 )
 from rw_ros.nodes.loop_conversions import (
-    CONTROLLER_COMPONENT,
-    CONTROLLER_UNIT,
     control_messages,
     control_status,
     is_finite,
@@ -64,10 +71,10 @@ from rw_ros.nodes.runtime import (
     RefusalCounter,
     declare_config,
     run_node,
+    start_line,
 )
 
-NODE_NAME = 'attitude_controller_node'
-NEXT_TICK_KEY = 'next_tick_ns'
+NODE_NAME = CONTROLLER_NODE
 COMMAND_MATCH_WAIT_S = 10.0
 """Longest wall time the first tick waits for every wheel's command subscriber."""
 TELEMETRY_WAIT_S = 0.5
@@ -108,7 +115,7 @@ class AttitudeControllerNode(Node):
         self._diag_ticks = 0
         self._diag_wall = time.monotonic()
         self._last: ControlOutput | None = None
-        command = 'cmd/torque' if c.command_mode == 'torque' else 'cmd/current'
+        command = command_topic(c.command_mode)
         # depth 100 as the other outputs: a recorder stalled for ten ticks under a fast paced
         # clock lost commands from a depth-10 history (CI, two of 900 in a bag)
         self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', RELIABLE,
@@ -118,9 +125,9 @@ class AttitudeControllerNode(Node):
                                                  event_callbacks=QUIET_PUBLISHER)
         self._error_pub = self.create_publisher(Vector3Stamped, 'attitude_error', RELIABLE,
                                                 event_callbacks=QUIET_PUBLISHER)
-        self._status_pub = self.create_publisher(DiagnosticArray, 'status', RELIABLE,
+        self._status_pub = self.create_publisher(DiagnosticArray, OWN_STATUS_TOPIC, RELIABLE,
                                                  event_callbacks=QUIET_PUBLISHER)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE,
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, RELIABLE,
                                                event_callbacks=QUIET_PUBLISHER)
         self.create_subscription(Imu, 'imu', self._on_imu, RELIABLE,
                                  event_callbacks=QUIET_SUBSCRIPTION)
@@ -134,6 +141,20 @@ class AttitudeControllerNode(Node):
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.create_timer(0.1, self._try_tick, clock=steady)  # the wall bound of a waiting tick
+        self.get_logger().info(start_line(
+            self, f'{n} wheels, {c.command_mode} commands, ticks at {c.control_rate:g} Hz'))
+
+    # ------------------------------------------------------------------ the runtime's
+    def start(self) -> None:
+        """Nothing runs beside the executor: the timers and callbacks do the work."""
+
+    def stop(self) -> None:
+        """Nothing to stop beside the executor."""
+
+    @property
+    def failed(self) -> bool:
+        """Never: a tick whose output is not finite is counted, not published."""
+        return False
 
     # ------------------------------------------------------------------ inputs
     def _accept(self, old: ControllerConfig, new: ControllerConfig) -> None:
@@ -309,7 +330,7 @@ class AttitudeControllerNode(Node):
         self._diag_pub.publish(apply_refusal_status(status_array(
             self.get_clock().now().nanoseconds,
             status_name(self.get_fully_qualified_name(), CONTROLLER_COMPONENT),
-            hardware_id(self.get_namespace(), CONTROLLER_UNIT), DiagnosticStatus.WARN,
+            hardware_id(self.get_namespace()), DiagnosticStatus.WARN,
             waiting, pairs), self.refusals))
 
 

@@ -22,6 +22,7 @@ from geometry_msgs.msg import Vector3, Vector3Stamped, WrenchStamped
 from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Header
 
+from rw_ros.interface.names import status_text
 from rw_ros.model.wheel import Output
 from rw_ros.nodes import cdr
 
@@ -67,7 +68,7 @@ def status_values(out: Output) -> list[tuple[str, str]]:
         ('bus_voltage_v', fmt_float(out.bus_voltage_v)),
         ('bus_power_w', fmt_float(out.bus_power_w)),
         ('command', fmt_float(out.command)),
-        ('command_clipped', 'true' if out.command_clipped else 'false'),
+        ('command_clipped', status_text(out.command_clipped)),
         ('limits', ','.join(out.limits)),
         ('faults', ','.join(out.faults)),
         ('rejected_commands', str(out.rejected_commands)),
@@ -81,18 +82,6 @@ def status_values(out: Output) -> list[tuple[str, str]]:
     ]
 
 
-def status_name(node_fqn: str, component: str = 'wheel') -> str:
-    """The `name` of a node's DiagnosticStatus, "<node>: <component>" as aggregators group it
-    (every rw_ros node's: wheel_node's component is "wheel")."""
-    return f'{node_fqn}: {component}'
-
-
-def hardware_id(namespace: str, unit: str = '') -> str:
-    """The `hardware_id` of a node's DiagnosticStatus: a wheel's is its namespace, as the
-    contract fixes; another node's names its unit, then its namespace."""
-    return f'{unit} {namespace}' if unit else namespace
-
-
 def status_level(out: Output) -> tuple[bytes, str]:
     """Diagnostic level and message of an output: ERROR on a fault, WARN on a limit or a
     clipped command, else OK (the diagnostics conventions: a fault is an error)."""
@@ -103,6 +92,14 @@ def status_level(out: Output) -> tuple[bytes, str]:
     if out.limits:
         return DiagnosticStatus.WARN, 'limited: ' + ','.join(out.limits)
     return DiagnosticStatus.OK, f'{out.mode}'
+
+
+def diagnostic_array(stamp_ns: int, frame_id: str,
+                     statuses: Sequence[DiagnosticStatus]) -> DiagnosticArray:
+    """A DiagnosticArray of `statuses` stamped `stamp_ns` (ns) in `frame_id`: every node's
+    status and /diagnostics message."""
+    return DiagnosticArray(header=Header(stamp=time_from_ns(stamp_ns), frame_id=frame_id),
+                           status=list(statuses))
 
 
 def diagnostic_status(out: Output, name: str, hardware_id: str,

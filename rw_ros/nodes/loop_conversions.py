@@ -18,21 +18,20 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
-from rw_ros.nodes.conversions import fmt_float, hardware_id, status_name, time_from_ns, vector3
+from rw_ros.interface.names import (
+    CONTROLLER_COMPONENT,
+    CONTROLLER_NODE,
+    fqn,
+    hardware_id,
+    status_name,
+    status_text,
+)
+from rw_ros.nodes.conversions import diagnostic_array, fmt_float, time_from_ns, vector3
 
 BODY = 'body'
 INERTIAL = 'inertial'
-SPACECRAFT_COMPONENT = 'spacecraft'
-"""The component in spacecraft_node's status name, "<node>: spacecraft"."""
-SPACECRAFT_UNIT = 'rw_ros simulated spacecraft'
-"""spacecraft_node's `hardware_id`, followed by its namespace."""
-CONTROLLER_COMPONENT = 'attitude controller'
-"""The component in attitude_controller_node's status name, "<node>: attitude controller"."""
-CONTROLLER_UNIT = 'rw_ros attitude controller'
-"""attitude_controller_node's `hardware_id`, followed by its namespace."""
 
-__all__ = ['BODY', 'CONTROLLER_COMPONENT', 'CONTROLLER_UNIT', 'INERTIAL', 'SPACECRAFT_COMPONENT',
-           'SPACECRAFT_UNIT', 'accel_msg',
+__all__ = ['BODY', 'INERTIAL', 'accel_msg',
            'body_messages', 'clock_msg', 'control_messages', 'control_status', 'fmt_float',
            'imu_msg', 'is_finite', 'quaternion_of',
            'stamp_of', 'status_array', 'vector3_stamped', 'vector_of']
@@ -101,7 +100,7 @@ def control_messages(stamp_ns: int, out: object) -> dict[str, object]:
             'attitude_error': vector3_stamped(stamp_ns, BODY, out.sigma_br)}
 
 
-def control_status(stamp_ns: int, out: object, node_fqn: str = '/attitude_controller_node',
+def control_status(stamp_ns: int, out: object, node_fqn: str = fqn('/', CONTROLLER_NODE),
                    namespace: str = '/', missing: Sequence[str] = (),
                    extra: Sequence[tuple[str, object]] = ()) -> DiagnosticArray:
     """attitude_controller_node's `status` of one `ControlOutput` (what the tick reports),
@@ -123,7 +122,7 @@ def control_status(stamp_ns: int, out: object, node_fqn: str = '/attitude_contro
     level = (DiagnosticStatus.ERROR if missing else DiagnosticStatus.WARN if flags
              else DiagnosticStatus.OK)
     return status_array(stamp_ns, status_name(node_fqn, CONTROLLER_COMPONENT),
-                        hardware_id(namespace, CONTROLLER_UNIT), level, message, pairs)
+                        hardware_id(namespace), level, message, pairs)
 
 
 def clock_msg(t_ns: int) -> Clock:
@@ -131,19 +130,10 @@ def clock_msg(t_ns: int) -> Clock:
     return Clock(clock=time_from_ns(t_ns))
 
 
-def _text(value: object) -> str:
-    """A status value as text: floats exact, booleans as ROS writes them."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return fmt_float(value)
-    return str(value)
-
-
 def status_array(stamp_ns: int, name: str, hardware_id: str, level: bytes, message: str,
                  pairs: Sequence[tuple[str, object]], frame_id: str = BODY) -> DiagnosticArray:
     """A DiagnosticArray with one status; floats written so that they read back exactly."""
-    values = [KeyValue(key=k, value=_text(v)) for k, v in pairs]
+    values = [KeyValue(key=k, value=status_text(v)) for k, v in pairs]
     status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                               values=values)
-    return DiagnosticArray(header=header(stamp_ns, frame_id), status=[status])
+    return diagnostic_array(stamp_ns, frame_id, [status])

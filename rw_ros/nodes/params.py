@@ -18,6 +18,7 @@ from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from rw_ros.interface.names import fqn
 from rw_ros.params.errors import ParameterError, ParamsFileError
 from rw_ros.params.loader import parse_value, rcl_params_text, rcl_value_text
 from rw_ros.params.specs import (
@@ -230,5 +231,4 @@ def node_name_from_args(argv: Sequence[str], name: str, namespace: str = '/') ->
             namespace = value
         elif target in ('__node', '__name'):
             name = value
-    namespace = '/' + namespace.strip('/')
-    return f'{namespace.rstrip("/")}/{name}'
+    return fqn(namespace, name)

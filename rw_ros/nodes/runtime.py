@@ -32,6 +32,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
+from rw_ros.interface.names import ROS_OWN_TOPICS, logger_name
 from rw_ros.nodes import stopping
 from rw_ros.nodes.params import (
     as_declared_kind,
@@ -48,7 +49,8 @@ from rw_ros.params.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, parse_value, re
 __all__ = ['CLOCK_JUMP_LIMIT_NS', 'CLOCK_WAIT_WARN_S', 'MAX_STAMP_NS', 'QUIET_PUBLISHER',
            'QUIET_SUBSCRIPTION', 'SWITCH_INTERVAL_S', 'ParameterChanges', 'RefusalCounter',
            'SimClock', 'StartupError', 'Table', 'clock_refusal', 'declare_config', 'read_files',
-           'read_start_values', 'run_node', 'usage', 'warn_while_no_clock']
+           'ManagedNode', 'read_start_values', 'run_node', 'start_line', 'usage',
+           'warn_while_no_clock']
 
 SPIN_POLL_S = 0.1
 """Longest the executor waits before looking for a stop request."""
@@ -100,9 +102,27 @@ class Table(Protocol):
                 source: str = 'runtime change') -> Any: ...
 
 
-NodeFactory = Callable[[list[str], dict[str, Any]], Node]
-"""`factory(params_files, flat_values) -> node`. The node may have `start()`, `stop()`, a
-`failed` property (exit status 1 when true) and a `refusals` RefusalCounter; all optional."""
+class ManagedNode(Protocol):
+    """What the runtime needs of a node besides its being an rclpy `Node`: every rw_ros node
+    class implements it (`WheelNode`, `SpacecraftNode`, `AttitudeControllerNode`)."""
+
+    refusals: RefusalCounter
+    """The node's refused inputs; the runtime reports them once a second and counts a failed
+    callback in them."""
+
+    def start(self) -> None:
+        """Start what runs beside the executor (a physics thread), once the node is spun."""
+
+    def stop(self) -> None:
+        """Stop it again, before the node is destroyed (also after a failed start)."""
+
+    @property
+    def failed(self) -> bool:
+        """Whether the node ended on an error (exit status 1)."""
+
+
+NodeFactory = Callable[[list[str], dict[str, Any]], ManagedNode]
+"""`factory(params_files, flat_values) -> node`: an rclpy `Node` that is a `ManagedNode`."""
 
 
 # ---------------------------------------------------------------------------------- start-up
@@ -189,7 +209,8 @@ def _start_and_run(name: str, table: Table, node_factory: NodeFactory,
     if _wants_help(argv):
         sys.stdout.write(usage(name, table))
         return 0
-    logger = rclpy.logging.get_logger(name)
+    # the node's own logger name (`rw1.wheel_node`), as its lines once it exists read
+    logger = rclpy.logging.get_logger(logger_name(node_name_from_args(argv, name)))
     try:
         files, flat = read_start_values(argv, name, table)
     except (ParameterError, ParamsFileError) as err:
@@ -224,23 +245,20 @@ def _run(name: str, node_factory: NodeFactory, files: list[str], flat: dict[str,
     except Exception as exc:  # noqa: BLE001 - whatever rclpy refuses: one line, not a traceback
         logger.fatal(_one_line(f'refusing to start: {type(exc).__name__}: {exc}'))
         return 1
+    ros_node: Any = node  # the same object as an rclpy Node
     executor = SingleThreadedExecutor()
     try:
-        executor.add_node(node)
-        watch_duplicate_names(node)
-        warn_while_no_clock(node)
-        refusals = getattr(node, 'refusals', None)
-        if isinstance(refusals, RefusalCounter):
-            refusals.start_reporting(node)
-        if hasattr(node, 'start'):
-            node.start()
-        spin_until_stopped(executor, node.context, refusals)
+        executor.add_node(ros_node)
+        watch_duplicate_names(ros_node)
+        warn_while_no_clock(ros_node)
+        node.refusals.start_reporting(ros_node)
+        node.start()
+        spin_until_stopped(executor, ros_node.context, node.refusals)
     finally:
-        if hasattr(node, 'stop'):
-            node.stop()
-        failed = bool(getattr(node, 'failed', False))
+        node.stop()
+        failed = node.failed
         executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
+        ros_node.destroy_node()
     return 1 if failed else 0
 
 
@@ -276,6 +294,16 @@ def watch_duplicate_names(node: Node, period_s: float = 1.0) -> Any:
                 'and parameters mix; give each its own namespace (-r __ns:=/NAME)')
         seen[0] = n
     return node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def start_line(node: Node, summary: str) -> str:
+    """The one INFO line a node logs at start: its namespace, `summary`, and its topics in and
+    out as they resolved (ROS's own left out), so that a launch log says it is up and where."""
+    def topics(endpoints: Any) -> str:
+        names = sorted({e.topic_name for e in endpoints} - set(ROS_OWN_TOPICS))
+        return ', '.join(names) or 'none'
+    return (f'started in namespace {node.get_namespace()}: {summary}; topics in: '
+            f'{topics(node.subscriptions)}; topics out: {topics(node.publishers)}')
 
 
 def warn_while_no_clock(node: Node, period_s: float = CLOCK_WAIT_WARN_S) -> Any:

@@ -2,7 +2,7 @@
 
 Each wheel's `wrench` and `momentum` go to `rw_ros.model.spacecraft.Spacecraft`, which applies
 every message once over the period ending at its stamp; the node publishes the body as `imu`,
-`angular_momentum`, `accel` and `status` (doc/interface.md, "spacecraft_node").
+`angular_momentum`, `accel` and `~/status` (doc/interface.md, "spacecraft_node").
 
 Without `clock.publish` the body follows the node clock: every 1/publish_rate it is integrated
 up to the latest time every wheel has been heard to (a wheel silent for `wheel_timeout` no longer
@@ -10,15 +10,15 @@ holds it back). With `clock.publish` the node owns time. It publishes `/clock` o
 (1/publish_rate) at a time and advances only when every wheel has answered the period (its
 `wrench` and `momentum` stamped at the period's end) and, when the controller has a tick at that
 time, the controller has answered the `imu` (its `control_torque` stamped with the imu's time and
-its `status` naming its next tick). `clock.speed` bounds the pace to that many simulated seconds
+its `~/status` naming its next tick). `clock.speed` bounds the pace to that many simulated seconds
 per wall second (0.0: none). A wheel or controller that does not answer within `wheel_timeout`
 of wall time is flagged and no longer waited for; a wheel then exerts nothing until it is heard
 again. At the start the clock is held at its first period until everyone answered, at most
 STARTUP_WAIT_S of wall time, so a slow process start does not lose the beginning of a run.
-Its status is named "<node>: spacecraft" with `hardware_id` "rw_ros simulated spacecraft
-<namespace>" (ERROR while a wheel or the controller is timed out, WARN while it refused input in
-the last second: `rw_ros.nodes.edge`); `/diagnostics` repeats it once a second with the rate of
-published periods achieved. A wheel message beyond its bounds, stamped before what was applied
+Its status is named "<node>: spacecraft" with `hardware_id` its namespace (ERROR while a wheel
+or the controller is timed out, WARN while it refused input in the last second:
+`rw_ros.nodes.edge`); `/diagnostics` repeats it once a second with the rate of published periods
+achieved. A wheel message beyond its bounds, stamped before what was applied
 or after the node's clock (pacing: after the period published) is refused and counted.
 """
 
@@ -37,7 +37,18 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
-from rw_ros.interface.telemetry import status_node
+from rw_ros.interface.names import (
+    CONTROLLER_NODE,
+    DIAGNOSTICS_TOPIC,
+    NEXT_TICK_KEY,
+    OWN_STATUS_TOPIC,
+    SPACECRAFT_COMPONENT,
+    SPACECRAFT_NODE,
+    hardware_id,
+    status_name,
+    status_node,
+    status_topic,
+)
 from rw_ros.model.spacecraft import (
     MIN_RATE_HZ,
     SPACECRAFT,
@@ -45,7 +56,6 @@ from rw_ros.model.spacecraft import (
     Spacecraft,
     SpacecraftConfig,
 )
-from rw_ros.nodes.conversions import hardware_id, status_name
 from rw_ros.nodes.edge import (
     STAMP_AHEAD_TOLERANCE_NS,
     apply_refusal_status,
@@ -54,8 +64,6 @@ from rw_ros.nodes.edge import (
     stamp_refusal,
 )
 from rw_ros.nodes.loop_conversions import (
-    SPACECRAFT_COMPONENT,
-    SPACECRAFT_UNIT,
     body_messages,
     clock_msg,
     stamp_of,
@@ -70,9 +78,10 @@ from rw_ros.nodes.runtime import (
     RefusalCounter,
     declare_config,
     run_node,
+    start_line,
 )
 
-NODE_NAME = 'spacecraft_node'
+NODE_NAME = SPACECRAFT_NODE
 CLOCK_START_NS = 1_000_000_000
 """The first `/clock` (model time 0): wheel_node waits for a non-zero clock; 1 s keeps every
 controller grid of a whole number of Hz on whole model-time periods."""
@@ -84,10 +93,9 @@ LEFT_CHECK_S = 0.2
 """Wall time a wheel or the controller owes an answer before the graph is asked if it left."""
 REJOIN_PERIODS = 10
 """A wheel given up on is waited for again once it answers within this many periods."""
-CONTROLLER_NAME = 'attitude_controller_node'
-"""The node whose `status` (name "<node>: <component>", the node ending so) paces the clock."""
-NEXT_TICK_KEY = 'next_tick_ns'
-"""The controller's status key giving the stamp of the imu its next tick answers."""
+CONTROLLER_STATUS = status_topic(CONTROLLER_NODE)
+"""The controller's `~/status`, relative to the spacecraft's namespace (both in the root one
+by default): its status (name "<node>: <component>", the node ending so) paces the clock."""
 MAX_TICK_NS = round(1e9 / MIN_RATE_HZ)
 """Longest control period (ns): a controller's next tick further ahead is refused."""
 
@@ -112,30 +120,33 @@ class SpacecraftNode(Node):
         self._config = c
         self._body = Spacecraft(c)
         self._changes = ParameterChanges(self, SPACECRAFT, c, self._accept)
-        self._period_ns = round(1e9 / c.publish_rate)
+        self.period_ns = round(1e9 / c.publish_rate)
+        """One period of the body's publications, ns."""
         self._paced = c.clock.publish
         self._t0_ns: int | None = CLOCK_START_NS if self._paced else None
         # Per wheel: the latest stamp (ns) of its wrench and of its momentum.
         self._stamps = {ns: [-1, -1] for ns in c.wheels}
         self.heard_wall: dict[str, float] = {}  # per wheel: when it last sent anything (wall)
-        self._silent: set[str] = set()
+        self.silent: set[str] = set()
+        """Wheels given up on (pacing: no longer waited for), until they are heard again."""
         self._state: BodyState = self._body.state()
         self._pubs = {name: self.create_publisher(kind, name, RELIABLE,
                                                   event_callbacks=QUIET_PUBLISHER)
                       for name, kind in (
             ('imu', Imu), ('angular_momentum', Vector3Stamped), ('accel', AccelStamped),
-            ('status', DiagnosticArray))}
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE,
+            (OWN_STATUS_TOPIC, DiagnosticArray))}
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, RELIABLE,
                                                event_callbacks=QUIET_PUBLISHER)
         self._status_name = status_name(self.get_fully_qualified_name(),
                                              SPACECRAFT_COMPONENT)
-        self._hardware_id = hardware_id(self.get_namespace(), SPACECRAFT_UNIT)
-        self._subs = []
+        self._hardware_id = hardware_id(self.get_namespace())
+        self.wheel_subscriptions: list[Any] = []
+        """Each wheel's wrench and momentum subscriptions (the pacer waits for publishers)."""
         for ns in c.wheels:
-            self._subs.append(self.create_subscription(
+            self.wheel_subscriptions.append(self.create_subscription(
                 WrenchStamped, f'{ns}/wrench', self._on_wheel(ns, 0), RELIABLE,
                 event_callbacks=QUIET_SUBSCRIPTION))
-            self._subs.append(self.create_subscription(
+            self.wheel_subscriptions.append(self.create_subscription(
                 Vector3Stamped, f'{ns}/momentum', self._on_wheel(ns, 1), RELIABLE,
                 event_callbacks=QUIET_SUBSCRIPTION))
         self.create_subscription(Vector3Stamped, 'external_torque', self._on_external, RELIABLE)
@@ -148,6 +159,27 @@ class SpacecraftNode(Node):
         else:
             self._pacer = None
             self.create_timer(1.0 / c.publish_rate, self._follow_node_clock)
+        clock = '/clock published' if self._paced else 'the node clock'
+        self.get_logger().info(start_line(
+            self, f'{len(c.wheels)} wheels ({", ".join(c.wheels)}), body at '
+            f'{c.publish_rate:g} Hz on {clock}; params files: {", ".join(files) or "none"}'))
+
+    # ------------------------------------------------------------------ the runtime's
+    @property
+    def config(self) -> SpacecraftConfig:
+        """The parameters in force (after every accepted change)."""
+        return self._config
+
+    def start(self) -> None:
+        """Nothing runs beside the executor: the timers and callbacks do the work."""
+
+    def stop(self) -> None:
+        """Nothing to stop beside the executor."""
+
+    @property
+    def failed(self) -> bool:
+        """Never: a step that is not finite is counted, the state kept."""
+        return False
 
     # ------------------------------------------------------------------ inputs
     def _accept(self, old: SpacecraftConfig, new: SpacecraftConfig) -> None:
@@ -232,7 +264,7 @@ class SpacecraftNode(Node):
                 self._pubs[topic].publish(msg)
         else:  # a backstop: the core keeps its last finite state (physics_errors)
             self.refusals.refuse('output', f'body state at {t_ns} ns not finite')
-        self._pubs['status'].publish(self._status(t_ns, s))
+        self._pubs[OWN_STATUS_TOPIC].publish(self._status(t_ns, s))
 
     def republish_state(self, t_ns: int) -> None:
         """Publish the body at t_ns again (the state already published), for a subscriber that
@@ -240,7 +272,7 @@ class SpacecraftNode(Node):
         self._publish(t_ns)
 
     def _timed_out(self, s: BodyState) -> list[str]:
-        return sorted(set(s.wheels_timed_out) | self._silent)
+        return sorted(set(s.wheels_timed_out) | self.silent)
 
     def _status(self, t_ns: int, s: BodyState, extra: Sequence[tuple[str, object]] = ()) -> Any:
         """The status at t_ns: ERROR while a wheel (or, pacing, the controller) is timed out,
@@ -308,7 +340,7 @@ class _Pacer:
                                               event_callbacks=QUIET_PUBLISHER)
         node.create_subscription(Vector3Stamped, 'control_torque', self._on_control, RELIABLE,
                                  event_callbacks=QUIET_SUBSCRIPTION)
-        node.create_subscription(DiagnosticArray, 'status', self._on_controller_status,
+        node.create_subscription(DiagnosticArray, CONTROLLER_STATUS, self._on_controller_status,
                                  RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
         node.create_timer(0.02, self.poll, clock=_steady())
         node.create_timer(PACE_REPORT_S, self._report_pace, clock=_steady())
@@ -326,7 +358,7 @@ class _Pacer:
 
     def _on_controller_status(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if not status_node(status.name).endswith(CONTROLLER_NAME):
+            if not status_node(status.name).endswith(CONTROLLER_NODE):
                 continue
             values = {kv.key: kv.value for kv in status.values}
             try:
@@ -368,12 +400,12 @@ class _Pacer:
         """
         node = self.node
         due = []
-        for ns in node._config.wheels:
+        for ns in node.config.wheels:
             answered = node.answered_ns(ns)
-            if ns in node._silent:
-                if answered < self.clock_ns - REJOIN_PERIODS * node._period_ns:
+            if ns in node.silent:
+                if answered < self.clock_ns - REJOIN_PERIODS * node.period_ns:
                     continue
-                node._silent.discard(ns)
+                node.silent.discard(ns)
                 node.get_logger().info(f'wheel {ns} heard again')
             if answered < self.clock_ns:
                 due.append(ns)
@@ -384,7 +416,7 @@ class _Pacer:
         node = self.node
         waited = time.monotonic() - self.waiting_since
         if wheels:
-            node._silent.update(wheels)
+            node.silent.update(wheels)
             node.get_logger().warn(f'no answer from {", ".join(wheels)} for {waited:.1f} s of '
                                    'wall time: flagged timed out, exerting nothing; the clock '
                                    'goes on without it')
@@ -432,14 +464,14 @@ class _Pacer:
                 return
             watch.note((), time.monotonic())
             self.started = True
-            self.clock_ns += node._period_ns
+            self.clock_ns += node.period_ns
             self.published = False
             self.waiting_since = time.monotonic()
             self.clock_pub.publish(clock_msg(self.clock_ns))
 
     def _subscriptions_matched(self) -> bool:
         """Whether every wheel topic has a publisher (else the first answers could be lost)."""
-        return all(s.get_publisher_count() > 0 for s in self.node._subs) or \
+        return all(s.get_publisher_count() > 0 for s in self.node.wheel_subscriptions) or \
             time.monotonic() - self.start_wall > STARTUP_WAIT_S
 
     def _gone(self, heard_wall: float | None, topic: str) -> bool:
@@ -447,7 +479,7 @@ class _Pacer:
         nothing for wheel_timeout of wall time (STARTUP_WAIT_S before the clock started), or
         it has left the graph (no publisher of `topic` any more). One alive but slow is not."""
         now = time.monotonic()
-        allowed = STARTUP_WAIT_S if not self.started else self.node._config.wheel_timeout
+        allowed = STARTUP_WAIT_S if not self.started else self.node.config.wheel_timeout
         silent = now - max(heard_wall or self.start_wall, self.start_wall, self.waiting_since)
         if silent > allowed:
             return True
@@ -459,7 +491,7 @@ class _Pacer:
 
         Not for a window the clock started in (or before): that is the start's hold, which the
         status's stall rule reports."""
-        line = self.watch.report(self.node._config.clock.speed, time.monotonic())
+        line = self.watch.report(self.node.config.clock.speed, time.monotonic())
         self.slow = line if self._ran_whole_window else None
         self._ran_whole_window = self.started
         if self.slow is not None:
@@ -497,7 +529,7 @@ class _Pacer:
         the first period, and again whenever clock.speed changes. (It was re-anchored at every
         look before the start: with a speed above 0 the clock then never left model time 0.)
         """
-        speed = self.node._config.clock.speed
+        speed = self.node.config.clock.speed
         now = time.monotonic()
         if speed <= 0.0:
             self.pace_wall = None
@@ -506,7 +538,7 @@ class _Pacer:
         if self.pace_wall is None or speed != self._pace_speed:
             self.pace_wall = now - model_s / speed
             self._pace_speed = speed
-        return now >= self.pace_wall + (model_s + self.node._period_ns * 1e-9) / speed
+        return now >= self.pace_wall + (model_s + self.node.period_ns * 1e-9) / speed
 
     def status_pairs(self) -> list[tuple[str, object]]:
         """The pacing's status values."""

@@ -28,11 +28,11 @@ import time
 from pathlib import Path
 from types import FrameType
 
+from rw_ros.interface.names import NODE_MODULES, NODE_PROGRAMS
+
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 TEARDOWN_LIMIT_S = 5.0
 """Longest a node may take from a stop request to its exit before the watchdog ends it, s."""
-NODE_PROGRAMS = ('wheel_node', 'spacecraft_node', 'attitude_controller_node')
-"""The node programs (script names, and module names under rw_ros.nodes)."""
 CLI_PROGRAM = ('rw-ros', 'rw_ros.cli')
 """The command line's script name and module."""
 
@@ -122,7 +122,7 @@ def running_a_node_program(cli: bool = False) -> bool:
     """Whether this process runs a node as its program: its script, or `python -m` its module
     (`cli`: whether it runs the `rw-ros` command line instead)."""
     scripts = (CLI_PROGRAM[0],) if cli else NODE_PROGRAMS
-    modules = {CLI_PROGRAM[1]} if cli else {f'rw_ros.nodes.{n}' for n in NODE_PROGRAMS}
+    modules = {CLI_PROGRAM[1]} if cli else set(NODE_MODULES.values())
     if sys.argv and Path(sys.argv[0]).stem in scripts and sys.argv[0] != '-m':
         return True
     argv = list(getattr(sys, 'orig_argv', ()))

@@ -21,6 +21,14 @@ from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from rw_ros.interface.names import (
+    COMMAND_TOPICS,
+    DIAGNOSTICS_TOPIC,
+    WHEEL_NODE,
+    command_topic,
+    hardware_id,
+    status_name,
+)
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BodyAccelInput,
@@ -42,10 +50,8 @@ from rw_ros.nodes.conversions import (
     STATUS_KEYS,
     TelemetryMessages,
     cycle_offset_ns,
+    diagnostic_array,
     diagnostic_status,
-    hardware_id,
-    status_name,
-    time_from_ns,
 )
 from rw_ros.nodes.edge import apply_refusal_status, guard_time_source
 from rw_ros.nodes.runtime import (
@@ -60,8 +66,7 @@ from rw_ros.nodes.runtime import (
 )
 from rw_ros.params.errors import ParameterError, ParamsFileError
 
-NODE_NAME = 'wheel_node'
-COMMAND_TOPICS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed'}
+NODE_NAME = WHEEL_NODE
 TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
                     'reaction_torque': Vector3Stamped, 'imbalance': WrenchStamped,
                     'wrench': WrenchStamped, 'status': DiagnosticArray,
@@ -168,7 +173,7 @@ class WheelNode(Node):
         self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS,
                                                         event_callbacks=QUIET_PUBLISHER)
                       for name, kind in TELEMETRY_TOPICS.items()}
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', TELEMETRY_QOS,
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, TELEMETRY_QOS,
                                                event_callbacks=QUIET_PUBLISHER)
         subs = [self.create_subscription(Float64, topic, self._command_callback(mode),
                                          COMMAND_QOS) for topic, mode in COMMAND_TOPICS.items()]
@@ -452,14 +457,13 @@ class WheelNode(Node):
             ('resets_requested', str(self._resets[0])),
             ('resets_applied', str(self._resets[1])),
         ))
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = time_from_ns(stamp_ns)
+        msg = diagnostic_array(stamp_ns, '', [status])
         # the rule of every node: WARN while it refused something in the last second (ERROR
         # for a failed callback), so an aggregator never reads OK over refused input
         self._diag_pub.publish(apply_refusal_status(msg, self.refusals))
 
 
-_COMMAND_KINDS = {mode: f'cmd/{mode}' for mode in (*COMMAND_TOPICS.values(), 'idle')}
+_COMMAND_KINDS = {mode: command_topic(mode) for mode in (*COMMAND_TOPICS.values(), 'idle')}
 
 
 def non_finite_field(out: Output) -> str | None:

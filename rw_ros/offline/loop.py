@@ -34,6 +34,7 @@ from typing import IO
 import numpy as np
 from numpy.typing import NDArray
 
+from rw_ros.interface import names
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.model.wheel import Output, Wheel
@@ -41,8 +42,8 @@ from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
 from rw_ros.params.errors import ParameterError
 from rw_ros.params.loader import read_params_file
 
-SPACECRAFT_NODE = '/spacecraft_node'
-CONTROLLER_NODE = '/attitude_controller_node'
+SPACECRAFT_NODE = names.fqn('/', names.SPACECRAFT_NODE)
+CONTROLLER_NODE = names.fqn('/', names.CONTROLLER_NODE)
 
 BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg',
                 'sigma_x', 'sigma_y', 'sigma_z', 'control_torque_x', 'control_torque_y',
@@ -70,7 +71,7 @@ class LoopSetup:
 
 def wheel_node_name(namespace: str) -> str:
     """Fully qualified name of a wheel's node (`/rw1` -> `/rw1/wheel_node`)."""
-    return f'{namespace.rstrip("/")}/wheel_node'
+    return names.fqn(namespace, names.WHEEL_NODE)
 
 
 def column_name(namespace: str) -> str:

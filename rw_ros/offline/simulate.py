@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from rw_ros.interface.names import COMMAND_MODES, DEFAULT_WHEEL_FQN, command_topic
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BusVoltageInput,
@@ -40,7 +41,6 @@ from rw_ros.model.wheel.inputs import (
 from rw_ros.model.wheel.parameters import WheelConfig
 from rw_ros.params.loader import namespace_of
 
-COMMAND_MODES = ('torque', 'current', 'speed')
 """Modes a command or a profile can drive (N·m, A, rad/s)."""
 
 REQUIRED_COLUMNS = (
@@ -247,7 +247,7 @@ def output_row(time_s: float, out: Output) -> Row:
 
 def simulate(config: WheelConfig, profile: Profile | None, duration_s: float,
              rate_hz: float | None = None, bus_voltage_v: float | None = None,
-             node_fqn: str = '/wheel_node',
+             node_fqn: str = DEFAULT_WHEEL_FQN,
              progress: Callable[[int, int], None] | None = None,
              scenario: Sequence[Timed] = ()) -> Iterator[Row]:
     """Yield the rows of a run: time 0 (initial state), then every 1/rate_hz s to duration_s.
@@ -265,7 +265,7 @@ def simulate(config: WheelConfig, profile: Profile | None, duration_s: float,
 
 def simulate_outputs(config: WheelConfig, commands: Sequence[Command], duration_s: float,
                      rate_hz: float | None = None, bus_voltage_v: float | None = None,
-                     node_fqn: str = '/wheel_node',
+                     node_fqn: str = DEFAULT_WHEEL_FQN,
                      progress: Callable[[int, int], None] | None = None,
                      strict: bool = True,
                      scenario: Sequence[Timed] = ()) -> Iterator[tuple[float, Output]]:
@@ -387,11 +387,11 @@ def is_csv_target(out: str | Path) -> bool:
 
 
 def _command_topic(prefix: str, kind: str) -> str:
-    return f'{prefix}/bus_voltage' if kind == 'bus_voltage' else f'{prefix}/cmd/{kind}'
+    return f'{prefix}/bus_voltage' if kind == 'bus_voltage' else f'{prefix}/{command_topic(kind)}'
 
 
 def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config: WheelConfig,
-              node_fqn: str = '/wheel_node', commands: Sequence[Command] = (),
+              node_fqn: str = DEFAULT_WHEEL_FQN, commands: Sequence[Command] = (),
               rate_hz: float | None = None, start_ns: int = 0) -> int:
     """Write a run as wheel_node publishes it: a bag of its telemetry topics and commands.
 
@@ -403,13 +403,9 @@ def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config:
     from std_msgs.msg import Float64
 
     from rw_ros.files.bags import COMMAND_QOS, TELEMETRY_QOS, BagWriter, quiet_message_support
+    from rw_ros.interface.names import hardware_id, status_name
     from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY
-    from rw_ros.nodes.conversions import (
-        TelemetryMessages,
-        cycle_offset_ns,
-        hardware_id,
-        status_name,
-    )
+    from rw_ros.nodes.conversions import TelemetryMessages, cycle_offset_ns
 
     quiet_message_support()
     rate = config.physics_rate / steps_per_row(config, rate_hz)

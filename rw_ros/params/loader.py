@@ -26,10 +26,11 @@ import yaml.reader
 from yaml.constructor import ConstructorError
 from yaml.events import AliasEvent, CollectionStartEvent, ScalarEvent
 
+from rw_ros.interface.names import DEFAULT_WHEEL_FQN
 from rw_ros.model.wheel.parameters import WheelConfig, config_from_flat
 from rw_ros.params.errors import ParamsFileError
 
-DEFAULT_NODE = '/wheel_node'
+DEFAULT_NODE = DEFAULT_WHEEL_FQN
 ROS_OWN_KEYS = ('use_sim_time', 'start_type_description_service')
 ROS_OWN_PREFIXES = ('qos_overrides.',)
 

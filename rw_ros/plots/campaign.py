@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from rw_ros.interface.names import DEFAULT_WHEEL_FQN
 from rw_ros.offline.simulate import Row
 
 _COLOURS = ('tab:red', 'tab:orange', 'tab:purple', 'tab:brown', 'tab:pink', 'tab:olive',
@@ -74,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rw_ros.params.loader import load_config
 
     params, scenario, duration, out = argv if argv is not None else sys.argv[1:]
-    config = load_config(params, '/wheel_node')
+    config = load_config(params, DEFAULT_WHEEL_FQN)
     rows = list(simulate(config, None, float(duration), rate_hz=10.0,
                          scenario=load_scenario(scenario, config)))
     fig = campaign_figure(rows, f'{Path(scenario).name} on {Path(params).name}')
