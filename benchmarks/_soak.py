@@ -53,7 +53,8 @@ from rw_ros.live.domain import use_free_domain  # noqa: E402
 
 TOPICS = {**{f'/rw{i}/joint_states': 100.0 for i in range(1, 5)},
           '/soak/joint_states': 1000.0}
-RECORDED = [*TOPICS, '/imu', '/status']
+SPACECRAFT_STATUS = '/spacecraft_node/status'
+RECORDED = [*TOPICS, '/imu', SPACECRAFT_STATUS]
 
 
 def bag_losses(bag: Path) -> dict[str, tuple[int, int]]:
@@ -68,7 +69,7 @@ def bag_losses(bag: Path) -> dict[str, tuple[int, int]]:
         for conn, _, raw in reader.messages():
             sec, nsec = struct.unpack_from('<iI', raw, 4)  # after the 4-byte CDR header
             stamp = sec * 1_000_000_000 + nsec
-            if conn.topic == '/status':
+            if conn.topic == SPACECRAFT_STATUS:
                 published += _periods_published(store.deserialize_cdr(raw, conn.msgtype), stamp)
             else:
                 stamps.setdefault(conn.topic, []).append(stamp)
@@ -108,9 +109,10 @@ def soak(ctx: Ctx, minutes: float) -> Part:
     seconds = 60.0 * minutes
     part = Part('7. Soak', f'{minutes:g} min: `rw-ros launch config/closed_loop.yaml` (100 Hz), '
                 'wheel_node `/soak` at 1 kHz, `rw-ros record` of the five `joint_states`, '
-                '`/imu` and `/status`, a separate subscriber of the five `joint_states`. RSS '
-                'growth: last reading less the one after the first tenth of the run. Lost in '
-                'the bag: cycles missing between the first and last stamp of a topic; for '
+                '`/imu` and `/spacecraft_node/status`, a separate subscriber of the five '
+                '`joint_states`. RSS growth: last reading less the one after the first tenth '
+                'of the run. Lost in the bag: cycles missing between the first and last '
+                'stamp of a topic; for '
                 '`/imu`, which in real time follows the wheels\' stamps rather than a grid, '
                 'the rise of the spacecraft\'s `periods_published` over the statuses recorded '
                 'less the distinct imu stamps there.')

@@ -260,6 +260,14 @@ def test_the_slew_converges_live(loop: Loop) -> None:
     assert {s['level'] for s in statuses} == {'OK'}
     # the pacing recognised the controller's status by its name and waited for every tick
     assert {s['controller'] for s in statuses} == {'answering'}
+    # each says it is up in one line, with its own status topic among the topics out
+    for label, status_topic in zip(('spacecraft', 'controller'), STATUS_TOPICS, strict=True):
+        [line] = [x for x in loop.procs[label].output().splitlines()
+                  if 'started in namespace /:' in x]
+        ins, outs = line.split('; topics in: ')[1].split('; topics out: ')
+        assert status_topic in outs.split(', ') and '/rosout' not in outs, line
+        if label == 'spacecraft':
+            assert STATUS_TOPICS[1] in ins.split(', ') and '/rw1/wrench' in ins, line
     statuses = loop.close()
     assert statuses == dict.fromkeys(statuses, 0)
 

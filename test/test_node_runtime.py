@@ -147,6 +147,8 @@ def test_hostile_input_refused_in_one_fatal_line(case: NodeCase, kind: str,
     assert 'Traceback' not in output, output
     [fatal] = fatal_lines(output)
     assert 'refusing to start' in fatal
+    # the node's own logger, as rclpy names it once the node exists: namespace first
+    assert f'[hostile{list(HOSTILE).index(kind)}.{case.name}]: ' in fatal, fatal
     for text in HOSTILE[kind][2]:
         assert text.format(double=case.double) in fatal, fatal
     if HOSTILE[kind][0] is not None:
@@ -248,3 +250,24 @@ def test_stop_handler_not_installed_by_a_mere_import(case: NodeCase) -> None:
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=60, env=dict(os.environ))
     assert out.stdout.strip() == 'True', out.stderr
+
+
+def test_every_node_class_gives_the_runtime_what_it_needs() -> None:
+    """`run_node` calls a node's `start`, `stop`, `failed` and `refusals` without asking
+    whether it has them: every node class implements `ManagedNode`, and is an rclpy Node."""
+    import inspect
+
+    from rclpy.node import Node
+
+    from rw_ros.nodes.attitude_controller_node import AttitudeControllerNode
+    from rw_ros.nodes.runtime import ManagedNode
+    from rw_ros.nodes.spacecraft_node import SpacecraftNode
+    from rw_ros.nodes.wheel_node import WheelNode
+
+    methods = [n for n, v in vars(ManagedNode).items() if callable(v) and not n.startswith('_')]
+    assert sorted(methods) == ['start', 'stop'] and 'refusals' in ManagedNode.__annotations__
+    for cls in (WheelNode, SpacecraftNode, AttitudeControllerNode):
+        assert issubclass(cls, Node)
+        assert all(callable(getattr(cls, m, None)) for m in methods), cls
+        assert isinstance(inspect.getattr_static(cls, 'failed'), property), cls
+        assert 'self.refusals = RefusalCounter(' in inspect.getsource(cls.__init__), cls
