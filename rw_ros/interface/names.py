@@ -58,9 +58,7 @@ WHEEL_COMPONENT = 'wheel'
 SPACECRAFT_COMPONENT = 'spacecraft'
 CONTROLLER_COMPONENT = 'attitude controller'
 RECORDER_COMPONENT = 'recorder'
-COMPONENTS = {WHEEL_NODE: WHEEL_COMPONENT, SPACECRAFT_NODE: SPACECRAFT_COMPONENT,
-              CONTROLLER_NODE: CONTROLLER_COMPONENT, RECORDER_NODE: RECORDER_COMPONENT}
-"""The component of each node's status name, "<node>: <component>", by default node name."""
+"""The component of each node's status name, "<node>: <component>"."""
 
 NEXT_TICK_KEY = 'next_tick_ns'
 """The controller's status key: the stamp (ns) of its next tick, which a pacing spacecraft
