@@ -12,6 +12,7 @@ from rw_ros import __version__
 from rw_ros.cli.common import error, print_by_hand
 from rw_ros.cli.loop import LOOP_SETTLE_DEG
 from rw_ros.cli.simulate import run_simulation
+from rw_ros.interface.names import DEFAULT_WHEEL_FQN
 from rw_ros.resources import config_path, share_location
 
 ABOUT = (
@@ -92,7 +93,7 @@ def _demo_simulation(out_dir: Path) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
         profile_csv.write_text('time,value\n' + ''.join(f'{t!r},{v!r}\n' for t, v in DEMO_PROFILE),
                                encoding='utf-8')
-        rows = run_simulation(config, profile, DEMO_DURATION_S, None, None, '/wheel_node',
+        rows = run_simulation(config, profile, DEMO_DURATION_S, None, None, DEFAULT_WHEEL_FQN,
                               csv_path)
         plot_csv(csv_path, png_path, title='rw_ros: seed 2015 test case, spin-up, coast, '
                  'reversal (cf. Fig. 4 of the seed paper)')

@@ -8,12 +8,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from rw_ros.cli.common import INTERRUPTED, duration, error, finite_float, quiet_stdout
+from rw_ros.interface.names import COMMAND_MODES, DEFAULT_WHEEL_FQN
 
 if TYPE_CHECKING:  # imported when used, so that `rw-ros --help` starts fast
     from rw_ros.model.wheel.parameters import WheelConfig
     from rw_ros.offline.simulate import Command, Profile
 
-MODES = ('torque', 'current', 'speed')
+MODES = COMMAND_MODES
 """The command modes a constant (--torque, --current, --speed) or a profile drives."""
 
 
@@ -29,7 +30,7 @@ def add_parser(commands: Any) -> None:
     )
     simulate.add_argument('--params-file', required=True, metavar='FILE',
                           help='ROS parameter YAML (e.g. config/seed_2015.yaml)')
-    simulate.add_argument('--node', default='/wheel_node', metavar='/NS/NAME',
+    simulate.add_argument('--node', default=DEFAULT_WHEEL_FQN, metavar='/NS/NAME',
                           help='node whose sections apply, matched as ROS does '
                           '(default: /wheel_node)')
     simulate.add_argument('--duration', type=duration, metavar='S',
