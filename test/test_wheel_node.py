@@ -44,6 +44,10 @@ NODES = {
     '/t_prop': {'model': 'proposed', 'wheel.inertia': INERTIA, 'motor.max_current': 2.0,
                 'motor.resistance': 1.0, 'friction.coulomb': 0.002},
 }
+COLLECTED = {'/t_ideal': tuple(TOPICS), '/t_near': ('status',),
+             '/t_prop': ('joint_states', 'status')}
+"""The topics the probe collects of each wheel: those its tests read. One Python probe taking
+all six of three wheels at 100 Hz fell tens of seconds behind on a loaded machine."""
 
 
 class Wheel:
@@ -97,7 +101,7 @@ def wheels(probe: Probe, tmp_path_factory: pytest.TempPathFactory) -> Iterator[d
     out: dict[str, Wheel] = {}
     try:
         for ns, values in NODES.items():
-            topics = {t: probe.collect(f'{ns}/{t}', kind) for t, kind in TOPICS.items()}
+            topics = {t: probe.collect(f'{ns}/{t}', TOPICS[t]) for t in COLLECTED[ns]}
             params = write_params(tmp, f'{ns[1:]}.yaml', values)
             proc = WheelProcess(['--params-file', str(params), '-r', f'__ns:={ns}'],
                                 Path(tmp, f'{ns[1:]}.log'))
@@ -160,7 +164,7 @@ def test_stamps_exact_on_every_topic(wheels: dict[str, Wheel]) -> None:
             assert int(s['stamp_ns']) == t_start + cycle_offset_ns(k, RATE)
             stamps.append(int(s['stamp_ns']))
         assert stamps == sorted(set(stamps)), 'a cycle doubled or out of order'
-        for topic in TOPICS:
+        for topic in w.topics:
             # Every stamp sits on the cycle grid. A sample lost while discovery completes is no
             # error (volatile reliable delivery starts at the match), so no topic is required
             # to hold every cycle that status holds.

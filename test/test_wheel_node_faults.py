@@ -51,10 +51,10 @@ def test_a_campaign_gives_the_same_telemetry_on_the_node_and_offline(
         return got[drops[-1]:] if drops else []
 
     with start_wheel(tmp_path, '/camp', values) as proc:
-        assert wait_for(status.last, 20.0), proc.output()
+        assert wait_for(status.last), proc.output()
         assert probe.reset('/camp/wheel_node').success
-        assert wait_for(lambda: any(float(s['model_time_s']) >= 2.5 for s in after_reset()),
-                        30.0), proc.output()
+        assert wait_for(lambda: any(float(s['model_time_s']) >= 2.5 for s in after_reset())), \
+            proc.output()
     config = load_config(write_params(tmp_path, 'offline.yaml', values), '/camp/wheel_node')
     offline = {round(t * 100): out for t, out in simulate_outputs(
         config, [], 2.5, scenario=load_scenario(scenario, config), node_fqn='/camp/wheel_node')}
@@ -84,7 +84,7 @@ def test_overspeed_latch_and_clear_faults(tmp_path: Path, probe: Probe) -> None:
     status = probe.collect(f'{ns}/status', DiagnosticArray)
     diagnostics = probe.collect('/diagnostics', DiagnosticArray)
     with start_wheel(tmp_path, ns, {'model': 'ideal', 'fault.overspeed_latch_speed': 5.0}) as proc:
-        assert wait_for(status.last, 20.0), proc.output()
+        assert wait_for(status.last), proc.output()
         probe.send(f'{ns}/cmd/torque', 0.31)  # ω = 10 t rad/s
         tripped = wait_for(lambda: next((s for s in statuses(status)
                                          if 'overspeed_latch' in s['faults']), None))

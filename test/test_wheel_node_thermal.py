@@ -41,7 +41,7 @@ def test_the_temperature_topic_carries_the_status_value(tmp_path: Path, probe: P
     status = probe.collect('/th/status', DiagnosticArray)
     diagnostics = probe.collect('/diagnostics', DiagnosticArray)
     with start_wheel(tmp_path, '/th', values) as proc:
-        assert wait_for(temps.last, 20.0), proc.output()
+        assert wait_for(temps.last), proc.output()
         probe.send('/th/cmd/current', 1.5, reliable=False)
         assert wait_for(lambda: temps.last().temperature > 22.0, 20.0), proc.output()
         assert wait_for(lambda: any(
@@ -71,7 +71,7 @@ def test_harmonics_are_ros_parameters_of_equal_lengths(tmp_path: Path, probe: Pr
     with WheelProcess(['--params-file', str(preset / 'masterson_harmonics.yaml'),
                        '--params-file', str(extra), '-r', '__ns:=/hm'],
                       tmp_path / 'hm.log') as proc:
-        assert wait_for(imbalance.last, 20.0), proc.output()
+        assert wait_for(imbalance.last), proc.output()
         assert abs(imbalance.last().wrench.force.x) + abs(imbalance.last().wrench.force.y) > 0.0
         [lone] = probe.set_parameters(node, {f'{H}force_numbers': [2.0]})
         assert not lone.successful
