@@ -54,6 +54,11 @@ def run(args: argparse.Namespace) -> int:
         nodes = launch_runner.plan(path, controller=not args.no_controller)
     except launch_runner.LaunchError as exc:
         return error('launch', exc)
+    if args.record is None or not nodes:
+        return launch_runner.run(launch_runner.Launch(nodes), duration_s=args.duration)
     # --record: the recorder first, the clock held until it has subscribed to every topic
-    record = Path(args.record) if args.record is not None else None
-    return launch_runner.run(nodes, duration_s=args.duration, record=record)
+    from rw_ros.live.staged_start import StagedStart
+
+    speed, mode = launch_runner.loop_settings(nodes[0].params_file)
+    staged = StagedStart(nodes, Path(args.record), speed, mode)
+    return launch_runner.run(staged, duration_s=args.duration)

@@ -18,10 +18,10 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Protocol
 
 from rw_ros.interface.names import (
     CONTROLLER_NODE,
@@ -186,12 +186,14 @@ class Launch:
         self.processes: list[NodeProcess] = []
         self._logs: list[IO[bytes]] = []
 
-    def _say(self, text: str) -> None:
+    def say(self, text: str) -> None:
+        """One line on the launch's terminal, ``rw-ros launch: TEXT``."""
         if self.echo is not None:
             print(f'rw-ros launch: {text}', file=self.echo, flush=True)
 
-    def start(self) -> None:
-        """Start every process (each node's output to a file in log_dir, or to this terminal)."""
+    def start(self, stop: Callable[[], bool] = lambda: False) -> str | None:
+        """Start every process (each node's output to a file in log_dir, or to this terminal);
+        None: nothing stands in the way (`stop` is for a staged start, which can be waiting)."""
         jobs = [(n.fqn, n.command()) for n in self.nodes] + self.extra
         for label, command in jobs:
             out = None
@@ -201,7 +203,8 @@ class Launch:
                 self._logs.append(out)
             process = NodeProcess(label, command, out)
             self.processes.append(process)
-            self._say(f'started {label} (pid {process.pid})')
+            self.say(f'started {label} (pid {process.pid})')
+        return None
 
     def ended(self) -> list[NodeProcess]:
         """The processes that have ended by themselves."""
@@ -246,12 +249,21 @@ def loop_settings(params_file: str | Path) -> tuple[float, str]:
     return out[0], out[1]
 
 
-def run(nodes: Sequence[NodeLaunch], duration_s: float | None = None,
-        extra: Sequence[tuple[str, list[str]]] = (), record: Path | None = None) -> int:
+class Starts(Protocol):
+    """What `run` needs of a launch: `Launch`, or `rw_ros.live.staged_start.StagedStart`."""
+
+    def say(self, text: str) -> None: ...
+    def start(self, stop: Callable[[], bool] = ...) -> str | None: ...
+    def ended(self) -> list[NodeProcess]: ...
+    def stop(self, sig: int = ..., grace_s: float = ...) -> dict[str, int]: ...
+    def failures(self, statuses: dict[str, int]) -> list[str]: ...
+
+
+def run(launch: Starts, duration_s: float | None = None) -> int:
     """Run a launch in the foreground until SIGINT, SIGTERM, --duration or a node's end.
 
-    With `record` (a bag directory), the recorder and the nodes start in stages, the clock held
-    until the recorder has subscribed to every topic of the plan (`rw_ros.live.staged_start`)."""
+    A staged start (`rw_ros.live.staged_start`, for --record) holds the clock until the
+    recorder has subscribed to every topic of the plan; a problem there is said, not fatal."""
     received: list[int] = []
     wake = threading.Event()
 
@@ -261,20 +273,12 @@ def run(nodes: Sequence[NodeLaunch], duration_s: float | None = None,
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     received.extend(stopping.received()[:1])  # one that came while `rw-ros launch` started
-    launch: Any = Launch(nodes, extra)
-    if record is not None and nodes:
-        from rw_ros.live.staged_start import StagedStart
-
-        speed, mode = loop_settings(nodes[0].params_file)
-        launch = StagedStart(nodes, record, speed, mode)
     early: list[NodeProcess] = []
     try:
-        if not received and record is not None:
+        if not received:
             problem = launch.start(stop=lambda: bool(received))
             if problem:
-                launch._say(f'{problem}; the recording may miss the start')
-        elif not received:
-            launch.start()
+                launch.say(f'{problem}; the recording may miss the start')
         end = None if duration_s is None else time.monotonic() + duration_s
         while not received and not early:
             if end is not None and time.monotonic() >= end:
@@ -283,7 +287,7 @@ def run(nodes: Sequence[NodeLaunch], duration_s: float | None = None,
             early = launch.ended()
         why = (signal.Signals(received[0]).name if received else
                f'{early[0].label} ended' if early else f'{duration_s:g} s passed')
-        launch._say(f'{why}: stopping every node')
+        launch.say(f'{why}: stopping every node')
     finally:
         # The signal received is passed on; the end of --duration or of a node sends SIGINT.
         statuses = launch.stop(received[0] if received else signal.SIGINT)
@@ -293,7 +297,7 @@ def run(nodes: Sequence[NodeLaunch], duration_s: float | None = None,
     failed += [f'{p.label} ended before the launch was stopped' for p in early
                if statuses[p.label] == 0]
     for line in failed:
-        launch._say(line)
+        launch.say(line)
     if not failed:
-        launch._say(f'all {len(statuses)} processes stopped cleanly')
+        launch.say(f'all {len(statuses)} processes stopped cleanly')
     return 1 if failed else 0

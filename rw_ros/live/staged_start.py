@@ -205,8 +205,8 @@ class StagedStart:
         self.helper: ClockHelper | None = None
         self._fatal = False
 
-    def _say(self, text: str) -> None:
-        self.first._say(text)
+    def say(self, text: str) -> None:
+        self.first.say(text)
 
     def clock_ns(self) -> int:
         """The latest /clock the launcher heard, ns (0 before the first)."""
@@ -220,7 +220,7 @@ class StagedStart:
             self._log_dir.mkdir(parents=True, exist_ok=True)
             self._log = sink = open(self._log_dir / RECORDER_LOG, 'w', encoding='utf-8')
         self.recorder = RecorderProcess(recorder_command(self._bag_dir, self.paced), sink)
-        self._say(f'started {RECORDER_LABEL} (pid {self.recorder.pid})')
+        self.say(f'started {RECORDER_LABEL} (pid {self.recorder.pid})')
         if not self.paced:  # nothing to hold: the recorder on the graph, then every node
             self.helper = ClockHelper()
             why = self._wait('the recorder to start', lambda: RECORDER_NODE in
@@ -242,7 +242,7 @@ class StagedStart:
         # a stage that timed out (a topic never came) still releases the clock, and says so
         if not self.helper.set_clock_speed(self.release_speed, stop):
             return f'{SPACECRAFT_NODE} did not accept clock.speed {self.release_speed:g}'
-        self._say(f'clock released (clock.speed {self.release_speed:g}): the recorder has '
+        self.say(f'clock released (clock.speed {self.release_speed:g}): the recorder has '
                   f'subscribed to {len(self.all_topics & self.recorder.topics())} of the '
                   f'{len(self.all_topics)} topics of the plan')
         return late or why
