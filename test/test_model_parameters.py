@@ -12,6 +12,7 @@ import yaml
 
 from rw_ros.model.attitude import CONTROLLER
 from rw_ros.model.spacecraft import SPACECRAFT
+from rw_ros.model.tables import load_config, read_node_params
 from rw_ros.model.wheel.parameters import (
     RUNTIME_PARAMETERS,
     SPECS,
@@ -22,7 +23,7 @@ from rw_ros.model.wheel.parameters import (
     replace_parameters,
 )
 from rw_ros.params.errors import ParameterError, ParamsFileError
-from rw_ros.params.loader import load_config, node_matches, read_params_file
+from rw_ros.params.loader import node_matches, read_params_file
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = sorted((REPO / 'config').glob('**/*.yaml'))
@@ -348,10 +349,10 @@ def test_a_shared_section_leaves_another_nodes_keys_to_it(tmp_path: Path) -> Non
     not declare) and takes the keys it knows; the wheel takes its own."""
     path = tmp_path / 'shared.yaml'
     path.write_text(SHARED, encoding='utf-8')
-    spacecraft = read_params_file(path, '/spacecraft_node', own=SPACECRAFT.specs)
+    spacecraft = read_node_params(path, '/spacecraft_node', SPACECRAFT)
     assert sorted(spacecraft) == ['inertia', 'publish_rate', 'wheels']
     assert SPACECRAFT.from_flat(spacecraft, str(path)).publish_rate == 50.0
-    wheel = WHEEL.from_flat(read_params_file(path, '/rw1/wheel_node', own=WHEEL.specs))
+    wheel = WHEEL.from_flat(read_node_params(path, '/rw1/wheel_node', WHEEL))
     assert (wheel.wheel.inertia, wheel.publish_rate) == (0.05, 50.0)
     # without the node's own names, the reader keeps every key (the node's table decides)
     assert 'wheel.inertia' in read_params_file(path, '/spacecraft_node')
@@ -368,7 +369,7 @@ def test_a_key_no_node_knows_or_in_a_nodes_own_section_is_refused(tmp_path: Path
     path.write_text(f"{section}:\n  ros__parameters:\n    wheels: ['/rw1']\n"
                     f'    {group}:\n      {name}: 0.05\n', encoding='utf-8')
     with pytest.raises(ParameterError, match=f"'{key}'.*unknown parameter") as err:
-        SPACECRAFT.from_flat(read_params_file(path, '/spacecraft_node', own=SPACECRAFT.specs),
+        SPACECRAFT.from_flat(read_node_params(path, '/spacecraft_node', SPACECRAFT),
                              str(path))
     assert str(path) in str(err.value)
     if section == '/**':  # the closest names of every node, the wheel's among them

@@ -10,9 +10,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from node_helpers import Probe, stamp_ns, start_wheel, statuses, wait_for, write_params
 from sensor_msgs.msg import JointState
 
+from rw_ros.model.tables import load_config
 from rw_ros.model.wheel.inputs import load_scenario
 from rw_ros.offline.simulate import simulate_outputs
-from rw_ros.params.loader import load_config
 
 CAMPAIGN = """\
 - {time: 0.0, command: torque, value: 0.02}

@@ -74,9 +74,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _demo_simulation(out_dir: Path) -> int:
     """Run the seed test case through spin-up, coast and reversal; write CSV, profile and PNG."""
+    from rw_ros.model.tables import load_config
     from rw_ros.offline.simulate import Profile
     from rw_ros.params.errors import ParameterError, ParamsFileError
-    from rw_ros.params.loader import load_config
     from rw_ros.plots.plot import plot_csv
 
     try:

@@ -185,10 +185,10 @@ def _usage_problem(args: argparse.Namespace) -> str | None:
 def run(args: argparse.Namespace) -> int:
     """`rw-ros simulate` with parsed arguments; the exit status."""
     from rw_ros.files.bags import BagError
+    from rw_ros.model.tables import load_config
     from rw_ros.model.wheel.inputs import ScheduleError
     from rw_ros.offline.simulate import SimulationError
     from rw_ros.params.errors import ParameterError, ParamsFileError
-    from rw_ros.params.loader import load_config
 
     problem = _usage_problem(args)
     if problem is not None:

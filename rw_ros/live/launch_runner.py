@@ -236,13 +236,14 @@ def loop_settings(params_file: str | Path) -> tuple[float, str]:
     the file does not give validly is its table's default (its node refuses the file then)."""
     from rw_ros.model.attitude import CONTROLLER
     from rw_ros.model.spacecraft import SPACECRAFT
+    from rw_ros.model.tables import read_node_params
     from rw_ros.params.errors import ParameterError
 
     out: list[Any] = []
     for table, node_fqn, name in ((SPACECRAFT, SPACECRAFT_FQN, 'clock.speed'),
                                   (CONTROLLER, fqn('/', CONTROLLER_NODE), 'command_mode')):
         try:
-            values = read_params_file(params_file, node_fqn, own=table.specs)
+            values = read_node_params(params_file, node_fqn, table)
             out.append(table.to_flat(table.from_flat(values))[name])
         except (ParameterError, ParamsFileError):
             out.append(table.specs[name].default)

@@ -34,6 +34,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from rw_ros.interface.names import ROS_OWN_TOPICS, logger_name
+from rw_ros.model.tables import read_node_params
 from rw_ros.nodes import stopping
 from rw_ros.nodes.params import (
     as_declared_kind,
@@ -45,7 +46,7 @@ from rw_ros.nodes.params import (
     to_python,
 )
 from rw_ros.params.errors import ParameterError, ParamsFileError
-from rw_ros.params.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, parse_value, read_params_file
+from rw_ros.params.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, parse_value
 
 __all__ = ['CLOCK_JUMP_LIMIT_NS', 'CLOCK_WAIT_WARN_S', 'MAX_STAMP_NS', 'QUIET_PUBLISHER',
            'QUIET_SUBSCRIPTION', 'SWITCH_INTERVAL_S', 'ParameterChanges', 'RefusalCounter',
@@ -201,7 +202,7 @@ def read_files(table: Table, paths: Sequence[str], node_fqn: str) -> dict[str, A
     """The node's values from the params files merged in order, each file checked by its name."""
     flat: dict[str, Any] = {}
     for path in paths:
-        values = read_params_file(path, node_fqn=node_fqn, own=table.specs)
+        values = read_node_params(path, node_fqn, table)
         table.from_flat(values, source=path)  # refuse a file by its own name
         flat.update(values)
     return flat

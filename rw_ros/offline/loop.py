@@ -37,10 +37,10 @@ from numpy.typing import NDArray
 from rw_ros.interface import names
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
+from rw_ros.model.tables import read_node_params
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
 from rw_ros.params.errors import ParameterError
-from rw_ros.params.loader import read_params_file
 
 SPACECRAFT_NODE = names.fqn('/', names.SPACECRAFT_NODE)
 CONTROLLER_NODE = names.fqn('/', names.CONTROLLER_NODE)
@@ -84,7 +84,7 @@ def load_loop(path: str | Path) -> LoopSetup:
     source = str(path)
 
     def read(table: Any, node_fqn: str) -> Any:  # another node's keys of `/**:` left to it
-        return table.from_flat(read_params_file(path, node_fqn, own=table.specs), source)
+        return table.from_flat(read_node_params(path, node_fqn, table), source)
 
     sc = read(SPACECRAFT, SPACECRAFT_NODE)
     ctl = read(CONTROLLER, CONTROLLER_NODE)

@@ -17,7 +17,6 @@ exponentially) and without a key given twice in one mapping. It is parsed once.
 
 from __future__ import annotations
 
-import functools
 import os
 import re
 import stat
@@ -31,7 +30,6 @@ from yaml.constructor import ConstructorError
 from yaml.events import AliasEvent, CollectionStartEvent, ScalarEvent
 
 from rw_ros.interface.names import DEFAULT_WHEEL_FQN
-from rw_ros.model.wheel.parameters import WHEEL, WheelConfig, config_from_flat
 from rw_ros.params.errors import ParameterError, ParamsFileError
 from rw_ros.params.specs import unknown_parameter
 
@@ -152,33 +150,25 @@ def _sections(doc: Any, path: str, source: str) -> list[tuple[str, Mapping[str, 
     return found
 
 
-@functools.cache
-def every_node_parameter() -> frozenset[str]:
-    """The parameter names of every kind of rw_ros node (wheel, spacecraft, controller)."""
-    # imported when needed: a wheel alone (wheel_node, `rw-ros simulate`) need not load scipy's
-    # rotations for the controller's table
-    from rw_ros.model.attitude import CONTROLLER
-    from rw_ros.model.spacecraft import SPACECRAFT
-
-    return frozenset(n for table in (WHEEL, SPACECRAFT, CONTROLLER) for n in table.specs)
-
-
-def _not_others(flat: dict[str, Any], own: Collection[str], source: str) -> dict[str, Any]:
-    """A wildcard section's keys without those of other rw_ros nodes; a key of none refused."""
-    every = every_node_parameter()
+def _not_others(flat: dict[str, Any], own: Collection[str], known: Collection[str],
+                source: str) -> dict[str, Any]:
+    """A wildcard section's keys without those of other nodes (`known`, every node's names); a
+    key no node knows is refused."""
     for key, value in flat.items():
-        if key not in every and key not in ROS_OWN_KEYS and not key.startswith(ROS_OWN_PREFIXES):
-            raise ParameterError(key, value, unknown_parameter(key, every), source)
-    return {k: v for k, v in flat.items() if k in own or k not in every}
+        if key not in known and key not in ROS_OWN_KEYS and not key.startswith(ROS_OWN_PREFIXES):
+            raise ParameterError(key, value, unknown_parameter(key, known), source)
+    return {k: v for k, v in flat.items() if k in own or k not in known}
 
 
 def parameters_for_node(doc: Any, node_fqn: str = DEFAULT_NODE, source: str = '<yaml>',
-                        own: Collection[str] | None = None) -> dict[str, Any]:
+                        own: Collection[str] | None = None,
+                        known: Collection[str] = ()) -> dict[str, Any]:
     """Merge the flat parameters of every section of a parsed file that matches `node_fqn`.
 
-    With `own` (the node's parameter names), a key of a wildcard section that is not the node's
-    but another rw_ros node's is dropped: it is shared with that node, not meant for this one. A
-    key there that no rw_ros node knows is refused, with the closest names of any node.
+    With `own` (the node's parameter names) and `known` (those of every rw_ros node, see
+    `rw_ros.model.tables`), a key of a wildcard section that is not the node's but another
+    node's is dropped: it is shared with that node, not meant for this one. A key there that no
+    rw_ros node knows is refused, with the closest names of any node.
     """
     merged: dict[str, Any] = {}
     matched = False
@@ -186,7 +176,9 @@ def parameters_for_node(doc: Any, node_fqn: str = DEFAULT_NODE, source: str = '<
         if node_matches(pattern, node_fqn):
             matched = True
             flat = flatten(params)
-            merged.update(_not_others(flat, own, source) if '*' in pattern and own else flat)
+            wildcard = '*' in pattern and own is not None
+            merged.update(_not_others(flat, own, {*own, *known}, source) if wildcard
+                          else flat)
     if not matched:
         raise ParamsFileError(f'{source}: no section matches node {node_fqn!r} (a section is '
                               "'/**:', '/**/wheel_node:' or the full name like "
@@ -258,17 +250,18 @@ def parse_yaml(text: str, source: str) -> Any:
 
 
 def read_params_file(path: str | Path, node_fqn: str = DEFAULT_NODE,
-                     own: Collection[str] | None = None) -> dict[str, Any]:
+                     own: Collection[str] | None = None,
+                     known: Collection[str] = ()) -> dict[str, Any]:
     """Read a ROS parameter YAML file and return the node's flat parameters (not validated).
 
-    `own`: the node's parameter names, to leave another node's keys in wildcard sections to it
-    (see `parameters_for_node`).
+    `own`, `known`: the node's parameter names and every node's, to leave another node's keys
+    in wildcard sections to it (see `parameters_for_node`).
     """
     path = Path(path)
     doc = parse_yaml(_read_text(path), str(path))
     if doc is None:
         raise ParamsFileError(f'{path}: the file is empty')
-    return parameters_for_node(doc, node_fqn, str(path), own)
+    return parameters_for_node(doc, node_fqn, str(path), own, known)
 
 
 def _doubles_where_mixed(value: Any) -> tuple[Any, bool]:
@@ -314,11 +307,6 @@ def parse_value(text: str, source: str = '-p') -> Any:
         raise ParamsFileError(f'{source}: a value of {len(text)} characters')
     value = parse_yaml(text, source)
     return '' if value is None and text.strip() == '' else value
-
-
-def load_config(path: str | Path, node_fqn: str = DEFAULT_NODE) -> WheelConfig:
-    """Read and validate a wheel parameter file for `node_fqn`; raise with the offending name."""
-    return config_from_flat(read_params_file(path, node_fqn, own=WHEEL.specs), source=str(path))
 
 
 def namespace_of(node_fqn: str) -> str:

@@ -70,9 +70,9 @@ def campaign_figure(rows: Sequence[Row], title: str = '') -> Figure:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Simulate PARAMS under SCENARIO for DURATION_S and write the campaign figure."""
+    from rw_ros.model.tables import load_config
     from rw_ros.model.wheel.inputs import load_scenario
     from rw_ros.offline.simulate import simulate
-    from rw_ros.params.loader import load_config
 
     params, scenario, duration, out = argv if argv is not None else sys.argv[1:]
     config = load_config(params, DEFAULT_WHEEL_FQN)
