@@ -18,7 +18,6 @@ from rw_ros.files import bags
 from rw_ros.interface import telemetry
 from rw_ros.model import config_from_flat
 from rw_ros.offline.simulate import (
-    REQUIRED_COLUMNS,
     Profile,
     simulate,
     simulate_outputs,
@@ -72,12 +71,12 @@ def test_bag_columns_equal_the_csv_columns(run: tuple[Path, Path]) -> None:
     csv_path, bag_dir = run
     from_csv = read_csv_columns(csv_path)
     from_bag = telemetry.wheel_columns(bags.open_bag(bag_dir).messages, '/rw1')
-    for field in telemetry.WHEEL_FIELDS:
+    for field in telemetry.TOPIC_FIELDS:
         if field.kind == 'float':
             np.testing.assert_array_equal(from_bag[field.column], from_csv[field.column],
                                           err_msg=field.column)
     np.testing.assert_allclose(from_bag['time'], from_csv['time'], rtol=0, atol=1e-12)
-    assert set(REQUIRED_COLUMNS) <= {f.column for f in telemetry.WHEEL_FIELDS} | {'time'}
+    assert set(telemetry.REQUIRED_COLUMNS) <= {f.column for f in telemetry.TOPIC_FIELDS} | {'time'}
 
 
 def test_plots_of_the_bag_and_of_the_csv_agree(run: tuple[Path, Path]) -> None:

@@ -62,7 +62,8 @@ def test_columns_are_the_contracts_and_runs_are_bit_identical(tmp_path: Path,
     lines = outs[0].read_text(encoding='utf-8').splitlines()
     expected = ['time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg',
                 'sigma_x', 'sigma_y', 'sigma_z', 'control_torque_x', 'control_torque_y',
-                'control_torque_z', 'momentum_x', 'momentum_y', 'momentum_z']
+                'control_torque_z', 'total_momentum_inertial_x', 'total_momentum_inertial_y',
+                'total_momentum_inertial_z']
     for name in ('rw1', 'rw2', 'rw3', 'rw4'):
         expected += [f'{name}_speed', f'{name}_command', f'{name}_motor_torque']
     assert lines[0].split(',') == expected
@@ -148,7 +149,7 @@ def test_total_momentum_conserved_over_ten_minutes_of_slewing() -> None:
                     spacecraft={'initial_rate': [0.01, -0.02, 0.015]},
                     controller={'max_slew_rate': 0.0035, 'max_slew_accel': 0.0})
     columns, rows = run(setup, 600.0)
-    momentum = rows[:, [columns.index(f'momentum_{a}') for a in 'xyz']]
+    momentum = rows[:, [columns.index(f'total_momentum_inertial_{a}') for a in 'xyz']]
     size = np.linalg.norm(momentum[0])
     assert size > 1.0  # N·m·s: body tumble plus the wheels' bias
     assert np.abs(momentum - momentum[0]).max() < 1e-9 * size
@@ -351,6 +352,8 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
     status = bag.messages['/status'][0][1].status[0]  # named as the live controller's
     assert status.name == '/attitude_controller_node: attitude controller'
     assert status.hardware_id == 'rw_ros attitude controller /'
+    wheel = bag.messages['/rw2/status'][0][1].status[0]  # named as the live wheel_node's
+    assert (wheel.name, wheel.hardware_id) == ('/rw2/wheel_node: wheel', '/rw2')
     for topic, msgs in bag.messages.items():
         times = [t for t, _ in msgs]
         assert times == (ticks if topic.endswith(('cmd/torque', 'control_torque',
@@ -368,7 +371,7 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
         np.testing.assert_array_equal(series('/imu', lambda m, a=a: getattr(
             m.angular_velocity, a)), col[f'rate_{a}'])
         np.testing.assert_array_equal(series('/angular_momentum', lambda m, a=a: getattr(
-            m.vector, a)), col[f'momentum_{a}'])
+            m.vector, a)), col[f'total_momentum_inertial_{a}'])
         np.testing.assert_array_equal(series('/control_torque', lambda m, a=a: getattr(
             m.vector, a)), col[f'control_torque_{a}'][::10])
         np.testing.assert_array_equal(series('/attitude_error', lambda m, a=a: getattr(
@@ -504,7 +507,7 @@ def test_full_imbalance_coupling_conserves_momentum_over_five_minutes() -> None:
     setup = variant(THREE, wheel=rates, spacecraft={'publish_rate': 10.0})
     assert all(c.imbalance.static > 0.0 and c.imbalance.enable for c in setup.wheels.values())
     columns, rows = run(setup, 300.0)
-    momentum = rows[:, [columns.index(f'momentum_{a}') for a in 'xyz']]
+    momentum = rows[:, [columns.index(f'total_momentum_inertial_{a}') for a in 'xyz']]
     size = np.linalg.norm(momentum[0])
     assert np.abs(momentum - momentum[0]).max() < 1e-9 * size
     assert rows[-1, columns.index('error_deg')] < 0.1  # and the slew was flown

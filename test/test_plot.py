@@ -10,8 +10,9 @@ import node_helpers  # noqa: F401 - message type support with lark's Deprecation
 import numpy as np
 import pytest
 
+from rw_ros.interface.telemetry import REQUIRED_COLUMNS
 from rw_ros.model import config_from_flat
-from rw_ros.offline.simulate import REQUIRED_COLUMNS, Profile, simulate, write_csv
+from rw_ros.offline.simulate import Profile, simulate, write_csv
 from rw_ros.plots.loop import PANEL_LABELS as LOOP_LABELS
 from rw_ros.plots.loop import loop_figure
 from rw_ros.plots.plot import (
@@ -226,7 +227,7 @@ def test_a_bag_gives_a_figure_per_wheel_and_the_closed_loop(tmp_path: Path) -> N
     with pytest.raises(PlotError, match=r"no wheel '/rw9'.*/rw1, /rw2"):
         plot_input(bag, tmp_path / 'x.png', wheel='/rw9')
     from rw_ros.files.bags import open_bag
-    from rw_ros.interface.telemetry import loop_columns
+    from rw_ros.interface.closed_loop import loop_columns
     fig = loop_figure(loop_columns(open_bag(bag).messages))
     assert [ax.get_ylabel() for ax in fig.axes] == list(LOOP_LABELS)
     t, angle = fig.axes[0].lines[0].get_data()  # no target, no controller status: 4·atan|σ|
@@ -266,7 +267,7 @@ def test_a_bag_and_a_csv_of_one_closed_loop_give_the_same_figure(tmp_path: Path)
     `rw-ros loop --out DIR` and `--out FILE.csv` of one run, control at the imu's rate."""
     from rw_ros.cli import main
     from rw_ros.files.bags import open_bag
-    from rw_ros.interface.telemetry import loop_columns
+    from rw_ros.interface.closed_loop import loop_columns
     from rw_ros.live.demo import demo_params
     from rw_ros.resources import config_path
 

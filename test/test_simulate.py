@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rw_ros.interface.telemetry import REQUIRED_COLUMNS
 from rw_ros.model import Wheel, config_from_flat
 from rw_ros.model.wheel import wrap_angle
 from rw_ros.offline.simulate import (
     COLUMNS,
-    REQUIRED_COLUMNS,
     Profile,
     ProgressBar,
     SimulationError,

@@ -47,7 +47,8 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, TypesysError, get_typestore
 from rosbags.typesys.store import Typestore
 
-from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY, wheel_namespace
+from rw_ros.interface import telemetry
+from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY, QosSpec, wheel_namespace
 
 BAG_VERSION = 9
 """rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
@@ -110,8 +111,13 @@ def qos_from_policies(history: int, depth: int, reliability: int, durability: in
                QosLiveliness(liveliness), duration(lease_ns), False)
 
 
-TELEMETRY_QOS = qos(reliable=True, depth=1000)
-"""What wheel_node offers on its telemetry topics."""
+def bag_qos(spec: QosSpec) -> Qos:
+    """The rosbags QoS of an interface QoS (`rw_ros.interface.telemetry.QosSpec`)."""
+    return qos(reliable=spec.reliable, depth=spec.depth, transient_local=spec.transient_local)
+
+
+TELEMETRY_QOS = bag_qos(telemetry.TELEMETRY_QOS)
+"""What wheel_node offers on its telemetry topics, as a bag records it."""
 COMMAND_QOS = qos(reliable=True, depth=10)
 """What a typical command publisher offers."""
 

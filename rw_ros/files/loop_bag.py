@@ -36,14 +36,14 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
     """
     from std_msgs.msg import Float64
 
-    from rw_ros.nodes.conversions import TelemetryMessages
+    from rw_ros.nodes.conversions import TelemetryMessages, hardware_id, status_name
     from rw_ros.nodes.loop_conversions import body_messages, control_messages, control_status
 
     builders = []
     for ns in loop.names:
         config = loop.setup.wheels[ns]
         builders.append(TelemetryMessages(config.frame_id, config.joint_name,
-                                          wheel_node_name(ns), ns))
+                                          status_name(wheel_node_name(ns)), hardware_id(ns)))
     prefixes = [ns.rstrip('/') for ns in loop.names]
     command = f'cmd/{loop.mode}'
     pending: list[tuple[str, int, Any]] = []

@@ -1,15 +1,20 @@
-"""The wheel's topics as one table: types, message fields and the CSV columns they carry.
+"""The wheel's telemetry as one table: topics, types, QoS, and per field its CSV column.
 
-`WHEEL_FIELDS` says which field of which wheel topic holds which column of ``rw-ros
-simulate``'s CSV; `wheel_columns` walks it over recorded messages, so that a bag and a CSV of the
-same run feed the same figures. Works on any messages with the ROS field names (rosbags' or
-rclpy's classes); imports neither.
+`WHEEL_FIELDS` is the one definition of what the wheel reports: per field the core's `Output`
+attribute, the CSV column of ``rw-ros simulate``, the topic and message path that carry it (or
+none: a CSV-only column), the unit and the frame. From it come simulate's columns and rows
+(`COLUMNS`, `rw_ros.offline.simulate.output_row`), the topics wheel_node publishes
+(`WHEEL_TELEMETRY`), and `wheel_columns`, which walks it over recorded messages so that a bag
+and a CSV of the same run feed the same figures; the message builders
+(`rw_ros.nodes.conversions`), the CDR encoders (`rw_ros.nodes.cdr`) and the tables of
+doc/interface.md are checked against it (test/test_interface.py). Works on any messages with the
+ROS field names (rosbags' or rclpy's classes); imports neither.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,6 +43,9 @@ WHEEL_TELEMETRY = {
 exact state (`truth/joint_states`; `joint_states` carries the tachometer's reading) and the
 bearing temperature (°C; thermal.*)."""
 
+STATUS_TOPIC = 'status'
+"""The wheel's per-cycle DiagnosticArray: its fields are the keys of its values."""
+
 OPTIONAL_TELEMETRY = frozenset({'truth/joint_states', 'temperature'})
 """Topics whose absence or late start does not remove rows (their columns are NaN there)."""
 
@@ -49,48 +57,103 @@ FLOAT64 = 'std_msgs/msg/Float64'
 
 
 @dataclass(frozen=True)
-class Field:
-    """One CSV column of ``rw-ros simulate`` and the wheel message field that carries it.
+class QosSpec:
+    """A QoS profile as plain values, for rclpy's `QoSProfile` and a bag's metadata alike."""
 
-    ``path`` is an attribute path into the message (``vector.x``, ``velocity[0]``); a ``status``
-    path is the key of one of its values (strings, converted by ``kind``).
+    depth: int
+    reliable: bool = True
+    transient_local: bool = False
+
+
+TELEMETRY_QOS = QosSpec(depth=1000, reliable=True)
+"""What wheel_node offers on its telemetry topics (and `/diagnostics`), KEEP_LAST, volatile:
+deep enough to hold the burst of cycles published when the loop catches up after a late
+wake-up, and a second of a 1 kHz wheel's cycles for a reliable subscriber (a recorder) that
+stalls: the writer keeps the last `depth` samples until they are acknowledged."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """One field of the wheel's telemetry: where the core has it, the CSV and the message.
+
+    ``output`` is the attribute of `rw_ros.model.wheel.Output` (``index`` its component for a
+    vector); ``column`` the CSV column of ``rw-ros simulate``; ``topic`` the wheel topic that
+    carries it (None: the CSV only) and ``path`` an attribute path into that message
+    (``vector.x``, ``velocity[0]``), or for ``status`` the key of one of its values (text,
+    converted by ``kind``); ``frame`` ``body`` for a body-frame vector component, ``spin
+    axis`` for a signed scalar about the wheel's axis, '' otherwise.
     """
 
     column: str
-    topic: str
+    output: str
+    topic: str | None
     path: str
     unit: str
-    kind: str = 'float'  # 'float', 'str' (comma lists become ';' as in the CSV), 'bool'
+    frame: str = ''
+    kind: str = 'float'  # 'float', 'str', 'list' (';'-joined in the CSV, ',' in status), 'bool'
+    index: int | None = None
+    required: bool = False  # one of the contract's required CSV columns
+
+    @property
+    def group(self) -> str:
+        """The column's name without its axis (``momentum`` for ``momentum_x``)."""
+        return self.column[:-2] if self.index is not None else self.column
 
 
-def _vector(prefix: str, topic: str, path: str, unit: str) -> tuple[Field, ...]:
-    return tuple(Field(f'{prefix}_{a}', topic, f'{path}.{a}', unit) for a in 'xyz')
+def _vector(prefix: str, output: str, topic: str, path: str, unit: str,
+            required: bool = False) -> tuple[Field, ...]:
+    return tuple(Field(f'{prefix}_{a}', output, topic, f'{path}.{a}', unit, 'body', index=i,
+                       required=required) for i, a in enumerate('xyz'))
 
+
+_AXIS = 'spin axis'
 
 WHEEL_FIELDS: tuple[Field, ...] = (
-    Field('speed', 'joint_states', 'velocity[0]', 'rad/s'),
-    Field('angle', 'joint_states', 'position[0]', 'rad'),
-    Field('motor_torque', 'joint_states', 'effort[0]', 'N·m'),
-    Field('friction_torque', 'status', 'friction_torque_nm', 'N·m'),
-    Field('current', 'status', 'current_a', 'A'),
-    Field('bus_power', 'status', 'bus_power_w', 'W'),
-    *_vector('momentum', 'momentum', 'vector', 'N·m·s'),
-    *_vector('reaction_torque', 'reaction_torque', 'vector', 'N·m'),
-    *_vector('imbalance_force', 'imbalance', 'wrench.force', 'N'),
-    *_vector('imbalance_torque', 'imbalance', 'wrench.torque', 'N·m'),
-    Field('mode', 'status', 'mode', '', 'str'),
-    Field('command', 'status', 'command', 'N·m, A or rad/s'),
-    Field('command_clipped', 'status', 'command_clipped', '', 'bool'),
-    Field('limits', 'status', 'limits', '', 'str'),
-    Field('faults', 'status', 'faults', '', 'str'),
-    Field('bus_voltage', 'status', 'bus_voltage_v', 'V'),
-    *_vector('wrench_force', 'wrench', 'wrench.force', 'N'),
-    *_vector('wrench_torque', 'wrench', 'wrench.torque', 'N·m'),
-    Field('true_speed', 'truth/joint_states', 'velocity[0]', 'rad/s'),
-    Field('true_angle', 'truth/joint_states', 'position[0]', 'rad'),
-    Field('temperature', 'temperature', 'temperature', '°C'),
+    Field('speed', 'measured_speed_rad_s', 'joint_states', 'velocity[0]', 'rad/s', _AXIS,
+          required=True),
+    Field('angle', 'measured_angle_rad', 'joint_states', 'position[0]', 'rad', _AXIS,
+          required=True),
+    Field('motor_torque', 'motor_torque_nm', 'joint_states', 'effort[0]', 'N·m', _AXIS,
+          required=True),
+    Field('friction_torque', 'friction_torque_nm', 'status', 'friction_torque_nm', 'N·m', _AXIS,
+          required=True),
+    Field('current', 'current_a', 'status', 'current_a', 'A', required=True),
+    Field('bus_power', 'bus_power_w', 'status', 'bus_power_w', 'W', required=True),
+    *_vector('momentum', 'momentum_body', 'momentum', 'vector', 'N·m·s', True),
+    *_vector('reaction_torque', 'reaction_torque_body', 'reaction_torque', 'vector', 'N·m',
+             True),
+    *_vector('imbalance_force', 'imbalance_force_body', 'imbalance', 'wrench.force', 'N', True),
+    *_vector('imbalance_torque', 'imbalance_torque_body', 'imbalance', 'wrench.torque', 'N·m',
+             True),
+    Field('mode', 'mode', 'status', 'mode', '', kind='str'),
+    Field('command', 'command', 'status', 'command', 'N·m, A or rad/s'),
+    Field('command_clipped', 'command_clipped', 'status', 'command_clipped', '', kind='bool'),
+    Field('limits', 'limits', 'status', 'limits', '', kind='list'),
+    Field('faults', 'faults', 'status', 'faults', '', kind='list'),
+    Field('bus_voltage', 'bus_voltage_v', 'status', 'bus_voltage_v', 'V'),
+    *_vector('wrench_force', 'wrench_force_body', 'wrench', 'wrench.force', 'N'),
+    *_vector('wrench_torque', 'wrench_torque_body', 'wrench', 'wrench.torque', 'N·m'),
+    # The energy balance (doc/model.md §6) is for offline analysis: no topic carries it.
+    Field('kinetic_energy', 'kinetic_energy_j', None, '', 'J'),
+    Field('motor_work', 'motor_work_j', None, '', 'J'),
+    Field('friction_work', 'friction_work_j', None, '', 'J'),
+    Field('true_speed', 'speed_rad_s', 'truth/joint_states', 'velocity[0]', 'rad/s', _AXIS),
+    Field('true_angle', 'angle_rad', 'truth/joint_states', 'position[0]', 'rad', _AXIS),
+    Field('temperature', 'temperature_c', 'temperature', 'temperature', '°C'),
 )
-"""Every CSV column a wheel's topics carry (all but ``time``, which is the header stamp)."""
+"""Every CSV column of ``rw-ros simulate`` but ``time`` (the header stamp), in the CSV's order."""
+
+REQUIRED_COLUMNS = ('time', *(f.column for f in WHEEL_FIELDS if f.required))
+"""The columns the contract requires, in its order."""
+
+EXTRA_COLUMNS = tuple(f.column for f in WHEEL_FIELDS if not f.required)
+"""Columns after the required ones."""
+
+COLUMNS = REQUIRED_COLUMNS + EXTRA_COLUMNS
+"""The CSV columns of ``rw-ros simulate``, in order."""
+
+TOPIC_FIELDS = tuple(f for f in WHEEL_FIELDS if f.topic is not None)
+"""The fields a wheel topic carries (what a bag of a wheel gives back)."""
 
 
 def stamp_ns(msg: Any) -> int:
@@ -107,7 +170,8 @@ def _get(msg: Any, path: str) -> Any:
     return msg
 
 
-def _status_value(msg: Any, key: str) -> str | None:
+def status_value(msg: Any, key: str) -> str | None:
+    """The text of the value `key` in a DiagnosticArray (its first status that has it), or None."""
     for status in msg.status:
         for kv in status.values:
             if kv.key == key:
@@ -115,10 +179,11 @@ def _status_value(msg: Any, key: str) -> str | None:
     return None
 
 
-def _convert(field: Field, value: Any) -> Any:
-    if field.kind == 'str':
+def column_value(kind: str, value: Any) -> Any:
+    """A recorded value (text of a status, or a number) as the CSV column of its kind holds it."""
+    if kind in ('str', 'list'):
         return '' if value is None else str(value).replace(',', ';')
-    if field.kind == 'bool':
+    if kind == 'bool':
         return value == 'true'
     try:
         return float(value) if value is not None else math.nan
@@ -135,7 +200,7 @@ def wheel_columns(messages: Messages, namespace: str,
     topic later); ``time`` is s since the first row. A topic absent gives NaN columns ('' for
     text). Raises TelemetryError.
     """
-    fields = [f for f in WHEEL_FIELDS if only is None or f.column in set(only)]
+    fields = [f for f in TOPIC_FIELDS if only is None or f.column in set(only)]
     needed = {'joint_states'} | {f.topic for f in fields}
     present = [t for t in WHEEL_TELEMETRY
                if t in needed and f'{namespace}/{t}' in messages
@@ -158,11 +223,11 @@ def wheel_columns(messages: Messages, namespace: str,
             msg = msgs.get(s)
             if msg is None:
                 value = None
-            elif field.topic == 'status':
-                value = _status_value(msg, field.path)
+            elif field.topic == STATUS_TOPIC:
+                value = status_value(msg, field.path)
             else:
                 value = _get(msg, field.path)
-            values.append(_convert(field, value))
+            values.append(column_value(field.kind, value))
         columns[field.column] = np.array(values, dtype=object if field.kind != 'float'
                                          else np.float64)
     columns['stamp_ns'] = np.array(stamps, dtype=np.int64)
@@ -179,9 +244,7 @@ def commands(messages: Messages, namespace: str) -> list[tuple[int, str, float]]
     return out
 
 
-
-
-# ---------------------------------------------------------------------------------- closed loop
+# ------------------------------------------------------------------------------- wheels, statuses
 def wheel_namespace(topic: str) -> str | None:
     """The wheel namespace of a `<ns>/joint_states` topic ('' for the root), else None.
 
@@ -194,128 +257,7 @@ def wheel_namespace(topic: str) -> str | None:
     return None if ns.rsplit('/', 1)[-1] == 'truth' else ns
 
 
-def loop_wheels(messages: Messages) -> list[str]:
-    """Namespaces of the wheels recorded with a closed loop: `<ns>/joint_states` topics, sorted."""
-    return sorted(ns for ns in map(wheel_namespace, messages) if ns)
-
-
-def _by_stamp(messages: Messages, topic: str) -> dict[int, Any]:
-    """Stamp ns -> the first message with it (a node that republishes while held sends twins)."""
-    out: dict[int, Any] = {}
-    for _, msg in messages.get(topic, []):
-        out.setdefault(stamp_ns(msg), msg)
-    return out
-
-
-def _held(series: dict[int, Any], stamps: list[int]) -> list[Any]:
-    """Per stamp, the message with the latest stamp at or before it (None before the first)."""
-    keys = sorted(series)
-    out, j, last = [], 0, None
-    for s in stamps:
-        while j < len(keys) and keys[j] <= s:
-            last = series[keys[j]]
-            j += 1
-        out.append(last)
-    return out
-
-
 def status_node(name: str) -> str:
     """The node a DiagnosticStatus `name` reports on: "<node>: <component>" -> "<node>"
     (a name without a component, as bags recorded before that convention have it, whole)."""
     return name.split(': ', 1)[0]
-
-
-def _controller_status(messages: Messages, key: str) -> dict[int, float]:
-    """Stamp -> a float value of attitude_controller_node's status (root `status` topic)."""
-    out: dict[int, float] = {}
-    for _, msg in messages.get('/status', []):
-        for status in msg.status:
-            if status_node(status.name).endswith('attitude_controller_node'):
-                value = {kv.key: kv.value for kv in status.values}.get(key)
-                if value is not None:
-                    out.setdefault(stamp_ns(msg), _convert(Field(key, 'status', key, ''), value))
-    return out
-
-
-def loop_columns(messages: Messages, target_xyzw: Sequence[float] | None = None,
-                 wheels: Sequence[str] | None = None) -> dict[str, np.ndarray]:
-    """The `rw-ros loop` CSV columns of a recorded closed loop: one row per `/imu` stamp.
-
-    As `rw-ros loop` writes them: `sigma_*` and `control_torque_*` are the controller's latest
-    tick at or before the row, `<w>_command` the command the wheel applied over the next cycle
-    (its `status` one cycle later; at the last cycle, the latest `cmd/*` received by then).
-    `error_deg` is the angle from `target_xyzw` (x y z w) when given, else the controller's
-    `status` value `error_deg` of its latest tick (so between ticks it is held), else
-    4·atan|σ_BR| (relative to the reference). ``time`` is s since the first imu; absent topics
-    give NaN. Raises TelemetryError without imu.
-    """
-    from rw_ros.offline.loop import BODY_COLUMNS, WHEEL_COLUMNS, column_name, error_angle_deg
-
-    imu = _by_stamp(messages, '/imu')
-    if not imu:
-        raise TelemetryError('no messages on /imu: not a closed loop')
-    stamps = sorted(imu)
-    nan3 = (math.nan,) * 3
-
-    def vec(msg: Any) -> tuple[float, float, float]:
-        return nan3 if msg is None else (msg.vector.x, msg.vector.y, msg.vector.z)
-
-    sigma = [vec(m) for m in _held(_by_stamp(messages, '/attitude_error'), stamps)]
-    torque = [vec(m) for m in _held(_by_stamp(messages, '/control_torque'), stamps)]
-    momentum = _by_stamp(messages, '/angular_momentum')
-    rows = []
-    for k, s in enumerate(stamps):
-        m = imu[s]
-        q = (m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w)
-        w = (m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z)
-        rows.append([(s - stamps[0]) * 1e-9, *q, *w, math.nan, *sigma[k], *torque[k],
-                     *vec(momentum.get(s))])
-    table = np.array(rows, dtype=np.float64).reshape(-1, len(BODY_COLUMNS))
-    columns = {name: table[:, i] for i, name in enumerate(BODY_COLUMNS)}
-    columns['error_deg'] = _error_deg(messages, stamps, columns, sigma, target_xyzw,
-                                      error_angle_deg)
-    for ns in loop_wheels(messages) if wheels is None else wheels:
-        values = _wheel_loop_values(messages, ns, stamps)
-        for c in WHEEL_COLUMNS:
-            columns[f'{column_name(ns)}_{c}'] = values[c]
-    return columns
-
-
-def _error_deg(messages: Messages, stamps: list[int], columns: dict[str, np.ndarray],
-               sigma: list[tuple[float, ...]], target_xyzw: Sequence[float] | None,
-               angle: Any) -> np.ndarray:
-    """error_deg per row: from the target, else the controller's status, else from σ."""
-    if target_xyzw is not None:
-        target = [float(v) for v in target_xyzw]
-        q = np.column_stack([columns[c] for c in ('qx', 'qy', 'qz', 'qw')])
-        return np.array([angle(target, row) for row in q.tolist()])
-    status = _controller_status(messages, 'error_deg')
-    if status:
-        held = _held(status, stamps)
-        return np.array([math.nan if v is None else v for v in held], dtype=np.float64)
-    return np.degrees(4.0 * np.arctan(np.linalg.norm(np.array(sigma), axis=1)))
-
-
-def _wheel_loop_values(messages: Messages, ns: str, stamps: list[int]) -> dict[str, np.ndarray]:
-    """speed, command and motor_torque of one wheel at the given stamps (NaN where absent)."""
-    joints = _by_stamp(messages, f'{ns}/joint_states')
-    status = _by_stamp(messages, f'{ns}/status')
-    cycle = sorted(joints)
-    period = int(np.median(np.diff(cycle))) if len(cycle) > 1 else 0
-    sent = sorted((t, float(m.data)) for topic in ('torque', 'current', 'speed')
-                  for t, m in messages.get(f'{ns}/cmd/{topic}', []))
-    speed, command, motor = [], [], []
-    for s in stamps:
-        js = joints.get(s)
-        speed.append(js.velocity[0] if js is not None else math.nan)
-        motor.append(js.effort[0] if js is not None else math.nan)
-        applied = status.get(s + period)
-        if applied is None and sent and sent[0][0] <= s:  # the last cycle: the latest command
-            command.append(max((c for c in sent if c[0] <= s), key=lambda c: c[0])[1])
-            continue
-        applied = applied if applied is not None else status.get(s)
-        value = _status_value(applied, 'command') if applied is not None else None
-        command.append(_convert(Field('command', 'status', 'command', ''), value))
-    return {'speed': np.array(speed, dtype=np.float64),
-            'command': np.array(command, dtype=np.float64),
-            'motor_torque': np.array(motor, dtype=np.float64)}

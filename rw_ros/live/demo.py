@@ -4,7 +4,7 @@ The spacecraft of config/closed_loop.yaml (four wheels in a pyramid, a 90° slew
 axis) runs twice from one derived params file: offline in this process, and live as separate
 processes (the nodes `rw-ros launch` starts) on the spacecraft's paced `/clock` at clock.speed
 0.0, recorded by `rw-ros record --use-sim-time` into a bag that
-`rw_ros.interface.telemetry.loop_columns` turns into `rw-ros loop`'s columns. The derived file
+`rw_ros.interface.closed_loop.loop_columns` turns into `rw-ros loop`'s columns. The derived file
 lowers the telemetry rate to DEMO_RATE_HZ (physics stays at 1 kHz) so that the live run, a round
 trip between six processes per period, finishes in seconds of wall time.
 
@@ -29,7 +29,7 @@ import yaml
 
 from rw_ros.live.domain import use_free_domain
 from rw_ros.live.staged_start import HELD_SPEED
-from rw_ros.offline.loop import BODY_COLUMNS, WHEEL_COLUMNS, LoopSetup, column_name, load_loop
+from rw_ros.offline.loop import LoopSetup, load_loop
 
 DEMO_RATE_HZ = 10.0
 """Telemetry and imu rate of the demo's runs, Hz (the file's 100 Hz, lowered for wall time)."""
@@ -81,11 +81,6 @@ def coupling_lag_bound_deg(setup: LoopSetup, periods: int = 2) -> float:
     return math.degrees(lead * periods * period_s * setup.controller.max_slew_rate)
 
 
-def loop_columns(wheels: list[str]) -> tuple[str, ...]:
-    """The CSV columns of a loop with these wheels (as `rw-ros loop` writes them)."""
-    return BODY_COLUMNS + tuple(f'{column_name(ns)}_{c}' for ns in wheels for c in WHEEL_COLUMNS)
-
-
 def _wait(what: str, done: Any, staged: Any, deadline: float, log_dir: Path) -> None:
     """Poll `done()` until true; RuntimeError when a process ends first or the deadline passes."""
     while not done():
@@ -100,11 +95,11 @@ def run_live(params: Path, duration_s: float, bag_dir: Path,
              log_dir: Path) -> dict[str, np.ndarray]:
     """Run the loop's nodes to duration_s of model time, recorded into bag_dir; its columns.
 
-    The columns are `rw-ros loop`'s (`rw_ros.interface.telemetry.loop_columns` of the bag), rows
+    The columns are `rw-ros loop`'s (`rw_ros.interface.closed_loop.loop_columns` of the bag), rows
     from model time 0 to duration_s. An existing bag_dir is replaced. Raises RuntimeError.
     """
     from rw_ros.files.bags import open_bag
-    from rw_ros.interface.telemetry import loop_columns as columns_of
+    from rw_ros.interface.closed_loop import loop_columns as columns_of
     from rw_ros.live.launch_runner import plan
     from rw_ros.live.staged_start import StagedStart
     from rw_ros.model.attitude import AttitudeController

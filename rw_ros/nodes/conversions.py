@@ -11,6 +11,7 @@ sends as they are, the rest as objects. rclpy's conversion of a message object c
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -19,15 +20,34 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3, Vector3Stamped, WrenchStamped
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Header
 
+from rw_ros.interface.telemetry import STATUS_TOPIC, WHEEL_TELEMETRY, QosSpec
 from rw_ros.model.wheel import Output
 from rw_ros.nodes import cdr
 
 STATUS_KEYS = ('mode', 'current_a', 'bus_voltage_v', 'bus_power_w', 'command', 'command_clipped',
                'limits', 'faults', 'rejected_commands')
 """The keys of the `status` values the contract fixes, in order (more keys follow them)."""
+
+
+def qos_profile(spec: QosSpec) -> QoSProfile:
+    """rclpy's KEEP_LAST profile of an interface QoS (`rw_ros.interface.telemetry.QosSpec`);
+    durability the middleware's default (volatile) unless transient local."""
+    profile = QoSProfile(depth=spec.depth, history=HistoryPolicy.KEEP_LAST,
+                         reliability=(ReliabilityPolicy.RELIABLE if spec.reliable
+                                      else ReliabilityPolicy.BEST_EFFORT))
+    if spec.transient_local:
+        profile.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return profile
+
+
+def message_class(type_name: str) -> type:
+    """The rclpy message class of a type name ``pkg/msg/Name`` (as the interface tables say)."""
+    package, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
 def cycle_offset_ns(k: int, publish_rate_hz: float) -> int:
@@ -128,11 +148,9 @@ class TelemetryMessages:
         self.joint_name = joint_name
         self.status_name = status_name
         self.hardware_id = hardware_id
+        # the builder of topic `a/b` is `_a_b`, in the interface table's order
         self._builders: dict[str, Callable[[Output, Time], Any]] = {
-            'joint_states': self._joint_states, 'momentum': self._momentum,
-            'reaction_torque': self._reaction_torque, 'imbalance': self._imbalance,
-            'wrench': self._wrench, 'status': self._status,
-            'truth/joint_states': self._truth_joint_states, 'temperature': self._temperature}
+            topic: getattr(self, f'_{_method(topic)}') for topic in WHEEL_TELEMETRY}
         self._live: list[tuple[str, Callable[[Output, int, int], Any]]] = []
 
     def build(self, out: Output, stamp_ns: int) -> dict[str, object]:
@@ -146,12 +164,10 @@ class TelemetryMessages:
         without an encoder)."""
         wire = cdr.TelemetryEncoder(self.frame_id, self.joint_name, self.status_name,
                                     self.hardware_id)
-        candidates = {'joint_states': wire.joint_states, 'momentum': wire.momentum,
-                      'reaction_torque': wire.reaction_torque, 'imbalance': wire.imbalance,
-                      'wrench': wire.wrench, 'status': self._status_bytes(wire),
-                      'truth/joint_states': wire.truth_joint_states,
-                      'temperature': wire.temperature}
-        candidates = {t: e for t, e in candidates.items() if t in self._builders}
+        # the encoder of topic `a/b` is `TelemetryEncoder.a_b`; status's takes its values
+        candidates = {topic: (self._status_bytes(wire) if topic == STATUS_TOPIC
+                              else getattr(wire, _method(topic)))
+                      for topic in self._builders if hasattr(wire, _method(topic))}
         agreed = cdr.agreeing(candidates, [(s, t, self.build(s, t)) for s, t in _samples(sample)])
         self._live = [(topic, candidates[topic] if topic in agreed else _from_split(build))
                       for topic, build in self._builders.items()]
@@ -214,6 +230,11 @@ class TelemetryMessages:
             level, message = status_level(out)
             return wire.status(sec, nsec, level, message, status_values(out))
         return encode
+
+
+def _method(topic: str) -> str:
+    """The name of a topic's builder and encoder: `truth/joint_states` -> `truth_joint_states`."""
+    return topic.replace('/', '_')
 
 
 def _from_split(build: Callable[[Output, Time], Any]) -> Callable[[Output, int, int], Any]:

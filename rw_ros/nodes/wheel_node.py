@@ -13,14 +13,15 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import AccelStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from rw_ros.interface import telemetry
+from rw_ros.interface.telemetry import WHEEL_TELEMETRY
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BodyAccelInput,
@@ -44,6 +45,8 @@ from rw_ros.nodes.conversions import (
     cycle_offset_ns,
     diagnostic_status,
     hardware_id,
+    message_class,
+    qos_profile,
     status_name,
     time_from_ns,
 )
@@ -62,19 +65,13 @@ from rw_ros.params.errors import ParameterError, ParamsFileError
 
 NODE_NAME = 'wheel_node'
 COMMAND_TOPICS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed'}
-TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
-                    'reaction_torque': Vector3Stamped, 'imbalance': WrenchStamped,
-                    'wrench': WrenchStamped, 'status': DiagnosticArray,
-                    'truth/joint_states': JointState, 'temperature': Temperature}
+TELEMETRY_TOPICS = {topic: message_class(kind) for topic, kind in WHEEL_TELEMETRY.items()}
+"""The telemetry topics of `rw_ros.interface.telemetry` and their rclpy message classes."""
 
 # A best-effort subscription connects to reliable and best-effort publishers alike.
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
-# Deep enough to hold the burst of cycles published when the loop catches up after a late wake-up,
-# and a second of a 1 kHz wheel's cycles for a reliable subscriber (a recorder) that stalls: the
-# writer keeps the last `depth` samples until they are acknowledged, and drops the oldest beyond.
-TELEMETRY_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                           reliability=ReliabilityPolicy.RELIABLE)
+TELEMETRY_QOS = qos_profile(telemetry.TELEMETRY_QOS)
 
 SLEEP_CHUNK_S = 0.05
 """Longest single sleep of the physics loop between cycles: how soon it notices a stop."""

@@ -34,6 +34,7 @@ from typing import IO
 import numpy as np
 from numpy.typing import NDArray
 
+from rw_ros.interface.closed_loop import loop_column_names
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.model.wheel import Output, Wheel
@@ -43,11 +44,6 @@ from rw_ros.params.loader import read_params_file
 
 SPACECRAFT_NODE = '/spacecraft_node'
 CONTROLLER_NODE = '/attitude_controller_node'
-
-BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg',
-                'sigma_x', 'sigma_y', 'sigma_z', 'control_torque_x', 'control_torque_y',
-                'control_torque_z', 'momentum_x', 'momentum_y', 'momentum_z')
-WHEEL_COLUMNS = ('speed', 'command', 'motor_torque')
 
 
 Recorder = Callable[[int, str, object], None]
@@ -71,11 +67,6 @@ class LoopSetup:
 def wheel_node_name(namespace: str) -> str:
     """Fully qualified name of a wheel's node (`/rw1` -> `/rw1/wheel_node`)."""
     return f'{namespace.rstrip("/")}/wheel_node'
-
-
-def column_name(namespace: str) -> str:
-    """Column prefix of a wheel: its namespace without '/' (`/sc/rw1` -> `scrw1`)."""
-    return namespace.replace('/', '')
 
 
 def load_loop(path: str | Path) -> LoopSetup:
@@ -202,9 +193,8 @@ class ClosedLoop:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        """CSV columns: the body's, then per wheel speed, command and motor torque."""
-        per_wheel = tuple(f'{column_name(ns)}_{c}' for ns in self.names for c in WHEEL_COLUMNS)
-        return BODY_COLUMNS + per_wheel
+        """CSV columns (`rw_ros.interface.closed_loop`): the body's, then per wheel."""
+        return loop_column_names(self.names)
 
     def stamp_s(self, k: int) -> float:
         """Stamp of wheel cycle k, s: whole nanoseconds, as wheel_node stamps it."""
@@ -290,6 +280,8 @@ class ClosedLoop:
         return self._target[1]
 
     def _row(self, body: BodyState, control: ControlOutput, outputs: list[Output]) -> list[float]:
+        """One row in `columns` order (rw_ros.interface.closed_loop.BODY_COLUMNS, then per
+        wheel WHEEL_COLUMNS)."""
         q = body.attitude_xyzw.tolist()
         row = [body.time_s, *q, *body.rate_body_rad_s.tolist(),
                error_angle_deg(self._target_xyzw(), q), *control.sigma_br.tolist(),

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from rw_ros.interface.telemetry import COLUMNS, WHEEL_FIELDS
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BusVoltageInput,
@@ -43,24 +44,6 @@ from rw_ros.params.loader import namespace_of
 COMMAND_MODES = ('torque', 'current', 'speed')
 """Modes a command or a profile can drive (N·m, A, rad/s)."""
 
-REQUIRED_COLUMNS = (
-    'time', 'speed', 'angle', 'motor_torque', 'friction_torque', 'current', 'bus_power',
-    'momentum_x', 'momentum_y', 'momentum_z',
-    'reaction_torque_x', 'reaction_torque_y', 'reaction_torque_z',
-    'imbalance_force_x', 'imbalance_force_y', 'imbalance_force_z',
-    'imbalance_torque_x', 'imbalance_torque_y', 'imbalance_torque_z',
-)
-"""The columns the contract requires, in its order."""
-
-EXTRA_COLUMNS = (
-    'mode', 'command', 'command_clipped', 'limits', 'faults', 'bus_voltage',
-    'wrench_force_x', 'wrench_force_y', 'wrench_force_z',
-    'wrench_torque_x', 'wrench_torque_y', 'wrench_torque_z',
-    'kinetic_energy', 'motor_work', 'friction_work', 'true_speed', 'true_angle', 'temperature',
-)
-"""Columns after the required ones (units in the README)."""
-
-COLUMNS = REQUIRED_COLUMNS + EXTRA_COLUMNS
 
 PROFILE_COLUMNS = ('time', 'value')
 
@@ -218,30 +201,22 @@ def check_request(config: WheelConfig, profile: Profile | None,
         raise SimulationError(f'bus voltage {bus_voltage_v!r} V: expected a finite number >= 0')
 
 
-def _vector_columns(row: Row, prefix: str, vector: Sequence[float]) -> None:
-    for axis, value in zip('xyz', vector, strict=True):
-        row[f'{prefix}_{axis}'] = float(value)
+_ROW_FIELDS = tuple((f.column, f.output, f.index, f.kind == 'list') for f in WHEEL_FIELDS)
+"""(column, Output attribute, vector component or None, joined list) of every CSV column."""
 
 
 def output_row(time_s: float, out: Output) -> Row:
-    """One CSV row from the wheel's state at the row time and the row interval's averages."""
-    row: Row = {
-        'time': time_s, 'speed': out.measured_speed_rad_s, 'angle': out.measured_angle_rad,
-        'motor_torque': out.motor_torque_nm, 'friction_torque': out.friction_torque_nm,
-        'current': out.current_a, 'bus_power': out.bus_power_w,
-    }
-    _vector_columns(row, 'momentum', out.momentum_body)
-    _vector_columns(row, 'reaction_torque', out.reaction_torque_body)
-    _vector_columns(row, 'imbalance_force', out.imbalance_force_body)
-    _vector_columns(row, 'imbalance_torque', out.imbalance_torque_body)
-    row.update(mode=out.mode, command=out.command, command_clipped=out.command_clipped,
-               limits=';'.join(out.limits), faults=';'.join(out.faults),
-               bus_voltage=out.bus_voltage_v)
-    _vector_columns(row, 'wrench_force', out.wrench_force_body)
-    _vector_columns(row, 'wrench_torque', out.wrench_torque_body)
-    row.update(kinetic_energy=out.kinetic_energy_j, motor_work=out.motor_work_j,
-               friction_work=out.friction_work_j, true_speed=out.speed_rad_s,
-               true_angle=out.angle_rad, temperature=out.temperature_c)
+    """One CSV row (`COLUMNS`) from the wheel's state at the row time and the row interval's
+    averages: each field of `rw_ros.interface.telemetry.WHEEL_FIELDS` from its `Output`
+    attribute (vector components as floats, lists joined by ';')."""
+    row: Row = {'time': time_s}
+    for column, attr, index, joined in _ROW_FIELDS:
+        value = getattr(out, attr)
+        if index is not None:
+            value = float(value[index])
+        elif joined:
+            value = ';'.join(value)
+        row[column] = value
     return row
 
 

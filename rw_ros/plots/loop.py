@@ -2,7 +2,7 @@
 
 Fed by the columns of `rw-ros loop`'s CSV (doc/interface.md) by name, whatever they come from: the
 offline loop's rows (`plot_loop`), a loop CSV read back, or a bag of a live run through
-`rw_ros.interface.telemetry.loop_columns`; `rw-ros loop --plot`, `rw-ros plot BAG_OR_CSV` and the
+`rw_ros.interface.closed_loop.loop_columns`; `rw-ros loop --plot`, `rw-ros plot BAG_OR_CSV` and the
 demo draw it. Uses matplotlib's object API (Figure with the Agg canvas), as `rw_ros.plots.plot`
 does: no pyplot, no display. `loop_figure` returns the Figure so that tests can inspect its axes.
 """

@@ -3,7 +3,8 @@
 A CSV of ``rw-ros simulate`` and a bag (``rw-ros record``, ``ros2 bag record``, ``rw-ros
 simulate --out DIR``) give the same columns (`rw_ros.interface.telemetry.wheel_columns`), so they
 draw the same figures; so do a CSV of ``rw-ros loop`` and a bag holding ``imu``
-(`rw_ros.interface.telemetry.loop_columns`) for the closed loop (`rw_ros.plots.loop.loop_figure`).
+(`rw_ros.interface.closed_loop.loop_columns`) for the closed loop
+(`rw_ros.plots.loop.loop_figure`).
 Uses matplotlib's object API (``matplotlib.figure.Figure`` with the Agg canvas): no pyplot, no
 global state, no display needed. `figure_from_columns` returns the Figure, so tests can inspect its
 axes before anything is saved.
@@ -21,8 +22,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from rw_ros.files.bags import BagError, is_bag, open_bag
-from rw_ros.interface.telemetry import TelemetryError, loop_columns, wheel_columns
-from rw_ros.offline.simulate import REQUIRED_COLUMNS
+from rw_ros.interface.closed_loop import BODY_COLUMNS, current_name, loop_columns
+from rw_ros.interface.telemetry import REQUIRED_COLUMNS, TelemetryError, wheel_columns
 from rw_ros.plots.loop import loop_figure
 from rw_ros.plots.spectrum import amplitude_spectrum, is_sweep, waterfall
 
@@ -56,7 +57,7 @@ class PlotError(ValueError):
     """An input that cannot be plotted: unreadable, or missing the columns the figure needs."""
 
 
-LOOP_REQUIRED = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg')
+LOOP_REQUIRED = BODY_COLUMNS[:BODY_COLUMNS.index('error_deg') + 1]
 """The columns that mark a CSV of `rw-ros loop` (besides its per-wheel ones)."""
 
 
@@ -248,7 +249,7 @@ def plot_input(source: str | Path, png_path: str | Path, title: str | None = Non
                 raise PlotError(f'{str(source)!r}: {exc}') from None
             figures.append((loop_figure(columns, f'{name}: closed loop'), _sibling(png, 'loop')))
     elif is_loop_csv(source):
-        columns = read_csv_columns(source, LOOP_REQUIRED)
+        columns = {current_name(c): v for c, v in read_csv_columns(source, LOOP_REQUIRED).items()}
         figures.append((loop_figure(columns, f'{name}: closed loop'), png))
     else:
         columns = read_csv_columns(source)
