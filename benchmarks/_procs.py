@@ -34,13 +34,15 @@ import rclpy
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-"""As wheel_node's telemetry: reliable, depth 1000."""
+from rw_ros.interface.telemetry import TELEMETRY_QOS, stamp_ns
+from rw_ros.nodes.conversions import qos_profile
+
+QOS = qos_profile(TELEMETRY_QOS)
+"""As wheel_node's telemetry."""
 
 _stop = False
 
@@ -65,10 +67,6 @@ def _end(node: object) -> None:
     rclpy.try_shutdown()
 
 
-def _stamp_ns(msg: object) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 def sub(out: str, *topics: str) -> None:
     """Record (stamp, arrival) of every message on `topics` until a signal."""
     node, ex = _start('bench_sub')
@@ -79,7 +77,7 @@ def sub(out: str, *topics: str) -> None:
 
         def cb(msg: JointState) -> None:
             arrivals.append(time.monotonic_ns())
-            stamps.append(_stamp_ns(msg))
+            stamps.append(stamp_ns(msg))
         return cb
 
     quiet = SubscriptionEventCallbacks(use_default_callbacks=False)  # as rw_ros.nodes.runtime's

@@ -26,6 +26,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from type_description_interfaces.srv import GetTypeDescription
 
+from rw_ros.interface.telemetry import stamp_ns
 from rw_ros.nodes.conversions import time_from_ns
 
 # Message type support imports rosidl_generator_py, whose parser dependency (lark) imports the
@@ -476,11 +477,6 @@ def start_wheel(directory: Path, ns: str, values: dict[str, Any]) -> WheelProces
     params = write_params(directory, f'{ns.strip("/")}.yaml', values)
     return WheelProcess(['--params-file', str(params), '-r', f'__ns:={ns}'],
                         directory / f'{ns.strip("/")}.log')
-
-
-def stamp_ns(msg: Any) -> int:
-    """The header stamp of a message, ns."""
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def status_values(msg: Any) -> dict[str, str]:

@@ -141,10 +141,10 @@ def _simulate_inputs(args: argparse.Namespace, config: WheelConfig,
 
 def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -> str:
     """Run the simulation into the CSV or bag of ``--out``; return what was written."""
+    from rw_ros.files.paths import is_csv_target
     from rw_ros.model.wheel.inputs import load_scenario
     from rw_ros.offline.simulate import (
         ProgressBar,
-        is_csv_target,
         output_row,
         simulate_outputs,
         write_bag,
@@ -186,8 +186,9 @@ def _write_csv_whole(rows: object, path: Path) -> int:
 
 def _simulate(args: argparse.Namespace) -> int:
     from rw_ros.files.bags import BagError
+    from rw_ros.files.paths import is_csv_target
     from rw_ros.model.wheel.inputs import ScheduleError
-    from rw_ros.offline.simulate import SimulationError, is_csv_target
+    from rw_ros.offline.simulate import SimulationError
     from rw_ros.params.errors import ParameterError, ParamsFileError
     from rw_ros.params.loader import load_config
 
@@ -241,6 +242,7 @@ def _loop(args: argparse.Namespace) -> int:
     import time
 
     from rw_ros.files.bags import BagError
+    from rw_ros.files.paths import is_csv_target
     from rw_ros.offline.loop import (
         LoopError,
         coupling_note,
@@ -253,7 +255,7 @@ def _loop(args: argparse.Namespace) -> int:
     from rw_ros.params.errors import ParameterError, ParamsFileError
 
     out = args.out
-    bag = out is not None and out != '-' and (Path(out).is_dir() or Path(out).suffix != '.csv')
+    bag = out is not None and not is_csv_target(out)
     if bag and Path(out).exists():
         return _error('loop', f'--out {out!r} exists already: a bag is written into a new '
                       'directory (or pass --out FILE.csv)')

@@ -47,6 +47,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, TypesysError, get_typestore
 from rosbags.typesys.store import Typestore
 
+from rw_ros.files.paths import STORAGE_SUFFIXES
 from rw_ros.interface import telemetry
 from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY, QosSpec, wheel_namespace
 
@@ -425,14 +426,8 @@ class Bag:
                    for t, m in self.types.items())
 
 
-def is_bag(path: str | Path) -> bool:
-    """Whether ``path`` looks like a rosbag2 directory or an MCAP file (not what it holds)."""
-    path = Path(path)
-    return path.is_dir() or path.suffix in ('.mcap', '.db3', '.yaml')
-
-
 def _bag_dir(path: Path) -> Path:
-    if path.suffix in ('.mcap', '.db3') or path.name == 'metadata.yaml':
+    if path.suffix.lower() in STORAGE_SUFFIXES or path.name == 'metadata.yaml':
         return path.parent
     return path
 

@@ -11,13 +11,15 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Quaternion, Vector3, Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
+# the header stamp of a stamped message, integer ns: the interface's one rule, under the name
+# the nodes use
+from rw_ros.interface.telemetry import stamp_ns as stamp_of
 from rw_ros.nodes.conversions import fmt_float, hardware_id, status_name, time_from_ns, vector3
 
 BODY = 'body'
@@ -36,12 +38,6 @@ __all__ = ['BODY', 'CONTROLLER_COMPONENT', 'CONTROLLER_UNIT', 'INERTIAL', 'SPACE
            'body_messages', 'clock_msg', 'control_messages', 'control_status', 'fmt_float',
            'imu_msg', 'is_finite', 'quaternion_of',
            'stamp_of', 'status_array', 'vector3_stamped', 'vector_of']
-
-
-def stamp_of(msg: object) -> int:
-    """The header stamp of a stamped message, integer ns."""
-    stamp: Time = msg.header.stamp  # type: ignore[attr-defined]
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def header(stamp_ns: int, frame_id: str) -> Header:

@@ -356,11 +356,6 @@ class ProgressBar:
             self._drawn = False
 
 
-def is_csv_target(out: str | Path) -> bool:
-    """Whether ``--out`` names a CSV (``-`` or a ``.csv`` file) rather than a bag directory."""
-    return str(out) == '-' or Path(out).suffix.lower() == '.csv'
-
-
 def _command_topic(prefix: str, kind: str) -> str:
     return f'{prefix}/bus_voltage' if kind == 'bus_voltage' else f'{prefix}/cmd/{kind}'
 

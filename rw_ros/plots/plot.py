@@ -21,7 +21,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from rw_ros.files.bags import BagError, is_bag, open_bag
+from rw_ros.files.bags import BagError, open_bag
+from rw_ros.files.paths import is_bag
 from rw_ros.interface.closed_loop import BODY_COLUMNS, current_name, loop_columns
 from rw_ros.interface.telemetry import REQUIRED_COLUMNS, TelemetryError, wheel_columns
 from rw_ros.plots.loop import loop_figure
