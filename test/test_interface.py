@@ -242,3 +242,23 @@ def test_the_docs_loop_columns_are_the_tables() -> None:
     named = re.findall('`([^`]+)`', text)
     expected = loop_doc_names() + [f'<name>_{c}' for c in closed_loop.WHEEL_COLUMNS]
     assert [n for n in named if n in expected] == expected, named
+
+
+# ------------------------------------------------------------------------------ the plots
+def test_the_plots_draw_from_the_tables_columns_only() -> None:
+    """Fig. 4 and the spectra from a mapping that holds just `COLUMNS`, the loop figure from
+    one with just the loop's columns: a name the tables lack would be a KeyError here."""
+    from rw_ros.plots.loop import loop_figure
+    from rw_ros.plots.plot import FIGURE_COLUMNS, SPECTRUM_COLUMNS, figure_from_columns, \
+        spectrum_figure
+
+    t = np.arange(2048) * 1e-3
+    wave = np.sin(2 * np.pi * 50.0 * t)
+    wheel = {c: (t if c == 'time' else 100.0 + wave) for c in telemetry.COLUMNS}
+    assert set(FIGURE_COLUMNS + SPECTRUM_COLUMNS) <= set(wheel)
+    figure_from_columns(wheel)
+    spectrum_figure(wheel)
+    loop = {c: (t if c == 'time' else 1.0 + wave)
+            for c in closed_loop.loop_column_names(['/rw1', '/rw2'])}
+    fig = loop_figure(loop)
+    assert [line.get_label() for line in fig.axes[2].get_lines()] == ['rw1', 'rw2']
