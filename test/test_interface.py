@@ -249,8 +249,12 @@ def test_the_plots_draw_from_the_tables_columns_only() -> None:
     """Fig. 4 and the spectra from a mapping that holds just `COLUMNS`, the loop figure from
     one with just the loop's columns: a name the tables lack would be a KeyError here."""
     from rw_ros.plots.loop import loop_figure
-    from rw_ros.plots.plot import FIGURE_COLUMNS, SPECTRUM_COLUMNS, figure_from_columns, \
-        spectrum_figure
+    from rw_ros.plots.plot import (
+        FIGURE_COLUMNS,
+        SPECTRUM_COLUMNS,
+        figure_from_columns,
+        spectrum_figure,
+    )
 
     t = np.arange(2048) * 1e-3
     wave = np.sin(2 * np.pi * 50.0 * t)
