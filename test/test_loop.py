@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from rw_ros.cli import main
+from rw_ros.interface.closed_loop import error_angle_deg
 from rw_ros.model.attitude import CONTROLLER
 from rw_ros.model.spacecraft import SPACECRAFT
 from rw_ros.model.wheel.parameters import WHEEL
@@ -17,7 +18,6 @@ from rw_ros.offline.loop import (
     ClosedLoop,
     LoopSetup,
     coupling_note,
-    error_angle_deg,
     load_loop,
     settle_time_s,
 )

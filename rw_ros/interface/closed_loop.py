@@ -59,6 +59,22 @@ def current_name(column: str) -> str:
     return RENAMED.get(column, column)
 
 
+def error_angle_deg(target_xyzw: list[float], attitude_xyzw: list[float]) -> float:
+    """Principal angle between two attitudes (unit quaternions x y z w), degrees, in [0, 180].
+
+    The same as scipy's `(target.inv() * body).magnitude()`, in plain floats: it runs on every
+    row, where building two Rotation objects would cost more than the spacecraft's step.
+    """
+    x1, y1, z1, w1 = target_xyzw
+    x2, y2, z2, w2 = attitude_xyzw
+    # the relative quaternion target⁻¹ ⊗ body
+    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
+    x = w1 * x2 - x1 * w2 - y1 * z2 + z1 * y2
+    y = w1 * y2 - y1 * w2 - z1 * x2 + x1 * z2
+    z = w1 * z2 - z1 * w2 - x1 * y2 + y1 * x2
+    return math.degrees(2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w)))
+
+
 def loop_wheels(messages: Messages) -> list[str]:
     """Namespaces of the wheels recorded with a closed loop: `<ns>/joint_states` topics, sorted."""
     return sorted(ns for ns in map(wheel_namespace, messages) if ns)
@@ -108,8 +124,6 @@ def loop_columns(messages: Messages, target_xyzw: Sequence[float] | None = None,
     4·atan|σ_BR| (relative to the reference). ``time`` is s since the first imu; absent topics
     give NaN. Raises TelemetryError without imu.
     """
-    from rw_ros.offline.loop import error_angle_deg
-
     imu = _by_stamp(messages, '/imu')
     if not imu:
         raise TelemetryError('no messages on /imu: not a closed loop')
@@ -131,8 +145,7 @@ def loop_columns(messages: Messages, target_xyzw: Sequence[float] | None = None,
                      *vec(momentum.get(s))])
     table = np.array(rows, dtype=np.float64).reshape(-1, len(BODY_COLUMNS))
     columns = {name: table[:, i] for i, name in enumerate(BODY_COLUMNS)}
-    columns['error_deg'] = _error_deg(messages, stamps, columns, sigma, target_xyzw,
-                                      error_angle_deg)
+    columns['error_deg'] = _error_deg(messages, stamps, columns, sigma, target_xyzw)
     for ns in loop_wheels(messages) if wheels is None else wheels:
         values = _wheel_loop_values(messages, ns, stamps)
         for c in WHEEL_COLUMNS:
@@ -141,13 +154,13 @@ def loop_columns(messages: Messages, target_xyzw: Sequence[float] | None = None,
 
 
 def _error_deg(messages: Messages, stamps: list[int], columns: dict[str, np.ndarray],
-               sigma: list[tuple[float, ...]], target_xyzw: Sequence[float] | None,
-               angle: Any) -> np.ndarray:
+               sigma: list[tuple[float, ...]], target_xyzw: Sequence[float] | None
+               ) -> np.ndarray:
     """error_deg per row: from the target, else the controller's status, else from σ."""
     if target_xyzw is not None:
         target = [float(v) for v in target_xyzw]
         q = np.column_stack([columns[c] for c in ('qx', 'qy', 'qz', 'qw')])
-        return np.array([angle(target, row) for row in q.tolist()])
+        return np.array([error_angle_deg(target, row) for row in q.tolist()])
     status = _controller_status(messages, 'error_deg')
     if status:
         held = _held(status, stamps)

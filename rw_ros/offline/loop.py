@@ -34,7 +34,7 @@ from typing import IO
 import numpy as np
 from numpy.typing import NDArray
 
-from rw_ros.interface.closed_loop import loop_column_names
+from rw_ros.interface.closed_loop import error_angle_deg, loop_column_names
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.model.wheel import Output, Wheel
@@ -107,22 +107,6 @@ def settle_time_s(times_s: NDArray[np.float64], error_deg: NDArray[np.float64],
     if above[-1] == len(times_s) - 1:
         return math.inf
     return float(times_s[above[-1] + 1])
-
-
-def error_angle_deg(target_xyzw: list[float], attitude_xyzw: list[float]) -> float:
-    """Principal angle between two attitudes (unit quaternions x y z w), degrees, in [0, 180].
-
-    The same as scipy's `(target.inv() * body).magnitude()`, in plain floats: it runs on every
-    row, where building two Rotation objects would cost more than the spacecraft's step.
-    """
-    x1, y1, z1, w1 = target_xyzw
-    x2, y2, z2, w2 = attitude_xyzw
-    # the relative quaternion target⁻¹ ⊗ body
-    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
-    x = w1 * x2 - x1 * w2 - y1 * z2 + z1 * y2
-    y = w1 * y2 - y1 * w2 - z1 * x2 + x1 * z2
-    z = w1 * z2 - z1 * w2 - x1 * y2 + y1 * x2
-    return math.degrees(2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w)))
 
 
 class BodyCoupling:
