@@ -148,7 +148,7 @@ def test_a_loop_csv_with_the_old_momentum_names_still_plots(tmp_path: Path) -> N
     """`momentum_*` (before issue 20) reads as `total_momentum_inertial_*`."""
     from rw_ros.plots import plot
 
-    names = [closed_loop.RENAMED.get(c, c) for c in closed_loop.loop_column_names(['/rw1'])]
+    names = list(closed_loop.loop_column_names(['/rw1']))
     old = [next((o for o, n in closed_loop.RENAMED.items() if n == c), c) for c in names]
     assert 'momentum_x' in old and 'total_momentum_inertial_x' in names
     path = tmp_path / 'old_loop.csv'
