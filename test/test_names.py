@@ -118,7 +118,7 @@ def test_a_bag_from_before_the_status_topics_gives_the_same_loop_columns(
 
     from rw_ros.cli import main
     from rw_ros.files.bags import open_bag
-    from rw_ros.interface.telemetry import loop_columns
+    from rw_ros.interface.closed_loop import loop_columns
     from rw_ros.live.demo import demo_params
     from rw_ros.resources import config_path
 

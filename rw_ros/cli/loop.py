@@ -46,7 +46,9 @@ def add_parser(commands: Any) -> None:
 
 def _is_bag(out: str | None) -> bool:
     """Whether `--out` names a bag directory (not a CSV, not stdout, not absent)."""
-    return out is not None and out != '-' and (Path(out).is_dir() or Path(out).suffix != '.csv')
+    from rw_ros.files.paths import is_csv_target
+
+    return out is not None and not is_csv_target(out)
 
 
 def _run(args: argparse.Namespace, bag: bool) -> tuple[Any, Any, int, Path | None]:

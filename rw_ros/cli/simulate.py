@@ -118,10 +118,10 @@ def _simulate_inputs(args: argparse.Namespace, config: WheelConfig,
 
 def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -> str:
     """Run the simulation into the CSV or bag of ``--out``; return what was written."""
+    from rw_ros.files.paths import is_csv_target
     from rw_ros.model.wheel.inputs import load_scenario
     from rw_ros.offline.simulate import (
         ProgressBar,
-        is_csv_target,
         output_row,
         simulate_outputs,
         write_bag,
@@ -163,7 +163,7 @@ def _write_csv_whole(rows: object, path: Path) -> int:
 
 def _usage_problem(args: argparse.Namespace) -> str | None:
     """What is wrong with the combination of arguments, or None."""
-    from rw_ros.offline.simulate import is_csv_target
+    from rw_ros.files.paths import is_csv_target
 
     implied = _implied_mode(args)
     if implied is not None and args.mode is not None and args.mode != implied:

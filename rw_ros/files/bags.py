@@ -48,8 +48,10 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, TypesysError, get_typestore
 from rosbags.typesys.store import Typestore
 
+from rw_ros.files.paths import STORAGE_SUFFIXES
+from rw_ros.interface import telemetry
 from rw_ros.interface.names import STATUS_TOPIC
-from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY, wheel_namespace
+from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY, QosSpec, wheel_namespace
 
 BAG_VERSION = 9
 """rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
@@ -145,8 +147,13 @@ def qos_from_policies(history: int, depth: int, reliability: int, durability: in
                QosLiveliness(liveliness), duration(lease_ns), False)
 
 
-TELEMETRY_QOS = qos(reliable=True, depth=1000)
-"""What wheel_node offers on its telemetry topics."""
+def bag_qos(spec: QosSpec) -> Qos:
+    """The rosbags QoS of an interface QoS (`rw_ros.interface.telemetry.QosSpec`)."""
+    return qos(reliable=spec.reliable, depth=spec.depth, transient_local=spec.transient_local)
+
+
+TELEMETRY_QOS = bag_qos(telemetry.TELEMETRY_QOS)
+"""What wheel_node offers on its telemetry topics, as a bag records it."""
 COMMAND_QOS = qos(reliable=True, depth=10)
 """What a typical command publisher offers."""
 
@@ -458,14 +465,8 @@ class Bag:
                    for t, m in self.types.items())
 
 
-def is_bag(path: str | Path) -> bool:
-    """Whether ``path`` looks like a rosbag2 directory or an MCAP file (not what it holds)."""
-    path = Path(path)
-    return path.is_dir() or path.suffix in ('.mcap', '.db3', '.yaml')
-
-
 def _bag_dir(path: Path) -> Path:
-    if path.suffix in ('.mcap', '.db3') or path.name == 'metadata.yaml':
+    if path.suffix.lower() in STORAGE_SUFFIXES or path.name == 'metadata.yaml':
         return path.parent
     return path
 

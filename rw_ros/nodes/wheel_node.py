@@ -13,14 +13,14 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import AccelStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from rw_ros.interface import telemetry
 from rw_ros.interface.names import (
     COMMAND_TOPICS,
     DIAGNOSTICS_TOPIC,
@@ -29,6 +29,7 @@ from rw_ros.interface.names import (
     hardware_id,
     status_name,
 )
+from rw_ros.interface.telemetry import WHEEL_TELEMETRY
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BodyAccelInput,
@@ -52,6 +53,8 @@ from rw_ros.nodes.conversions import (
     cycle_offset_ns,
     diagnostic_array,
     diagnostic_status,
+    message_class,
+    qos_profile,
 )
 from rw_ros.nodes.edge import apply_refusal_status, guard_time_source
 from rw_ros.nodes.runtime import (
@@ -67,12 +70,10 @@ from rw_ros.nodes.runtime import (
 from rw_ros.params.errors import ParameterError, ParamsFileError
 
 NODE_NAME = WHEEL_NODE
-TELEMETRY_TOPICS = {'joint_states': JointState, 'momentum': Vector3Stamped,
-                    'reaction_torque': Vector3Stamped, 'imbalance': WrenchStamped,
-                    'wrench': WrenchStamped, 'status': DiagnosticArray,
-                    'truth/joint_states': JointState, 'temperature': Temperature}
+TELEMETRY_TOPICS = {topic: message_class(kind) for topic, kind in WHEEL_TELEMETRY.items()}
+"""The telemetry topics of `rw_ros.interface.telemetry` and their rclpy message classes."""
 HELP_TOPICS = (
-    f'publishes:  {", ".join(TELEMETRY_TOPICS)}, /diagnostics',
+    f'publishes:  {", ".join(TELEMETRY_TOPICS)}, {DIAGNOSTICS_TOPIC}',
     f'subscribes: {", ".join(COMMAND_TOPICS)}, bus_voltage, /clock (use_sim_time), the '
     'body_accel_topic parameter\'s (if set)',
     'services:   ~/reset, ~/clear_faults',
@@ -82,11 +83,7 @@ HELP_TOPICS = (
 # A best-effort subscription connects to reliable and best-effort publishers alike.
 COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
-# Deep enough to hold the burst of cycles published when the loop catches up after a late wake-up,
-# and a second of a 1 kHz wheel's cycles for a reliable subscriber (a recorder) that stalls: the
-# writer keeps the last `depth` samples until they are acknowledged, and drops the oldest beyond.
-TELEMETRY_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                           reliability=ReliabilityPolicy.RELIABLE)
+TELEMETRY_QOS = qos_profile(telemetry.TELEMETRY_QOS)
 
 SLEEP_CHUNK_S = 0.05
 """Longest single sleep of the physics loop between cycles: how soon it notices a stop."""

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rw_ros.interface import names
+from rw_ros.interface.closed_loop import error_angle_deg, loop_column_names
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.model.tables import read_node_params
@@ -44,11 +45,6 @@ from rw_ros.params.errors import ParameterError
 
 SPACECRAFT_NODE = names.fqn('/', names.SPACECRAFT_NODE)
 CONTROLLER_NODE = names.fqn('/', names.CONTROLLER_NODE)
-
-BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg',
-                'sigma_x', 'sigma_y', 'sigma_z', 'control_torque_x', 'control_torque_y',
-                'control_torque_z', 'momentum_x', 'momentum_y', 'momentum_z')
-WHEEL_COLUMNS = ('speed', 'command', 'motor_torque')
 
 
 Recorder = Callable[[int, str, object], None]
@@ -72,11 +68,6 @@ class LoopSetup:
 def wheel_node_name(namespace: str) -> str:
     """Fully qualified name of a wheel's node (`/rw1` -> `/rw1/wheel_node`)."""
     return names.fqn(namespace, names.WHEEL_NODE)
-
-
-def column_name(namespace: str) -> str:
-    """Column prefix of a wheel: its namespace without '/' (`/sc/rw1` -> `scrw1`)."""
-    return namespace.replace('/', '')
 
 
 def load_loop(path: str | Path) -> LoopSetup:
@@ -120,22 +111,6 @@ def settle_time_s(times_s: NDArray[np.float64], error_deg: NDArray[np.float64],
     if above[-1] == len(times_s) - 1:
         return math.inf
     return float(times_s[above[-1] + 1])
-
-
-def error_angle_deg(target_xyzw: list[float], attitude_xyzw: list[float]) -> float:
-    """Principal angle between two attitudes (unit quaternions x y z w), degrees, in [0, 180].
-
-    The same as scipy's `(target.inv() * body).magnitude()`, in plain floats: it runs on every
-    row, where building two Rotation objects would cost more than the spacecraft's step.
-    """
-    x1, y1, z1, w1 = target_xyzw
-    x2, y2, z2, w2 = attitude_xyzw
-    # the relative quaternion target⁻¹ ⊗ body
-    w = w1 * w2 + x1 * x2 + y1 * y2 + z1 * z2
-    x = w1 * x2 - x1 * w2 - y1 * z2 + z1 * y2
-    y = w1 * y2 - y1 * w2 - z1 * x2 + x1 * z2
-    z = w1 * z2 - z1 * w2 - x1 * y2 + y1 * x2
-    return math.degrees(2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w)))
 
 
 class BodyCoupling:
@@ -206,9 +181,8 @@ class ClosedLoop:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        """CSV columns: the body's, then per wheel speed, command and motor torque."""
-        per_wheel = tuple(f'{column_name(ns)}_{c}' for ns in self.names for c in WHEEL_COLUMNS)
-        return BODY_COLUMNS + per_wheel
+        """CSV columns (`rw_ros.interface.closed_loop`): the body's, then per wheel."""
+        return loop_column_names(self.names)
 
     def stamp_s(self, k: int) -> float:
         """Stamp of wheel cycle k, s: whole nanoseconds, as wheel_node stamps it."""
@@ -294,6 +268,8 @@ class ClosedLoop:
         return self._target[1]
 
     def _row(self, body: BodyState, control: ControlOutput, outputs: list[Output]) -> list[float]:
+        """One row in `columns` order (rw_ros.interface.closed_loop.BODY_COLUMNS, then per
+        wheel WHEEL_COLUMNS)."""
         q = body.attitude_xyzw.tolist()
         row = [body.time_s, *q, *body.rate_body_rad_s.tolist(),
                error_angle_deg(self._target_xyzw(), q), *control.sigma_br.tolist(),
