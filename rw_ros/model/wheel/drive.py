@@ -31,6 +31,15 @@ def swept_mean_sin(harmonic: float, angle_rad: float, swept_rad: float) -> float
     return math.sin(mid) * math.sin(half) / half
 
 
+def angle_drive(kt: float, angle_terms: tuple[float, float, float, float], th0: float,
+                swept: float) -> tuple[float, float]:
+    """(K_t with ripple N·m/A, cogging N·m): their means over `swept` rad from `th0` rad, from the
+    nominal K_t and (ripple, its harmonic, cogging N·m, its harmonic)."""
+    ripple, ripple_n, cogging, cogging_n = angle_terms
+    kt_now = kt * (1.0 + ripple * swept_mean_sin(ripple_n, th0, swept)) if ripple else kt
+    return kt_now, cogging * swept_mean_sin(cogging_n, th0, swept) if cogging else 0.0
+
+
 _SWEEP_ITERATIONS = 16
 
 

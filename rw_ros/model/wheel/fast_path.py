@@ -2,7 +2,7 @@
 
 `segments.run_step` walks the regimes for every step; most steps of a spinning wheel end in the
 same one (`affine`: a lag-free, or settled, current piecewise affine in |ω|, away from zero, the
-Stribeck band, every drive piece boundary and wheel.max_speed). `FastPath._fast_steps` takes such
+Stribeck band, every drive piece boundary and wheel.max_speed). `FastPath.steps` takes such
 steps without the walk and evaluates the same formulas in the same order, so the state is the
 walk's bit for bit (test_model_fast_path). Without ripple, cogging or noise the step's motor
 torque m0 + m1 ω and φ(k, h) are constants of the command; with them (a varying drive) the
@@ -12,66 +12,100 @@ K_t and the added torque every step, as `Wheel._step_once` computes them.
 
 A driver lag does not stop it once the current has settled on the lag-free one below the
 overspeed limiter (where the walk's `lagging` and `coupled` regimes pass the step on to `affine`).
-The mixin reads and writes `Wheel`'s state; it is a module of its own only to keep `wheel.py`
-short enough to read.
+
+Its interface: it is handed, once, the objects it shares with `Wheel` (the `RotorState` it
+advances, the `NoiseStream` it draws from, the `CommandState` it reads, the `Step` holding the
+rotor's constants, and the command current as a function), and told by `configure` what the
+configuration makes of the drive; it reads nothing else of the wheel.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
-from rw_ros.model.wheel.drive import L_SPEED, consistent_sweep
+from rw_ros.model.wheel.commands import CommandState
+from rw_ros.model.wheel.drive import L_SPEED, Limits, angle_drive, consistent_sweep
 from rw_ros.model.wheel.friction import stick_friction_nm
+from rw_ros.model.wheel.parameters import WheelConfig
 from rw_ros.model.wheel.rotor import phi
-
-_NOISE_BLOCK = 4096
-"""Noise draws made at a time (numpy's generator is cheap per block, dear per call)."""
+from rw_ros.model.wheel.segments import Step
+from rw_ros.model.wheel.state import NoiseStream, RotorState
 
 
 class FastPath:
-    """`Wheel`'s fast path (a mixin: every attribute it uses is `Wheel`'s)."""
+    """A wheel's fast path over the state it is handed (see the module's docstring)."""
 
-    def _fast_steps(self, count: int, jf: list) -> int:
+    def __init__(self, rotor: RotorState, noise: NoiseStream, commands: CommandState,
+                 step: Step, command_current: Callable[[], tuple[float, int]]) -> None:
+        self._rs = rotor
+        self._noise = noise
+        self._cs = commands
+        self._st = step  # the rotor's constants (h, inertia, b, τ_c, …) as the walk holds them
+        self._command_current = command_current  # (A, limit bits), as `Wheel` steps it
+        self._key: tuple | None = None  # the constants below and what they are for
+        self._const: tuple | None = None
+        self._config: WheelConfig | None = None
+        self._limits: Limits | None = None
+        self._kt = self._sigma = self._dt = 0.0
+        self._angle_terms = (0.0, 0.0, 0.0, 0.0)
+        self._has_motor = self._off = False
+
+    def configure(self, config: WheelConfig, limits: Limits, kt: float, noise_sigma: float,
+                  angle_terms: tuple[float, float, float, float], step_by_step: bool) -> None:
+        """The drive in force: the configuration, the limits, the derated K_t (N·m/A), the noise
+        per draw (N·m), (ripple, its harmonic, cogging, its harmonic), and whether something
+        (seizure, the latch, harmonics, b(T)) is decided step by step, which stops the path."""
+        self._config = config
+        self._limits = limits
+        self._kt = kt
+        self._sigma = noise_sigma
+        self._angle_terms = angle_terms
+        self._off = step_by_step
+        self._dt = self._st.h
+        self._has_motor = self._st.has_motor
+
+    def steps(self, count: int, jf: list) -> int:
         """Up to `count` steps of the one-segment affine regime on a fast path; steps taken.
 
-        Any step it does not take is left to `_step_once`; `jf` accumulates ∫ω² û dt (two
-        components) and the limit flags as `advance` does.
+        Any step it does not take is left to the regime walk; `jf` accumulates ∫ω² û dt (two
+        components) and the limit flags as `Wheel.advance` does.
         """
-        mode = self._mode
-        if (count <= 0 or mode == 'speed' or self._seized or self._latch_speed
-                or self._jitter_on or self._thermal_on):
+        mode = self._cs.mode
+        if count <= 0 or mode == 'speed' or self._off:
             return 0  # seizure, latch, harmonics and b(T) are decided step by step
-        w = self._w
+        rs = self._rs
+        w = rs.w
         idle = mode == 'idle'
         if w == 0.0:
             return self._rest_steps(count, idle, jf)
         s = 1.0 if w > 0.0 else -1.0
-        key = (mode, self._cmd_drive, s, self._limits_now, self._config)
-        const = self._fast_const if key == self._fast_key else None
+        key = (mode, self._cs.cmd_drive, s, self._limits, self._config)
+        const = self._const if key == self._key else None
         if const is None or not const[0] < s * w < const[1]:
-            const = self._fast_constants(s, abs(w), idle)
-            self._fast_key, self._fast_const = key, const
+            const = self._constants(s, abs(w), idle)
+            self._key, self._const = key, const
         if const is None:
             return 0
         has_motor = self._has_motor
         if has_motor and self._st.lam != 0.0 and not idle and not self._settled(s, const):
             return 0
-        count = min(count, self._steps_before_timeout(self._k, idle))
+        count = min(count, self._steps_before_timeout(rs.k, idle))
         varying = self._varying_drive()
         done = self._affine_steps(count, s, const, jf, varying)
         if done == 0:
             return 0
         if has_motor and not varying:
-            self._consume_noise(done)
-        self._k += done
-        self._tau_f_now = self._st.b * self._w + const[6]
-        self._i_now = self._i = s * (const[7] + const[8] * abs(self._w))
+            self._noise.skip(done)
+        rs.k += done
+        rs.tau_f_now = self._st.b * rs.w + const[6]
+        rs.i_now = rs.i = s * (const[7] + const[8] * abs(rs.w))
         jf[2] |= const[12]
         return done
 
     def _varying_drive(self) -> bool:
         """Whether ripple, cogging or noise change the drive's torque from step to step."""
-        return self._has_motor and (self._noise_sigma != 0.0 or self._angle_terms[0]
+        return self._has_motor and (self._sigma != 0.0 or self._angle_terms[0]
                                     or self._angle_terms[2])
 
     def _rest_steps(self, count: int, idle: bool, jf: list) -> int:
@@ -82,41 +116,41 @@ class FastPath:
         """
         if self._varying_drive():
             return 0
-        st = self._st
-        rest = st.inertia * self._alpha
+        st, rs = self._st, self._rs
+        rest = st.inertia * rs.alpha
         if self._has_motor:
             i_c, flags = self._command_current()
-            st.idle, st.i_c, st.lim, st.kt = idle, i_c, self._limits_now, self._kt
+            st.idle, st.i_c, st.lim, st.kt = idle, i_c, self._limits, self._kt
             p = st.piece(1.0, 0.0, True)
-            i = self._i
+            i = rs.i
             if (st.lam != 0.0 and not idle and i != p.j0
                     and not abs(i - p.j0) <= 1e-15 * (abs(i) + abs(p.j0)) + 1e-300):
                 return 0  # a lagging current still moving: the walk's stick solves it
             tau_m = (0.0 + 0.0) + st.kt * p.j0  # st.add: cogging and noise off
             i, flags = p.j0, flags | p.flags
         else:
-            tau_m = self._cmd if self._mode == 'torque' else 0.0
+            tau_m = self._cs.cmd if self._cs.mode == 'torque' else 0.0
             i, flags = 0.0, 0
         if not abs(tau_m - rest) <= st.ts:
             return 0  # it breaks away
-        count = min(count, self._steps_before_timeout(self._k, idle))
+        count = min(count, self._steps_before_timeout(rs.k, idle))
         if count <= 0:
             return 0
-        th = self._th
+        th = rs.th
         jf[0] += 0.0 * math.cos(th + 0.0)
         jf[1] += 0.0 * math.sin(th + 0.0)
         jf[2] |= flags
         if self._has_motor:
-            self._consume_noise(count)
-        self._w_before = self._w if count == 1 else 0.0
-        self._w = 0.0
-        self._th = th + 0.0
-        self._k += count
-        self._i = self._i_now = i
-        self._tau_m_now = tau_m
-        self._tau_f_now = stick_friction_nm(tau_m - st.inertia * self._alpha, st.ts)
-        self._motor_work += 0.0
-        self._friction_work += 0.0
+            self._noise.skip(count)
+        rs.w_before = rs.w if count == 1 else 0.0
+        rs.w = 0.0
+        rs.th = th + 0.0
+        rs.k += count
+        rs.i = rs.i_now = i
+        rs.tau_m_now = tau_m
+        rs.tau_f_now = stick_friction_nm(tau_m - st.inertia * rs.alpha, st.ts)
+        rs.motor_work += 0.0
+        rs.friction_work += 0.0
         return count
 
     def _settled(self, s: float, const: tuple) -> bool:
@@ -124,37 +158,36 @@ class FastPath:
         the overspeed limiter: the walk's `lagging` and `coupled` regimes then pass the step on."""
         if const[12] & L_SPEED:
             return False
-        i = self._i
-        target = s * (const[7] + const[8] * abs(self._w))
+        rs = self._rs
+        i = rs.i
+        target = s * (const[7] + const[8] * abs(rs.w))
         return i == target or abs(i - target) <= 1e-15 * (abs(i) + abs(target)) + 1e-300
 
     def _affine_steps(self, count: int, s: float, const: tuple, jf: list, varying: bool) -> int:
         """The fast loop; steps taken. With `varying` (ripple, cogging, noise) K_t and the added
-        torque are the step's, as `_step_once` makes them; else the command's constants."""
+        torque are the step's, as `Wheel._step_once` makes them; else the command's constants."""
         _, _, lo, hi, m0, m1, scf, j0, j1, phi1, phi2, psi, _ = const
-        st = self._st
-        b, inertia, alpha, h = st.b, st.inertia, self._alpha, self._dt
-        sigma = self._noise_sigma
-        angle_terms = bool(self._angle_terms[0] or self._angle_terms[2])
-        angle_drive = self._angle_drive
-        w, th, w_prev = self._w, self._th, self._w_before
+        st, rs, nz = self._st, self._rs, self._noise
+        b, inertia, alpha, h = st.b, st.inertia, rs.alpha, self._dt
+        sigma, kt_nom, terms = self._sigma, self._kt, self._angle_terms
+        angle_terms = bool(terms[0] or terms[2])
+        w, th, w_prev = rs.w, rs.th, rs.w_before
         jf_c, jf_s = jf[0], jf[1]
-        mwork, fwork = self._motor_work, self._friction_work
+        mwork, fwork = rs.motor_work, rs.friction_work
         sin, cos = math.sin, math.cos
         trial: list = [math.nan, None]  # (k of φ, the last trial's (m0, m1, a0, φ) or None)
         done = 0
         while done < count:
             aw = s * w
             if varying:
-                if self._noise_pos >= len(self._noise):  # peek: drawn if the step is taken
-                    self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
-                    self._noise_pos = 0
-                noise = sigma * self._noise[self._noise_pos]
+                if nz.pos >= len(nz.block):  # peek: drawn if the step is taken
+                    nz.refill()
+                noise = sigma * nz.block[nz.pos]
 
                 def swept_by(swept: float, w: float = w, th: float = th, aw: float = aw,
                              noise: float = noise) -> float:
                     """The walk's one affine segment with the angle terms over `swept`."""
-                    kt, cog = angle_drive(th, swept)
+                    kt, cog = angle_drive(kt_nom, terms, th, swept)
                     m0_t = (cog + noise) + kt * s * j0
                     m1_t = kt * j1
                     k = (b - m1_t) / inertia
@@ -173,7 +206,7 @@ class FastPath:
                     break
                 m0, m1, a0 = trial[1]
                 phi1, phi2, psi = trial[2:]
-                self._noise_pos += 1
+                nz.pos += 1
             else:
                 a0 = (m0 + m1 * w - scf - b * w) / inertia - alpha
                 margin = 2.0 * abs(a0) * h
@@ -196,28 +229,28 @@ class FastPath:
             w = w_end
             done += 1
         if done:
-            self._w_before, self._w, self._th = w_prev, w, th
-            self._tau_m_now = m0 + m1 * w
-            self._motor_work, self._friction_work = mwork, fwork
+            rs.w_before, rs.w, rs.th = w_prev, w, th
+            rs.tau_m_now = m0 + m1 * w
+            rs.motor_work, rs.friction_work = mwork, fwork
             jf[0], jf[1] = jf_c, jf_s
         return done
 
-    def _fast_constants(self, s: float, aw: float, idle: bool) -> tuple | None:
+    def _constants(self, s: float, aw: float, idle: bool) -> tuple | None:
         """The fast path's constants for one command, direction and drive piece (or None).
 
         (piece inner, outer, event levels lo, hi, m0, m1, s·τ_c, j0, j1, φ1, φ2, ψ, flags),
-        computed as `_step_once` and `segments` compute them (m0, m1 and φ for the nominal K_t
-        and no added torque: the fixed-drive loop's).
+        computed as `Wheel._step_once` and `segments` compute them (m0, m1 and φ for the nominal
+        K_t and no added torque: the fixed-drive loop's).
         """
         st = self._st
         if self._has_motor:
             i_c, cmd_flags = self._command_current()
-            st.idle, st.i_c, st.lim, st.kt = idle, i_c, self._limits_now, self._kt
+            st.idle, st.i_c, st.lim, st.kt = idle, i_c, self._limits, self._kt
             add = 0.0 + 0.0  # cogging and noise off: st.add as _step_once makes it
         else:
             cmd_flags = 0
             st.idle = idle
-            add = self._cmd if self._mode == 'torque' else 0.0
+            add = self._cs.cmd if self._cs.mode == 'torque' else 0.0
         p = st.piece(s, aw, True)
         kt = st.kt
         m0 = add + kt * s * p.j0
@@ -232,22 +265,12 @@ class FastPath:
                 cmd_flags | p.flags)
 
     def _steps_before_timeout(self, k: int, idle: bool) -> int:
-        """Steps from step k on before `_step_once`'s command-timeout test fires (or a bound)."""
+        """Steps from step k on before the walk's command-timeout test fires (or a bound)."""
         timeout = self._config.command_timeout
         if timeout <= 0.0 or idle:
             return 1 << 62
-        rate, last, due = self._config.physics_rate, self._last_cmd_time, timeout - 1e-12
+        rate, last, due = self._config.physics_rate, self._cs.last_cmd_time, timeout - 1e-12
         k_due = max(k, math.ceil((last + due) * rate) - 2)
         while k_due / rate - last < due:  # the same test as _step_once, from just below
             k_due += 1
         return k_due - k
-
-    def _consume_noise(self, n: int) -> None:
-        """Skip n draws of the noise stream, as n calls of `_next_noise` would."""
-        while n > 0:
-            if self._noise_pos >= len(self._noise):
-                self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
-                self._noise_pos = 0
-            take = min(n, len(self._noise) - self._noise_pos)
-            self._noise_pos += take
-            n -= take
