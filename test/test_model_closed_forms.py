@@ -6,37 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from model_helpers import I_SEED, TC_SEED, busy_wheel, make, profile, run, speeds
 
-from rw_ros.model import Wheel, config_from_flat
-
-I_SEED = 0.031  # kg·m², seed test case
-TC_SEED = 0.002  # N·m, seed test case
 RATES_HZ = [100.0, 1000.0, 10000.0, 100000.0]
 MODELS = ['ideal', 'near_ideal', 'proposed']
 # Piecewise-linear and exponential cases are solved exactly: only rounding separates them from
 # the closed form. Relative to the full-scale value, over up to 1e5 steps.
 RTOL_EXACT = 1e-11
-
-
-def make(model: str = 'near_ideal', rate_hz: float = 1000.0, **flat: object) -> Wheel:
-    """A wheel of `model` at `rate_hz` physics, publishing at 100 Hz; `a__b=x` sets a.b."""
-    values = {'model': model, 'physics_rate': rate_hz, 'publish_rate': 100.0}
-    values.update({k.replace('__', '.'): v for k, v in flat.items()})
-    return Wheel(config_from_flat(values))
-
-
-def run(wheel: Wheel, duration_s: float, rate_out_hz: float = 100.0) -> list:
-    """Outputs at t = 0, 1/rate_out, ... duration (initial state first)."""
-    n = round(wheel.config.physics_rate / rate_out_hz)
-    outs = [wheel.initial_output()]
-    for _ in range(round(duration_s * rate_out_hz)):
-        outs.append(wheel.advance(n))
-    return outs
-
-
-def speeds(outs: list) -> tuple[np.ndarray, np.ndarray]:
-    """(time_s, speed_rad_s) arrays of a list of outputs."""
-    return (np.array([o.time_s for o in outs]), np.array([o.speed_rad_s for o in outs]))
 
 
 # ---------------------------------------------------------------- 1. ideal spin-up
@@ -238,32 +214,11 @@ def test_emf_limit_settles_with_the_closed_form(rate_hz: float) -> None:
 
 
 # ---------------------------------------------------------------- 7. momentum, 8. energy
-def _busy_wheel(rate_hz: float = 1000.0) -> Wheel:
-    """Every disturbance and limit on, for the balances."""
-    return make('proposed', rate_hz, friction__coulomb=TC_SEED, friction__static=0.003,
-                friction__viscous=1e-5, friction__stribeck_speed=0.2, motor__max_current=2.0,
-                motor__ripple=0.02, motor__cogging=2e-4, motor__torque_noise=1e-4,
-                motor__driver_time_constant=2e-3, motor__speed_limit=150.0,
-                motor__speed_limit_gain=0.5, wheel__max_speed=200.0,
-                imbalance__static=1.5e-5, imbalance__dynamic=4e-6, wheel__inertia=1e-3,
-                wheel__position=(0.1, 0.2, -0.3), wheel__axis=(0.0, 0.6, 0.8))
-
-
-def _profile(w: Wheel) -> list:
-    """Spin up hard, coast, reverse through zero, hold below breakaway: outputs of every cycle."""
-    outs = [w.initial_output()]
-    for mode, value, dur in (('torque', 0.05, 4.0), ('idle', 0.0, 2.0), ('torque', -0.05, 6.0),
-                             ('current', 0.05, 1.0), ('speed', 50.0, 3.0), ('torque', 0.0, 1.0)):
-        w.set_command(mode, value)
-        outs.extend(run(w, dur)[1:])
-    return outs
-
-
 @pytest.mark.parametrize('rate_hz', [1000.0, 10000.0])
 def test_momentum_balance(rate_hz: float) -> None:
     """Σ τ_z Δt = −ΔH over the run, per cycle and in total, to rounding of full-scale momentum."""
-    w = _busy_wheel(rate_hz)
-    outs = _profile(w)
+    w = busy_wheel(rate_hz)
+    outs = profile(w)
     h_full = w.config.wheel.inertia * w.config.wheel.max_speed
     impulse = sum(o.reaction_torque_body * 0.01 for o in outs[1:])
     dh = outs[-1].momentum_body - outs[0].momentum_body
@@ -277,8 +232,8 @@ def test_momentum_balance(rate_hz: float) -> None:
 @pytest.mark.parametrize('rate_hz', [1000.0, 10000.0])
 def test_energy_balance(rate_hz: float) -> None:
     """∫τ_m ω dt = ΔE_kin + ∫τ_f ω dt through stick, slip, limits and disturbances."""
-    w = _busy_wheel(rate_hz)
-    outs = _profile(w)
+    w = busy_wheel(rate_hz)
+    outs = profile(w)
     o = outs[-1]
     e_kin = o.kinetic_energy_j - outs[0].kinetic_energy_j
     scale = abs(o.motor_work_j) + abs(o.friction_work_j)

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from model_helpers import I_SEED, TC_SEED, make, run, speeds
 from scipy.signal import welch
-from test_model_closed_forms import I_SEED, TC_SEED, make, run, speeds
 
 from rw_ros.model import Wheel
 

@@ -12,7 +12,7 @@ import random
 
 import numpy as np
 import pytest
-from test_model_invariants import random_case
+from model_helpers import random_case
 
 from rw_ros.model import Wheel, config_from_flat
 from rw_ros.model.wheel import Output

@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 import pytest
+from model_helpers import I_SEED, TC_SEED, make, run, speeds
 from scipy.integrate import solve_ivp
-from test_model_closed_forms import I_SEED, TC_SEED, make, run, speeds
 
 from rw_ros.model import replace_parameters
 from rw_ros.model.wheel.sampling import required_physics_rate_hz, sampling_warning

@@ -7,34 +7,9 @@ import random
 
 import numpy as np
 import pytest
+from model_helpers import random_case
 
 from rw_ros.model import Wheel, config_from_flat
-
-CHOICES = {
-    'physics_rate': [100.0, 1000.0, 10000.0], 'wheel.inertia': [2e-5, 1e-3, 0.031],
-    'friction.coulomb': [0.0, 0.002, 0.01], 'friction.viscous': [0.0, 1e-6, 1e-4],
-    'friction.stribeck_speed': [0.05, 1.0], 'wheel.max_speed': [0.0, 50.0, 600.0],
-    'wheel.max_torque': [0.0, 0.05], 'motor.max_current': [0.0, 1.0],
-    'motor.bus_voltage': [5.0, 28.0], 'motor.resistance': [0.5, 2.0],
-    'motor.driver_time_constant': [0.0, 0.002], 'motor.speed_limit': [0.0, 300.0],
-    'motor.speed_limit_gain': [0.0, 5.0], 'motor.ripple': [0.0, 0.05],
-    'motor.cogging': [0.0, 1e-3], 'motor.torque_noise': [0.0, 1e-4],
-}
-
-
-def random_case(rng: random.Random) -> tuple[dict, list[tuple[str, float, int]]]:
-    """A random valid config and a command sequence of (mode, value, cycles)."""
-    cfg = {k: rng.choice(v) for k, v in CHOICES.items()}
-    cfg['model'] = rng.choice(['ideal', 'near_ideal', 'proposed'])
-    cfg['friction.static'] = cfg['friction.coulomb'] * rng.choice([1.0, 1.5, 3.0])
-    cfg.update({'publish_rate': 100.0, 'imbalance.static': 1e-5, 'imbalance.dynamic': 1e-6})
-    modes = ['idle', 'torque'] + (['current', 'speed'] if cfg['model'] == 'proposed' else [])
-    scale = {'idle': 0.0, 'torque': 0.1, 'current': 3.0, 'speed': 400.0}
-    commands = []
-    for _ in range(12):
-        mode = rng.choice(modes)
-        commands.append((mode, rng.uniform(-1.0, 1.0) * scale[mode], rng.randint(1, 40)))
-    return cfg, commands
 
 
 @pytest.mark.parametrize('seed', range(40))

@@ -10,9 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).parent))
-from test_model_closed_forms import _busy_wheel, _profile  # noqa: E402
+from model_helpers import busy_wheel, profile
 
 REFERENCE = Path(__file__).parent / 'data' / 'reference_busy_wheel.csv'
 COLUMNS = ('time_s', 'speed_rad_s', 'angle_rad', 'current_a', 'motor_torque_nm',
@@ -22,7 +20,7 @@ COLUMNS = ('time_s', 'speed_rad_s', 'angle_rad', 'current_a', 'motor_torque_nm',
 def trajectory() -> np.ndarray:
     """The busy wheel's profile at 1 kHz physics, every 10th cycle, as rows of COLUMNS."""
     rows = []
-    for o in _profile(_busy_wheel(1000.0))[::10]:
+    for o in profile(busy_wheel(1000.0))[::10]:
         rows.append((o.time_s, o.speed_rad_s, o.angle_rad, o.current_a, o.motor_torque_nm,
                      o.friction_torque_nm, o.momentum_body[1], o.wrench_force_body[0],
                      o.wrench_torque_body[2]))

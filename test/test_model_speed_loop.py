@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_model_closed_forms import make
+from model_helpers import make
 
 from rw_ros.model.wheel.speed_loop import speed_loop_map, speed_loop_radius, speed_loop_warning
 
