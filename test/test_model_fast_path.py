@@ -126,4 +126,7 @@ def test_at_rest_held_by_stiction(model: str) -> None:
 def test_random_wheels(seed: int) -> None:
     """The invariants' random wheels and command sequences (lag, noise, ripple included)."""
     cfg, commands = random_case(random.Random(seed))
-    _run(cfg, commands, alpha=0.01 * (seed % 3))
+    steps = sum(cycles for _, _, cycles in commands) * config_from_flat(cfg).steps_per_publish
+    # the fast path ran (at least 40 % of the steps in every one of these cases): a wheel whose
+    # fast path never takes a step would pass the comparison alone
+    assert _run(cfg, commands, alpha=0.01 * (seed % 3)) > steps // 4
