@@ -17,7 +17,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from rw_ros.model.spacecraft import (
+from rw_ros.model.bounds import (
     IDENTITY_XYZW,
     MAX_INERTIA_KG_M2,
     MAX_QUATERNION_COMPONENT,
@@ -27,6 +27,7 @@ from rw_ros.model.spacecraft import (
     check_inertia,
     check_quaternion,
     check_wheel_names,
+    unit_axes,
     unit_quaternion,
 )
 from rw_ros.model.wheel.imbalance import cross
@@ -149,25 +150,6 @@ class ControllerConfig:
     def null_space_on(self) -> bool:
         """Whether the null-space speed term acts (speed and gain set)."""
         return self.null_space.speed > 0.0 and self.null_space.gain > 0.0
-
-
-def unit_axes(wheel_axes: Sequence[float]) -> NDArray[np.float64]:
-    """The axes (three doubles per wheel) as unit rows, shape (N, 3); a zero axis stays zero.
-
-    An axis whose norm overflows or underflows is first scaled by its largest component, so that
-    axes of any finite length (1e308 included) keep their direction; the others are divided by
-    their norm as they are (the same bits as ever).
-    """
-    axes = np.array(wheel_axes, dtype=np.float64).reshape(-1, 3)
-    with np.errstate(over='ignore', under='ignore'):
-        norms = np.linalg.norm(axes, axis=1, keepdims=True)
-    odd = ~np.isfinite(norms) | (norms < 1e-150)
-    if np.any(odd):
-        scale = np.max(np.abs(axes), axis=1, keepdims=True)
-        scaled = np.divide(axes, scale, out=np.zeros_like(axes), where=scale > 0.0)
-        axes = np.where(odd, scaled, axes)
-        norms = np.linalg.norm(axes, axis=1, keepdims=True)
-    return np.divide(axes, norms, out=np.zeros_like(axes), where=norms > 0.0)
 
 
 def _check_lengths(c: ControllerConfig, source: str) -> None:

@@ -2,19 +2,36 @@
 
 `SpacecraftConfig` and its table `SPACECRAFT` are spacecraft_node's parameters (doc/interface.md);
 `Spacecraft` integrates the attitude from every wheel's `wrench` and `momentum` messages. The
-checks shared with the controller (inertia matrix, quaternion, wheel namespaces) live here.
+bounds and the checks shared with the controller (inertia matrix, quaternion, wheel
+namespaces) live in `rw_ros.model.bounds`.
 """
 
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rw_ros.model.bounds import (  # noqa: F401 (re-exported: the nodes and tests take them here)
+    IDENTITY_XYZW,
+    MAX_BODY_RATE_RAD_S,
+    MAX_EXTERNAL_TORQUE_NM,
+    MAX_INERTIA_KG_M2,
+    MAX_QUATERNION_COMPONENT,
+    MAX_RATE_HZ,
+    MAX_WHEEL_MOMENTUM_NMS,
+    MAX_WHEEL_SPEED_RAD_S,
+    MAX_WHEEL_TORQUE_NM,
+    MAX_WHEELS,
+    MIN_RATE_HZ,
+    check_inertia,
+    check_quaternion,
+    check_wheel_names,
+    unit_quaternion,
+)
 from rw_ros.model.floatvec import (
     M3,
     Q4,
@@ -39,30 +56,6 @@ from rw_ros.params.specs import (
 
 Vector = NDArray[np.float64]
 
-IDENTITY_XYZW = (0.0, 0.0, 0.0, 1.0)
-_NAMESPACE = re.compile(r'(/[A-Za-z_][A-Za-z0-9_]*)+\Z')
-
-# Physical bounds of what the closed loop takes in (doc/interface.md, "Bounds"): beyond them a
-# value is not a spacecraft's, and the nodes refuse it rather than let it reach the state.
-MAX_WHEELS = 32
-"""Most wheels one spacecraft (or controller) takes: flight designs carry three to six."""
-MAX_INERTIA_KG_M2 = 1e9
-"""Largest magnitude of an inertia element, kg·m² (the ISS is about 1e8)."""
-MAX_BODY_RATE_RAD_S = 1e3
-"""Largest body rate component, rad/s (gyros saturate near 35 rad/s)."""
-MAX_WHEEL_TORQUE_NM = 1e4
-"""Largest wheel `wrench` torque component, N·m (the ISS's CMGs give about 260)."""
-MAX_WHEEL_MOMENTUM_NMS = 1e6
-"""Largest wheel `momentum` component, N·m·s (the ISS's CMGs store about 4,800)."""
-MAX_WHEEL_SPEED_RAD_S = 1e5
-"""Largest wheel speed in `joint_states`, rad/s (about a million rpm; flight wheels stay below
-1,000 rad/s)."""
-MAX_EXTERNAL_TORQUE_NM = 1e4
-"""Largest `external_torque` component, N·m."""
-MAX_QUATERNION_COMPONENT = 1e3
-"""Largest magnitude of a quaternion component given to be normalised."""
-MIN_RATE_HZ, MAX_RATE_HZ = 1e-3, 1e4
-"""Range of the loop's rates (publish_rate, control_rate), Hz: as wheel_node's publish_rate."""
 
 
 @dataclass(frozen=True)
@@ -101,67 +94,6 @@ class SpacecraftConfig:
     def inertia_matrix(self) -> NDArray[np.float64]:
         """Inertia J, kg·m², shape (3, 3), body frame."""
         return np.array(self.inertia, dtype=np.float64).reshape(3, 3)
-
-
-# ------------------------------------------------ checks shared with the controller
-def check_inertia(name: str, values: Sequence[float], source: str) -> None:
-    """Refuse an inertia (nine doubles, row-major) that is not symmetric positive definite, or
-    whose principal moments break the triangle inequality (no rigid body has them)."""
-    j = np.array(values, dtype=np.float64).reshape(3, 3)
-    scale = float(np.max(np.abs(j)))
-    if scale == 0.0 or float(np.max(np.abs(j - j.T))) > 1e-9 * scale:
-        raise ParameterError(name, list(values), 'a symmetric matrix (row-major, J[i][j] = '
-                             'J[j][i]), kg·m²', source)
-    eig = np.linalg.eigvalsh(j)
-    if eig[0] <= 1e-12 * scale:
-        raise ParameterError(name, list(values), 'positive definite (eigenvalues '
-                             f'{", ".join(f"{e:.6g}" for e in eig)} must all be > 0), kg·m²',
-                             source)
-    if eig[0] + eig[1] < eig[2] * (1.0 - 1e-9):
-        raise ParameterError(name, list(values), "a rigid body's inertia: principal moments "
-                             f'{", ".join(f"{e:.6g}" for e in eig)} break the triangle '
-                             'inequality (the two smaller must add up to at least the largest), '
-                             'kg·m²', source)
-
-
-def unit_quaternion(values: Sequence[float]) -> Q4 | None:
-    """A quaternion (x y z w) normalised, or None if it is not four finite components of at most
-    MAX_QUATERNION_COMPONENT with a norm of at least 1e-9 (nothing to normalise)."""
-    try:
-        q = tuple(float(v) for v in values)
-    except (TypeError, ValueError):
-        return None
-    if len(q) != 4 or not all(math.isfinite(v) and abs(v) <= MAX_QUATERNION_COMPONENT
-                              for v in q):
-        return None
-    norm = math.sqrt(math.fsum(v * v for v in q))
-    if norm < 1e-9:
-        return None
-    return (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
-
-
-def check_quaternion(name: str, values: Sequence[float], source: str) -> None:
-    """Refuse a quaternion (x y z w) that cannot be normalised."""
-    if unit_quaternion(values) is None:
-        raise ParameterError(name, list(values), 'a non-zero quaternion x, y, z, w '
-                             '(normalised on start)', source)
-
-
-def check_wheel_names(name: str, wheels: Sequence[str], source: str) -> None:
-    """Refuse an empty wheel list, more than MAX_WHEELS, duplicates, or names that are not ROS
-    namespaces."""
-    if not wheels:
-        raise ParameterError(name, list(wheels), "at least one wheel namespace, e.g. ['/rw1']",
-                             source)
-    if len(wheels) > MAX_WHEELS:
-        raise ParameterError(name, f'a list of {len(wheels)} wheels', f'at most {MAX_WHEELS} '
-                             'wheel namespaces', source)
-    for ns in wheels:
-        if not _NAMESPACE.match(ns):
-            raise ParameterError(name, list(wheels), f'namespaces like /rw1 ({ns!r} is not '
-                                 'one)', source)
-    if len(set(wheels)) != len(wheels):
-        raise ParameterError(name, list(wheels), 'each wheel namespace once', source)
 
 
 def _check_relations(c: SpacecraftConfig, source: str) -> None:
