@@ -5,7 +5,6 @@ from __future__ import annotations
 import ast
 import json
 import os
-import subprocess
 import sys
 import textwrap
 import warnings
@@ -13,11 +12,11 @@ from pathlib import Path
 
 import pytest
 from catkin_pkg.package import parse_package
+from colcon_helpers import Workspace, workspace_fixture  # noqa: F401 - the fixture workspace
 
 import rw_ros
 
 SOURCE_ROOT = Path(rw_ros.__file__).resolve().parent.parent
-VENV_BIN = Path(sys.executable).parent
 
 # rosdep keys of the Python modules that are not ROS packages of the same name.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
@@ -85,45 +84,6 @@ def test_package_xml_parses_without_warnings() -> None:
     local = {p.stem for d in ('test', 'benchmarks') for p in (SOURCE_ROOT / d).glob('*.py')}
     test_only = {_key(m) for m in imported_modules(SOURCE_ROOT / 'test') - local - NOT_ROSDEP}
     assert {d.name for d in package.test_depends} == test_only - EXEC_DEPENDS
-
-
-def run(args: list[str], cwd: Path, env: dict[str, str], timeout: float = 300.0):
-    """Run ``args`` and return the completed process, its output captured as text."""
-    return subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True,
-                          timeout=timeout)
-
-
-class Workspace:
-    """A colcon workspace holding a copy of the package, built once."""
-
-    def __init__(self, root: Path, env: dict[str, str], listing: str) -> None:
-        self.root = root
-        self.env = env
-        self.listing = listing
-        self.prefix = root / 'install' / 'rw_ros'
-
-    def sourced(self, *args: str) -> subprocess.CompletedProcess[str]:
-        """Run ``args`` after ``source install/setup.bash``, as a ROS 2 user would."""
-        script = 'source install/setup.bash && exec "$@"'
-        return run(['bash', '-c', script, 'bash', *args], cwd=self.root, env=self.env)
-
-
-@pytest.fixture(scope='module')
-def workspace(tmp_path_factory: pytest.TempPathFactory, package_copy) -> Workspace:
-    root = tmp_path_factory.mktemp('colcon_ws')
-    package_copy(root / 'src' / 'rw_ros')
-    env = dict(os.environ)
-    env['PATH'] = os.pathsep.join([str(VENV_BIN), env.get('PATH', '')])
-    env['COLCON_HOME'] = str(root / '.colcon')  # no user defaults.yaml or mixins
-    env.pop('PYTHONPATH', None)
-    colcon = str(VENV_BIN / 'colcon')
-
-    listing = run([colcon, 'list', '--base-paths', 'src'], cwd=root, env=env)
-    assert listing.returncode == 0, listing.stderr
-    build = run([colcon, 'build', '--base-paths', 'src', '--event-handlers', 'console_direct+'],
-                cwd=root, env=env)
-    assert build.returncode == 0, f'colcon build failed:\n{build.stdout}\n{build.stderr}'
-    return Workspace(root, env, listing.stdout)
 
 
 def test_colcon_identifies_ament_python(workspace: Workspace) -> None:

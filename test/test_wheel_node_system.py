@@ -10,6 +10,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from colcon_helpers import Workspace, workspace_fixture  # noqa: F401 - the fixture workspace
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from node_helpers import (
@@ -25,7 +26,6 @@ from node_helpers import (
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-from test_packaging import Workspace, workspace  # noqa: F401 - the colcon workspace fixture
 
 from rw_ros.nodes.conversions import cycle_offset_ns, time_from_ns
 
@@ -192,7 +192,7 @@ def test_context_shut_down_behind_the_executor_ends_the_spin(tmp_path: Path) -> 
     assert 'spin ended' in proc.output()
 
 
-def test_colcon_built_wheel_node_starts(probe: Probe, workspace: Workspace,  # noqa: F811
+def test_colcon_built_wheel_node_starts(probe: Probe, workspace: Workspace,
                                         tmp_path: Path) -> None:
     script = workspace.prefix / 'lib' / 'rw_ros' / 'wheel_node'
     assert script.is_file()
