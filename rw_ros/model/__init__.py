@@ -16,6 +16,8 @@ one layer below; wheel parameters, the wheel step and its physics in the sub-pac
   faults, counters); `initial_output()`; `reset()`; `update_config(config)`.
   `set_body_acceleration(accel_body_rad_s2)`: the body's angular acceleration (3-vector, body
   frame), held until changed (zero: a fixed base).
+  Its parts: `wheel.commands` (modes, refusals, the command current), `wheel.state` (the rotor's
+  state, the noise stream), `wheel.fast_path` (steps without the regime walk), `wheel.output`.
 - `wheel.segments`: one physics step as a walk over `REGIMES` (stick, hold, over, lagging, affine,
   numerical) with its `EVENTS`; `drive` (the current as affine pieces in |ω|, swept-angle means),
   `rotor` (closed-form segments, Dormand–Prince sub-steps), `friction` (the only friction
@@ -32,6 +34,8 @@ one layer below; wheel parameters, the wheel step and its physics in the sub-pac
 - `attitude`: `ControllerConfig`, `CONTROLLER`, `AttitudeController(config)`, the MRP law,
   allocation and slew guidance of doc/model.md §10 (`tick(...)` returns a `ControlOutput`).
 - `floatvec`: the spacecraft integrator's vector and quaternion algebra on float tuples.
+- `bounds`: the closed loop's physical bounds and the checks `spacecraft` and `attitude` share
+  (inertia, quaternion, wheel namespaces, wheel axes).
 - `wheel.imbalance`: the rotating radial frame and the imbalance wrench.
 """
 
