@@ -18,11 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import QuaternionStamped, Vector3Stamped, WrenchStamped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from node_helpers import wait_for
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64
-from test_closed_loop_live import (
+from loop_helpers import (
     CONTROLLER_STATUS,
     LEVELS,
     RUN_WAIT_S,
@@ -31,6 +27,10 @@ from test_closed_loop_live import (
     loop_yaml,
     model_time_s,
 )
+from node_helpers import wait_for
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64
 
 from rw_ros.model.spacecraft import (
     MAX_BODY_RATE_RAD_S,

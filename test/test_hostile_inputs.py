@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from loop_helpers import loop_yaml
 from node_helpers import (
     CONTROLLER_MODULE,
     SPACECRAFT_MODULE,
@@ -23,7 +24,6 @@ from node_helpers import (
     stop_processes,
     wait_for,
 )
-from test_closed_loop_live import loop_yaml
 
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, unit_axes
 from rw_ros.model.spacecraft import MAX_WHEELS, SPACECRAFT, Spacecraft, unit_quaternion

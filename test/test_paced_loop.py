@@ -13,8 +13,8 @@ from __future__ import annotations
 import signal
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from loop_helpers import RUN_WAIT_S, SPACECRAFT_STATUS, Loop, loop_yaml
 from node_helpers import WheelProcess, wait_for, write_params
-from test_closed_loop_live import RUN_WAIT_S, SPACECRAFT_STATUS, Loop, loop_yaml
 
 from rw_ros.nodes.pace import BY_DESIGN, STALL_S, PaceWatch
 
