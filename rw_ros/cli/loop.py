@@ -67,7 +67,7 @@ def _run(args: argparse.Namespace, bag: bool) -> tuple[Any, Any, int, Path | Non
     bar, count, png = ProgressBar(label='closed loop'), 0, None
     try:
         if bag:
-            from rw_ros.files.loop_bag import write_loop_bag
+            from rw_ros.offline.loop_bag import write_loop_bag
             columns, rows, count = write_loop_bag(args.params_file, args.duration, args.out,
                                                   args.rate, bar, not args.fixed_base)
         else:
