@@ -14,7 +14,7 @@
   <maintainer email="maintainers@users.noreply.rwros.example">Rwros maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- Every package the code imports, each a rosdep key (test/test_packaging.py checks both). -->
+  <!-- Every package the code imports, each a rosdep key (test/project/test_packaging.py checks both). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

@@ -9,7 +9,7 @@
   expected, lost, doubled and late ones, the long-run rate error and the arrival jitter.
 - `render_results`: the RESULTS.md text of one run with the earlier runs kept below.
 
-Pure parts (statistics, rendering) import numpy and scipy only: test/test_bench_harness.py
+Pure parts (statistics, rendering) import numpy and scipy only: test/project/test_bench_harness.py
 checks them on synthetic data. The benchmarks' own processes are in `_procs.py`.
 """
 

@@ -4,8 +4,8 @@ Node names (the console scripts' and the recorder's), the command topics and the
 status topics, the status `name` and `hardware_id` of every node, fully qualified node names and
 the logger names rclpy gives them, the key of the controller's next tick, and the one rule that
 writes a status value as text. Standard library only, so that the core's readers, the nodes and
-the command line share it; doc/interface.md is its contract (test/test_names.py checks that no
-other module of rw_ros spells these names).
+the command line share it; doc/interface.md is its contract (test/interface/test_names.py
+checks that no other module of rw_ros spells these names).
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ none: a CSV-only column), the unit and the frame. From it come simulate's column
 (`WHEEL_TELEMETRY`), and `wheel_columns`, which walks it over recorded messages so that a bag
 and a CSV of the same run feed the same figures; the message builders
 (`rw_ros.nodes.conversions`), the CDR encoders (`rw_ros.nodes.cdr`) and the tables of
-doc/interface.md are checked against it (test/test_interface.py). Works on any messages with the
-ROS field names (rosbags' or rclpy's classes); imports neither.
+doc/interface.md are checked against it (test/interface/test_interface.py). Works on any
+messages with the ROS field names (rosbags' or rclpy's classes); imports neither.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 from node_helpers import WheelProcess, stop_processes, wait_for
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 README = REPO_ROOT / 'README.md'
 WITH_WHEEL = 'with wheel_node in /rw1, stopped by Ctrl-C'
 THE_WHEEL = 'the wheel of the rclpy example below, stopped by Ctrl-C'

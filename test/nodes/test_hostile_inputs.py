@@ -37,7 +37,7 @@ EYE = [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
 SC = {'inertia': EYE, 'wheels': ['/rw1', '/rw2', '/rw3']}
 CTL = {'wheels': ['/rw1', '/rw2', '/rw3'], 'wheel_axes': [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
        'wheel_max_torque': [0.5, 0.5, 0.5], 'inertia': EYE}
-CONFIG = Path(__file__).resolve().parent.parent / 'config'
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
 
 
 def refused(table: object, values: dict, name: str) -> str:

@@ -25,7 +25,7 @@ from rw_ros.model.wheel.parameters import (
 from rw_ros.params.errors import ParameterError, ParamsFileError
 from rw_ros.params.loader import node_matches, read_params_file
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 CONFIGS = sorted((REPO / 'config').glob('**/*.yaml'))
 
 

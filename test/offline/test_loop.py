@@ -22,7 +22,7 @@ from rw_ros.offline.loop import (
     settle_time_s,
 )
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 PYRAMID = REPO / 'config' / 'closed_loop.yaml'
 THREE = REPO / 'config' / 'closed_loop_three_wheels.yaml'
 

@@ -13,7 +13,7 @@ from conftest import VALID_DOMAIN_IDS
 
 from rw_ros.live.domain import LOCK_DIR as _LOCK_DIR
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def _session(domain_id: str | None) -> subprocess.CompletedProcess[str]:
@@ -23,7 +23,7 @@ def _session(domain_id: str | None) -> subprocess.CompletedProcess[str]:
         env['ROS_DOMAIN_ID'] = domain_id
     return subprocess.run(
         [sys.executable, '-m', 'pytest', '--collect-only', '-p', 'no:cacheprovider',
-         'test/test_makefile.py'], cwd=REPO_ROOT, env=env, capture_output=True, text=True,
+         'test/project/test_makefile.py'], cwd=REPO_ROOT, env=env, capture_output=True, text=True,
         timeout=120)
 
 

@@ -13,7 +13,7 @@ import pytest
 from rw_ros.cli import main
 from rw_ros.live import launch_runner
 
-LAUNCH_FILE = Path(__file__).resolve().parent.parent / 'launch' / 'closed_loop.launch.py'
+LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'closed_loop.launch.py'
 
 TWO_WHEELS = """\
 /**/wheel_node:

@@ -64,7 +64,7 @@ def test_harmonics_are_ros_parameters_of_equal_lengths(tmp_path: Path, probe: Pr
     """The Masterson preset starts (nested YAML arrays as ROS reads them) and jitters at speed;
     a set's arrays change length only together (atomically), a lone change is refused naming
     the parameter, and imbalance.enable switches the jitter off at run time."""
-    preset = Path(__file__).resolve().parent.parent / 'config' / 'presets'
+    preset = Path(__file__).resolve().parents[2] / 'config' / 'presets'
     extra = write_params(tmp_path, 'speed.yaml', {'wheel.initial_speed': 100.0})
     imbalance = probe.collect('/hm/imbalance', WrenchStamped)
     node = '/hm/wheel_node'

@@ -19,7 +19,7 @@ from rw_ros.model.attitude import CONTROLLER
 from rw_ros.model.wheel.parameters import WHEEL
 from rw_ros.params.specs import DOUBLE, DOUBLE_ARRAY, INTEGER, ParamInfo, Spec
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 DOC = REPO_ROOT / 'doc'
 TABLES = {'wheel_node': WHEEL, 'attitude_controller_node': CONTROLLER}
 try:  # the spacecraft's table

@@ -29,7 +29,7 @@ from std_msgs.msg import Float64
 
 from rw_ros.nodes.conversions import cycle_offset_ns, time_from_ns
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 THREE = REPO / 'config' / 'three_wheels.yaml'
 
 

@@ -15,7 +15,7 @@ from rw_ros.model.wheel.parameters import WHEEL, parameter_specs
 from rw_ros.offline.loop import load_loop
 from rw_ros.params.specs import DOUBLE, DOUBLE_ARRAY, STRING_ARRAY, ParamTable, param
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 EYE = [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
 
 

@@ -28,7 +28,7 @@ from rw_ros.nodes import wheel_node
 from rw_ros.nodes.conversions import TelemetryMessages, status_values
 from rw_ros.offline.simulate import output_row
 
-DOC = Path(__file__).resolve().parent.parent / 'doc' / 'interface.md'
+DOC = Path(__file__).resolve().parents[2] / 'doc' / 'interface.md'
 NOT_COLUMNS = {'time_s', 'bus_power_regen_w', 'rejected_commands', 'clipped_commands'}
 """Output attributes that are no CSV column (time is the row's; the counters are status's)."""
 

@@ -1,7 +1,8 @@
 """Change detector: a stored trajectory of the busy wheel, beside (never instead of) closed forms.
 
 A change to the physics that moves this trajectory must be deliberate: rerun
-`python test/test_model_reference.py --regenerate` and say why in the commit message.
+`PYTHONPATH=test python test/model/test_model_reference.py --regenerate` and say why in the
+commit message.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from model_helpers import busy_wheel, profile
 
-REFERENCE = Path(__file__).parent / 'data' / 'reference_busy_wheel.csv'
+REFERENCE = Path(__file__).resolve().parents[1] / 'data' / 'reference_busy_wheel.csv'
 COLUMNS = ('time_s', 'speed_rad_s', 'angle_rad', 'current_a', 'motor_torque_nm',
            'friction_torque_nm', 'momentum_y', 'wrench_force_x', 'wrench_torque_z')
 

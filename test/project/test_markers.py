@@ -21,10 +21,13 @@ def test_the_pure_selection_collects_with_every_ros_import_refused() -> None:
          '-m', 'not ros'], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     modules = {line.split('::')[0] for line in result.stdout.splitlines() if '::' in line}
-    model = {f'test/{p.name}' for p in TEST_DIR.glob('test_model_*.py') if not ros_reason(p)}
+    model = {p.relative_to(REPO_ROOT).as_posix() for p in (TEST_DIR / 'model').glob('test_*.py')
+             if not ros_reason(p)}
     assert len(model) >= 15 and model <= modules, sorted(model - modules)
-    ros = {f'test/{p.name}' for p in TEST_DIR.glob('test_*.py') if ros_reason(p)}
-    assert 'test/test_wheel_node_start.py' in ros and not ros & modules, sorted(ros & modules)
+    ros = {p.relative_to(REPO_ROOT).as_posix() for p in TEST_DIR.rglob('test_*.py')
+           if ros_reason(p)}
+    assert 'test/nodes/test_wheel_node_start.py' in ros and not ros & modules, \
+        sorted(ros & modules)
 
 
 def test_the_blocker_refuses_ros_and_only_ros() -> None:

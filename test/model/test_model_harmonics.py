@@ -24,7 +24,7 @@ from rw_ros.plots.spectrum import amplitude_spectrum
 
 pytestmark = pytest.mark.filterwarnings('error')
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 PRESETS = REPO / 'config' / 'presets'
 H = 'imbalance.harmonics.'
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'benchmarks'))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'benchmarks'))
 
 from _harness import PREVIOUS, Part, Row, cycle_indices, cycle_stats, percentile, render_results  # noqa: E402
 from _live import collapsed  # noqa: E402

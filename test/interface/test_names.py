@@ -14,7 +14,7 @@ import pytest
 
 from rw_ros.interface import names
 
-PACKAGE = Path(__file__).resolve().parent.parent / 'rw_ros'
+PACKAGE = Path(__file__).resolve().parents[2] / 'rw_ros'
 HOME = PACKAGE / 'interface'
 
 NODE_NAMES = ('wheel_node', 'spacecraft_node', 'attitude_controller_node', 'rw_ros_record')

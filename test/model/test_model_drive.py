@@ -250,7 +250,8 @@ def test_same_seed_and_namespace_is_bit_identical() -> None:
     a = _noise_run(7, '/rw1', 3000)
     b = _noise_run(7, '/rw1', 3000)
     assert a.tobytes() == b.tobytes()
-    code = (f'import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); '
+    here = Path(__file__).resolve()
+    code = (f'import sys; sys.path[:0] = [{str(here.parent)!r}, {str(here.parents[1])!r}]; '
             'from test_model_drive import _noise_run; '
             'print(_noise_run(7, "/rw1", 3000).tobytes().hex())')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
