@@ -101,6 +101,24 @@ def record_command(out: Path, *args: str) -> list[str]:
     return [sys.executable, '-m', 'rw_ros.cli', 'record', '--out', str(out), *args]
 
 
+def exit_statuses(starts: dict[str, Callable[[], WheelProcess]],
+                  parallel: int = 4) -> dict[str, tuple[int, str]]:
+    """Run processes that end by themselves (a refused start), `parallel` at a time; the exit
+    status and output of each. Two dozen node processes at once, each importing rclpy and
+    scipy, took over a minute each on a loaded 2-core machine; a few at a time stay within
+    WAIT_S."""
+    names = list(starts)
+    results: dict[str, tuple[int, str]] = {}
+    for first in range(0, len(names), parallel):
+        procs = {name: starts[name]() for name in names[first:first + parallel]}
+        try:
+            for name, proc in procs.items():
+                results[name] = (proc.wait(), proc.output())
+        finally:
+            stop_processes(procs.values())
+    return results
+
+
 def stop_processes(procs: Iterable[WheelProcess]) -> dict[WheelProcess, int]:
     """Stop every process (none left running if one fails) and return their exit statuses."""
     return {p: p.stop() for p in list(procs)}

@@ -5,6 +5,7 @@ Each test takes a `NodeCase`; a new node joins by adding its case to CASES.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import signal
@@ -21,6 +22,7 @@ import pytest
 from node_helpers import (
     Probe,
     WheelProcess,
+    exit_statuses,
     params_text,
     stop_processes,
     wait_for,
@@ -118,24 +120,23 @@ HOSTILE: dict[str, tuple[bytes | None, tuple[str, ...], tuple[str, ...]]] = {
 @pytest.fixture(scope='module')
 def hostile(case: NodeCase, tmp_path_factory: pytest.TempPathFactory
             ) -> dict[str, tuple[int, str, str]]:
-    """Start every hostile case at once; (exit status, output, file path) of each."""
+    """Start every hostile case (a few at a time); (exit status, output, file path) of each."""
     tmp = tmp_path_factory.mktemp(f'hostile_{case.name}')
-    procs: dict[str, tuple[WheelProcess, str]] = {}
-    try:
-        for i, (name, (content, extra, _)) in enumerate(HOSTILE.items()):
-            path = tmp / f'{name}.yaml'
-            if content is None:
-                path.write_text(params_text(case.good), encoding='utf-8')
-            else:
-                path.write_bytes(content)
-            args = [a.format(double=case.double) for a in extra]
-            procs[name] = (WheelProcess(['--params-file', str(path), '-r', f'__ns:=/hostile{i}',
-                                         *args], tmp / f'{name}.log', module=case.module),
-                           str(path))
-        return {name: (proc.wait(60.0), proc.output(), path)
-                for name, (proc, path) in procs.items()}
-    finally:
-        stop_processes(p for p, _ in procs.values())
+    paths: dict[str, str] = {}
+
+    def start(i: int, name: str, content: bytes | None, extra: tuple[str, ...]) -> WheelProcess:
+        path = tmp / f'{name}.yaml'
+        if content is None:
+            path.write_text(params_text(case.good), encoding='utf-8')
+        else:
+            path.write_bytes(content)
+        paths[name] = str(path)
+        args = [a.format(double=case.double) for a in extra]
+        return WheelProcess(['--params-file', str(path), '-r', f'__ns:=/hostile{i}', *args],
+                            tmp / f'{name}.log', module=case.module)
+    done = exit_statuses({name: functools.partial(start, i, name, content, extra)
+                          for i, (name, (content, extra, _)) in enumerate(HOSTILE.items())})
+    return {name: (code, output, paths[name]) for name, (code, output) in done.items()}
 
 
 @pytest.mark.parametrize('kind', sorted(HOSTILE))
@@ -220,7 +221,7 @@ def test_every_stop_exits_0_without_a_traceback(case: NodeCase, probe: Probe, tm
         for sig in sigs:
             proc.signal(sig)
             time.sleep(0.005)
-        code = proc.wait(20.0)
+        code = proc.wait()
     finally:
         done.set()
         if flooder is not None:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from node_helpers import Probe, WheelProcess, stop_processes, wait_for, write_params
+from node_helpers import Probe, WheelProcess, exit_statuses, wait_for, write_params
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters, ListParameters
 
@@ -54,25 +55,18 @@ BAD: dict[str, tuple[dict[str, Any] | str | None, tuple[str, ...], tuple[str, ..
                               ('-p', 'command_timeout:=-1.0')),
 }
 
-
 @pytest.fixture(scope='module')
 def refusals(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, str]]:
-    """Start every bad case at once (in parallel); their exit statuses and output."""
+    """Start every bad case (a few at a time); their exit statuses and output."""
     tmp = tmp_path_factory.mktemp('bad_params')
-    procs: dict[str, WheelProcess] = {}
-    try:
-        for i, (name, (content, _, extra)) in enumerate(BAD.items()):
-            path = (tmp / 'missing.yaml' if content is None
-                    else write_params(tmp, f'{name}.yaml', content))
-            procs[name] = WheelProcess(['--params-file', str(path), '-r', f'__ns:=/bad{i}',
-                                        *extra], tmp / f'{name}.log')
-        results = {}
-        for name, proc in procs.items():
-            code = proc.wait(60.0)
-            results[name] = (code, proc.output())
-        return results
-    finally:
-        stop_processes(procs.values())
+
+    def start(i: int, name: str, content: Any, extra: tuple[str, ...]) -> WheelProcess:
+        path = (tmp / 'missing.yaml' if content is None
+                else write_params(tmp, f'{name}.yaml', content))
+        return WheelProcess(['--params-file', str(path), '-r', f'__ns:=/bad{i}', *extra],
+                            tmp / f'{name}.log')
+    return exit_statuses({name: functools.partial(start, i, name, content, extra)
+                          for i, (name, (content, _, extra)) in enumerate(BAD.items())})
 
 
 @pytest.mark.parametrize('case', sorted(BAD))

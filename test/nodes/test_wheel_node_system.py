@@ -183,7 +183,7 @@ def test_context_shut_down_behind_the_executor_ends_the_spin(tmp_path: Path) -> 
     proc = WheelProcess([], tmp_path / 'shutdown.log',
                         command=[sys.executable, str(script), str(REPO / 'config' / 'wheel.yaml')])
     try:
-        code = proc.wait(20.0)
+        code = proc.wait()
     except subprocess.TimeoutExpired:
         pytest.fail(f'the spin never ended:\n{proc.output()}')
     finally:
