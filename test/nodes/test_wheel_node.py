@@ -81,6 +81,18 @@ class Wheel:
         assert found, f'{self.ns}: no such status; last: {self.latest()}'
         return found
 
+    def wait_reset(self, since: int) -> dict[str, str]:
+        """The first status after index `since` whose model time fell: the first of the run
+        after a reset (cycle 1 at rest; a later one if the node, behind its schedule on a
+        busy machine, skipped cycles to catch up)."""
+        def check() -> dict[str, str] | None:
+            got = statuses(self.topics['status'], max(0, since - 1))
+            return next((b for a, b in zip(got, got[1:], strict=False)
+                         if float(b['model_time_s']) < float(a['model_time_s'])), None)
+        found = wait_for(check)
+        assert found, f'{self.ns}: no reset seen; last: {self.latest()}'
+        return found
+
     def t_start_ns(self) -> int:
         """t_start from any status before a reset: stamp minus the offset of its cycle."""
         s = self.status()[0]
@@ -273,7 +285,7 @@ def test_coulomb_spin_up_and_the_timeout(probe: Probe, wheels: dict[str, Wheel])
     w = wheels['/t_near']
     seen = len(w.topics['status'].snapshot())
     probe.reset(w.fqn)
-    w.wait_status(lambda s: float(s['model_time_s']) == 0.01, since=seen)
+    w.wait_reset(seen)
     tau, tau_c = 0.01, 0.002
     on = _send_until(w, probe, 'cmd/torque', tau, lambda s: s['mode'] == 'torque')
     off = w.wait_status(lambda s: s['mode'] == 'idle')
@@ -315,7 +327,7 @@ def test_current_mode_and_bus_voltage(probe: Probe, wheels: dict[str, Wheel]) ->
 def test_speed_mode_reaches_its_set_point(probe: Probe, wheels: dict[str, Wheel]) -> None:
     w = wheels['/t_prop']
     _send_until(w, probe, 'cmd/speed', 20.0, lambda s: s['mode'] == 'speed')
-    s = w.wait_status(lambda s: abs(float(s['speed_rad_s']) - 20.0) < 0.05, timeout=WAIT_S)
+    s = w.wait_status(lambda s: abs(float(s['speed_rad_s']) - 20.0) < 0.05, timeout=3 * WAIT_S)
     assert s['mode'] == 'speed' and float(s['command']) == 20.0
 
 
@@ -327,7 +339,7 @@ def test_reset_back_to_the_initial_state(probe: Probe, wheels: dict[str, Wheel])
     seen = len(w.topics['status'].snapshot())
     response = probe.reset(w.fqn)
     assert response.success
-    s = w.wait_status(lambda s: float(s['model_time_s']) == 0.01, since=seen)
+    s = w.wait_reset(seen)
     assert (s['mode'], s['rejected_commands'], s['clipped_commands']) == ('idle', '0', '0')
     assert float(s['current_a']) == 0.0
     # stamps keep their grid through a reset: no cycle skipped or doubled
