@@ -370,9 +370,11 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     assert np.max(np.abs(live[:, e] - offline[:, e])) < bound
     # and the live wheels did follow the body: on a fixed base the slew parts by over 0.02°
     assert np.max(np.abs(live[:, e] - fixed_base[:, e])) > 10.0 * bound
+    # The recorder says when it falls behind (a busy machine: its honest WARN, the bag whole as
+    # checked above); anything else it warns of, or an error, fails.
     assert not [line for line in (tmp_path / 'logs' / 'rw_ros_record.log').read_text(
         encoding='utf-8').splitlines() if 'Traceback' in line or 'error:' in line
-        or 'warning:' in line]
+        or ('warning:' in line and ' behind: ' not in line)]
     # with the integral on it settles below 0.01° and stays there (issue 8)
     assert math.isfinite(settle[0]), f'not settled below {LOOP_SETTLE_DEG}°: {offline[-1, e]}°'
     assert offline[-1, e] < LOOP_SETTLE_DEG and settle[0] < LOOP_DEMO_DURATION_S - 10.0
