@@ -228,6 +228,10 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
             assert wait_for(lambda: all(f'+ {t} [' in launch.output()
                                         for t in ('/imu', '/rw1/joint_states')), RUN_WAIT_S), \
                 launch.output()
+            # and the launcher has set the file's clock.speed (its release): a speed set before
+            # that would be overwritten by the file's 1e-9, and the loop would stand still
+            assert wait_for(lambda: 'rw-ros launch: clock released' in launch.output(),
+                            RUN_WAIT_S), launch.output()
         # The file's clock holds at its start (clock.speed 1e-9): release it, so that the loop
         # runs (and the bag gets wheel telemetry) when the signal comes.
         (result,) = probe.set_parameters('/spacecraft_node', {'clock.speed': 0.0})

@@ -300,6 +300,10 @@ def test_a_reset_storm_is_coalesced_into_one_reset_per_cycle(probe: Probe,
         values = {kv.key: kv.value for kv in mine()[-1].status[0].values}
         assert values['resets_requested'] == '201'
         assert values['resets_applied'] == '1'
+        # cycle 100's status may come after the diagnostics (two topics), or its /clock may have
+        # been lost (best effort; the diagnostics came at cycle 99): sent again until it arrives
+        assert wait_for(lambda: stamp_ns(status.snapshot()[-1]) == t0 + 100 * PERIOD_NS
+                        or clock.publish(last), interval=0.1), \
+            (stamp_ns(status.snapshot()[-1]), proc.output())
         times = [float(s['model_time_s']) for s in statuses(status)]
         assert sum(1 for a, b in zip(times, times[1:], strict=False) if b < a) == 1, times
-        assert stamp_ns(status.snapshot()[-1]) == t0 + 100 * PERIOD_NS
