@@ -86,6 +86,7 @@ def test_a_1khz_wheel_recorded_for_60_s_under_a_cpu_hog_loses_nothing(
         assert wheel.proc.poll() is None, wheel.output()
     bag = bags.open_bag(out)
     report = recorder.output()
+    assert _recorded_s(out) >= 60.0
     for topic in topics[:3]:
         received = bag.messages[topic]
         stamps = [stamp_ns(m) for _, m in received]
@@ -93,8 +94,10 @@ def test_a_1khz_wheel_recorded_for_60_s_under_a_cpu_hog_loses_nothing(
         # The wheel itself may fall behind its schedule under the hog (its stamps then cover
         # less than the 60 s; it publishes every cycle late rather than none: 25 s behind at a
         # load average of 24, 45 s behind at 25 under `make test-under-load` beside other
-        # work): the recording's span is in receive times, a sixth of it cycles.
-        assert received[-1][0] - received[0][0] >= 60e9 and len(stamps) >= 10 * RATE_HZ
+        # work): the recording's span is in receive times, a sixth of it cycles. The span is the
+        # bag's, over its topics, as waited for above: under the hog one topic's subscription
+        # can match a second after another's (discovery), which is no sample lost.
+        assert len(stamps) >= 10 * RATE_HZ
         assert f'  {topic} [{bag.types[topic]}]: {len(stamps)} messages, stamps every 1 ms, ' \
                'no gap' in report
         lag_s = max(t - stamp_ns(m) for t, m in received) * 1e-9
