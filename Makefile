@@ -95,8 +95,13 @@ $(INSTALL_STAMP): $(VENV_STAMP) $(INSTALL_INPUTS)
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e . 2> >($(PIP_QUIET) >&2 || true)
 	@touch $@
 
+# The test files run on TEST_WORKERS processes at once (pytest-xdist, each worker in a ROS domain of
+# its own; a file's tests stay on one worker, so its module fixtures start once). Most of a node
+# test's time is waiting for processes, so more workers than cores pay; TEST_WORKERS=0 runs the
+# suite in one process, as plain `pytest` does.
+TEST_WORKERS ?= 4
 test: $(INSTALL_STAMP)
-	$(PY) -m pytest $(PYTEST_ARGS)
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 # `make test` LOAD_RUNS times in a row beside a CPU hog of twice the cores (busy shell loops):
 # the load of a shared HIL bench, under which the suite must pass as it does at rest. The hogs

@@ -25,6 +25,8 @@ TEST_DIR = REPO_ROOT / 'test'
 # The IDs ROS 2 accepts at all (the DDS port formula leaves the port range above 232).
 VALID_DOMAIN_IDS = range(0, 233)
 _domain_source = 'claimed'  # or 'from the environment'
+_SESSION_DOMAIN = 'RW_ROS_SESSION_DOMAIN_ID'
+"""The domain a session set for itself (so that its xdist workers know it is not the user's)."""
 
 
 def _exported_domain_id(text: str) -> int:
@@ -59,6 +61,10 @@ def pytest_configure(config: pytest.Config) -> None:
     if os.environ.get('RW_ROS_BLOCK_ROS') == '1':
         sys.meta_path.insert(0, _NoRos())
     exported = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if hasattr(config, 'workerinput') and exported == os.environ.get(_SESSION_DOMAIN):
+        # an xdist worker (`make test` runs several): the ID it inherited is its controller's,
+        # and two workers in one domain would hear each other's nodes; each claims its own
+        exported = ''
     if exported:
         _domain_source = 'from the environment'
         domain_id = _exported_domain_id(exported)
@@ -68,6 +74,7 @@ def pytest_configure(config: pytest.Config) -> None:
         if domain_id is None:
             raise RuntimeError(f'every ROS_DOMAIN_ID in {DOMAIN_IDS} is held by a test session')
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+    os.environ[_SESSION_DOMAIN] = str(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated; conflicts with the line above
     # The ROS 2 wheels install share/ under the venv prefix; ament_index_python needs it listed.

@@ -105,15 +105,16 @@ def exit_statuses(starts: dict[str, Callable[[], WheelProcess]],
                   parallel: int = 4) -> dict[str, tuple[int, str]]:
     """Run processes that end by themselves (a refused start), `parallel` at a time; the exit
     status and output of each. Two dozen node processes at once, each importing rclpy and
-    scipy, took over a minute each on a loaded 2-core machine; a few at a time stay within
-    WAIT_S."""
+    scipy, took over a minute each on a loaded 2-core machine; a few at a time, each given
+    4 WAIT_S (four test workers beside a CPU hog took over 60 s to start one: nothing here is
+    timed, the wait only bounds a process that never ends)."""
     names = list(starts)
     results: dict[str, tuple[int, str]] = {}
     for first in range(0, len(names), parallel):
         procs = {name: starts[name]() for name in names[first:first + parallel]}
         try:
             for name, proc in procs.items():
-                results[name] = (proc.wait(), proc.output())
+                results[name] = (proc.wait(4 * WAIT_S), proc.output())
         finally:
             stop_processes(procs.values())
     return results

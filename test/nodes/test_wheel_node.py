@@ -187,19 +187,36 @@ def test_stamps_exact_on_every_topic(wheels: dict[str, Wheel]) -> None:
             assert got == sorted(set(got)), f'{topic}: a cycle doubled or out of order'
 
 
+LOST_S = 0.5
+"""Model time after a send by which a command's effect shows, or the sample was lost (s)."""
+
+
 def _send_until(w: Wheel, probe: Probe, topic: str, value: float, predicate,  # noqa: ANN001
                 reliable: bool = True) -> dict[str, str]:
     """Send a command (again, if a best-effort sample was lost) until a status shows its effect.
 
-    Each send waits 5 s for it, up to WAIT_S in all: on a busy machine the status that shows it
-    can reach the probe seconds later, and a sample sent again is harmless (same value)."""
-    for _ in range(round(WAIT_S / 5.0)):
+    A sample counts as lost once statuses LOST_S of model time past the send have come without
+    the effect (a command acts in the cycle after it arrives), never on wall time alone: on a
+    busy machine statuses reach the probe seconds late, and a command sent again then would
+    restart what the test times (a command timeout, say)."""
+    for _ in range(3):
         seen = len(w.topics['status'].snapshot())
+        before = statuses(w.topics['status'], seen - 1) if seen else []
+        sent_s = float(before[-1]['model_time_s']) if before else math.inf
         probe.send(f'{w.ns}/{topic}', value, reliable)
-        found = wait_for(lambda seen=seen: next((s for s in statuses(w.topics['status'], seen)
-                                                 if predicate(s)), None), 5.0)
-        if found:
+
+        def effect(seen: int = seen, sent_s: float = sent_s) -> dict[str, str] | str | None:
+            new = statuses(w.topics['status'], seen)
+            found = next((s for s in new if predicate(s)), None)
+            if found is not None:
+                return found
+            return 'lost' if new and float(new[-1]['model_time_s']) > sent_s + LOST_S else None
+
+        found = wait_for(effect, WAIT_S)
+        if isinstance(found, dict):
             return found
+        if found is None:
+            break
     raise AssertionError(f'{w.ns}: {topic} {value} had no effect; last: {w.latest()}')
 
 
