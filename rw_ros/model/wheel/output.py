@@ -9,7 +9,7 @@ off-axis part (imbalance.coupling full).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from rw_ros.model.wheel.drive import L_CURRENT, L_EMF, L_SPEED, L_TORQUE
 from rw_ros.model.wheel.harmonics import HarmonicJitter
@@ -77,6 +77,19 @@ class Output:
     measured_speed_rad_s: float = 0.0  # the tachometer's reading (= speed with the sensor off)
     measured_angle_rad: float = 0.0  # the tachometer's angle, wrapped (= angle with it off)
     temperature_c: float = 20.0  # bearing temperature, °C (thermal.*; off: the reference one)
+
+
+_OUTPUT_FIELDS = tuple(f.name for f in fields(Output))
+_new = object.__new__
+
+
+def make_output(*values: object) -> Output:
+    """An `Output` from all its field values in declaration order: the same object as
+    `Output(*values)`, without the frozen dataclass's `object.__setattr__` per field (its
+    constructor was a third of the wheel's cost per telemetry cycle, `rw-ros loop`)."""
+    out = _new(Output)
+    out.__dict__.update(zip(_OUTPUT_FIELDS, values, strict=True))
+    return out
 
 
 def full_momentum(config: WheelConfig, frame: Frame, jitter: HarmonicJitter | None, w: float,

@@ -53,6 +53,7 @@ from rw_ros.model.wheel.output import (
     Output,
     full_momentum,
     interval_wrench,
+    make_output,
     wrap_angle,
 )
 from rw_ros.model.wheel.parameters import WheelConfig
@@ -96,6 +97,8 @@ class Wheel:
         self._fast = FastPath(self._rs, self._noise, self._cs, self._st, self._command_current)
         # the fast path's entry (an attribute: a test or benchmark replaces it to switch it off)
         self._fast_steps: Callable[[int, list], int] = self._fast.steps
+        self._faults_key: tuple | None = None
+        self._faults: tuple[str, ...] = ()
         self._apply_config(config)
         self.reset()
 
@@ -253,7 +256,10 @@ class Wheel:
 
     def active_faults(self) -> tuple[str, ...]:
         """Names of the faults active now: injected (`fault.*`), latched, command timeout."""
-        return active_faults(self._config, self._cs.timed_out, self._cs.latched)
+        key = (self._config, self._cs.timed_out, self._cs.latched)
+        if key != self._faults_key:  # the same names until one of these changes (each output)
+            self._faults_key, self._faults = key, active_faults(*key)
+        return self._faults
 
     # ----------------------------------------------------------------- inputs
     def set_command(self, mode: str, value: float) -> CommandResult:
@@ -482,18 +488,11 @@ class Wheel:
         p, p_raw = self._power(rs.i_now, w)
         measured_w, measured_th = (self._sensor.sample(th, w, length_s) if length_s > 0.0
                                    else self._sensor.now(th, w))
-        return Output(
-            time_s=self.time_s, speed_rad_s=w, angle_rad=wrap_angle(th),
-            motor_torque_nm=rs.tau_m_now, friction_torque_nm=rs.tau_f_now,
-            current_a=rs.i_now, bus_voltage_v=self.bus_voltage_v if self._has_motor else 0.0,
-            bus_power_w=p, bus_power_regen_w=p_raw, momentum_body=_array(momentum),
-            reaction_torque_body=_array(reaction), imbalance_force_body=_array(force),
-            imbalance_torque_body=_array(torque), wrench_force_body=_array(wrench_force),
-            wrench_torque_body=_array(wrench_torque), mode=cs.mode, command=cs.cmd,
-            command_clipped=cs.cmd_clipped, limits=LIMIT_SETS[flags & 15],
-            faults=self.active_faults(),
-            rejected_commands=cs.rejected, clipped_commands=cs.clipped,
-            motor_work_j=rs.motor_work, friction_work_j=rs.friction_work,
-            kinetic_energy_j=0.5 * c.wheel.inertia * w * w, measured_speed_rad_s=measured_w,
-            measured_angle_rad=wrap_angle(measured_th),
-            temperature_c=self._thermal.temperature_c)
+        return make_output(
+            self.time_s, w, wrap_angle(th), rs.tau_m_now, rs.tau_f_now, rs.i_now,
+            self.bus_voltage_v if self._has_motor else 0.0, p, p_raw, _array(momentum),
+            _array(reaction), _array(force), _array(torque), _array(wrench_force),
+            _array(wrench_torque), cs.mode, cs.cmd, cs.cmd_clipped, LIMIT_SETS[flags & 15],
+            self.active_faults(), cs.rejected, cs.clipped, rs.motor_work, rs.friction_work,
+            0.5 * c.wheel.inertia * w * w, measured_w, wrap_angle(measured_th),
+            self._thermal.temperature_c)
