@@ -24,6 +24,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from operator import itemgetter
 from pathlib import Path
 from typing import IO, Any
 
@@ -210,10 +211,14 @@ def output_row(time_s: float, out: Output) -> Row:
     averages: each field of `rw_ros.interface.telemetry.WHEEL_FIELDS` from its `Output`
     attribute (vector components as floats, lists joined by ';')."""
     row: Row = {'time': time_s}
+    vectors: dict[str, list[float]] = {}  # each vector's components as floats, once
     for column, attr, index, joined in _ROW_FIELDS:
         value = getattr(out, attr)
         if index is not None:
-            value = float(value[index])
+            components = vectors.get(attr)
+            if components is None:
+                components = vectors[attr] = [float(x) for x in value.tolist()]
+            value = components[index]
         elif joined:
             value = ';'.join(value)
         row[column] = value
@@ -306,8 +311,11 @@ def write_csv(rows: Iterable[Row], path: str | Path | IO[str]) -> int:
     writer = csv.writer(path, lineterminator='\n')
     writer.writerow(COLUMNS)
     count = 0
+    values = itemgetter(*COLUMNS)
     for row in rows:
-        writer.writerow([_cell(row[c]) for c in COLUMNS])
+        # a float as itself (+ 0.0): the csv module writes a float as its repr, as `_cell` does,
+        # without a Python call per cell (a third of `rw-ros simulate`'s time went to them)
+        writer.writerow([v + 0.0 if type(v) is float else _cell(v) for v in values(row)])
         count += 1
     return count
 
