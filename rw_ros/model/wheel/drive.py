@@ -40,7 +40,7 @@ def angle_drive(kt: float, angle_terms: tuple[float, float, float, float], th0: 
     return kt_now, cogging * swept_mean_sin(cogging_n, th0, swept) if cogging else 0.0
 
 
-_SWEEP_ITERATIONS = 16
+SWEEP_ITERATIONS = 16
 
 
 def consistent_sweep(step_sweep: Callable[[float], float], guess_rad: float,
@@ -60,7 +60,7 @@ def consistent_sweep(step_sweep: Callable[[float], float], guess_rad: float,
         return x0
     x1 = d0
     g1 = step_sweep(x1) - x1
-    for _ in range(_SWEEP_ITERATIONS):
+    for _ in range(SWEEP_ITERATIONS):
         if abs(g1) <= 1e-15 * abs(x1) + 1e-300:
             break
         x2 = x1 - g1 * (x1 - x0) / (g1 - g0) if g1 != g0 else x1 + g1

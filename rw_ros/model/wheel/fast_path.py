@@ -25,7 +25,7 @@ import math
 from collections.abc import Callable
 
 from rw_ros.model.wheel.commands import CommandState
-from rw_ros.model.wheel.drive import L_SPEED, Limits, angle_drive, consistent_sweep
+from rw_ros.model.wheel.drive import L_SPEED, SWEEP_ITERATIONS, Limits
 from rw_ros.model.wheel.friction import stick_friction_nm
 from rw_ros.model.wheel.parameters import WheelConfig
 from rw_ros.model.wheel.rotor import phi
@@ -169,43 +169,42 @@ class FastPath:
         _, _, lo, hi, m0, m1, scf, j0, j1, phi1, phi2, psi, _ = const
         st, rs, nz = self._st, self._rs, self._noise
         b, inertia, alpha, h = st.b, st.inertia, rs.alpha, self._dt
-        sigma, kt_nom, terms = self._sigma, self._kt, self._angle_terms
+        sigma, terms = self._sigma, self._angle_terms
         angle_terms = bool(terms[0] or terms[2])
+        ripple_n, cogging_n = terms[1], terms[3]
+        trial_step = self._trial_step(s, const, b, inertia, alpha, h) if varying else None
         w, th, w_prev = rs.w, rs.th, rs.w_before
         jf_c, jf_s = jf[0], jf[1]
         mwork, fwork = rs.motor_work, rs.friction_work
         sin, cos = math.sin, math.cos
-        trial: list = [math.nan, None]  # (k of φ, the last trial's (m0, m1, a0, φ) or None)
+        trial: list = [math.nan, None, 0.0, 0.0, 0.0]  # k of φ, the trial's (m0, m1, a0), φ
         done = 0
         while done < count:
             aw = s * w
-            if varying:
+            if trial_step is not None:
                 if nz.pos >= len(nz.block):  # peek: drawn if the step is taken
                     nz.refill()
                 noise = sigma * nz.block[nz.pos]
-
-                def swept_by(swept: float, w: float = w, th: float = th, aw: float = aw,
-                             noise: float = noise) -> float:
-                    """The walk's one affine segment with the angle terms over `swept`."""
-                    kt, cog = angle_drive(kt_nom, terms, th, swept)
-                    m0_t = (cog + noise) + kt * s * j0
-                    m1_t = kt * j1
-                    k = (b - m1_t) / inertia
-                    a0_t = (m0_t + m1_t * w - scf - b * w) / inertia - alpha
-                    margin = 2.0 * abs(a0_t) * h
-                    if not k >= 0.0 or aw - lo <= margin or hi - aw <= margin:
-                        trial[1] = None  # not the one segment: the walk takes the step
-                        return swept
-                    if k != trial[0]:
-                        trial[0], trial[2:] = k, phi(k, h)
-                    trial[1] = (m0_t, m1_t, a0_t)
-                    return 0.0 + (w * h + a0_t * trial[3])
-
-                consistent_sweep(swept_by, h * (1.5 * w - 0.5 * w_prev), angle_terms)
+                # drive.consistent_sweep over the trial solutions, inlined (the same secant
+                # steps, tests and last call): a call per trial instead of five
+                mid_r, mid_c = ripple_n * th, cogging_n * th
+                x0 = h * (1.5 * w - 0.5 * w_prev)
+                x1 = trial_step(x0, w, mid_r, mid_c, aw, noise, trial)
+                g0 = x1 - x0
+                if angle_terms and not abs(g0) <= 1e-15 * abs(x0) + 1e-300:
+                    g1 = trial_step(x1, w, mid_r, mid_c, aw, noise, trial) - x1
+                    for _ in range(SWEEP_ITERATIONS):
+                        if abs(g1) <= 1e-15 * abs(x1) + 1e-300:
+                            break
+                        x2 = x1 - g1 * (x1 - x0) / (g1 - g0) if g1 != g0 else x1 + g1
+                        if not math.isfinite(x2):
+                            x2 = x1 + g1
+                        x0, g0, x1 = x1, g1, x2
+                        g1 = trial_step(x1, w, mid_r, mid_c, aw, noise, trial) - x1
                 if trial[1] is None:
                     break
                 m0, m1, a0 = trial[1]
-                phi1, phi2, psi = trial[2:]
+                phi1, phi2, psi = trial[2], trial[3], trial[4]
                 nz.pos += 1
             else:
                 a0 = (m0 + m1 * w - scf - b * w) / inertia - alpha
@@ -234,6 +233,61 @@ class FastPath:
             rs.motor_work, rs.friction_work = mwork, fwork
             jf[0], jf[1] = jf_c, jf_s
         return done
+
+    def _trial_step(self, s: float, const: tuple, b: float, inertia: float, alpha: float,
+                    h: float) -> Callable[..., float]:
+        """The varying loop's trial solution of one step, for a swept angle (rad): the walk's
+        one affine segment with ripple and cogging averaged over it (`drive.angle_drive` and
+        `drive.swept_mean_sin` inlined, in their operations and order). It leaves the trial's
+        (m0, m1, a0) in trial[1] (None if the step is not the one segment: then it returns the
+        sweep it was given, which ends the secant iteration) and φ for its k in trial[2:5]."""
+        _, _, lo, hi, _, _, scf, j0, j1, *_ = const
+        kt_nom = self._kt
+        ripple, ripple_n, cogging, cogging_n = self._angle_terms
+        half_r, half_c = 0.5 * ripple_n, 0.5 * cogging_n
+        shared = ripple_n == cogging_n  # the same mean serves both (same inputs, same value)
+        sin = math.sin
+        kt_s = None if ripple else kt_nom * s
+
+        def trial_step(swept: float, w: float, mid_r: float, mid_c: float, aw: float,
+                       noise: float, trial: list) -> float:
+            if ripple:
+                half = half_r * swept
+                mid = mid_r + half
+                if abs(half) < 1e-4:
+                    mean_r = sin(mid) * (1.0 - half * half / 6.0)
+                else:
+                    mean_r = sin(mid) * sin(half) / half
+                kt = kt_nom * (1.0 + ripple * mean_r)
+                kt_sj = kt * s * j0
+            else:
+                kt = kt_nom
+                kt_sj = kt_s * j0
+            if not cogging:
+                cog = 0.0
+            elif ripple and shared:
+                cog = cogging * mean_r
+            else:
+                half = half_c * swept
+                mid = mid_c + half
+                if abs(half) < 1e-4:
+                    cog = cogging * (sin(mid) * (1.0 - half * half / 6.0))
+                else:
+                    cog = cogging * (sin(mid) * sin(half) / half)
+            m0_t = (cog + noise) + kt_sj
+            m1_t = kt * j1
+            k = (b - m1_t) / inertia
+            a0_t = (m0_t + m1_t * w - scf - b * w) / inertia - alpha
+            margin = 2.0 * abs(a0_t) * h
+            if not k >= 0.0 or aw - lo <= margin or hi - aw <= margin:
+                trial[1] = None  # not the one segment: the walk takes the step
+                return swept
+            if k != trial[0]:
+                trial[0], trial[2:] = k, phi(k, h)
+            trial[1] = (m0_t, m1_t, a0_t)
+            return 0.0 + (w * h + a0_t * trial[3])
+
+        return trial_step
 
     def _constants(self, s: float, aw: float, idle: bool) -> tuple | None:
         """The fast path's constants for one command, direction and drive piece (or None).
