@@ -50,6 +50,8 @@ class FastPath:
         self._kt = self._sigma = self._dt = 0.0
         self._angle_terms = (0.0, 0.0, 0.0, 0.0)
         self._has_motor = self._off = False
+        self._due_key: tuple | None = None  # (rate, last command time, timeout) of _k_due
+        self._k_due = 0
 
     def configure(self, config: WheelConfig, limits: Limits, kt: float, noise_sigma: float,
                   angle_terms: tuple[float, float, float, float], step_by_step: bool) -> None:
@@ -324,7 +326,11 @@ class FastPath:
         if timeout <= 0.0 or idle:
             return 1 << 62
         rate, last, due = self._config.physics_rate, self._cs.last_cmd_time, timeout - 1e-12
-        k_due = max(k, math.ceil((last + due) * rate) - 2)
-        while k_due / rate - last < due:  # the same test as _step_once, from just below
-            k_due += 1
-        return k_due - k
+        key = (rate, last, due)
+        if key != self._due_key:  # the first step whose test fires, once per command
+            k_due = math.ceil((last + due) * rate) - 2
+            while k_due / rate - last < due:  # the same test as _step_once, from just below
+                k_due += 1
+            self._due_key, self._k_due = key, k_due
+        # the test is monotone in the step index: from k it first fires at the later of both
+        return max(k, self._k_due) - k
