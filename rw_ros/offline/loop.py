@@ -207,12 +207,13 @@ class ClosedLoop:
             self._record(record, 0, outputs, body, control)
         yield self._row(body, control, outputs)
         coupling = self.coupling
+        steps = [(w.advance, w.config.steps_per_publish) for w in self.wheels]
         for k in range(1, cycles + 1):
             if coupling is not None:
                 accel = coupling.next_accel()
                 for w in self._coupled:
                     w.set_body_acceleration(accel)
-            outputs = [w.advance(w.config.steps_per_publish) for w in self.wheels]
+            outputs = [advance(n) for advance, n in steps]
             t0 = body.time_s
             body = self._feed(k, outputs)
             if coupling is not None:
