@@ -269,6 +269,7 @@ class AttitudeController:
     """MRP feedback with integral and gyroscopic terms (doc/model.md §10), allocated to wheels."""
 
     def __init__(self, config: ControllerConfig) -> None:
+        self._inverted: list[tuple[Rotation, Rotation] | None] = [None, None]
         self._apply_config(config)
         self._target = Rotation.from_quat(unit_quaternion(config.target_attitude))
         self.reset()
@@ -345,7 +346,7 @@ class AttitudeController:
         h = np.asarray(wheel_momentum_body, dtype=np.float64)
         speeds = np.asarray(wheel_speeds_rad_s, dtype=np.float64)
         reference, rate_ref_r, accel_ref_r = self._reference_at(time_s, body)
-        body_rel_ref = reference.inv() * body  # maps body components to reference ones
+        body_rel_ref = self._inverse(reference, 1) * body  # maps body components to reference ones
         sigma = mrp_shadow(np.asarray(body_rel_ref.as_mrp(), dtype=np.float64))
         ref_to_body = body_rel_ref.inv()
         rate_ref, accel_ref = ref_to_body.apply(rate_ref_r), ref_to_body.apply(accel_ref_r)
@@ -371,9 +372,17 @@ class AttitudeController:
         commands = u / np.array(c.wheel_torque_constants) if c.command_mode == 'current' else u
         return ControlOutput(
             time_s, commands, u, torque * scale, sigma,
-            math.degrees((self._target.inv() * body).magnitude()),
+            math.degrees((self._inverse(self._target, 0) * body).magnitude()),
             np.asarray(reference.as_quat(), dtype=np.float64), rate_ref, scale < 1.0, clamped,
             lyapunov(c.gains, self._j_response, sigma, rate - rate_ref, self._integral))
+
+    def _inverse(self, rotation: Rotation, slot: int) -> Rotation:
+        """`rotation.inv()`, kept in its slot (0: the target, 1: the reference) while the same
+        object comes again: an inversion costs 14 µs, and both stay for long stretches."""
+        kept = self._inverted[slot]
+        if kept is None or kept[0] is not rotation:
+            kept = self._inverted[slot] = (rotation, rotation.inv())
+        return kept[1]
 
     def _integrate(self, sigma: Vector, dt: float) -> bool:
         """Add σ dt to the integral (only with K_I > 0) and clamp it; True if clamped."""
