@@ -402,14 +402,16 @@ class Spacecraft:
         rate1 = self._rate_from(q, big_h, h1)
         accel = ((rate1[0] - rate0[0]) / dt, (rate1[1] - rate0[1]) / dt,
                  (rate1[2] - rate0[2]) / dt)
-        if math.isfinite(math.fsum((*q, *big_h, *rate1, *accel))):
+        finite = math.isfinite(math.fsum((*q, *big_h, *rate1, *accel)))
+        if finite:
             self._q, self._h_inertial, self._accel = q, big_h, accel
         else:  # never a non-finite state: keep the last one, and say so (physics_errors)
             self._physics_errors += 1
             self._accel = ZERO
         self._t = t_end_s
         self._consume(t_end_s)
-        return self.state()
+        # Σ h at t_end is h1 and the rate from it rate1, as `state` would compute them again
+        return self._state(h1, rate1) if finite else self.state()
 
     def _rk4(self, q: Q4, big_h: V3, torque_body: V3, hs: tuple[V3, V3, V3],
              dt: float) -> tuple[Q4, V3]:
@@ -457,10 +459,13 @@ class Spacecraft:
     def state(self) -> BodyState:
         """The body now: attitude, rates, acceleration of the last step, momenta, wheel flags."""
         h = self._wheel_h(self._t)
-        return BodyState(self._t, np.array(self._q),
-                         np.array(self._rate_from(self._q, self._h_inertial, h)),
-                         np.array(self._accel), np.array(self._h_inertial), np.array(h),
-                         self._heard, self._timed_out, self._rejected, self._physics_errors)
+        return self._state(h, self._rate_from(self._q, self._h_inertial, h))
+
+    def _state(self, h: V3, rate: V3) -> BodyState:
+        """The body now, given Σ h (N·m·s) and the rate from it (rad/s), body frame."""
+        return BodyState(self._t, np.array(self._q), np.array(rate), np.array(self._accel),
+                         np.array(self._h_inertial), np.array(h), self._heard, self._timed_out,
+                         self._rejected, self._physics_errors)
 
 
 def _vector3(values: Sequence[float], bound: float = math.inf) -> V3 | None:
