@@ -211,14 +211,10 @@ def output_row(time_s: float, out: Output) -> Row:
     averages: each field of `rw_ros.interface.telemetry.WHEEL_FIELDS` from its `Output`
     attribute (vector components as floats, lists joined by ';')."""
     row: Row = {'time': time_s}
-    vectors: dict[str, list[float]] = {}  # each vector's components as floats, once
     for column, attr, index, joined in _ROW_FIELDS:
         value = getattr(out, attr)
         if index is not None:
-            components = vectors.get(attr)
-            if components is None:
-                components = vectors[attr] = [float(x) for x in value.tolist()]
-            value = components[index]
+            value = float(value[index])
         elif joined:
             value = ';'.join(value)
         row[column] = value
