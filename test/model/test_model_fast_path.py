@@ -16,6 +16,7 @@ from model_helpers import random_case
 
 from rw_ros.model import Wheel, config_from_flat
 from rw_ros.model.wheel import Output
+from rw_ros.model.wheel.output import make_output
 
 SEED_WHEEL = {'model': 'proposed', 'physics_rate': 1000.0, 'publish_rate': 100.0,
               'wheel.inertia': 0.031, 'wheel.max_speed': 680.0, 'wheel.max_torque': 0.08,
@@ -130,3 +131,21 @@ def test_random_wheels(seed: int) -> None:
     # the fast path ran (at least 40 % of the steps in every one of these cases): a wheel whose
     # fast path never takes a step would pass the comparison alone
     assert _run(cfg, commands, alpha=0.01 * (seed % 3)) > steps // 4
+
+
+def test_the_wheels_output_is_the_dataclass_it_declares() -> None:
+    """`make_output` (the wheel's cheap constructor) gives what `Output(...)` gives: the same
+    type and fields, frozen, replaceable; a value too many or too few is an error."""
+    out = Wheel(config_from_flat(SEED_WHEEL), '/rw').advance(10)
+    values = [getattr(out, f.name) for f in dataclasses.fields(Output)]
+    assert type(out) is Output
+    _same(out, Output(*values))
+    _same(make_output(*values), Output(*values))
+    assert vars(out).keys() == vars(Output(*values)).keys()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        out.speed_rad_s = 1.0  # type: ignore[misc]
+    assert dataclasses.replace(out, mode='idle').mode == 'idle'
+    with pytest.raises(ValueError):
+        make_output(*values[:-1])
+    with pytest.raises(ValueError):
+        make_output(*values, 0.0)
