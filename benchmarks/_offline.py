@@ -62,10 +62,10 @@ def throughput(ctx: Ctx) -> Part:
     params.write_text(yaml.safe_dump({'/**': {'ros__parameters': _nested(EVERYTHING_ON)}}))
     cli = [sys.executable, '-m', 'rw_ros.cli']
     cases = [
-        ('rw-ros simulate, one wheel, everything on', 100.0, sim_s, round(sim_s * 1000.0),
+        ('rw-ros simulate, one wheel, everything on', 150.0, sim_s, round(sim_s * 1000.0),
          [*cli, 'simulate', '--params-file', str(params), '--duration', f'{sim_s:g}',
           '--torque', '0.05', '--out', str(ctx.name('simulate.csv'))]),
-        ('rw-ros loop, config/closed_loop.yaml', 50.0, loop_s, round(loop_s * 1000.0 * 4),
+        ('rw-ros loop, config/closed_loop.yaml', 200.0, loop_s, round(loop_s * 1000.0 * 4),
          [*cli, 'loop', '--params-file', str(LOOP_YAML), '--duration', f'{loop_s:g}']),
     ]
     for what, target, seconds, steps, cmd in cases:
