@@ -24,6 +24,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from operator import itemgetter
 from pathlib import Path
 from typing import IO, Any
 
@@ -306,8 +307,11 @@ def write_csv(rows: Iterable[Row], path: str | Path | IO[str]) -> int:
     writer = csv.writer(path, lineterminator='\n')
     writer.writerow(COLUMNS)
     count = 0
+    values = itemgetter(*COLUMNS)
     for row in rows:
-        writer.writerow([_cell(row[c]) for c in COLUMNS])
+        # a float as itself (+ 0.0): the csv module writes a float as its repr, as `_cell` does,
+        # without a Python call per cell (a third of `rw-ros simulate`'s time went to them)
+        writer.writerow([v + 0.0 if type(v) is float else _cell(v) for v in values(row)])
         count += 1
     return count
 
