@@ -32,6 +32,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
   <!-- rosbags (bags without the ros2 command) has no rosdep key: a pip dependency, pinned in
        requirements.txt and installed with pip (README, "From a ROS 2 install"). -->
 

@@ -10,6 +10,7 @@ LAYERS = (
     ('interface', 'resources'),
     ('params',),
     ('model',),
+    ('nsp',),
     ('nodes',),
     ('files',),
     ('offline',),

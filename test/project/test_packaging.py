@@ -21,7 +21,8 @@ SOURCE_ROOT = Path(rw_ros.__file__).resolve().parent.parent
 # rosdep keys of the Python modules that are not ROS packages of the same name.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'catkin_pkg': 'python3-catkin-pkg',
-               'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis'}
+               'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
+               'serial': 'python3-serial'}
 # ROS packages whose Python module has the package's name.
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
                 'sensor_msgs', 'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs',
@@ -41,7 +42,7 @@ RESOLVABLE_KEYS = {
     'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs', 'rosidl_generator_py', 'ament_index_python',
     'launch', 'launch_ros', 'type_description_interfaces',
     'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-matplotlib',
-    'python3-catkin-pkg', 'python3-pytest', 'python3-hypothesis',
+    'python3-catkin-pkg', 'python3-pytest', 'python3-hypothesis', 'python3-serial',
 }
 
 
