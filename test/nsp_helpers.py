@@ -1,12 +1,17 @@
 """An NSP client for the tests, written from PROTOCOL.md (not from rw_ros.nsp, nor an emulator).
 
 It builds frames byte by byte as §1, §2 and §6 describe them and reads replies the same way, so
-a test of the wheel's NSP side does not check rw_ros's encoder against itself.
+a test of the wheel's NSP side does not check rw_ros's encoder against itself. `Port` is the
+wheel a Device drives in the tests without a node: a config validated by the wheel's table.
 """
 
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass, field
+
+from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
+from rw_ros.params.errors import ParameterError
 
 OBC = 0x11
 
@@ -63,3 +68,31 @@ def standard(data: bytes) -> dict[str, float]:
 def setpoint(value: float, frac: int) -> bytes:
     """A setpoint as an s32 of the given fraction bits (Q14.18: 18, Q10.22: 22)."""
     return struct.pack('<i', round(value * (1 << frac)))
+
+
+@dataclass
+class Port:
+    """A WheelPort over a config: what the device asked for, in order."""
+
+    config: WheelConfig = field(default_factory=WheelConfig)
+    commands: list[tuple[str, float]] = field(default_factory=list)
+    cleared: int = 0
+
+    def command(self, mode: str, value: float) -> None:
+        self.commands.append((mode, value))
+
+    def set_parameter(self, name: str, value: float) -> str | None:
+        try:
+            self.config = WHEEL.replace(self.config, {name: value}, 'NSP POKE')
+        except ParameterError as err:
+            return str(err)
+        return None
+
+    def parameter(self, name: str) -> float:
+        return WHEEL.to_flat(self.config)[name]
+
+    def has_motor(self) -> bool:
+        return self.config.has_motor
+
+    def clear_faults(self) -> None:
+        self.cleared += 1

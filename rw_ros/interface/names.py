@@ -41,6 +41,12 @@ def command_topic(mode: str) -> str:
 COMMAND_TOPICS = {command_topic(mode): mode for mode in COMMAND_MODES}
 """A wheel's command topics (relative to its namespace) -> their modes."""
 
+NSP_FRAMES_TOPIC = 'nsp/frames'
+"""The wheel's NSP bytes in and out (std_msgs/UInt8MultiArray; its one dimension's label is
+'rx' or 'tx'), published while nsp.frames is true."""
+COMMAND_LINK_KEY = 'command_link'
+"""The wheel's diagnostics key saying which link commanded last: none, topics or nsp."""
+
 STATUS_TOPIC = 'status'
 """A wheel's per-cycle status, relative to its namespace (`/rw1/status`)."""
 OWN_STATUS_TOPIC = '~/status'

@@ -22,6 +22,7 @@ from std_srvs.srv import Trigger
 
 from rw_ros.interface import telemetry
 from rw_ros.interface.names import (
+    COMMAND_LINK_KEY,
     COMMAND_TOPICS,
     DIAGNOSTICS_TOPIC,
     WHEEL_NODE,
@@ -57,6 +58,7 @@ from rw_ros.nodes.conversions import (
     qos_profile,
 )
 from rw_ros.nodes.edge import apply_refusal_status, guard_time_source
+from rw_ros.nodes.nsp_port import NspPort
 from rw_ros.nodes.runtime import (
     QUIET_PUBLISHER,
     ParameterChanges,
@@ -192,6 +194,12 @@ class WheelNode(Node):
         services = [self.create_service(Trigger, '~/reset', self._on_reset),
                     self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)]
         self._changes = ParameterChanges(self, WHEEL, c, self._accept_change)
+        self._command_link = 'none'  # which link commanded last: topics or nsp
+        try:
+            self._nsp = NspPort.open(self, c, self._nsp_command, self._put)
+        except OSError as err:
+            self.destroy_node()
+            raise StartupError(f'nsp.device {c.nsp.device!r}: cannot open it: {err}') from None
         self._thread = threading.Thread(target=self._run, name='wheel_physics', daemon=True)
         self.get_logger().info(self._start_line(params_files, subs,
                                                 [srv.service_name for srv in services]))
@@ -203,11 +211,12 @@ class WheelNode(Node):
         c = self._config
         clock = '/clock (use_sim_time)' if self._use_sim_time else 'the wall clock'
         telemetry = [p.topic_name for p in (*self._pubs.values(), self._diag_pub)]
+        nsp = f'; {self._nsp.describe()}' if self._nsp is not None else ''
         return (f'started in namespace {self.get_namespace()}: model {c.model}, telemetry at '
                 f'{c.publish_rate:g} Hz, physics at {c.physics_rate:g} Hz on {clock}; params '
                 f'files: {", ".join(params_files) or "none (defaults)"}; commands in: '
                 f'{", ".join(sub.topic_name for sub in subs)}; telemetry out: '
-                f'{", ".join(telemetry)}; services: {", ".join(services)}')
+                f'{", ".join(telemetry)}; services: {", ".join(services)}{nsp}')
 
     def start(self) -> None:
         """Start the physics and telemetry thread."""
@@ -219,6 +228,8 @@ class WheelNode(Node):
         self._sim_clock.wake()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
+        if self._nsp is not None:
+            self._nsp.close()
 
     @property
     def failed(self) -> bool:
@@ -239,8 +250,14 @@ class WheelNode(Node):
 
     def _command_callback(self, mode: str):  # noqa: ANN202
         def callback(msg: Float64) -> None:
+            self._command_link = 'topics'
             self._put(CommandInput(mode, float(msg.data)))
         return callback
+
+    def _nsp_command(self, mode: str, value: float) -> None:
+        """A command from the NSP link (its thread), down the same path as the topics'."""
+        self._command_link = 'nsp'
+        self._put(CommandInput(mode, value))
 
     def _on_bus_voltage(self, msg: Float64) -> None:
         self._put(BusVoltageInput(float(msg.data)))
@@ -266,6 +283,8 @@ class WheelNode(Node):
             response.message = 'reset at the next cycle boundary (already requested)'
             return response
         self._reset_pending = True
+        if self._nsp is not None:  # RESET_n: lit again after a TRIP-LCL
+            self._nsp.reset()
         self._put(ResetInput())
         response.message = 'reset at the next cycle boundary'
         return response
@@ -447,6 +466,8 @@ class WheelNode(Node):
         pubs = self._pubs
         for topic, msg in self._messages.live(out, stamp_ns).items():
             pubs[topic].publish(msg)  # serialized bytes or a message object
+        if self._nsp is not None:
+            self._nsp.observe(out, self._wheel)
 
     def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: _Stats) -> None:
         rate_hz, worst_ms = stats.report(time.monotonic())
@@ -460,6 +481,8 @@ class WheelNode(Node):
             ('callback_errors', str(refused.get('callback', 0))),
             ('resets_requested', str(self._resets[0])),
             ('resets_applied', str(self._resets[1])),
+            (COMMAND_LINK_KEY, self._command_link),
+            *(self._nsp.status_items() if self._nsp is not None else ()),
         ))
         msg = diagnostic_array(stamp_ns, '', [status])
         # the rule of every node: WARN while it refused something in the last second (ERROR

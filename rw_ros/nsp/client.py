@@ -53,7 +53,7 @@ class Client:
         """The next valid message addressed to this client, or None within the timeout."""
         deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
         while time.monotonic() < deadline:
-            for frame in self._decoder.feed(self._port.read(4096)):
+            for frame in self._decoder.feed(self._port.read(max(1, self._port.in_waiting))):
                 if isinstance(frame, Discard):
                     continue
                 msg = parse(frame, (self.src,))

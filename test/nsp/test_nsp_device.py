@@ -5,45 +5,15 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass, field
 
 import pytest
-from nsp_helpers import crc, escape, frame, q, setpoint, standard, unframe
+from nsp_helpers import Port, crc, escape, frame, q, setpoint, standard, unframe
 
-from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
+from rw_ros.model.wheel.parameters import WHEEL
 from rw_ros.nsp.blocks import NTC_CONSTANTS
 from rw_ros.nsp.device import Device, Snapshot
-from rw_ros.params.errors import ParameterError
 
 RPM = 2 * math.pi / 60
-
-
-@dataclass
-class Port:
-    """A WheelPort over a config: what the device asked for, in order."""
-
-    config: WheelConfig = field(default_factory=WheelConfig)
-    commands: list[tuple[str, float]] = field(default_factory=list)
-    cleared: int = 0
-
-    def command(self, mode: str, value: float) -> None:
-        self.commands.append((mode, value))
-
-    def set_parameter(self, name: str, value: float) -> str | None:
-        try:
-            self.config = WHEEL.replace(self.config, {name: value}, 'NSP POKE')
-        except ParameterError as err:
-            return str(err)
-        return None
-
-    def parameter(self, name: str) -> float:
-        return WHEEL.to_flat(self.config)[name]
-
-    def has_motor(self) -> bool:
-        return self.config.has_motor
-
-    def clear_faults(self) -> None:
-        self.cleared += 1
 
 
 def ask(dev: Device, raw: bytes) -> list[bytes]:

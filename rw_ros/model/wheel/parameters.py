@@ -273,6 +273,21 @@ class SensorParams:
 
 
 @dataclass(frozen=True)
+class NspParams:
+    """The NSP line of wheel_node (the NRWA-T6 protocol, doc/interface.md): off by default."""
+
+    device: str = _p('', STRING, '-', 'NSP line: a serial device, or a path to link a '
+                     "pseudo-terminal's slave to; '' = off", empty_ok=True)
+    address: int = _p(1, INTEGER, '-', 'NSP address (the redundant port answers at +0x80)',
+                      low=1, high=7)
+    baud: int = _p(460800, INTEGER, 'bit/s', 'line rate: set on a serial device; on a pty only '
+                   'the pacing of replies', low=300, high=12_000_000)
+    turnaround: float = _p(0.001, DOUBLE, 's', 'delay of a reply past the wire time of request '
+                           'and reply', low=0.0, high=1.0)
+    frames: bool = _p(False, BOOL, '-', 'publish every chunk of bytes in and out on nsp/frames')
+
+
+@dataclass(frozen=True)
 class WheelConfig:
     """Every parameter of one wheel simulation, validated; doc/interface.md lists them."""
 
@@ -299,6 +314,7 @@ class WheelConfig:
     fault: FaultParams = field(default_factory=FaultParams)
     sensor: SensorParams = field(default_factory=SensorParams)
     thermal: ThermalParams = field(default_factory=ThermalParams)
+    nsp: NspParams = field(default_factory=NspParams)
     scenario_file: str = _p('', STRING, '-', "YAML timeline of timed parameter changes, faults "
                             "and commands played from model time 0 (wheel_node); '' = none",
                             empty_ok=True)
