@@ -318,6 +318,9 @@ CONTRACT_DEFAULTS = {
     'thermal.thermal_resistance': 5.0,
     # Imbalance as an internal exchange, an addition (issue 25)
     'imbalance.coupling': 'simple',
+    # The NSP line, an addition (issue 21): off
+    'nsp.device': '', 'nsp.address': 1, 'nsp.baud': 460800, 'nsp.turnaround': 0.001,
+    'nsp.frames': False,
 }
 
 
