@@ -25,6 +25,7 @@ from rw_ros.interface.names import (
     COMMAND_LINK_KEY,
     COMMAND_TOPICS,
     DIAGNOSTICS_TOPIC,
+    NSP_FRAMES_TOPIC,
     WHEEL_NODE,
     command_topic,
     hardware_id,
@@ -79,6 +80,8 @@ HELP_TOPICS = (
     f'subscribes: {", ".join(COMMAND_TOPICS)}, bus_voltage, /clock (use_sim_time), the '
     'body_accel_topic parameter\'s (if set)',
     'services:   ~/reset, ~/clear_faults',
+    f'NSP:        the NRWA-T6 protocol on the nsp.device line (a pty or a serial port) when set; '
+    f'{NSP_FRAMES_TOPIC} while nsp.frames is true',
 )
 """The topics `wheel_node --help` lists."""
 
