@@ -26,6 +26,9 @@ from rw_ros.nsp.device import Device
 
 BITS_PER_BYTE = 10
 """8-N-1: a start bit, eight data bits, a stop bit."""
+PTY_SLAVE_MAJORS = range(136, 144)
+"""Linux's device numbers of Unix98 pty slaves (/dev/pts/*): a wheel never opens one as its
+serial device, it would be another wheel's line (or a terminal)."""
 POLL_S = 0.1
 """Longest wait of the reader for bytes: how soon it notices a stop."""
 
@@ -69,8 +72,12 @@ def open_line(path: str, baud: int) -> Line:
     """Open the serial device at path, or a raw pty pair whose slave path links to (see above)."""
     p = Path(path)
     if p.exists():
-        if not stat.S_ISCHR(p.stat().st_mode):
+        st = p.stat()
+        if not stat.S_ISCHR(st.st_mode):
             raise OSError(f'nsp.device {path!r} exists and is not a serial device')
+        if os.major(st.st_rdev) in PTY_SLAVE_MAJORS:
+            raise OSError(f'nsp.device {path!r} is a pseudo-terminal another process holds (a '
+                          'second wheel on the same path?): give each wheel its own path')
         import serial  # pyserial: only for a real device
 
         port = serial.Serial(path, baud, timeout=0)

@@ -59,6 +59,17 @@ def test_a_dangling_link_is_taken_over(tmp_path: Path) -> None:
     line.close()
 
 
+def test_a_second_wheel_on_the_same_path_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / 'wheel'
+    first = open_line(str(path), BAUD)
+    try:
+        with pytest.raises(OSError, match='another process holds'):
+            open_line(str(path), BAUD)
+        assert path.is_symlink()  # the first wheel's link is left alone
+    finally:
+        first.close()
+
+
 def test_a_path_that_is_a_file_is_refused(tmp_path: Path) -> None:
     path = tmp_path / 'file'
     path.write_text('x')
