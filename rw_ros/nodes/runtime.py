@@ -15,6 +15,7 @@ executor. A `/clock` that is invalid, jumps back or leaps forward is handled by 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import tempfile
 import textwrap
@@ -32,6 +33,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from rw_ros.interface.names import ROS_OWN_TOPICS, logger_name
 from rw_ros.model.tables import read_node_params
@@ -48,14 +50,18 @@ from rw_ros.nodes.params import (
 from rw_ros.params.errors import ParameterError, ParamsFileError
 from rw_ros.params.loader import ROS_OWN_KEYS, ROS_OWN_PREFIXES, parse_value
 
-__all__ = ['CLOCK_JUMP_LIMIT_NS', 'CLOCK_WAIT_WARN_S', 'MAX_STAMP_NS', 'QUIET_PUBLISHER',
+__all__ = ['CLOCK_JUMP_LIMIT_NS', 'CLOCK_WAIT_WARN_S', 'EXECUTOR_ENV', 'MAX_STAMP_NS',
+           'QUIET_PUBLISHER',
            'QUIET_SUBSCRIPTION', 'SWITCH_INTERVAL_S', 'ParameterChanges', 'RefusalCounter',
            'SimClock', 'StartupError', 'Table', 'clock_refusal', 'declare_config', 'read_files',
-           'ManagedNode', 'read_start_values', 'run_node', 'start_line', 'usage',
-           'warn_while_no_clock']
+           'ManagedNode', 'make_executor', 'read_start_values', 'run_node', 'start_line',
+           'usage', 'warn_while_no_clock']
 
 SPIN_POLL_S = 0.1
 """Longest the executor waits before looking for a stop request."""
+
+EXECUTOR_ENV = 'RW_ROS_EXECUTOR'
+"""Environment variable choosing a node's executor: `events` (the default) or `single`."""
 
 CLOCK_WAIT_WARN_S = 3.0
 """How often a node on use_sim_time that has no /clock yet says that it waits for one, s."""
@@ -268,9 +274,8 @@ def _run(name: str, node_factory: NodeFactory, files: list[str], flat: dict[str,
         logger.fatal(_one_line(f'refusing to start: {type(exc).__name__}: {exc}'))
         return 1
     ros_node: Any = node  # the same object as an rclpy Node
-    executor = SingleThreadedExecutor()
+    executor = make_executor(ros_node)
     try:
-        executor.add_node(ros_node)
         watch_duplicate_names(ros_node)
         warn_while_no_clock(ros_node)
         node.refusals.start_reporting(ros_node)
@@ -284,11 +289,44 @@ def _run(name: str, node_factory: NodeFactory, files: list[str], flat: dict[str,
     return 1 if failed else 0
 
 
+def make_executor(node: Node) -> Any:
+    """The executor `node` spins on, the node added: rclpy's events executor, else (an rclpy
+    without it, a node it cannot serve, or RW_ROS_EXECUTOR=single) SingleThreadedExecutor.
+
+    The events executor (`rclpy.experimental`, Jazzy's rclpy 7.1 as Kilted's) waits in C++ and
+    calls each callback straight from the middleware's event, where SingleThreadedExecutor
+    rebuilds its wait set in Python (every timer, subscription and parameter service of the node)
+    on each wake-up and runs each callback through a Task: the loop's spacecraft and controller
+    wake about a thousand times a second (benchmarks/CPU_PROFILE.md, issue 23). It supports
+    no guard conditions; no rw_ros node has one, and a node that has falls back.
+    """
+    if os.environ.get(EXECUTOR_ENV, 'events') != 'single' and not list(node.guards):
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            pass
+        else:
+            executor = EventsExecutor(context=node.context)
+            executor.add_node(node)
+            return executor
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    return executor
+
+
 def spin_until_stopped(executor: Any, context: Any, refusals: RefusalCounter | None) -> None:
-    """Spin until a stop request or the context's end; a callback that raises is counted."""
+    """Spin until a stop request or the context's end; a callback that raises is counted.
+
+    The events executor serves whatever comes for SPIN_POLL_S a call (until a future that never
+    completes, fresh each call), SingleThreadedExecutor one callback; then the stop is looked at.
+    """
+    single = isinstance(executor, SingleThreadedExecutor)
     while not stopping.requested() and context.ok():
         try:
-            executor.spin_once(timeout_sec=SPIN_POLL_S)
+            if single:
+                executor.spin_once(timeout_sec=SPIN_POLL_S)
+            else:
+                executor.spin_until_future_complete(Future(), timeout_sec=SPIN_POLL_S)
         except ExternalShutdownException:
             return
         except Exception as exc:  # noqa: BLE001 - hostile input must not end the node
