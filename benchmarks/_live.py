@@ -312,7 +312,13 @@ def cost(ctx: Ctx) -> Part:
                 'the subscriber ran beside it); the floor is part 1\'s bare rclpy process '
                 'publishing five topics on absolute deadlines at the same rate. The loop: '
                 f'`rw-ros launch config/closed_loop.yaml` measured {ctx.cost_s:g} s per '
-                'process; its floor is four bare 5-topic publishers at 100 Hz (part 1).',
+                'process on the nodes\' default executor (rclpy\'s events executor) and again '
+                'on SingleThreadedExecutor (`RW_ROS_EXECUTOR=single`, in the note column); its '
+                'floor (`benchmarks/_procs_loop.py`, run just before) is bare rclpy processes '
+                'with the loop\'s message counts and readers: four wheels publishing wrench, '
+                'momentum and joint_states at 100 Hz, a spacecraft relaying imu, '
+                'angular_momentum, accel, status and /clock once per period, a controller '
+                'answering every tenth imu.',
                 notes=['Where a wheel\'s busy time goes: the profile in part 3b.'])
     targets = {'100': ('under 3 %', 3.0), '1000': ('under 20 %', 20.0)}
     for tag, (text, limit) in targets.items():
@@ -325,29 +331,9 @@ def cost(ctx: Ctx) -> Part:
                              figure=f'{w[0]:.1f} %, {w[1]:.0f} MB',
                              baseline=f'{b[0]:.1f} %, {b[1]:.0f} MB', ratio=ratio(w[0], b[0]),
                              verdict=verdict(w[0] < limit)))
-    bare100 = ctx.cost.get('bare 100', (float('nan'), float('nan')))
-    proc = Proc(launch_cmd(LOOP_YAML), ctx.name('launch.log'))
-    try:
-        roles = wait_until(lambda: launched(proc, 6), START_S, 0.25)
-        if roles is None:
-            raise RuntimeError(f'rw-ros launch did not start its six nodes: {proc.tail()}')
-        time.sleep(3.0)
-        pids = [proc.pid, *roles.values()]
-        meter = Meter(pids).start()
-        time.sleep(ctx.cost_s)
-        each = meter.read_each()
-    finally:
-        proc.stop()
-    for role, pid in sorted(roles.items()):
-        c, r = each[pid]
-        part.rows.append(Row(f'loop: {role}', figure=f'{c:.1f} %, {r:.0f} MB',
-                             baseline=f'{bare100[0]:.1f} %' if 'wheel' in role else '–',
-                             ratio=ratio(c, bare100[0]) if 'wheel' in role else '–'))
-    total_c, total_r = sum(v[0] for v in each.values()), sum(v[1] for v in each.values())
-    part.rows.append(Row('loop: all seven processes (launcher included)',
-                         figure=f'{total_c:.1f} %, {total_r:.0f} MB',
-                         baseline=f'{4 * bare100[0]:.1f} % (4 floors)',
-                         ratio=ratio(total_c, 4 * bare100[0])))
+    from _loop_cost import loop_rows  # it builds on this module's launch helpers
+
+    part.rows += loop_rows(ctx)
     return part
 
 
