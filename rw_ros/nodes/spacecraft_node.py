@@ -216,8 +216,13 @@ class SpacecraftNode(Node):
             stamps = self._stamps[ns]
             stamps[slot] = max(stamps[slot], stamp)
             self.heard_wall[ns] = time.monotonic()
-            if self._pacer is not None:
-                self._pacer.poll()
+            pacer = self._pacer
+            # What the pacer waits for changes only when a wheel has answered the period (both
+            # its messages) or rejoins: a poll on its first message would find the same wheels
+            # due (the wall timer polls meanwhile). Half the polls of a running loop.
+            if pacer is not None and (not pacer.started or min(stamps) >= pacer.clock_ns
+                                      or ns in self.silent):
+                pacer.poll()
         return callback
 
     def _stamp_refusal(self, stamp: int) -> str | None:
