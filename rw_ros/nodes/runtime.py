@@ -28,6 +28,7 @@ import rclpy
 import rclpy.logging
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -59,6 +60,9 @@ __all__ = ['CLOCK_JUMP_LIMIT_NS', 'CLOCK_WAIT_WARN_S', 'EXECUTOR_ENV', 'MAX_STAM
 
 SPIN_POLL_S = 0.1
 """Longest the executor waits before looking for a stop request."""
+
+FLUSH_LIMIT_S = 1.0
+"""Longest a stopping node waits for its reliable readers to acknowledge its last messages."""
 
 EXECUTOR_ENV = 'RW_ROS_EXECUTOR'
 """Environment variable choosing a node's executor: `events` (the default) or `single`."""
@@ -285,8 +289,22 @@ def _run(name: str, node_factory: NodeFactory, files: list[str], flat: dict[str,
         node.stop()
         failed = node.failed
         executor.shutdown(timeout_sec=1.0)
+        flush_publishers(ros_node)
         ros_node.destroy_node()
     return 1 if failed else 0
+
+
+def flush_publishers(node: Node, limit_s: float = FLUSH_LIMIT_S) -> bool:
+    """Wait (at most `limit_s` in all) until every reliable reader has acknowledged what the
+    node's publishers sent; whether all had. A stopped node's last messages still in flight
+    are otherwise lost with its writers (a recorder that runs behind missed the loop's last
+    period when the loop ran fast under load)."""
+    deadline = time.monotonic() + limit_s
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=round(left * 1e9))):
+            return False
+    return True
 
 
 def make_executor(node: Node) -> Any:
