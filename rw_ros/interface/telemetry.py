@@ -48,6 +48,15 @@ bearing temperature (°C; thermal.*)."""
 # STATUS_TOPIC (names.py): the wheel's per-cycle DiagnosticArray; its fields are the keys of
 # its values.
 
+TOPIC_RATES = {'status': 'telemetry.status_rate', 'imbalance': 'telemetry.imbalance_rate',
+               'temperature': 'telemetry.temperature_rate',
+               'truth/joint_states': 'telemetry.truth_rate'}
+"""The topics a wheel may send at a fraction of `publish_rate`, and the wheel parameter of each
+(Hz, a divisor of publish_rate; default publish_rate): what a human or an analysis reads. The
+others are always at publish_rate: `joint_states` and `momentum` are what a controller and
+spacecraft_node read every cycle, and `reaction_torque` and `wrench` are averages over the one
+period ending at their stamp, so a thinned stream of them would lose impulse."""
+
 OPTIONAL_TELEMETRY = frozenset({'truth/joint_states', 'temperature'})
 """Topics whose absence or late start does not remove rows (their columns are NaN there)."""
 

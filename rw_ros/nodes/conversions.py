@@ -170,12 +170,18 @@ class TelemetryMessages:
                       for topic, build in self._builders.items()]
         return [t for t in candidates if t not in agreed]
 
-    def live(self, out: Output, stamp_ns: int) -> dict[str, object]:
+    def live(self, out: Output, stamp_ns: int,
+             skip: frozenset[str] | None = None) -> dict[str, object]:
         """The messages of `build` as wheel_node publishes them: bytes where an encoder was
-        checked by `use_encoders`, message objects otherwise (all objects before it)."""
+        checked by `use_encoders`, message objects otherwise (all objects before it); the
+        topics in `skip` (not due in this cycle: `telemetry.*_rate`) left out."""
         if not self._live:
-            return self.build(out, stamp_ns)
+            built = self.build(out, stamp_ns)
+            return {t: m for t, m in built.items() if not skip or t not in skip}
         sec, nsec = split_ns(stamp_ns)
+        if skip:
+            return {topic: make(out, sec, nsec) for topic, make in self._live
+                    if topic not in skip}
         return {topic: make(out, sec, nsec) for topic, make in self._live}
 
     # ------------------------------------------------------------------ one builder per topic

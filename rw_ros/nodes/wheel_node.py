@@ -29,7 +29,7 @@ from rw_ros.interface.names import (
     hardware_id,
     status_name,
 )
-from rw_ros.interface.telemetry import WHEEL_TELEMETRY
+from rw_ros.interface.telemetry import TOPIC_RATES, WHEEL_TELEMETRY
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BodyAccelInput,
@@ -192,6 +192,8 @@ class WheelNode(Node):
         services = [self.create_service(Trigger, '~/reset', self._on_reset),
                     self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)]
         self._changes = ParameterChanges(self, WHEEL, c, self._accept_change)
+        self._rates_of: WheelConfig | None = None  # the config _divisors were found for
+        self._divisors: tuple[tuple[str, int], ...] = ()
         self._thread = threading.Thread(target=self._run, name='wheel_physics', daemon=True)
         self.get_logger().info(self._start_line(params_files, subs,
                                                 [srv.service_name for srv in services]))
@@ -203,8 +205,9 @@ class WheelNode(Node):
         c = self._config
         clock = '/clock (use_sim_time)' if self._use_sim_time else 'the wall clock'
         telemetry = [p.topic_name for p in (*self._pubs.values(), self._diag_pub)]
+        slower = rates_text(c)
         return (f'started in namespace {self.get_namespace()}: model {c.model}, telemetry at '
-                f'{c.publish_rate:g} Hz, physics at {c.physics_rate:g} Hz on {clock}; params '
+                f'{c.publish_rate:g} Hz{f" ({slower})" if slower else ""}, physics at {c.physics_rate:g} Hz on {clock}; params '
                 f'files: {", ".join(params_files) or "none (defaults)"}; commands in: '
                 f'{", ".join(sub.topic_name for sub in subs)}; telemetry out: '
                 f'{", ".join(telemetry)}; services: {", ".join(services)}')
@@ -331,7 +334,7 @@ class WheelNode(Node):
         # From the grid's start (wall clock: `base` itself), so the first report covers a full
         # second of cycles: cycle `rate` is not due before then.
         stats = _Stats(time.monotonic() if self._use_sim_time else base * 1e-9)
-        self._publish(self._checked(self._wheel.initial_output()), t_start)
+        self._publish(self._checked(self._wheel.initial_output()), t_start, 0)
         k = k0 = 0  # cycle, and the cycle at which the grid last started (base, t_start)
         jumped = False
         while self._running():
@@ -350,7 +353,7 @@ class WheelNode(Node):
                     out = dataclasses.replace(out, faults=(*out.faults, CLOCK_JUMP_FAULT))
                     jumped = False
                 stamp = t_start + cycle_offset_ns(k - k0, rate)
-                self._publish(out, stamp)
+                self._publish(out, stamp, k - k0)
                 stats.cycle(time.monotonic(), 1.0 / rate)
                 if k % max(1, round(rate)) == 0:
                     self._publish_diagnostics(out, stamp, stats)
@@ -443,9 +446,15 @@ class WheelNode(Node):
         apply_input(self._wheel, ResetInput())
         self._schedule.rewind()
 
-    def _publish(self, out: Output, stamp_ns: int) -> None:
+    def _publish(self, out: Output, stamp_ns: int, j: int) -> None:
+        """Cycle j of the grid's telemetry: every topic whose rate divisor divides j."""
+        config = self._wheel.config  # the rates in force (changes apply at a cycle boundary)
+        if config is not self._rates_of:
+            self._rates_of = config
+            self._divisors = _divisors(config)
+        skip = frozenset(t for t, n in self._divisors if j % n) if self._divisors else None
         pubs = self._pubs
-        for topic, msg in self._messages.live(out, stamp_ns).items():
+        for topic, msg in self._messages.live(out, stamp_ns, skip).items():
             pubs[topic].publish(msg)  # serialized bytes or a message object
 
     def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: _Stats) -> None:
@@ -468,6 +477,19 @@ class WheelNode(Node):
 
 
 _COMMAND_KINDS = {mode: command_topic(mode) for mode in (*COMMAND_TOPICS.values(), 'idle')}
+
+
+def _divisors(config: WheelConfig) -> tuple[tuple[str, int], ...]:
+    """(topic, cycles per message) of each telemetry topic sent below publish_rate."""
+    found = ((topic, config.topic_divisor(name.split('.', 1)[1]))
+             for topic, name in TOPIC_RATES.items())
+    return tuple((topic, n) for topic, n in found if n > 1)
+
+
+def rates_text(config: WheelConfig) -> str:
+    """The topics below publish_rate and their rates, for the start line ('' if none)."""
+    return ', '.join(f'{topic} at {config.publish_rate / n:g} Hz'
+                     for topic, n in _divisors(config))
 
 
 def non_finite_field(out: Output) -> str | None:

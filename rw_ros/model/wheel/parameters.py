@@ -272,6 +272,38 @@ class SensorParams:
                                runtime=True)
 
 
+def _rate(topic: str) -> Any:
+    """A per-topic telemetry rate (None: publish_rate); `telemetry.TOPIC_RATES` names them."""
+    return _p(None, DOUBLE, 'Hz', f'rate of the {topic} topic, a divisor of publish_rate '
+              '(publish_rate / n for a whole n; default: publish_rate)', low=0.0,
+              low_open=True, high=1e4, runtime=True)
+
+
+@dataclass(frozen=True)
+class TelemetryParams:
+    """Per-topic rates of the telemetry a controller does not need (None: publish_rate).
+
+    Each topic is sent in the cycles k = 0, n, 2n, ... of the publish_rate grid, n = publish_rate
+    / rate, with that cycle's stamp; `rw_ros.interface.telemetry.TOPIC_RATES` maps the topics.
+    """
+
+    status_rate: float | None = _rate('status')
+    imbalance_rate: float | None = _rate('imbalance')
+    temperature_rate: float | None = _rate('temperature')
+    truth_rate: float | None = _rate('truth/joint_states')
+
+
+TELEMETRY_RATES = ('status_rate', 'imbalance_rate', 'temperature_rate', 'truth_rate')
+"""The fields of `TelemetryParams`, as `telemetry.<name>` parameters."""
+
+
+def whole_ratio(high: float, low: float) -> int | None:
+    """n if high = n · low for a whole n >= 1 (to 1e-9 relative), else None (rates in Hz)."""
+    ratio = high / low
+    n = round(ratio)
+    return n if n >= 1 and abs(ratio - n) <= 1e-9 * ratio else None
+
+
 @dataclass(frozen=True)
 class WheelConfig:
     """Every parameter of one wheel simulation, validated; doc/interface.md lists them."""
@@ -299,6 +331,7 @@ class WheelConfig:
     fault: FaultParams = field(default_factory=FaultParams)
     sensor: SensorParams = field(default_factory=SensorParams)
     thermal: ThermalParams = field(default_factory=ThermalParams)
+    telemetry: TelemetryParams = field(default_factory=TelemetryParams)
     scenario_file: str = _p('', STRING, '-', "YAML timeline of timed parameter changes, faults "
                             "and commands played from model time 0 (wheel_node); '' = none",
                             empty_ok=True)
@@ -308,6 +341,15 @@ class WheelConfig:
         """Physics steps per telemetry cycle."""
         return round(self.physics_rate / self.publish_rate)
 
+    def topic_rate(self, name: str) -> float:
+        """The rate of `telemetry.<name>` (a TELEMETRY_RATES field) in force, Hz."""
+        rate = getattr(self.telemetry, name)
+        return self.publish_rate if rate is None else rate
+
+    def topic_divisor(self, name: str) -> int:
+        """Telemetry cycles per message of `telemetry.<name>`: publish_rate / its rate."""
+        return whole_ratio(self.publish_rate, self.topic_rate(name)) or 1
+
     @property
     def has_motor(self) -> bool:
         """Whether the model has the current-mode motor (current and speed commands)."""
@@ -316,12 +358,17 @@ class WheelConfig:
 
 def _check_relations(c: WheelConfig, source: str) -> None:
     """Checks that involve more than one parameter."""
-    ratio = c.physics_rate / c.publish_rate
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+    if whole_ratio(c.physics_rate, c.publish_rate) is None:
         raise ParameterError('physics_rate', c.physics_rate,
                              f'an integer multiple of publish_rate = {c.publish_rate!r} Hz',
                              source)
+    for name in TELEMETRY_RATES:
+        rate = getattr(c.telemetry, name)
+        if rate is not None and whole_ratio(c.publish_rate, rate) is None:
+            examples = ', '.join(repr(c.publish_rate / n) for n in (1, 10, 100))
+            raise ParameterError(f'telemetry.{name}', rate, f'a divisor of publish_rate = '
+                                 f'{c.publish_rate!r} Hz: publish_rate / n for a whole n >= 1, '
+                                 f'e.g. {examples}', source)
     if math.fsum(a * a for a in c.wheel.axis) <= 0.0:
         raise ParameterError('wheel.axis', list(c.wheel.axis), 'a non-zero vector', source)
     if c.friction.static is not None and c.friction.static < c.friction.coulomb:
@@ -363,8 +410,10 @@ def _check_harmonics(h: HarmonicParams, source: str) -> None:
 
 
 def _flat_overrides(c: WheelConfig) -> dict[str, Any]:
-    """`friction.static` is stored as None for "= coulomb"; ROS sees the resolved value."""
-    return {'friction.static': c.friction.breakaway_nm}
+    """`friction.static` is stored as None for "= coulomb", and a `telemetry.*_rate` as None
+    for "= publish_rate"; ROS sees the resolved values."""
+    return {'friction.static': c.friction.breakaway_nm,
+            **{f'telemetry.{name}': c.topic_rate(name) for name in TELEMETRY_RATES}}
 
 
 WHEEL: ParamTable[WheelConfig] = ParamTable(WheelConfig, _check_relations, _flat_overrides,
