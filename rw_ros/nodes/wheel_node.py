@@ -205,10 +205,10 @@ class WheelNode(Node):
         c = self._config
         clock = '/clock (use_sim_time)' if self._use_sim_time else 'the wall clock'
         telemetry = [p.topic_name for p in (*self._pubs.values(), self._diag_pub)]
-        slower = rates_text(c)
+        slower = f' ({rates_text(c)})' if rates_text(c) else ''
         return (f'started in namespace {self.get_namespace()}: model {c.model}, telemetry at '
-                f'{c.publish_rate:g} Hz{f" ({slower})" if slower else ""}, physics at {c.physics_rate:g} Hz on {clock}; params '
-                f'files: {", ".join(params_files) or "none (defaults)"}; commands in: '
+                f'{c.publish_rate:g} Hz{slower}, physics at {c.physics_rate:g} Hz on {clock}; '
+                f'params files: {", ".join(params_files) or "none (defaults)"}; commands in: '
                 f'{", ".join(sub.topic_name for sub in subs)}; telemetry out: '
                 f'{", ".join(telemetry)}; services: {", ".join(services)}')
 
