@@ -162,3 +162,33 @@ def test_no_room_even_for_the_end_of_the_file_is_said_in_one_line(tmp_path: Path
     assert run.stdout.strip() == (f'{out / "tight.mcap"}: File too large (EFBIG): closed with '
                                   'the 0 messages of its complete chunks')
     assert os.path.getsize(out / 'tight.mcap') <= limit
+
+
+def _status(stamp_ns: int) -> DiagnosticArray:
+    msg = DiagnosticArray()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    return msg
+
+
+def test_a_down_rated_topic_is_on_its_own_grid_not_gaps(tmp_path: Path) -> None:
+    """A 1 kHz wheel on the HIL profile (config/wheel_hil_1khz.yaml): momentum in every cycle,
+    status in every 100th, temperature in every 1000th, stamps on the one 1 kHz grid. Each topic
+    is measured against its own period, so the sparse ones show no gap; a status lost is one
+    stamp missing of its 100 ms grid."""
+    grid = _grid(1000.0, range(5001))
+    status = grid[::100]
+    holed = status[:15] + status[16:]  # cycle 1500's status lost
+    records = [('/rw1/momentum', s + 500_000, _vector(s)) for s in grid]
+    records += [('/rw1/temperature', s + 500_000, _vector(s)) for s in grid[::1000]]
+    records += [('/rw1/status', s + 500_000, _status(s)) for s in status]
+    records += [('/rw2/status', s + 500_000, _status(s)) for s in holed]
+    bags.write_messages(tmp_path / 'hil', sorted(records, key=lambda r: r[1]))
+    tallies, _ = tally_bag(tmp_path / 'hil')
+    for topic, period_ms in (('/rw1/momentum', 1.0), ('/rw1/status', 100.0),
+                             ('/rw1/temperature', 1000.0)):
+        tally = tallies[topic]
+        assert tally.gaps()[:2] == (0, 0) and tally.summary().endswith('no gap'), topic
+        assert f'stamps every {period_ms:g} ms' in tally.summary(), tally.summary()
+    count, missing, named, off_grid = tallies['/rw2/status'].gaps()
+    assert (count, missing, off_grid) == (1, 1, 0)
+    assert abs(named[0].first_ns - grid[1500]) <= 1 and named[0].last_ns == named[0].first_ns

@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from rw_ros.model.attitude import CONTROLLER
-from rw_ros.model.wheel.parameters import WHEEL
+from rw_ros.model.wheel.parameters import TELEMETRY_RATES, WHEEL
 from rw_ros.params.specs import DOUBLE, DOUBLE_ARRAY, INTEGER, ParamInfo, Spec
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -29,7 +29,8 @@ except ImportError:  # pragma: no cover
     pass
 
 # Defaults the doc states as a rule rather than a number (the table holds the resolved value).
-RULES = {('wheel_node', 'friction.static'): '= friction.coulomb'}
+RULES = {('wheel_node', 'friction.static'): '= friction.coulomb',
+         **{('wheel_node', f'telemetry.{name}'): '= publish_rate' for name in TELEMETRY_RATES}}
 _INT64_MAX = 2**63 - 1
 
 
