@@ -209,7 +209,8 @@ def wheel_columns(messages: Messages, namespace: str,
     ``namespace`` is '' for the root or like '/rw1'. The rows are the stamps common to the
     wheel's telemetry topics present (a recorder that subscribed to one topic later starts that
     topic later); ``time`` is s since the first row. A topic absent gives NaN columns ('' for
-    text). Raises TelemetryError.
+    text); so does a topic sent below publish_rate (``telemetry.*_rate``) between its own
+    stamps. Raises TelemetryError.
     """
     fields = [f for f in TOPIC_FIELDS if only is None or f.column in set(only)]
     needed = {'joint_states'} | {f.topic for f in fields}
@@ -220,9 +221,12 @@ def wheel_columns(messages: Messages, namespace: str,
         raise TelemetryError(f'no messages on {namespace}/joint_states')
     by_topic = {topic: {stamp_ns(m): m for _, m in messages.get(f'{namespace}/{topic}', [])}
                 for topic in present}
-    # The truth topic is an addition: it gives its columns where present, never fewer rows.
+    # The truth topic is an addition: it gives its columns where present, never fewer rows;
+    # so does a topic the wheel sent below publish_rate (TOPIC_RATES).
+    sparse = {t for t in present if t in TOPIC_RATES
+              and _sparser(by_topic[t], by_topic['joint_states'])}
     stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present
-                                       if t not in OPTIONAL_TELEMETRY)))
+                                       if t not in OPTIONAL_TELEMETRY and t not in sparse)))
     if not stamps:
         raise TelemetryError(f'the topics of {namespace or "/"} share no stamp')
     t0 = stamps[0]
@@ -243,6 +247,15 @@ def wheel_columns(messages: Messages, namespace: str,
                                          else np.float64)
     columns['stamp_ns'] = np.array(stamps, dtype=np.int64)
     return columns
+
+
+def _sparser(stamps: Iterable[int], cycle_stamps: Iterable[int]) -> bool:
+    """Whether a topic's stamps step by n >= 2 cycles of the other's (medians): a rate of
+    publish_rate / n, not a topic that a recorder began to hear late or lost a few of."""
+    steps, cycles = (np.diff(np.sort(np.fromiter(s, dtype=np.int64)))
+                     for s in (stamps, cycle_stamps))
+    return bool(steps.size and cycles.size
+                and np.median(steps) >= 1.5 * np.median(cycles))
 
 
 def commands(messages: Messages, namespace: str) -> list[tuple[int, str, float]]:

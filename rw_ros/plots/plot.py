@@ -129,6 +129,13 @@ def _along(columns: Columns, prefix: str, axis: np.ndarray) -> np.ndarray:
     return sum(columns[f'{prefix}_{a}'] * axis[i] for i, a in enumerate('xyz'))
 
 
+def _sent(t_s: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows where a column has a value: a topic the wheel sent below publish_rate
+    (telemetry.*_rate) is NaN between its messages, and a line through NaNs draws nothing."""
+    keep = np.isfinite(values)
+    return (t_s, values) if keep.all() else (t_s[keep], values[keep])
+
+
 def figure_from_columns(columns: Columns, title: str = '') -> Figure:
     """Build the Fig. 4 layout: five stacked panels against a shared time axis, and the bearing
     temperature (°C) below them when it changes over the run (thermal drag on)."""
@@ -160,14 +167,15 @@ def figure_from_columns(columns: Columns, title: str = '') -> Figure:
         vectors = [columns[f'{prefix}_{a}'] for a in 'xyz']
         for i, a in enumerate('xyz'):
             if i < 2 or np.any(vectors[i] != 0.0):  # z stays zero for a wheel along z
-                ax.plot(t_s, vectors[i], color=f'C{3 + i}', linewidth=0.5, alpha=0.6, label=a)
-        ax.plot(t_s, np.sqrt(sum(v * v for v in vectors)), color='k', linewidth=1.2,
+                ax.plot(*_sent(t_s, vectors[i]), color=f'C{3 + i}', linewidth=0.5, alpha=0.6,
+                        label=a)
+        ax.plot(*_sent(t_s, np.sqrt(sum(v * v for v in vectors))), color='k', linewidth=1.2,
                 label='magnitude')
         ax.set_title(f'{what}, body-frame components (instantaneous)')
         ax.legend(loc='upper right', ncols=4, fontsize='small')
 
     if thermal:
-        axes[5].plot(t_s, temperature, color='C6')
+        axes[5].plot(*_sent(t_s, temperature), color='C6')
         axes[5].set_title('Bearing temperature (thermal drag: the viscous drag falls as it warms)')
     labels = (*PANEL_LABELS, TEMPERATURE_LABEL) if thermal else PANEL_LABELS
     for ax, label in zip(axes, labels, strict=True):

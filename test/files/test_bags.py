@@ -242,6 +242,34 @@ def test_rows_are_the_cycles_every_topic_has(tmp_path: Path) -> None:
     np.testing.assert_allclose(columns['time'], [(s - expected[0]) * 1e-9 for s in expected])
 
 
+def test_a_down_rated_topic_gives_its_columns_at_its_own_stamps(tmp_path: Path) -> None:
+    """A wheel with status at a tenth and imbalance at a fifth of publish_rate
+    (telemetry.*_rate): a row per cycle still, their columns where they were sent, NaN (or '')
+    between; a lone status lost at full rate still removes its row (above)."""
+    from rw_ros.nodes.conversions import TelemetryMessages
+
+    config = config_from_flat(FLAT)
+    builder = TelemetryMessages('body', 'wheel', '/rw1/wheel_node', '/rw1')
+    records = []
+    for k, (_, out) in enumerate(simulate_outputs(config, PROFILE.commands(), 0.2)):
+        for topic, msg in builder.build(out, k * 10_000_000).items():
+            if not (topic == 'status' and k % 10) and not (topic == 'imbalance' and k % 5):
+                records.append((f'/rw1/{topic}', k * 10_000_000, msg))
+    bags.write_messages(tmp_path / 'rated', records)
+    columns = telemetry.wheel_columns(bags.open_bag(tmp_path / 'rated').messages, '/rw1')
+    assert list(columns['stamp_ns']) == [k * 10_000_000 for k in range(21)]
+    assert np.all(np.isfinite(columns['speed']))
+    sent = [k % 10 == 0 for k in range(21)]
+    assert list(np.isfinite(columns['current'])) == sent
+    assert [m != '' for m in columns['mode']] == sent
+    assert list(np.isfinite(columns['imbalance_force_x'])) == [k % 5 == 0 for k in range(21)]
+    from rw_ros.plots.plot import figure_from_columns
+
+    force = figure_from_columns(columns).axes[3]  # the imbalance force: a line through its 5
+    assert force.get_title().startswith('Static-imbalance force')
+    assert [len(line.get_xdata()) for line in force.get_lines()][-1] == 5
+
+
 def test_a_sqlite3_bag_as_older_ros2_bag_record_writes_reads_the_same(
         run: tuple[Path, Path], tmp_path: Path) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
