@@ -38,6 +38,7 @@ from _harness import (
 
 WHEEL = 'rw_ros.nodes.wheel_node'
 WHEEL_YAML = REPO / 'config' / 'wheel.yaml'
+HIL_YAML = REPO / 'config' / 'wheel_hil_1khz.yaml'
 LOOP_YAML = REPO / 'config' / 'closed_loop.yaml'
 START_S = 90.0
 """Upper bound of any wait for processes to start publishing (the machine is shared)."""
@@ -80,10 +81,13 @@ def rate_params(ctx: Ctx, rate_hz: float, physics_hz: float | None = None,
 
 
 def wheel(ctx: Ctx, ns: str, rate_hz: float, physics_hz: float | None = None,
-          speed_rad_s: float = 0.0) -> Proc:
-    """wheel_node in namespace `ns` on config/wheel.yaml at `rate_hz` (as rate_params)."""
+          speed_rad_s: float = 0.0, profile: Path | None = None) -> Proc:
+    """wheel_node in namespace `ns` on config/wheel.yaml at `rate_hz` (as rate_params), and
+    `profile` over them (a params file such as config/wheel_hil_1khz.yaml)."""
+    extra = ('--params-file', str(profile)) if profile is not None else ()
     cmd = node_cmd(WHEEL, '--params-file', str(WHEEL_YAML), '--params-file',
-                   str(rate_params(ctx, rate_hz, physics_hz, speed_rad_s)), '-r', f'__ns:={ns}')
+                   str(rate_params(ctx, rate_hz, physics_hz, speed_rad_s)), *extra,
+                   '-r', f'__ns:={ns}')
     return Proc(cmd, ctx.name(f'wheel{ns.replace("/", "_")}.log'))
 
 
@@ -276,6 +280,29 @@ def run_steps(ctx: Ctx, target: Proc, ns: str, period_s: float = 1e-3
 
 # ---------------------------------------------------------------- part 3
 
+def hil_cost(ctx: Ctx) -> list[Row]:
+    """A 1 kHz wheel on the HIL profile beside the same wheel at its default rates and the bare
+    1 kHz floor, all three measured at once, each heard by a subscriber as in part 1."""
+    procs = {'hil': wheel(ctx, '/hil', 1000.0, profile=HIL_YAML),
+             'all': wheel(ctx, '/all', 1000.0),
+             'bare': Proc(helper('pub', '/hilb', '1000'), ctx.name('pub.log'))}
+    subs = [Subscriber(ctx, [f'/{ns}/joint_states']) for ns in ('hil', 'all', 'hilb')]
+    try:
+        _, _, each = measure(list(procs.values()), subs, ctx.cost_s)
+    finally:
+        for p in (*(s.proc for s in subs), *procs.values()):
+            p.stop()
+    (h, hr), (a, ar), (b, br) = (each[procs[k].pid] for k in ('hil', 'all', 'bare'))
+    floor = f'{b:.1f} %, {br:.0f} MB'
+    return [
+        Row('wheel_node at 1000 Hz, HIL profile (config/wheel_hil_1khz.yaml), at once with the '
+            'next row and the floor', figure=f'{h:.1f} %, {hr:.0f} MB', baseline=floor,
+            ratio=ratio(h, b), note=f'{ratio(h, a)} the same wheel with every topic at 1 kHz'),
+        Row('wheel_node at 1000 Hz, every topic at 1 kHz (the default), at once with the HIL '
+            'row and the floor', figure=f'{a:.1f} %, {ar:.0f} MB', baseline=floor, ratio=ratio(a, b)),
+    ]
+
+
 def launch_cmd(params: Path) -> list[str]:
     """The command line of `rw-ros launch FILE`."""
     return [sys.executable, '-m', 'rw_ros.cli', 'launch', str(params)]
@@ -312,7 +339,12 @@ def cost(ctx: Ctx) -> Part:
                 'the subscriber ran beside it); the floor is part 1\'s bare rclpy process '
                 'publishing five topics on absolute deadlines at the same rate. The loop: '
                 f'`rw-ros launch config/closed_loop.yaml` measured {ctx.cost_s:g} s per '
-                'process; its floor is four bare 5-topic publishers at 100 Hz (part 1).',
+                'process; its floor is four bare 5-topic publishers at 100 Hz (part 1). The HIL '
+                'rows: a 1 kHz wheel on config/wheel_hil_1khz.yaml (joint_states, momentum, '
+                'reaction_torque, wrench at 1 kHz; status, imbalance, truth at 10 Hz, '
+                'temperature at 1 Hz), the same wheel at its default rates and a bare 1 kHz '
+                f'5-topic publisher, run together for {ctx.cost_s:g} s, each heard by a '
+                'subscriber process.',
                 notes=['Where a wheel\'s busy time goes: the profile in part 3b.'])
     targets = {'100': ('under 3 %', 3.0), '1000': ('under 20 %', 20.0)}
     for tag, (text, limit) in targets.items():
@@ -325,6 +357,7 @@ def cost(ctx: Ctx) -> Part:
                              figure=f'{w[0]:.1f} %, {w[1]:.0f} MB',
                              baseline=f'{b[0]:.1f} %, {b[1]:.0f} MB', ratio=ratio(w[0], b[0]),
                              verdict=verdict(w[0] < limit)))
+    part.rows += hil_cost(ctx)
     bare100 = ctx.cost.get('bare 100', (float('nan'), float('nan')))
     proc = Proc(launch_cmd(LOOP_YAML), ctx.name('launch.log'))
     try:
