@@ -299,7 +299,8 @@ def hil_cost(ctx: Ctx) -> list[Row]:
             'next row and the floor', figure=f'{h:.1f} %, {hr:.0f} MB', baseline=floor,
             ratio=ratio(h, b), note=f'{ratio(h, a)} the same wheel with every topic at 1 kHz'),
         Row('wheel_node at 1000 Hz, every topic at 1 kHz (the default), at once with the HIL '
-            'row and the floor', figure=f'{a:.1f} %, {ar:.0f} MB', baseline=floor, ratio=ratio(a, b)),
+            'row and the floor', figure=f'{a:.1f} %, {ar:.0f} MB', baseline=floor,
+            ratio=ratio(a, b)),
     ]
 
 
