@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 
 from rw_ros.model.wheel import IMPLAUSIBLE, Output, Wheel
-from rw_ros.model.wheel.parameters import HARMONIC_SETS, MODELS, WHEEL
+from rw_ros.model.wheel.parameters import HARMONIC_SETS, MODELS, TELEMETRY_RATES, WHEEL
 from rw_ros.params.specs import DOUBLE, DOUBLE_ARRAY, in_range
 
-FIXED = ('publish_rate', 'physics_rate')  # the cost of a run, not its finiteness
+# the cost of a run, not its finiteness (the telemetry rates do not reach the core's step)
+FIXED = ('publish_rate', 'physics_rate', *(f'telemetry.{n}' for n in TELEMETRY_RATES))
 COMMANDS = [('torque', IMPLAUSIBLE), ('torque', -IMPLAUSIBLE), ('current', IMPLAUSIBLE),
             ('speed', IMPLAUSIBLE), ('speed', -IMPLAUSIBLE)]
 

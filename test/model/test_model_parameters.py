@@ -318,6 +318,9 @@ CONTRACT_DEFAULTS = {
     'thermal.thermal_resistance': 5.0,
     # Imbalance as an internal exchange, an addition (issue 25)
     'imbalance.coupling': 'simple',
+    # Per-topic telemetry rates, an addition (issue 23): default publish_rate, every cycle
+    'telemetry.status_rate': 100.0, 'telemetry.imbalance_rate': 100.0,
+    'telemetry.temperature_rate': 100.0, 'telemetry.truth_rate': 100.0,
 }
 
 

@@ -52,7 +52,8 @@ def test_divisors_accepted(publish: float, rate: float, divisor: int) -> None:
 
 @pytest.mark.parametrize(('rate', 'allowed'), [
     (30.0, 'a divisor of publish_rate = 100.0 Hz'), (200.0, 'a divisor of publish_rate'),
-    (100.1, 'a divisor'), (0.0, '> 0.0'), (-10.0, '> 0.0'), (float('nan'), '> 0.0'),
+    (100.1, 'a divisor'), (5e-324, 'a divisor'), (0.0, '> 0.0'), (-10.0, '> 0.0'),
+    (float('nan'), '> 0.0'),
     ('fast', 'a double')])
 @pytest.mark.parametrize('name', TELEMETRY_RATES)
 def test_other_values_refused_by_name(name: str, rate: object, allowed: str) -> None:

@@ -300,6 +300,8 @@ TELEMETRY_RATES = ('status_rate', 'imbalance_rate', 'temperature_rate', 'truth_r
 def whole_ratio(high: float, low: float) -> int | None:
     """n if high = n · low for a whole n >= 1 (to 1e-9 relative), else None (rates in Hz)."""
     ratio = high / low
+    if not math.isfinite(ratio):  # a rate so small that the quotient overflows
+        return None
     n = round(ratio)
     return n if n >= 1 and abs(ratio - n) <= 1e-9 * ratio else None
 
