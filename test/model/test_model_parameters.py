@@ -321,6 +321,9 @@ CONTRACT_DEFAULTS = {
     # The NSP line, an addition (issue 21): off
     'nsp.device': '', 'nsp.address': 1, 'nsp.baud': 460800, 'nsp.turnaround': 0.001,
     'nsp.frames': False,
+    # Per-topic telemetry rates, an addition (issue 23): default publish_rate, every cycle
+    'telemetry.status_rate': 100.0, 'telemetry.imbalance_rate': 100.0,
+    'telemetry.temperature_rate': 100.0, 'telemetry.truth_rate': 100.0,
 }
 
 
