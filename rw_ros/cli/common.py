@@ -9,6 +9,7 @@ import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 USAGE_ERROR = 2
 """Exit status of a bad argument, parameter file, profile or input (as argparse's)."""
@@ -86,3 +87,25 @@ def print_by_hand(commands: Sequence[str], note: str = '') -> None:
     venv = Path(prog).parent.parent
     if prog != 'rw-ros' and (venv / 'pyvenv.cfg').is_file():
         print(f'  (or `source {venv}/bin/activate` first, then type `rw-ros ...`)')
+
+
+def progress_bar(label: str = 'simulating') -> Any:
+    """An offline run's progress bar (`ProgressBar`), which also ends the run, by
+    KeyboardInterrupt, at the first row after a stop request.
+
+    The signal handler raises KeyboardInterrupt at once, but that can be lost: a `rw-ros loop`
+    SIGINTed about 0.5 s after its handler was in place (its heavy imports under way, beside a
+    CPU hog) ran its 3000 s to the end, status 0, 1 time in 16. The likely way: raised inside a C
+    extension's import it comes out as an ImportError, which the importing library may catch to
+    fall back. The request itself is kept (`stopping.requested`), and every row looks at it.
+    """
+    from rw_ros.nodes import stopping
+    from rw_ros.offline.simulate import ProgressBar
+
+    class StopAwareBar(ProgressBar):
+        def __call__(self, done: int, total: int) -> None:
+            if stopping.requested():
+                raise KeyboardInterrupt
+            super().__call__(done, total)
+
+    return StopAwareBar(label=label)

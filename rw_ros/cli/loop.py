@@ -9,7 +9,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rw_ros.cli.common import INTERRUPTED, duration, error, finite_float, quiet_stdout
+from rw_ros.cli.common import (
+    INTERRUPTED,
+    duration,
+    error,
+    finite_float,
+    progress_bar,
+    quiet_stdout,
+)
 
 LOOP_SETTLE_DEG = 0.01
 """Error below which `rw-ros loop` reports the closed loop settled, degrees."""
@@ -54,7 +61,7 @@ def _is_bag(out: str | None) -> bool:
 def _run(args: argparse.Namespace, bag: bool) -> tuple[Any, Any, int, Path | None]:
     """Run the loop into --out and --plot: (columns, rows, bag messages, PNG written)."""
     from rw_ros.offline.loop import LoopError, coupling_note, load_loop, run_loop, write_csv
-    from rw_ros.offline.simulate import MAX_ROWS, ProgressBar
+    from rw_ros.offline.simulate import MAX_ROWS
 
     setup = load_loop(args.params_file)
     cycles = args.duration * max(c.publish_rate for c in setup.wheels.values())
@@ -64,7 +71,7 @@ def _run(args: argparse.Namespace, bag: bool) -> tuple[Any, Any, int, Path | Non
     note = coupling_note(setup, not args.fixed_base)
     if note is not None:
         print(f'rw-ros loop: note: {note}', file=sys.stderr)
-    bar, count, png = ProgressBar(label='closed loop'), 0, None
+    bar, count, png = progress_bar(label='closed loop'), 0, None
     try:
         if bag:
             from rw_ros.offline.loop_bag import write_loop_bag

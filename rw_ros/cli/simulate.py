@@ -7,7 +7,14 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from rw_ros.cli.common import INTERRUPTED, duration, error, finite_float, quiet_stdout
+from rw_ros.cli.common import (
+    INTERRUPTED,
+    duration,
+    error,
+    finite_float,
+    progress_bar,
+    quiet_stdout,
+)
 from rw_ros.interface.names import COMMAND_MODES, DEFAULT_WHEEL_FQN
 
 if TYPE_CHECKING:  # imported when used, so that `rw-ros --help` starts fast
@@ -78,10 +85,10 @@ def run_simulation(config: WheelConfig, profile: Profile | None, duration_s: flo
                    rate_hz: float | None, bus_voltage_v: float | None, node_fqn: str,
                    out: str | Path) -> int:
     """Simulate and write the CSV (``-`` for stdout), with a progress bar; return the rows."""
-    from rw_ros.offline.simulate import ProgressBar, simulate, write_csv
+    from rw_ros.offline.simulate import simulate, write_csv
 
     rows = simulate(config, profile, duration_s, rate_hz=rate_hz, bus_voltage_v=bus_voltage_v,
-                    node_fqn=node_fqn, progress=(bar := ProgressBar()))
+                    node_fqn=node_fqn, progress=(bar := progress_bar()))
     try:
         return write_csv(rows, sys.stdout if str(out) == '-' else out)
     finally:
@@ -121,7 +128,6 @@ def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -
     from rw_ros.files.paths import is_csv_target
     from rw_ros.model.wheel.inputs import load_scenario
     from rw_ros.offline.simulate import (
-        ProgressBar,
         output_row,
         simulate_outputs,
         write_bag,
@@ -133,7 +139,7 @@ def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -
         commands = [c for c in commands if c.kind != 'bus_voltage']
     scenario = load_scenario(args.scenario, config) if args.scenario is not None else ()
     outputs = simulate_outputs(config, commands, duration_s, args.rate, args.bus_voltage,
-                               node_fqn, progress=(bar := ProgressBar()), strict=strict,
+                               node_fqn, progress=(bar := progress_bar()), strict=strict,
                                scenario=scenario)
     try:
         if not is_csv_target(args.out):

@@ -82,13 +82,13 @@ class Wheel:
         return found
 
     def wait_reset(self, since: int) -> dict[str, str]:
-        """The first status after index `since` whose model time fell: the first of the run
-        after a reset (cycle 1 at rest; a later one if the node, behind its schedule on a
-        busy machine, skipped cycles to catch up)."""
+        """The first status after index `since` whose model time fell (or stood): the first of
+        the run after a reset (cycle 1 at rest; a later one if the node, behind its schedule on
+        a busy machine, skipped cycles to catch up)."""
         def check() -> dict[str, str] | None:
             got = statuses(self.topics['status'], max(0, since - 1))
             return next((b for a, b in zip(got, got[1:], strict=False)
-                         if float(b['model_time_s']) < float(a['model_time_s'])), None)
+                         if float(b['model_time_s']) <= float(a['model_time_s'])), None)
         found = wait_for(check)
         assert found, f'{self.ns}: no reset seen; last: {self.latest()}'
         return found
@@ -188,29 +188,43 @@ def test_stamps_exact_on_every_topic(wheels: dict[str, Wheel]) -> None:
 
 
 LOST_S = 0.5
-"""Model time after a send by which a command's effect shows, or the sample was lost (s)."""
+"""Model time after a send within which a command shows in the status once it arrived (s)."""
+
+COMMAND_KEYS = ('mode', 'command', 'command_clipped', 'bus_voltage_v', 'rejected_commands')
+"""Status keys that a command received changes (unless the wheel already had it)."""
+
+
+def _already(status: dict[str, str], topic: str, value: float) -> bool:
+    """Whether the wheel already has this command, so that its arrival changes nothing seen."""
+    if topic == 'bus_voltage':
+        return float(status['bus_voltage_v']) == value
+    return status['mode'] == topic.removeprefix('cmd/') and float(status['command']) == value
 
 
 def _send_until(w: Wheel, probe: Probe, topic: str, value: float, predicate,  # noqa: ANN001
                 reliable: bool = True) -> dict[str, str]:
     """Send a command (again, if a best-effort sample was lost) until a status shows its effect.
 
-    A sample counts as lost once statuses LOST_S of model time past the send have come without
-    the effect (a command acts in the cycle after it arrives), never on wall time alone: on a
-    busy machine statuses reach the probe seconds late, and a command sent again then would
-    restart what the test times (a command timeout, say)."""
+    A sample counts as lost once statuses LOST_S of model time past the send have come and none
+    shows the command arrived (COMMAND_KEYS unchanged), never on wall time alone: on a busy
+    machine statuses reach the probe seconds late, and a command sent again then would restart
+    what the test times (a command timeout, say). The effect itself may take longer."""
     for _ in range(3):
         seen = len(w.topics['status'].snapshot())
-        before = statuses(w.topics['status'], seen - 1) if seen else []
-        sent_s = float(before[-1]['model_time_s']) if before else math.inf
+        before = statuses(w.topics['status'], seen - 1)[-1] if seen else None
         probe.send(f'{w.ns}/{topic}', value, reliable)
 
-        def effect(seen: int = seen, sent_s: float = sent_s) -> dict[str, str] | str | None:
+        def effect(seen: int = seen, before: dict[str, str] | None = before
+                   ) -> dict[str, str] | str | None:
             new = statuses(w.topics['status'], seen)
             found = next((s for s in new if predicate(s)), None)
             if found is not None:
                 return found
-            return 'lost' if new and float(new[-1]['model_time_s']) > sent_s + LOST_S else None
+            if before is None or not new or _already(before, topic, value) or \
+                    float(new[-1]['model_time_s']) <= float(before['model_time_s']) + LOST_S:
+                return None
+            arrived = any(s[k] != before[k] for s in new for k in COMMAND_KEYS)
+            return None if arrived else 'lost'
 
         found = wait_for(effect, WAIT_S)
         if isinstance(found, dict):

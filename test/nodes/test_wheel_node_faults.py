@@ -46,8 +46,10 @@ def test_a_campaign_gives_the_same_telemetry_on_the_node_and_offline(
 
     def after_reset() -> list[dict[str, str]]:
         got = statuses(status)
+        # model time that does not advance is a reset too: one requested at the node's first
+        # cycle restarts it at the same 0.0
         drops = [i for i in range(1, len(got))
-                 if float(got[i]['model_time_s']) < float(got[i - 1]['model_time_s'])]
+                 if float(got[i]['model_time_s']) <= float(got[i - 1]['model_time_s'])]
         return got[drops[-1]:] if drops else []
 
     with start_wheel(tmp_path, '/camp', values) as proc:
