@@ -96,10 +96,11 @@ $(INSTALL_STAMP): $(VENV_STAMP) $(INSTALL_INPUTS)
 	@touch $@
 
 # The test files run on TEST_WORKERS processes at once (pytest-xdist, each worker in a ROS domain of
-# its own; a file's tests stay on one worker, so its module fixtures start once). Most of a node
-# test's time is waiting for processes, so more workers than cores pay; TEST_WORKERS=0 runs the
-# suite in one process, as plain `pytest` does.
-TEST_WORKERS ?= 4
+# its own; a file's tests stay on one worker, so its module fixtures start once). Four workers on
+# two cores took 7-9 min instead of 14-16 but loaded the live-loop tests enough that a wheel
+# started late or a recorder fell a second behind; two keep the load of one suite and its
+# nodes near the machine's cores. TEST_WORKERS=0 runs the suite in one process, as `pytest` does.
+TEST_WORKERS ?= 2
 test: $(INSTALL_STAMP)
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 

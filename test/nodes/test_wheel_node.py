@@ -202,14 +202,16 @@ def _already(status: dict[str, str], topic: str, value: float) -> bool:
 
 
 def _send_until(w: Wheel, probe: Probe, topic: str, value: float, predicate,  # noqa: ANN001
-                reliable: bool = True) -> dict[str, str]:
+                reliable: bool = True, resend: bool = True) -> dict[str, str]:
     """Send a command (again, if a best-effort sample was lost) until a status shows its effect.
 
     A sample counts as lost once statuses LOST_S of model time past the send have come and none
     shows the command arrived (COMMAND_KEYS unchanged), never on wall time alone: on a busy
     machine statuses reach the probe seconds late, and a command sent again then would restart
-    what the test times (a command timeout, say). The effect itself may take longer."""
-    for _ in range(3):
+    what the test times (a command timeout, say). The effect itself may take longer. A wheel
+    catching up under load can take a command later than that too: where a second copy would
+    change what is measured, `resend=False` sends once (after the handshake) and waits WAIT_S."""
+    for _ in range(3 if resend else 1):
         seen = len(w.topics['status'].snapshot())
         before = statuses(w.topics['status'], seen - 1)[-1] if seen else None
         probe.send(f'{w.ns}/{topic}', value, reliable)
@@ -224,7 +226,7 @@ def _send_until(w: Wheel, probe: Probe, topic: str, value: float, predicate,  # 
                     float(new[-1]['model_time_s']) <= float(before['model_time_s']) + LOST_S:
                 return None
             arrived = any(s[k] != before[k] for s in new for k in COMMAND_KEYS)
-            return None if arrived else 'lost'
+            return None if arrived or not resend else 'lost'
 
         found = wait_for(effect, WAIT_S)
         if isinstance(found, dict):
@@ -318,7 +320,7 @@ def test_coulomb_spin_up_and_the_timeout(probe: Probe, wheels: dict[str, Wheel])
     probe.reset(w.fqn)
     w.wait_reset(seen)
     tau, tau_c = 0.01, 0.002
-    on = _send_until(w, probe, 'cmd/torque', tau, lambda s: s['mode'] == 'torque')
+    on = _send_until(w, probe, 'cmd/torque', tau, lambda s: s['mode'] == 'torque', resend=False)
     off = w.wait_status(lambda s: s['mode'] == 'idle')
     assert off['faults'] == 'command_timeout'
     assert float(off['command']) == 0.0
