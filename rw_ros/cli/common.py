@@ -93,11 +93,11 @@ def progress_bar(label: str = 'simulating') -> Any:
     """An offline run's progress bar (`ProgressBar`), which also ends the run, by
     KeyboardInterrupt, at the first row after a stop request.
 
-    The signal handler raises KeyboardInterrupt at once, but that can be lost: a `rw-ros loop`
-    SIGINTed about 0.5 s after its handler was in place (its heavy imports under way, beside a
-    CPU hog) ran its 3000 s to the end, status 0, 1 time in 16. The likely way: raised inside a C
-    extension's import it comes out as an ImportError, which the importing library may catch to
-    fall back. The request itself is kept (`stopping.requested`), and every row looks at it.
+    The signal handler raises KeyboardInterrupt outside imports (`stopping`), but a library's
+    bare `except:` can still swallow it: a `rw-ros loop` SIGINTed about 0.5 s after its handler
+    was in place (its heavy imports under way, beside a CPU hog) ran its 3000 s to the end,
+    status 0, 1 time in 16, before the handler put its interrupt off during imports. The request
+    itself is kept (`stopping.requested`), and every row looks at it.
     """
     from rw_ros.nodes import stopping
     from rw_ros.offline.simulate import ProgressBar

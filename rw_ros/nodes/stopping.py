@@ -59,11 +59,44 @@ def _handler(signum: int, frame: FrameType | None) -> None:
         os._exit(0)
 
 
+_interrupted: list[bool] = []
+RETRY_S = 0.02
+"""How soon an interruption put off by an import is tried again, s (SIGALRM)."""
+
+
+def _importing(frame: FrameType | None) -> bool:
+    """Whether the interrupted main thread is inside an import (importlib's frames on it)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith('<frozen importlib'):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _interrupt_when_safe(frame: FrameType | None) -> None:
+    """Raise KeyboardInterrupt once, outside any import; inside one, try again in RETRY_S.
+
+    Raised inside an import it can be lost: importlib's module-lock weakref callback reports an
+    exception as "ignored" (a traceback on stderr, the run goes on: issue 18, a `rw-ros simulate`
+    SIGTERMed at 0.4 s), and an extension's import turns it into an ImportError. An interval
+    timer, not a thread, does the retry: the handler may not take a lock (see above).
+    """
+    if _interrupted:  # later signals only recorded: they must not interrupt the unwinding
+        return
+    if _importing(frame):
+        signal.setitimer(signal.ITIMER_REAL, RETRY_S)
+        return
+    _interrupted.append(True)
+    raise KeyboardInterrupt
+
+
 def _interrupting_handler(signum: int, frame: FrameType | None) -> None:
-    first = not _received
     _received.append(signum)
-    if first:  # later signals only recorded: they must not interrupt the unwinding (a bag's close)
-        raise KeyboardInterrupt
+    _interrupt_when_safe(frame)
+
+
+def _retry_handler(signum: int, frame: FrameType | None) -> None:
+    _interrupt_when_safe(frame)
 
 
 def install() -> None:
@@ -95,6 +128,7 @@ def ignore_from_now() -> None:
     (status -2 or -15) after its teardown went well; an ignored one is left ignored.
     """
     if _installed and threading.current_thread() is threading.main_thread():
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
 
@@ -102,6 +136,8 @@ def ignore_from_now() -> None:
 def record_only() -> None:
     """Back from `interrupt_from_now` to recording the signals only (main thread only)."""
     if threading.current_thread() is threading.main_thread():
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)
         for sig in STOP_SIGNALS:
             signal.signal(sig, _handler)
 
@@ -111,10 +147,12 @@ def interrupt_from_now() -> None:
     at once if one has already arrived; later ones are only recorded (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
         return
+    signal.signal(signal.SIGALRM, _retry_handler)
     for sig in STOP_SIGNALS:
         signal.signal(sig, _interrupting_handler)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-    if requested():
+    if requested() and not _interrupted:
+        _interrupted.append(True)
         raise KeyboardInterrupt
 
 

@@ -130,3 +130,28 @@ def test_a_signal_held_by_the_launcher_reaches_the_handler_even_if_ignored() -> 
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=EXIT_WAIT_S)
     assert out.returncode == 0 and out.stdout.strip() == '(2,)', out.stdout + out.stderr
+
+
+def test_a_signal_during_an_import_interrupts_once_the_import_is_done(tmp_path: Path) -> None:
+    """An offline run's interruption is put off while an import is under way (inside one it can
+    be lost: importlib's lock callback reports it as "ignored" and the run goes on), then
+    raised: the module imports whole, the KeyboardInterrupt comes after it, no traceback."""
+    (tmp_path / 'slow_module.py').write_text(
+        'import os, signal\n'
+        'os.kill(os.getpid(), signal.SIGTERM)\n'
+        'total = sum(range(2_000_000))  # the signal arrives while this body runs\n'
+        'DONE = True\n', encoding='utf-8')
+    code = ('import sys\n'
+            'from rw_ros.nodes import stopping\n'
+            'stopping.install()\n'
+            'try:\n'
+            '    stopping.interrupt_from_now()\n'
+            '    import slow_module\n'
+            '    while True:\n'
+            '        pass\n'
+            'except KeyboardInterrupt:\n'
+            '    print(slow_module.DONE, stopping.received())\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=EXIT_WAIT_S, cwd=tmp_path)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.strip() == 'True (15,)' and not out.stderr, out.stdout + out.stderr
