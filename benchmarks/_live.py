@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import _jitter_split as jitter_split
 import numpy as np
 import yaml
 from _harness import (
@@ -32,9 +33,12 @@ from _harness import (
     node_cmd,
     percentile,
     ratio,
+    ros_env,
     verdict,
     wait_until,
 )
+
+from rw_ros.nodes.cycle_probe import PROBE_ENV
 
 WHEEL = 'rw_ros.nodes.wheel_node'
 WHEEL_YAML = REPO / 'config' / 'wheel.yaml'
@@ -81,14 +85,20 @@ def rate_params(ctx: Ctx, rate_hz: float, physics_hz: float | None = None,
 
 
 def wheel(ctx: Ctx, ns: str, rate_hz: float, physics_hz: float | None = None,
-          speed_rad_s: float = 0.0, profile: Path | None = None) -> Proc:
+          speed_rad_s: float = 0.0, profile: Path | None = None,
+          env: dict[str, str] | None = None) -> Proc:
     """wheel_node in namespace `ns` on config/wheel.yaml at `rate_hz` (as rate_params), and
     `profile` over them (a params file such as config/wheel_hil_1khz.yaml)."""
     extra = ('--params-file', str(profile)) if profile is not None else ()
     cmd = node_cmd(WHEEL, '--params-file', str(WHEEL_YAML), '--params-file',
                    str(rate_params(ctx, rate_hz, physics_hz, speed_rad_s)), *extra,
                    '-r', f'__ns:={ns}')
-    return Proc(cmd, ctx.name(f'wheel{ns.replace("/", "_")}.log'))
+    return Proc(cmd, ctx.name(f'wheel{ns.replace("/", "_")}.log'), env)
+
+
+def probed(path: Path) -> dict[str, str]:
+    """The processes' environment with the cycle probe writing to `path`."""
+    return {**ros_env(), PROBE_ENV: str(path)}
 
 
 class Subscriber:
@@ -184,8 +194,9 @@ def telemetry(ctx: Ctx) -> Part:
                 'interval − period|, p50 / p99 / max.')
     for rate in (100.0, 500.0, 1000.0):
         tag = f'{rate:g}'
-        node, bare = wheel(ctx, f'/w{tag}', rate), Proc(helper('pub', f'/b{tag}', tag),
-                                                        ctx.name('pub.log'))
+        probes = {x: ctx.name(f'probe_{x}{tag}.npy') for x in 'wb'}
+        node = wheel(ctx, f'/w{tag}', rate, env=probed(probes['w']))
+        bare = Proc(helper('pub', f'/b{tag}', tag), ctx.name('pub.log'), probed(probes['b']))
         subs = [Subscriber(ctx, [f'/{x}{tag}/joint_states']) for x in 'wb']
         try:
             t_a, t_b, cost = measure([node, bare], subs, ctx.telemetry_s)
@@ -214,8 +225,26 @@ def telemetry(ctx: Ctx) -> Part:
                 figure=fw['jitter'], baseline=fb['jitter'],
                 ratio=ratio(w.jitter_p99_ms, b.jitter_p99_ms) + ' (p99)',
                 verdict=verdict(w.jitter_p99_ms <= 1.5 * b.jitter_p99_ms)),
+            jitter_row(tag, probes, (t_a, t_b), rate, (w, b)),
         ]
     return part
+
+
+def jitter_row(tag: str, probes: dict[str, Path], span: tuple[int, int], rate: float,
+               seen: tuple[CycleStats, CycleStats]) -> Row:
+    """The jitter's cause: each loop's own probe beside the arrival jitter its subscriber saw."""
+    try:
+        w, b = (jitter_split.split(probes[x], *span, rate) for x in 'wb')
+    except (OSError, ValueError) as err:
+        return Row(f'{tag} Hz: where the jitter comes from (cycle probe)',
+                   note=f'no probe: {err}')
+    share = [s.sent_jitter_p99_ms / c.jitter_p99_ms if c.jitter_p99_ms else float('nan')
+             for s, c in zip((w, b), seen, strict=True)]
+    return Row(f'{tag} Hz: where the jitter comes from (cycle probe, p50 / p99)',
+               figure=jitter_split.text(w), baseline=jitter_split.text(b),
+               ratio=ratio(w.sent_jitter_p99_ms, b.sent_jitter_p99_ms) + ' (sent p99)',
+               note=f'sent jitter p99 is {share[0]:.0%} of the arrival jitter p99 (wheel), '
+                    f'{share[1]:.0%} (floor); the rest is the transport\'s and the receiver\'s')
 
 
 # ---------------------------------------------------------------- part 2

@@ -5,7 +5,8 @@
                               OUT.count (messages per topic) twice a second
     pub NS RATE               the floor: a bare rclpy publisher of five topics (joint_states,
                               momentum, reaction_torque, imbalance, wrench) on absolute deadlines,
-                              stamped t_start + round(k · 1e9 / RATE) like wheel_node
+                              stamped t_start + round(k · 1e9 / RATE) like wheel_node (with
+                              RW_ROS_CYCLE_PROBE, its cycles' times as the wheel's probe writes)
     echo NS                   the floor of latency: NS/cmd/torque echoed at once as the effort of
                               NS/joint_states
     step NS OUT N INTERVAL    N torque steps on NS/cmd/torque, +/-0.02 N·m, INTERVAL to 2·INTERVAL
@@ -40,6 +41,7 @@ from std_msgs.msg import Float64
 
 from rw_ros.interface.telemetry import TELEMETRY_QOS, stamp_ns
 from rw_ros.nodes.conversions import qos_profile
+from rw_ros.nodes.cycle_probe import CycleProbe
 
 QOS = qos_profile(TELEMETRY_QOS)
 """As wheel_node's telemetry."""
@@ -122,6 +124,7 @@ def pub(ns: str, rate: str) -> None:
     rate_hz = float(rate)
     msgs = _messages(ns)
     pubs = {n: node.create_publisher(type(m), f'{ns}/{n}', QOS) for n, m in msgs.items()}
+    probe = CycleProbe.from_env()  # the wheel's own probe rows: woke = computed (no physics)
     t0_wall, t0 = time.time_ns(), time.monotonic_ns()
     k = 0
     while not _stop:
@@ -129,8 +132,13 @@ def pub(ns: str, rate: str) -> None:
         delay = (t0 + offset - time.monotonic_ns()) / 1e9
         if delay > 0:
             time.sleep(delay)
+        woke = time.monotonic_ns()
         _publish_all(pubs, msgs, k, t0_wall + offset)
+        if probe is not None:
+            probe.note(t0 + offset, woke, woke, time.monotonic_ns())
         k += 1
+    if probe is not None:
+        probe.save()
     _end(node)
 
 

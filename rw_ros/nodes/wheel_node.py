@@ -58,6 +58,7 @@ from rw_ros.nodes.conversions import (
     message_class,
     qos_profile,
 )
+from rw_ros.nodes.cycle_probe import CycleProbe
 from rw_ros.nodes.edge import apply_refusal_status, guard_time_source
 from rw_ros.nodes.nsp_port import NspPort
 from rw_ros.nodes.runtime import (
@@ -205,6 +206,7 @@ class WheelNode(Node):
             raise StartupError(f'nsp.device {c.nsp.device!r}: cannot open it: {err}') from None
         self._rates_of: WheelConfig | None = None  # the config _divisors were found for
         self._divisors: tuple[tuple[str, int], ...] = ()
+        self._probe = None if self._use_sim_time else CycleProbe.from_env()  # benchmarks only
         self._thread = threading.Thread(target=self._run, name='wheel_physics', daemon=True)
         self.get_logger().info(self._start_line(params_files, subs,
                                                 [srv.service_name for srv in services]))
@@ -234,6 +236,8 @@ class WheelNode(Node):
         self._sim_clock.wake()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
+        if self._probe is not None:
+            self._probe.save()
         if self._nsp is not None:
             self._nsp.close()
 
@@ -375,7 +379,11 @@ class WheelNode(Node):
                     out = dataclasses.replace(out, faults=(*out.faults, CLOCK_JUMP_FAULT))
                     jumped = False
                 stamp = t_start + cycle_offset_ns(k - k0, rate)
+                computed = time.monotonic_ns() if self._probe is not None else 0
                 self._publish(out, stamp, k - k0)
+                if self._probe is not None:
+                    self._probe.note(base + cycle_offset_ns(k - k0, rate), now, computed,
+                                     time.monotonic_ns())
                 stats.cycle(time.monotonic(), 1.0 / rate)
                 if k % max(1, round(rate)) == 0:
                     self._publish_diagnostics(out, stamp, stats)
