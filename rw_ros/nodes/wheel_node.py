@@ -8,10 +8,8 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
 from rclpy.node import Node
@@ -71,6 +69,7 @@ from rw_ros.nodes.runtime import (
     read_files,
     run_node,
 )
+from rw_ros.nodes.wheel_cycle import Arrival, CycleStats, Inbox, non_finite_field, zero_output
 from rw_ros.params.errors import ParameterError, ParamsFileError
 
 NODE_NAME = WHEEL_NODE
@@ -103,43 +102,6 @@ CLOCK_JUMP_FAULT = 'clock_jump'
 __all__ = ['STATUS_KEYS', 'StartupError', 'WheelNode', 'main']
 
 
-@dataclass(frozen=True)
-class _Arrival:
-    """One core input for the physics thread, stamped on the loop's time base (ns) and epoch."""
-
-    arrival_ns: int
-    input: Input
-    epoch: int = 0
-
-    @property
-    def at_boundary(self) -> bool:
-        """Whether it waits for the cycle boundary (parameter changes, resets, fault clearing)."""
-        return isinstance(self.input, (ParameterInput, ResetInput, ClearFaultsInput))
-
-
-class _Inbox:
-    """Inputs from the executor thread to the physics thread, in arrival order."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._items: list[_Arrival] = []
-
-    def put(self, item: _Arrival) -> None:
-        """Append one input."""
-        with self._lock:
-            self._items.append(item)
-
-    def take_until(self, t_ns: int, epoch: int = 0) -> list[_Arrival]:
-        """Remove and return the inputs that arrived at or before t_ns, or in an older epoch."""
-        with self._lock:
-            n = 0
-            while n < len(self._items) and (self._items[n].arrival_ns <= t_ns
-                                            or self._items[n].epoch < epoch):
-                n += 1
-            taken, self._items = self._items[:n], self._items[n:]
-        return taken
-
-
 class WheelNode(Node):
     """One reaction wheel: commands in, telemetry out every cycle, parameters to the contract."""
 
@@ -163,7 +125,7 @@ class WheelNode(Node):
         self._warn_speed_loop(c)
         self._warn_sampling(c)
         self._wheel = Wheel(c, namespace=self.get_namespace())
-        self._inbox = _Inbox()
+        self._inbox = Inbox()
         self._stop = threading.Event()
         self._failed = False
         self._reset_pending = False
@@ -256,7 +218,7 @@ class WheelNode(Node):
 
     def _put(self, item: Input) -> None:
         now, epoch = self._now()
-        self._inbox.put(_Arrival(now, item, epoch))
+        self._inbox.put(Arrival(now, item, epoch))
 
     def _command_callback(self, mode: str):  # noqa: ANN202
         def callback(msg: Float64) -> None:
@@ -359,7 +321,7 @@ class WheelNode(Node):
         rate = self._config.publish_rate
         # From the grid's start (wall clock: `base` itself), so the first report covers a full
         # second of cycles: cycle `rate` is not due before then.
-        stats = _Stats(time.monotonic() if self._use_sim_time else base * 1e-9)
+        stats = CycleStats(time.monotonic() if self._use_sim_time else base * 1e-9)
         self._publish(self._checked(self._wheel.initial_output()), t_start, 0)
         k = k0 = 0  # cycle, and the cycle at which the grid last started (base, t_start)
         jumped = False
@@ -489,7 +451,7 @@ class WheelNode(Node):
         if self._nsp is not None:
             self._nsp.observe(out, self._wheel)
 
-    def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: _Stats) -> None:
+    def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: CycleStats) -> None:
         rate_hz, worst_ms = stats.report(time.monotonic())
         refused = self.refusals.counts()
         status = diagnostic_status(out, self._status_name, self._hardware_id, extra=(
@@ -524,72 +486,6 @@ def rates_text(config: WheelConfig) -> str:
     """The topics below publish_rate and their rates, for the start line ('' if none)."""
     return ', '.join(f'{topic} at {config.publish_rate / n:g} Hz'
                      for topic, n in _divisors(config))
-
-
-def non_finite_field(out: Output) -> str | None:
-    """The name of the first field of an output that is not finite, or None (all published)."""
-    # Fast path, every cycle: a NaN or an infinity makes the sum NaN or infinite. A sum that
-    # overflows although every term is finite falls through to the field-by-field search.
-    floats, vectors = _numeric_fields(out)
-    total = sum([getattr(out, name) for name in floats])
-    for name in vectors:
-        total += sum(getattr(out, name).tolist())
-    if math.isfinite(total):
-        return None
-    for f in dataclasses.fields(out):
-        value = getattr(out, f.name)
-        if isinstance(value, float):
-            if not math.isfinite(value):
-                return f'{f.name} ({value!r})'
-        elif isinstance(value, np.ndarray) and not np.isfinite(value).all():
-            return f'{f.name} ({value.tolist()!r})'
-    return None
-
-
-_NUMERIC_FIELDS: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
-
-
-def _numeric_fields(out: Output) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(float fields, vector fields) of an output's class, found once from an instance."""
-    found = _NUMERIC_FIELDS.get(type(out))
-    if found is None:
-        values = [(f.name, getattr(out, f.name)) for f in dataclasses.fields(out)]
-        found = _NUMERIC_FIELDS[type(out)] = (
-            tuple(n for n, v in values if isinstance(v, float)),
-            tuple(n for n, v in values if isinstance(v, np.ndarray)))
-    return found
-
-
-def zero_output(out: Output) -> Output:
-    """The output with every float and vector zeroed (what is published for an unusable state)."""
-    zeros = {f.name: (0.0 if isinstance(getattr(out, f.name), float) else np.zeros(3))
-             for f in dataclasses.fields(out)
-             if isinstance(getattr(out, f.name), (float, np.ndarray))}
-    return dataclasses.replace(out, **zeros)
-
-
-class _Stats:
-    """Achieved rate and worst period error of the telemetry loop since the last report."""
-
-    def __init__(self, now_s: float) -> None:
-        self._t_report = now_s
-        self._t_last = now_s
-        self._count = 0
-        self._worst_s = 0.0
-
-    def cycle(self, now_s: float, period_s: float) -> None:
-        """Record one published cycle at wall time now_s."""
-        self._worst_s = max(self._worst_s, abs((now_s - self._t_last) - period_s))
-        self._t_last = now_s
-        self._count += 1
-
-    def report(self, now_s: float) -> tuple[float, float]:
-        """(achieved rate in Hz, worst period error in ms) since the last report; restart."""
-        span = now_s - self._t_report
-        rate = self._count / span if span > 0.0 else 0.0
-        worst = self._worst_s * 1e3
-        self._t_report, self._count, self._worst_s = now_s, 0, 0.0
-        return rate, worst
 
 
 def main(args: Sequence[str] | None = None) -> int:

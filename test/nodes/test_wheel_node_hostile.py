@@ -33,7 +33,7 @@ from rw_ros.model.wheel import Wheel
 from rw_ros.model.wheel.parameters import WheelConfig
 from rw_ros.nodes.conversions import cycle_offset_ns, time_from_ns
 from rw_ros.nodes.runtime import MAX_STAMP_NS, RefusalCounter, SimClock
-from rw_ros.nodes.wheel_node import non_finite_field, zero_output
+from rw_ros.nodes.wheel_cycle import non_finite_field, zero_output
 
 PERIOD_NS = 10_000_000  # 100 Hz
 SUMMARY = 'refused since the last report'

@@ -1,0 +1,117 @@
+"""What wheel_node's physics thread takes and gives: its inbox of inputs from the executor
+thread, the check of each output before it is published, and the loop's rate statistics."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from rw_ros.model.wheel import Output
+from rw_ros.model.wheel.inputs import ClearFaultsInput, Input, ParameterInput, ResetInput
+
+
+@dataclass(frozen=True)
+class Arrival:
+    """One core input for the physics thread, stamped on the loop's time base (ns) and epoch."""
+
+    arrival_ns: int
+    input: Input
+    epoch: int = 0
+
+    @property
+    def at_boundary(self) -> bool:
+        """Whether it waits for the cycle boundary (parameter changes, resets, fault clearing)."""
+        return isinstance(self.input, (ParameterInput, ResetInput, ClearFaultsInput))
+
+
+class Inbox:
+    """Inputs from the executor thread to the physics thread, in arrival order."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._items: list[Arrival] = []
+
+    def put(self, item: Arrival) -> None:
+        """Append one input."""
+        with self._lock:
+            self._items.append(item)
+
+    def take_until(self, t_ns: int, epoch: int = 0) -> list[Arrival]:
+        """Remove and return the inputs that arrived at or before t_ns, or in an older epoch."""
+        with self._lock:
+            n = 0
+            while n < len(self._items) and (self._items[n].arrival_ns <= t_ns
+                                            or self._items[n].epoch < epoch):
+                n += 1
+            taken, self._items = self._items[:n], self._items[n:]
+        return taken
+
+
+def non_finite_field(out: Output) -> str | None:
+    """The name of the first field of an output that is not finite, or None (all published)."""
+    # Fast path, every cycle: a NaN or an infinity makes the sum NaN or infinite. A sum that
+    # overflows although every term is finite falls through to the field-by-field search.
+    floats, vectors = _numeric_fields(out)
+    total = sum([getattr(out, name) for name in floats])
+    for name in vectors:
+        total += sum(getattr(out, name).tolist())
+    if math.isfinite(total):
+        return None
+    for f in dataclasses.fields(out):
+        value = getattr(out, f.name)
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                return f'{f.name} ({value!r})'
+        elif isinstance(value, np.ndarray) and not np.isfinite(value).all():
+            return f'{f.name} ({value.tolist()!r})'
+    return None
+
+
+_NUMERIC_FIELDS: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+
+
+def _numeric_fields(out: Output) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(float fields, vector fields) of an output's class, found once from an instance."""
+    found = _NUMERIC_FIELDS.get(type(out))
+    if found is None:
+        values = [(f.name, getattr(out, f.name)) for f in dataclasses.fields(out)]
+        found = _NUMERIC_FIELDS[type(out)] = (
+            tuple(n for n, v in values if isinstance(v, float)),
+            tuple(n for n, v in values if isinstance(v, np.ndarray)))
+    return found
+
+
+def zero_output(out: Output) -> Output:
+    """The output with every float and vector zeroed (what is published for an unusable state)."""
+    zeros = {f.name: (0.0 if isinstance(getattr(out, f.name), float) else np.zeros(3))
+             for f in dataclasses.fields(out)
+             if isinstance(getattr(out, f.name), (float, np.ndarray))}
+    return dataclasses.replace(out, **zeros)
+
+
+class CycleStats:
+    """Achieved rate and worst period error of the telemetry loop since the last report."""
+
+    def __init__(self, now_s: float) -> None:
+        self._t_report = now_s
+        self._t_last = now_s
+        self._count = 0
+        self._worst_s = 0.0
+
+    def cycle(self, now_s: float, period_s: float) -> None:
+        """Record one published cycle at wall time now_s."""
+        self._worst_s = max(self._worst_s, abs((now_s - self._t_last) - period_s))
+        self._t_last = now_s
+        self._count += 1
+
+    def report(self, now_s: float) -> tuple[float, float]:
+        """(achieved rate in Hz, worst period error in ms) since the last report; restart."""
+        span = now_s - self._t_report
+        rate = self._count / span if span > 0.0 else 0.0
+        worst = self._worst_s * 1e3
+        self._t_report, self._count, self._worst_s = now_s, 0, 0.0
+        return rate, worst
