@@ -16,7 +16,7 @@ already gives each node (one count, one summary line a second, `refused_inputs`)
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -24,7 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rw_ros.nodes.runtime import RefusalCounter, clock_refusal
 
 __all__ = ['FAILURE_KINDS', 'STAMP_AHEAD_TOLERANCE_NS', 'apply_refusal_status', 'finite',
-           'guard_time_source', 'stamp_refusal']
+           'guard_time_source', 'stamp_refusal', 'take_over_time_source']
 
 STAMP_AHEAD_TOLERANCE_NS = 500_000_000
 """How far (ns) a message may be stamped ahead of the receiving node's clock: stamps of one
@@ -81,6 +81,23 @@ def guard_time_source(node: Any, refusals: RefusalCounter, count: bool = True) -
     if sub is not None:
         sub.callback = guarded
     return True
+
+
+def take_over_time_source(node: Any) -> Callable[[Any], None] | None:
+    """Remove the /clock subscription of rclpy's time source of `node`; return the callback
+    that sets the node's clock from a /clock message, for the node's own subscription to call.
+
+    A node with a /clock subscription of its own (wheel_node's `SimClock`) otherwise receives
+    every /clock twice (100 a second per wheel in the paced loop). None, and nothing changed,
+    where this rclpy's time source has no such subscription (use_sim_time off).
+    """
+    source = getattr(node, '_time_source', None)
+    sub = getattr(source, '_clock_sub', None)
+    if source is None or sub is None:
+        return None
+    node.destroy_subscription(sub)
+    source._clock_sub = None  # noqa: SLF001 - rclpy has no public way to share its /clock
+    return source.clock_callback
 
 
 def apply_refusal_status(array: DiagnosticArray, refusals: RefusalCounter) -> DiagnosticArray:

@@ -553,6 +553,9 @@ class SimClock:
         """Jumps so far, by direction."""
         self.event = threading.Event()
         """Set at every accepted clock (and by `wake`)."""
+        self.forward: Callable[[Any], None] | None = None
+        """Given every accepted clock before `event` is set: the node clock's setter
+        (`edge.take_over_time_source`), so one /clock subscription serves both."""
 
     def _warn_jump(self, what: str, last: int, t: int) -> None:
         """WARN of a jump, at most once a second per direction (the others are counted)."""
@@ -592,4 +595,6 @@ class SimClock:
                 self._warn_jump('back' if jump < 0 else 'forward', last, t)
             elif jump > 0:
                 self._state = (t, epoch)
+        if self.forward is not None:
+            self.forward(msg)
         self.event.set()

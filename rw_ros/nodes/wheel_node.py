@@ -57,7 +57,7 @@ from rw_ros.nodes.conversions import (
     qos_profile,
 )
 from rw_ros.nodes.cycle_probe import CycleProbe
-from rw_ros.nodes.edge import apply_refusal_status, guard_time_source
+from rw_ros.nodes.edge import apply_refusal_status, guard_time_source, take_over_time_source
 from rw_ros.nodes.nsp_port import NspPort
 from rw_ros.nodes.runtime import (
     QUIET_PUBLISHER,
@@ -157,6 +157,7 @@ class WheelNode(Node):
         if self._use_sim_time:
             clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
             self.create_subscription(Clock, '/clock', self._sim_clock.on_clock, clock_qos)
+            self._sim_clock.forward = take_over_time_source(self)  # one /clock subscription
         services = [self.create_service(Trigger, '~/reset', self._on_reset),
                     self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)]
         self._changes = ParameterChanges(self, WHEEL, c, self._accept_change)

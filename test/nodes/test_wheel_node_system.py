@@ -205,3 +205,37 @@ def test_colcon_built_wheel_node_starts(probe: Probe, workspace: Workspace,
         assert wait_for(lambda: len(joints.snapshot()) > 5), proc.output()
         assert list(joints.last().name) == ['wheel']
         assert proc.stop() == 0, proc.output()
+
+
+ONE_CLOCK_SUBSCRIPTION = """
+import sys
+import rclpy
+from rosgraph_msgs.msg import Clock
+from rw_ros.nodes.wheel_node import WheelNode
+
+rclpy.init(args=['wheel_node', '--ros-args', '-r', '__ns:=/t_clock', '-p', 'use_sim_time:=true'])
+node = WheelNode([sys.argv[1]])
+clocks = [s for s in node.subscriptions if s.topic_name == '/clock']
+msg = Clock()
+msg.clock.sec, msg.clock.nanosec = 5, 250
+node._sim_clock.on_clock(msg)
+after_good = node.get_clock().now().nanoseconds
+msg.clock.sec, msg.clock.nanosec = 0, 0  # no time: refused, the node clock keeps its time
+node._sim_clock.on_clock(msg)
+print(len(clocks), after_good, node.get_clock().now().nanoseconds, node.refusals.count())
+node.destroy_node()
+rclpy.try_shutdown()
+"""
+
+
+def test_a_wheel_on_sim_time_takes_clock_once_for_its_loop_and_its_node_clock(
+        tmp_path: Path) -> None:
+    """One /clock subscription serves the physics loop and the node's clock (rclpy's time
+    source gave every wheel a second one: 100 more messages a second per wheel when paced);
+    a /clock the wheel refuses reaches neither."""
+    script = tmp_path / 'clock.py'
+    script.write_text(ONE_CLOCK_SUBSCRIPTION, encoding='utf-8')
+    out = subprocess.run([sys.executable, str(script), str(REPO / 'config' / 'wheel.yaml')],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.split()[-4:] == ['1', '5000000250', '5000000250', '1'], out.stdout
