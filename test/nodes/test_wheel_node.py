@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -188,7 +189,8 @@ def test_stamps_exact_on_every_topic(wheels: dict[str, Wheel]) -> None:
 
 
 LOST_S = 0.5
-"""Model time after a send within which a command shows in the status once it arrived (s)."""
+"""Time after a send (s, on the statuses' stamps) within which a command shows in the status
+once it arrived."""
 
 COMMAND_KEYS = ('mode', 'command', 'command_clipped', 'bus_voltage_v', 'rejected_commands')
 """Status keys that a command received changes (unless the wheel already had it)."""
@@ -205,25 +207,28 @@ def _send_until(w: Wheel, probe: Probe, topic: str, value: float, predicate,  # 
                 reliable: bool = True, resend: bool = True) -> dict[str, str]:
     """Send a command (again, if a best-effort sample was lost) until a status shows its effect.
 
-    A sample counts as lost once statuses LOST_S of model time past the send have come and none
-    shows the command arrived (COMMAND_KEYS unchanged), never on wall time alone: on a busy
-    machine statuses reach the probe seconds late, and a command sent again then would restart
-    what the test times (a command timeout, say). The effect itself may take longer. A wheel
-    catching up under load can take a command later than that too: where a second copy would
-    change what is measured, `resend=False` sends once (after the handshake) and waits WAIT_S."""
+    A sample counts as lost once statuses stamped LOST_S past the send (the wheels here run on
+    the system clock, which stamps their cycles) have come and none shows the command arrived
+    (COMMAND_KEYS unchanged), never on the probe's wall time alone: on a busy machine statuses
+    reach the probe seconds late, so the newest one seen at the send can be seconds old, and a
+    command sent again too soon would restart what the test times (a command timeout, say). The
+    effect itself may take longer. A wheel catching up under load can take a command later than
+    that too: where a second copy would change what is measured, `resend=False` sends once
+    (after the handshake) and waits WAIT_S."""
     for _ in range(3 if resend else 1):
         seen = len(w.topics['status'].snapshot())
         before = statuses(w.topics['status'], seen - 1)[-1] if seen else None
+        sent_ns = time.time_ns()
         probe.send(f'{w.ns}/{topic}', value, reliable)
 
-        def effect(seen: int = seen, before: dict[str, str] | None = before
-                   ) -> dict[str, str] | str | None:
+        def effect(seen: int = seen, before: dict[str, str] | None = before,
+                   sent_ns: int = sent_ns) -> dict[str, str] | str | None:
             new = statuses(w.topics['status'], seen)
             found = next((s for s in new if predicate(s)), None)
             if found is not None:
                 return found
             if before is None or not new or _already(before, topic, value) or \
-                    float(new[-1]['model_time_s']) <= float(before['model_time_s']) + LOST_S:
+                    int(new[-1]['stamp_ns']) <= sent_ns + LOST_S * 1e9:
                 return None
             arrived = any(s[k] != before[k] for s in new for k in COMMAND_KEYS)
             return None if arrived or not resend else 'lost'
@@ -321,7 +326,9 @@ def test_coulomb_spin_up_and_the_timeout(probe: Probe, wheels: dict[str, Wheel])
     w.wait_reset(seen)
     tau, tau_c = 0.01, 0.002
     on = _send_until(w, probe, 'cmd/torque', tau, lambda s: s['mode'] == 'torque', resend=False)
-    off = w.wait_status(lambda s: s['mode'] == 'idle')
+    # the first idle status after `on`, however late the probe took either
+    off = w.wait_status(lambda s: s['mode'] == 'idle' and int(s['stamp_ns']) > int(on['stamp_ns']),
+                        since=0)
     assert off['faults'] == 'command_timeout'
     assert float(off['command']) == 0.0
     # idle 0.3 s (model time) after the command took effect, to within one cycle
