@@ -27,7 +27,6 @@ from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
@@ -41,6 +40,7 @@ from rw_ros.interface.names import (
     hardware_id,
     status_name,
 )
+from rw_ros.interface.telemetry import TELEMETRY_QOS
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import (
     MAX_BODY_RATE_RAD_S,
@@ -48,6 +48,7 @@ from rw_ros.model.spacecraft import (
     MAX_WHEEL_SPEED_RAD_S,
     unit_quaternion,
 )
+from rw_ros.nodes.conversions import qos_profile
 from rw_ros.nodes.edge import (
     STAMP_AHEAD_TOLERANCE_NS,
     apply_refusal_status,
@@ -88,8 +89,9 @@ TELEMETRY_WAIT_S = 0.5
 MISSING_AFTER_S = 0.5
 """A wheel whose telemetry is older than this (imu time) counts as missing."""
 
-RELIABLE = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE)
+RELIABLE = qos_profile(TELEMETRY_QOS)
+"""Every topic of the loop as the wheels' telemetry (deep enough that a recorder stalled for a
+while under load gets every sample: at depth 100 a paced loop outran it by 15 periods)."""
 
 
 class AttitudeControllerNode(Node):
@@ -122,7 +124,7 @@ class AttitudeControllerNode(Node):
         self._diag_wall = time.monotonic()
         self._last: ControlOutput | None = None
         command = command_topic(c.command_mode)
-        # depth 100 as the other outputs: a recorder stalled for ten ticks under a fast paced
+        # as deep as the other outputs: a recorder stalled for ten ticks under a fast paced
         # clock lost commands from a depth-10 history (CI, two of 900 in a bag)
         self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', RELIABLE,
                                                 event_callbacks=QUIET_PUBLISHER)

@@ -49,6 +49,7 @@ from rw_ros.interface.names import (
     status_node,
     status_topic,
 )
+from rw_ros.interface.telemetry import TELEMETRY_QOS
 from rw_ros.model.spacecraft import (
     MIN_RATE_HZ,
     SPACECRAFT,
@@ -56,6 +57,7 @@ from rw_ros.model.spacecraft import (
     Spacecraft,
     SpacecraftConfig,
 )
+from rw_ros.nodes.conversions import qos_profile
 from rw_ros.nodes.edge import (
     STAMP_AHEAD_TOLERANCE_NS,
     apply_refusal_status,
@@ -99,8 +101,9 @@ by default): its status (name "<node>: <component>", the node ending so) paces t
 MAX_TICK_NS = round(1e9 / MIN_RATE_HZ)
 """Longest control period (ns): a controller's next tick further ahead is refused."""
 
-RELIABLE = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE)
+RELIABLE = qos_profile(TELEMETRY_QOS)
+"""Every topic of the loop as the wheels' telemetry (deep enough that a recorder stalled for a
+while under load gets every sample: at depth 100 a paced loop outran it by 15 periods)."""
 BEST_EFFORT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
 
