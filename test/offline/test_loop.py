@@ -8,45 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from offline_helpers import PYRAMID, REPO, THREE, run, variant
 
 from rw_ros.cli import main
 from rw_ros.interface.closed_loop import error_angle_deg
-from rw_ros.model.attitude import CONTROLLER
-from rw_ros.model.spacecraft import SPACECRAFT
-from rw_ros.model.wheel.parameters import WHEEL
 from rw_ros.offline.loop import (
     ClosedLoop,
-    LoopSetup,
     coupling_note,
     load_loop,
     settle_time_s,
 )
-
-REPO = Path(__file__).resolve().parents[2]
-PYRAMID = REPO / 'config' / 'closed_loop.yaml'
-THREE = REPO / 'config' / 'closed_loop_three_wheels.yaml'
-
-
-def variant(path: Path, wheel: dict | None = None, spacecraft: dict | None = None,
-            controller: dict | None = None,
-            speeds: tuple[float, ...] | None = None) -> LoopSetup:
-    """A shipped loop with changes to every wheel, the spacecraft and the controller."""
-    setup = load_loop(path)
-    wheels = {}
-    for i, (ns, c) in enumerate(setup.wheels.items()):
-        changes = dict(wheel or {})
-        if speeds is not None:
-            changes['wheel.initial_speed'] = speeds[i]
-        wheels[ns] = WHEEL.from_flat(changes, base=c)
-    return LoopSetup(SPACECRAFT.from_flat(spacecraft or {}, base=setup.spacecraft),
-                     CONTROLLER.from_flat(controller or {}, base=setup.controller), wheels)
-
-
-def run(setup: LoopSetup, duration_s: float, rate_hz: float = 10.0
-        ) -> tuple[tuple[str, ...], np.ndarray]:
-    """Columns and rows of a loop run."""
-    loop = ClosedLoop(setup)
-    return loop.columns, np.array(list(loop.run(duration_s, rate_hz)))
 
 
 def test_columns_are_the_contracts_and_runs_are_bit_identical(tmp_path: Path,
@@ -490,39 +461,6 @@ def test_live_coupling_lag_stays_within_its_bound(tmp_path: Path) -> None:
     difference = np.abs(errors[1] - errors[0]).max()
     assert bound / 100.0 < difference < bound / 2.0  # one period of lag: half the bound
     assert coupling_lag_bound_deg(variant(PYRAMID, wheel={'body_accel_topic': ''})) == 0.0
-
-
-def _saturated_step(anti_windup: str) -> tuple[float, int]:
-    """The three-wheel loop (friction, K_I 0.01, integral_limit 2.0) asked for a 90° step with
-    torques capped at 0.005 N·m: saturated for about 160 s. (settle time to 0.01°, ticks with
-    the integral at its clamp)."""
-    rates = {'physics_rate': 10.0, 'publish_rate': 10.0}
-    setup = variant(THREE, wheel=rates, spacecraft={'publish_rate': 10.0},
-                    controller={'gains.anti_windup': anti_windup, 'max_slew_rate': 0.0,
-                                'wheel_max_torque': [0.005] * 3,
-                                'wheel_max_speed': [680.0] * 3})
-    loop = ClosedLoop(setup)
-    clamped = [0]
-    tick = loop._control
-
-    def counting(body, outputs):  # noqa: ANN001, ANN202
-        out = tick(body, outputs)
-        clamped[0] += out.integral_clamped
-        return out
-
-    loop._control = counting
-    rows = np.array(list(loop.run(700.0, 1.0)))
-    return settle_time_s(rows[:, 0], rows[:, loop.columns.index('error_deg')], 0.01), clamped[0]
-
-
-def test_conditional_integration_settles_a_saturated_step_sooner() -> None:
-    """Issue 25.3: without anti-windup the integral runs into its clamp during the saturated
-    approach and the loop settles late; holding what deepens the saturation, it never reaches
-    the clamp and settles over 10 % sooner."""
-    settle_none, clamped_none = _saturated_step('none')
-    settle, clamped = _saturated_step('conditional')
-    assert clamped_none > 1000 and clamped == 0
-    assert settle < 0.9 * settle_none < 700.0
 
 
 def test_full_imbalance_coupling_conserves_momentum_over_five_minutes() -> None:

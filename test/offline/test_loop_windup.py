@@ -1,0 +1,208 @@
+"""Issue 25.3, the integral's anti-windup in the closed loop (`gains.anti_windup`, doc/model.md
+§10): a saturated step, and the issue's two named cases, each defined here with its parameters.
+
+The issue asked that both named cases "settle monotonically after the slew and faster than
+today". Measured, neither can by anti-windup: in (a) the saturation ends within 20 s and the
+overshoot at 250-300 s is there unchanged with nothing ever saturated (the unsaturated law,
+which anti-windup must leave exactly as it is); in (b) conditional integration removes the
+integral's part of the overshoot, and what is left is the PD part's under the scaled torque.
+The tests below pin those facts, so that a change to either is seen.
+
+Rates: 10 Hz physics and telemetry keep each run at a few seconds of wall time. The figures
+agree with the shipped 1000/100 Hz: (a) to the 4 digits printed at 100/10, 100/100 and
+1000/100 Hz; (b) its settling time 335 s at 10 Hz against 324 s at 1000/100 Hz.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from offline_helpers import PYRAMID, THREE, variant
+from scipy.spatial.transform import Rotation
+
+from rw_ros.model.attitude import ControlOutput
+from rw_ros.offline.loop import ClosedLoop, LoopSetup, settle_time_s
+
+RATES = {'physics_rate': 10.0, 'publish_rate': 10.0}  # Hz, every wheel
+RPM = math.pi / 30.0  # rad/s per rpm
+WINDOW_S = 10.0  # "monotonic": the error's maximum over each 10 s window never rises
+
+
+class Run:
+    """One loop run: times and error (1 Hz rows) and what its control ticks said."""
+
+    def __init__(self, setup: LoopSetup, duration_s: float) -> None:
+        loop = ClosedLoop(setup)
+        self.saturated_s: list[float] = []  # times of the ticks whose torque was scaled
+        self.clamped = 0  # ticks with a component of ∫σ dt held at the clamp
+
+        def record(_stamp_ns: int, what: str, value: object) -> None:
+            if what == 'control':
+                control: ControlOutput = value[0]  # type: ignore[index]
+                if control.saturated:
+                    self.saturated_s.append(control.time_s)
+                self.clamped += control.integral_clamped
+
+        rows = np.array(list(loop.run(duration_s, 1.0, record)))
+        self.t = rows[:, 0]
+        self.error_deg = rows[:, loop.columns.index('error_deg')]
+        self.rows = rows
+
+    def at(self, time_s: float) -> float:
+        """The error at a row's time, deg."""
+        return float(self.error_deg[np.argmin(np.abs(self.t - time_s))])
+
+    def settle_s(self, threshold_deg: float = 0.01) -> float:
+        """First time after which the error stays below the threshold, s."""
+        return settle_time_s(self.t, self.error_deg, threshold_deg)
+
+    def window_maxima(self, after_s: float) -> np.ndarray:
+        """The error's maximum over each WINDOW_S window from after_s on, deg."""
+        e = self.error_deg[self.t >= after_s]
+        n = int(WINDOW_S)  # rows are 1 s apart
+        return np.array([e[i:i + n].max() for i in range(0, len(e) - n + 1, n)])
+
+    def rebound_peaks(self, after_s: float, above_deg: float = 0.01) -> list[float]:
+        """The window maxima that are peaks (higher than the window before and not lower
+        than the one after) and above `above_deg`, in time order, deg."""
+        m = self.window_maxima(after_s)
+        return [float(m[i]) for i in range(1, len(m) - 1)
+                if m[i] > m[i - 1] and m[i] >= m[i + 1] and m[i] > above_deg]
+
+
+def monotonic(maxima: np.ndarray) -> bool:
+    """The window maxima never rise."""
+    return bool(np.all(np.diff(maxima) <= 0.0))
+
+
+# ---------------------------------------------------------------- a saturated step
+def test_conditional_integration_settles_a_saturated_step_sooner() -> None:
+    """The three-wheel loop (friction, K_I 0.01, integral_limit 2.0) asked for a 90° step with
+    torques capped at 0.005 N·m, saturated for about 160 s: without anti-windup the integral
+    runs into its clamp during the approach and the loop settles late; holding what deepens
+    the saturation, it never reaches the clamp and settles over 10 % sooner."""
+    runs = {}
+    for anti in ('none', 'conditional'):
+        runs[anti] = Run(variant(THREE, wheel=RATES, spacecraft={'publish_rate': 10.0},
+                                 controller={'gains.anti_windup': anti, 'max_slew_rate': 0.0,
+                                             'wheel_max_torque': [0.005] * 3,
+                                             'wheel_max_speed': [680.0] * 3}), 700.0)
+    assert runs['none'].clamped > 1000 and runs['conditional'].clamped == 0
+    assert runs['conditional'].settle_s() < 0.9 * runs['none'].settle_s() < 700.0
+
+
+# ---------------------------------------------------------------- (a) scenario 6
+# Basilisk's scenarioAttitudeFeedbackRW (the issue's "scenario 6"): three wheels on the body
+# axes at 100, 200 and 300 rpm, the body at σ_BN = (0.1, 0.2, −0.3) turning at
+# (0.001, −0.01, 0.03) rad/s, a step to the inertial target (its inertial3D guidance: no slew).
+SCENARIO_6_SIGMA = (0.1, 0.2, -0.3)
+SCENARIO_6_RATE_RAD_S = [0.001, -0.01, 0.03]
+SCENARIO_6_SPEEDS_RAD_S = (100.0 * RPM, 200.0 * RPM, 300.0 * RPM)
+
+
+def scenario_6(anti_windup: str, wheel: dict | None = None,
+               controller: dict | None = None) -> LoopSetup:
+    """Issue 25.3 (a), "Scenario 6 with friction and ki 0.01, integral_limit 2.0 overshoots
+    (0.845° at 300 s after 0.208° at 250 s) and settles below 0.01° only at 672 s".
+
+    Reconstructed as scenario 6's start on the shipped three-wheel satellite
+    (config/closed_loop_three_wheels.yaml: J ≈ 10 kg·m², the seed wheels with the shipped
+    friction, Coulomb 0.002 N·m, viscous 1e-6, breakaway 0.003; gains K 0.4, P 2, ki 0.01,
+    integral_limit 2.0; wheel_max_torque 0.05 N·m). With anti_windup none it gives 0.245° at
+    250 s, 0.800° at 300 s and settles at 662 s: the issue's shape and times within 10 s, its
+    figures within 0.04°. Basilisk's own spacecraft (J = 900/800/600 kg·m², K 3.5, P 30, HR16
+    wheels) with ki 0.01 is still at 13° after 300 s (P K_I J = 270 N·m·s there), and the
+    friction presets, inertia, wheel and torque-limit variants tried all stay further off.
+    """
+    return variant(THREE, wheel={**RATES, **(wheel or {})},
+                   spacecraft={'publish_rate': 10.0,
+                               'initial_attitude': Rotation.from_mrp(SCENARIO_6_SIGMA)
+                               .as_quat().tolist(),
+                               'initial_rate': SCENARIO_6_RATE_RAD_S},
+                   controller={'gains.anti_windup': anti_windup, 'max_slew_rate': 0.0,
+                               'max_slew_accel': 0.0, 'target_attitude': [0.0, 0.0, 0.0, 1.0],
+                               'wheel_max_speed': [680.0] * 3, **(controller or {})},
+                   speeds=SCENARIO_6_SPEEDS_RAD_S)
+
+
+def test_scenario_6_with_friction_overshoots_as_the_issue_says() -> None:
+    """The reconstruction of (a) with the clamp alone: low at 250 s, about four times higher
+    at 300 s, below 0.01° only after 640 s (issue: 0.208°, 0.845°, 672 s). Its torque
+    saturates only in the first 20 s of the 82° step, under either anti-windup."""
+    none = Run(scenario_6('none'), 700.0)
+    assert 0.15 < none.at(250.0) < 0.3
+    assert 0.7 < none.at(300.0) < 0.9
+    assert 640.0 < none.settle_s() < 700.0
+    assert none.saturated_s and max(none.saturated_s) < 20.0
+    conditional = Run(scenario_6('conditional'), 30.0)
+    assert conditional.saturated_s and max(conditional.saturated_s) < 20.0
+
+
+def test_scenario_6_overshoots_as_much_with_nothing_saturated_and_no_friction() -> None:
+    """The overshoot of (a) is not windup: with torque to spare (wheel_max_torque 10 N·m, no
+    tick saturated) and frictionless wheels it is still there (0.14° at 250 s, 0.72° at 300 s),
+    and then anti-windup must not act: conditional and none give the same rows, bit for bit.
+    It is the unsaturated law: the integral of the 82° approach, turned across the axes by
+    its gyroscopic term (ω_R − K_I z) × (J ω + h) with the wheels' stored h (1.2 N·m·s).
+    Without the integral the same start comes down monotonically."""
+    free = {'wheel.max_torque': 20.0, 'friction.coulomb': 0.0, 'friction.viscous': 0.0,
+            'friction.static': 0.0}
+    roomy = {'wheel_max_torque': [10.0] * 3}
+    none = Run(scenario_6('none', free, roomy), 320.0)
+    conditional = Run(scenario_6('conditional', free, roomy), 320.0)
+    assert not none.saturated_s and not conditional.saturated_s
+    np.testing.assert_array_equal(conditional.rows, none.rows)
+    assert 0.1 < none.at(250.0) < 0.2 and 0.6 < none.at(300.0) < 0.8
+    assert not monotonic(none.window_maxima(100.0))
+    pd = Run(scenario_6('none', free, {**roomy, 'gains.ki': 0.0}), 300.0)
+    assert monotonic(pd.window_maxima(20.0)) and pd.at(300.0) < 0.02
+
+
+# ---------------------------------------------------------------- (b) stored momentum
+# The shipped pyramid's wheels with their momentum stored near the 680 rad/s limit, in the
+# null space of the axes as the shipped ±50 rad/s are (no net momentum).
+STORED_SPEEDS_RAD_S = (670.0, -670.0, 670.0, -670.0)
+
+
+def stored_momentum(anti_windup: str, controller: dict | None = None) -> LoopSetup:
+    """Issue 25.3 (b), "a case saturated by stored momentum ends at 4.65° after 320 s".
+
+    Reconstructed as the shipped loop (config/closed_loop.yaml: its 90° slew at 2 °/s, friction,
+    ki 0.01, integral_limit 2.0) with the wheels at ±670 rad/s. Its null-space term drives them
+    towards ±50 rad/s and asks k_n I ΔΩ ≈ 0.38 N·m of wheels limited to 0.05 N·m: the
+    allocation scales every torque, the attitude's with it, to about an eighth, for 330 s.
+    With anti_windup none the error rebounds to 37.0° after the slew and is at 0.37° at 320 s
+    (not the issue's 4.65°: that case could not be found among the stored speeds and sign
+    patterns tried; 0.2° to 166° at 320 s, none at 4.65°).
+    """
+    return variant(PYRAMID, wheel=RATES, spacecraft={'publish_rate': 10.0},
+                   controller={'gains.anti_windup': anti_windup,
+                               'wheel_max_speed': [680.0] * 4, **(controller or {})},
+                   speeds=STORED_SPEEDS_RAD_S)
+
+
+def test_stored_momentum_conditional_integration_removes_the_integrals_overshoot() -> None:
+    """(b): saturated all through (the allocation scales the torque until 330 s). With the
+    clamp alone the integral runs into its clamp and the error rebounds to 37° after the
+    slew, each rebound less than halving the last, 0.37° at 320 s and 0.2° at 400 s. Conditional
+    integration never lets it reach the clamp: the rebounds fall at least fivefold each
+    (21.9°, 3.2°, 0.26°) and the error is below 0.01° before 340 s. Its first rebound is
+    no higher than the PD part's alone (ki 0: 23.8°), so what is left of the overshoot is the
+    PD part's under the scaled torque, not the integral's, and not anti-windup's to remove."""
+    slew_end_s = 70.0  # 90° at 2 °/s with 20 s ramps: the reference stops at 65 s
+    none = Run(stored_momentum('none'), 400.0)
+    conditional = Run(stored_momentum('conditional'), 400.0)
+    pd = Run(stored_momentum('none', {'gains.ki': 0.0}), 200.0)
+    for r in (none, conditional):
+        assert len(r.saturated_s) > 3000 and 320.0 < max(r.saturated_s) < 345.0
+    assert none.clamped > 300 and conditional.clamped == 0
+    assert none.settle_s() == math.inf and none.at(400.0) > 0.1
+    assert conditional.settle_s() < 340.0
+    peaks_none = none.rebound_peaks(slew_end_s)
+    peaks = conditional.rebound_peaks(slew_end_s)
+    assert len(peaks) >= 3 and all(b < a / 5.0 for a, b in itertools.pairwise(peaks))
+    assert peaks_none[1] > peaks_none[0] / 2.0
+    peak_pd = pd.rebound_peaks(slew_end_s)[0]
+    assert peaks[0] <= peak_pd < peaks_none[0] / 1.4
