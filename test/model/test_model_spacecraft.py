@@ -204,12 +204,15 @@ def test_wheels_on_offset_grids_conserve_momentum() -> None:
                                atol=1e-14)
 
 
-def _imbalanced_flight(coupling: str, scale: float, duration_s: float, **flat: object
+def _imbalanced_flight(coupling: str, scale: float, duration_s: float,
+                       physics_rate_hz: float = 1000.0, **flat: object
                        ) -> tuple[np.ndarray, float, float]:
-    """A seed-imbalance wheel off the centre of mass, at 300 rad/s, on a body at rest: (body
-    rates per cycle, largest drift of the inertial total momentum, |H|)."""
+    """A seed-imbalance wheel off the centre of mass, at 300 rad/s, on a body at rest, its
+    telemetry at 100 Hz: (body rates per cycle, largest drift of the inertial total momentum,
+    |H|)."""
     wheel = Wheel(config_from_flat({
-        'model': 'ideal', 'wheel.axis': (0.0, 0.6, 0.8), 'wheel.position': (0.1, 0.2, -0.3),
+        'physics_rate': physics_rate_hz, 'model': 'ideal', 'wheel.axis': (0.0, 0.6, 0.8),
+        'wheel.position': (0.1, 0.2, -0.3),
         'wheel.inertia': 0.031, 'wheel.initial_speed': 300.0, 'imbalance.coupling': coupling,
         'imbalance.static': 1.5e-5 * scale, 'imbalance.dynamic': 4e-6 * scale, **flat}), '/rw1')
     sc = body(J_TILTED)
@@ -218,7 +221,7 @@ def _imbalanced_flight(coupling: str, scale: float, duration_s: float, **flat: o
     h0 = sc.state().momentum_inertial
     rates, drift = [], 0.0
     for k in range(1, round(duration_s * 100) + 1):
-        out = wheel.advance(10)
+        out = wheel.advance(round(physics_rate_hz / 100.0))
         sc.wheel_telemetry('/rw1', k / 100, out.wrench_torque_body, out.momentum_body)
         state = sc.advance(k / 100)
         rates.append(state.rate_body_rad_s)
@@ -226,11 +229,13 @@ def _imbalanced_flight(coupling: str, scale: float, duration_s: float, **flat: o
     return np.array(rates), drift, float(np.linalg.norm(h0))
 
 
-def test_full_imbalance_coupling_conserves_the_total_momentum() -> None:
+@pytest.mark.parametrize('physics_rate_hz', [100.0, 1000.0, 10000.0])
+def test_full_imbalance_coupling_conserves_the_total_momentum(physics_rate_hz: float) -> None:
     """Issue 25.5: under imbalance.coupling full the imbalance is internal, so R(q) H stays to
-    rounding; simple (an external wrench, Basilisk's simple jitter) lets it drift."""
-    _, drift_full, size = _imbalanced_flight('full', 1.0, 20.0)
-    _, drift_simple, _ = _imbalanced_flight('simple', 1.0, 20.0)
+    rounding at any physics rate; simple (an external wrench, Basilisk's simple jitter) lets it
+    drift."""
+    _, drift_full, size = _imbalanced_flight('full', 1.0, 20.0, physics_rate_hz)
+    _, drift_simple, _ = _imbalanced_flight('simple', 1.0, 20.0, physics_rate_hz)
     assert drift_full < 1e-14 * size * 100.0
     assert drift_simple > 1e-4  # N·m·s
 
