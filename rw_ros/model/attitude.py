@@ -448,22 +448,33 @@ class AttitudeController:
 
     def allocate(self, torque_body: Sequence[float],
                  wheel_speeds_rad_s: Sequence[float]) -> tuple[Vector, float]:
-        """Motor torques u (N·m, shape (N,)) exerting `torque_body` on the body, and the scale.
+        """Motor torques u (N·m, shape (N,)) exerting `torque_body` on the body, and the scale
+        of the body torque (1: exerted whole).
 
-        `G u = −L_r` by the pseudo-inverse, plus the null-space speed term (no body torque);
-        then the whole u is scaled by one factor ≤ 1 so that no |u_i| exceeds its limit,
-        keeping the direction of the body torque.
+        `G u = −L_r` by the pseudo-inverse, scaled by one factor ≤ 1 if any |u_i| exceeds its
+        limit (keeping the body torque's direction); the null-space speed term (no body torque)
+        takes only the margin the attitude leaves, scaled down as far as it must (§10).
         """
         c = self._config
         u = -self._g_pinv @ np.asarray(torque_body, dtype=np.float64)
+        ratio = float(np.max(np.abs(u) / self._max_torque))
+        if ratio > 1.0:  # the attitude alone saturates: no margin for the null-space term
+            return u / ratio, 1.0 / ratio
         if c.null_space_on and self._wheel_inertia is not None:
             speeds = np.asarray(wheel_speeds_rad_s, dtype=np.float64)
             bias = c.null_space.speed * np.sign(speeds)
-            u = u - c.null_space.gain * (self._null_projector
-                                         @ (self._wheel_inertia * (speeds - bias)))
-        ratio = float(np.max(np.abs(u) / self._max_torque))
-        scale = 1.0 / ratio if ratio > 1.0 else 1.0
-        return u * scale, scale
+            n = -c.null_space.gain * (self._null_projector
+                                      @ (self._wheel_inertia * (speeds - bias)))
+            u = u + null_margin(u, n, self._max_torque) * n
+        return u, 1.0
+
+
+def null_margin(u: Vector, n: Vector, limit: Vector) -> float:
+    """The largest α in [0, 1] with |u_i + α n_i| ≤ limit_i for every wheel (|u_i| ≤ limit_i)."""
+    room = np.where(n > 0.0, limit - u, np.where(n < 0.0, -limit - u, np.inf))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        bounds = np.where(n != 0.0, room / n, np.inf)
+    return float(min(1.0, max(0.0, float(np.min(bounds)))))
 
 
 def feedback_torque(gains: GainParams, inertia: NDArray[np.float64], sigma: Vector,

@@ -208,6 +208,35 @@ def test_scaling_keeps_the_direction(axes: list[float]) -> None:
     assert np.linalg.norm(np.cross(exerted, torque)) < 1e-15
 
 
+def test_the_attitude_first_and_the_null_space_term_within_its_margin() -> None:
+    """Wheels full of stored momentum: the null-space term alone asks more than the limits.
+    The body torque is exerted whole (scale 1), the null-space term scaled to the margin: one
+    wheel exactly at its limit, none beyond; with a request that fits, the sum unchanged; with
+    an attitude torque beyond the limits, that scaled and the null-space term dropped."""
+    limit = 0.05
+    ctl = controller(PYRAMID, wheel_inertias=[0.031] * 4, wheel_max_torque=[limit] * 4,
+                     **{'null_space.speed': 50.0, 'null_space.gain': 0.1})
+    g = np.reshape(PYRAMID, (4, 3)).T
+    full = np.array([670.0, -670.0, 670.0, -670.0])
+    torque = np.array([0.01, -0.02, 0.005])
+    u, scale = ctl.allocate(torque, full)
+    assert scale == 1.0
+    np.testing.assert_allclose(-g @ u, torque, rtol=1e-12)
+    assert np.max(np.abs(u)) == pytest.approx(limit, rel=1e-12)
+    attitude = -np.linalg.pinv(g) @ torque
+    n = u - attitude  # what the speed management got: along the null space, towards the bias
+    null = np.array([1.0, -1.0, 1.0, -1.0]) / 2.0
+    assert np.linalg.norm(g @ n) < 1e-15 and null @ n < 0.0
+    near = np.array([52.0, -49.0, 51.0, -50.5])  # a small null-space term: it fits whole
+    u_near, _ = ctl.allocate(torque, near)
+    alone = ctl.allocate(np.zeros(3), near)[0]
+    np.testing.assert_allclose(u_near, attitude + alone, rtol=1e-12, atol=1e-18)
+    big = np.array([0.3, -0.1, 0.2])
+    u_big, scale_big = ctl.allocate(big, full)
+    np.testing.assert_allclose(-g @ u_big, scale_big * big, rtol=1e-12)
+    assert scale_big < 1.0 and np.max(np.abs(u_big)) == pytest.approx(limit, rel=1e-12)
+
+
 def test_null_space_term_exerts_no_torque_and_moves_speeds_to_the_bias() -> None:
     """n = −k_n N Nᵀ I_w (Ω − Ω_b): zero body torque to rounding; integrated on ideal wheels it
     takes the null-space part of the speeds to the bias."""

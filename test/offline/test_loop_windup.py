@@ -4,18 +4,18 @@
 The issue asked that both named cases "settle monotonically after the slew and faster than
 today". Measured, neither can by anti-windup: in (a) the saturation ends within 20 s and the
 overshoot at 250-300 s is there unchanged with nothing ever saturated (the unsaturated law,
-which anti-windup must leave exactly as it is); in (b) conditional integration removes the
-integral's part of the overshoot, and what is left is the PD part's under the scaled torque.
-The tests below pin those facts, so that a change to either is seen.
+which anti-windup must leave exactly as it is); in (b) conditional integration removed the
+integral's part of the overshoot, and what was left was the PD part's under the torque the
+allocation scaled: the allocation now gives the attitude's torque priority over the
+null-space term, and (b) settles without a rebound. The tests below pin those facts.
 
 Rates: 10 Hz physics and telemetry keep each run at a few seconds of wall time. The figures
 agree with the shipped 1000/100 Hz: (a) to the 4 digits printed at 100/10, 100/100 and
-1000/100 Hz; (b) its settling time 335 s at 10 Hz against 324 s at 1000/100 Hz.
+1000/100 Hz; (b), under the old allocation, settled at 335 s at 10 Hz and 324 s at 1000/100 Hz.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -46,6 +46,7 @@ class Run:
                 self.clamped += control.integral_clamped
 
         rows = np.array(list(loop.run(duration_s, 1.0, record)))
+        self.columns = loop.columns
         self.t = rows[:, 0]
         self.error_deg = rows[:, loop.columns.index('error_deg')]
         self.rows = rows
@@ -63,13 +64,6 @@ class Run:
         e = self.error_deg[self.t >= after_s]
         n = int(WINDOW_S)  # rows are 1 s apart
         return np.array([e[i:i + n].max() for i in range(0, len(e) - n + 1, n)])
-
-    def rebound_peaks(self, after_s: float, above_deg: float = 0.01) -> list[float]:
-        """The window maxima that are peaks (higher than the window before and not lower
-        than the one after) and above `above_deg`, in time order, deg."""
-        m = self.window_maxima(after_s)
-        return [float(m[i]) for i in range(1, len(m) - 1)
-                if m[i] > m[i - 1] and m[i] >= m[i + 1] and m[i] > above_deg]
 
 
 def monotonic(maxima: np.ndarray) -> bool:
@@ -183,26 +177,21 @@ def stored_momentum(anti_windup: str, controller: dict | None = None) -> LoopSet
                    speeds=STORED_SPEEDS_RAD_S)
 
 
-def test_stored_momentum_conditional_integration_removes_the_integrals_overshoot() -> None:
-    """(b): saturated all through (the allocation scales the torque until 330 s). With the
-    clamp alone the integral runs into its clamp and the error rebounds to 37° after the
-    slew, each rebound less than halving the last, 0.37° at 320 s and 0.2° at 400 s. Conditional
-    integration never lets it reach the clamp: the rebounds fall at least fivefold each
-    (21.9°, 3.2°, 0.26°) and the error is below 0.01° before 340 s. Its first rebound is
-    no higher than the PD part's alone (ki 0: 23.8°), so what is left of the overshoot is the
-    PD part's under the scaled torque, not the integral's, and not anti-windup's to remove."""
-    slew_end_s = 70.0  # 90° at 2 °/s with 20 s ramps: the reference stops at 65 s
-    none = Run(stored_momentum('none'), 400.0)
-    conditional = Run(stored_momentum('conditional'), 400.0)
-    pd = Run(stored_momentum('none', {'gains.ki': 0.0}), 200.0)
-    for r in (none, conditional):
-        assert len(r.saturated_s) > 3000 and 320.0 < max(r.saturated_s) < 345.0
-    assert none.clamped > 300 and conditional.clamped == 0
-    assert none.settle_s() == math.inf and none.at(400.0) > 0.1
-    assert conditional.settle_s() < 340.0
-    peaks_none = none.rebound_peaks(slew_end_s)
-    peaks = conditional.rebound_peaks(slew_end_s)
-    assert len(peaks) >= 3 and all(b < a / 5.0 for a, b in itertools.pairwise(peaks))
-    assert peaks_none[1] > peaks_none[0] / 2.0
-    peak_pd = pd.rebound_peaks(slew_end_s)[0]
-    assert peaks[0] <= peak_pd < peaks_none[0] / 1.4
+def test_stored_momentum_no_longer_scales_the_attitude_and_settles_without_rebounds() -> None:
+    """(b): the null-space term asks 0.38 N·m of 0.05 N·m wheels. When the allocation scaled the
+    whole command (before), the attitude's torque went down to an eighth for 330 s and the error
+    rebounded after the slew to 37° (none) or 21.9° (conditional), below 0.01° at 335 s with
+    conditional, never by 400 s with none. The attitude first, the null-space term within its
+    margin (doc/model.md §10): nothing scales the attitude, the error is below 0.1° from the
+    slew's end on and never returns above it, and below 0.01° sooner than before under both."""
+    slew_end_s = 72.0  # 90° at 2 °/s with 20 s ramps: the reference stops at 65 s
+    for anti, before_s in (('conditional', 335.0), ('none', math.inf)):
+        run = Run(stored_momentum(anti), 400.0)
+        assert not run.saturated_s and run.clamped == 0, anti
+        after = run.error_deg[run.t >= slew_end_s]
+        assert after.max() < 0.1, (anti, after.max())
+        assert run.settle_s() < min(before_s, 345.0), anti
+        assert run.at(400.0) < 0.01, anti
+        # the wheels are brought down from ±670 rad/s all the same, towards ±50 rad/s
+        speeds = [run.rows[-1, i] for i, c in enumerate(run.columns) if c.endswith('_speed')]
+        assert len(speeds) == 4 and all(abs(w) < 100.0 for w in speeds), speeds
