@@ -86,8 +86,9 @@ class ControllerConfig:
         (), DOUBLE_ARRAY, '-', 'three doubles per wheel: spin axes in the body frame '
         '(normalised; together they span 3-D)', required=True)
     wheel_max_torque: tuple[float, ...] = param(
-        (), DOUBLE_ARRAY, 'N·m', 'one per wheel: commands are scaled together so that none '
-        'exceeds it', low=0.0, low_open=True, high=MAX_WHEEL_TORQUE_NM, required=True)
+        (), DOUBLE_ARRAY, 'N·m', "one per wheel: no command exceeds it (the attitude's "
+        'torque scaled as a whole, the null-space term to the margin left)', low=0.0,
+        low_open=True, high=MAX_WHEEL_TORQUE_NM, required=True)
     inertia: tuple[float, ...] = param(
         (), DOUBLE_ARRAY, 'kg·m²', "the controller's estimate of the spacecraft inertia, nine "
         'doubles row-major', length=9, required=True, low=-MAX_INERTIA_KG_M2,
