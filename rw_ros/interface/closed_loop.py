@@ -15,9 +15,19 @@ from typing import Any
 
 import numpy as np
 
-from rw_ros.interface.names import CONTROLLER_NODE, CONTROLLER_STATUS_TOPICS
+from rw_ros.interface.names import (
+    CONTROLLER_NODE,
+    CONTROLLER_STATUS_TOPICS,
+    DIAGNOSTICS_TOPIC,
+    SPACECRAFT_NODE,
+    fqn,
+    namespace_name,
+    status_topic,
+)
 from rw_ros.interface.telemetry import (
     STATUS_TOPIC,
+    WHEEL_COMMANDS,
+    WHEEL_TELEMETRY,
     Messages,
     TelemetryError,
     column_value,
@@ -26,6 +36,57 @@ from rw_ros.interface.telemetry import (
     status_value,
     wheel_namespace,
 )
+
+BODY_FRAME = 'body'
+"""The spacecraft body's frame (its vectors' `frame_id`, the child of the pose)."""
+INERTIAL_FRAME = 'inertial'
+"""The inertial frame (the total momentum's `frame_id`, the parent of the pose)."""
+
+CLOCK_TOPIC = '/clock'
+"""The paced spacecraft's model time (rosgraph_msgs/Clock, `clock.publish`)."""
+
+POSE_TOPIC = 'pose'
+"""The body's attitude as a pose (geometry_msgs/PoseStamped), `inertial` -> `body`, for viewers
+that draw a pose or a transform tree (issue 22); relative to the spacecraft's namespace."""
+
+SPACECRAFT_TELEMETRY = {
+    'imu': 'sensor_msgs/msg/Imu',
+    'angular_momentum': 'geometry_msgs/msg/Vector3Stamped',
+    'accel': 'geometry_msgs/msg/AccelStamped',
+    POSE_TOPIC: 'geometry_msgs/msg/PoseStamped',
+}
+"""The topics spacecraft_node publishes every period (besides its `~/status`), with their types:
+what `rw_ros.nodes.loop_conversions.body_messages` builds, live and for `rw-ros loop --out`."""
+
+CONTROLLER_TELEMETRY = {
+    'control_torque': 'geometry_msgs/msg/Vector3Stamped',
+    'attitude_error': 'geometry_msgs/msg/Vector3Stamped',
+}
+"""The topics attitude_controller_node publishes every tick (besides its `~/status` and the
+wheels' commands), with their types (`control_messages`)."""
+
+TF_TOPIC = '/tf'
+"""`rw-ros view`'s transform tree (foxglove.FrameTransforms, not a ROS topic): `inertial` ->
+`body` from `pose`, `body` -> one frame per wheel (`wheel_frame`)."""
+
+
+def wheel_frame(namespace: str) -> str:
+    """The frame of a wheel in `rw-ros view`'s tree: its namespace without '/' (`/rw1` ->
+    `rw1`), z along its spin axis, at its position in the body."""
+    return namespace.strip('/').replace('/', '_') or 'wheel'
+
+
+def loop_topics(wheels: Iterable[str]) -> set[str]:
+    """Every topic of a closed loop with these wheel namespaces, absolute: each wheel's
+    telemetry and commands, the spacecraft's and the controller's, their statuses,
+    `/diagnostics`, `/clock` and `rw-ros view`'s TF_TOPIC (what a saved layout may name)."""
+    topics = {f'/{t}' for t in (*SPACECRAFT_TELEMETRY, *CONTROLLER_TELEMETRY)}
+    for ns in wheels:
+        prefix = namespace_name(ns).rstrip('/')
+        topics |= {f'{prefix}/{t}' for t in (*WHEEL_TELEMETRY, *WHEEL_COMMANDS)}
+    topics |= {status_topic(fqn('/', n)) for n in (SPACECRAFT_NODE, CONTROLLER_NODE)}
+    return topics | {DIAGNOSTICS_TOPIC, CLOCK_TOPIC, TF_TOPIC}
+
 
 BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg',
                 'sigma_x', 'sigma_y', 'sigma_z', 'control_torque_x', 'control_torque_y',

@@ -18,6 +18,8 @@ CONTROLLER_NODE = 'attitude_controller_node'
 """The closed loop's attitude controller (root namespace)."""
 RECORDER_NODE = 'rw_ros_record'
 """`rw-ros record`'s node."""
+VIEW_NODE = 'rw_ros_view'
+"""`rw-ros view`'s node (issue 22)."""
 
 NODE_MODULES = {
     WHEEL_NODE: 'rw_ros.nodes.wheel_node',

@@ -32,6 +32,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import IO, Any
 
+from rw_ros.interface.closed_loop import POSE_TOPIC
 from rw_ros.interface.names import (
     CONTROLLER_NODE,
     RECORDER_NODE,
@@ -71,7 +72,7 @@ def plan_topics(nodes: Sequence[NodeLaunch], command_mode: str) -> tuple[set[str
         if n.executable == CONTROLLER_NODE:
             first |= {f'{ns}/{command_topic(command_mode)}' for ns in wheels}
             first |= {'/control_torque', '/attitude_error', status_topic(n.fqn)}
-    every = first | {'/imu', '/angular_momentum'}
+    every = first | {'/imu', '/angular_momentum', f'/{POSE_TOPIC}'}
     every |= {status_topic(n.fqn) for n in nodes if n.executable == SPACECRAFT_NODE}
     if any(n.use_sim_time for n in nodes):
         every.add('/clock')

@@ -12,11 +12,12 @@ import math
 from collections.abc import Iterable, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import AccelStamped, Quaternion, Vector3, Vector3Stamped
+from geometry_msgs.msg import AccelStamped, Pose, PoseStamped, Quaternion, Vector3, Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
+from rw_ros.interface.closed_loop import BODY_FRAME, INERTIAL_FRAME, POSE_TOPIC
 from rw_ros.interface.names import (
     CONTROLLER_COMPONENT,
     CONTROLLER_NODE,
@@ -31,12 +32,12 @@ from rw_ros.interface.names import (
 from rw_ros.interface.telemetry import stamp_ns as stamp_of
 from rw_ros.nodes.conversions import diagnostic_array, fmt_float, time_from_ns, vector3
 
-BODY = 'body'
-INERTIAL = 'inertial'
+BODY = BODY_FRAME
+INERTIAL = INERTIAL_FRAME
 
 __all__ = ['BODY', 'INERTIAL', 'accel_msg',
            'body_messages', 'clock_msg', 'control_messages', 'control_status', 'fmt_float',
-           'imu_msg', 'is_finite', 'quaternion_of',
+           'imu_msg', 'is_finite', 'pose_msg', 'quaternion_of',
            'stamp_of', 'status_array', 'vector3_stamped', 'vector_of']
 
 
@@ -69,11 +70,23 @@ def imu_msg(stamp_ns: int, q_xyzw: Sequence[float], rate_body_rad_s: Sequence[fl
             frame_id: str = BODY) -> Imu:
     """An Imu: attitude (body in inertial, x y z w), body rates (rad/s), no acceleration."""
     msg = Imu(header=header(stamp_ns, frame_id))
-    msg.orientation = Quaternion(x=float(q_xyzw[0]), y=float(q_xyzw[1]), z=float(q_xyzw[2]),
-                                 w=float(q_xyzw[3]))
+    msg.orientation = quaternion(q_xyzw)
     msg.angular_velocity = vector3(rate_body_rad_s)
     msg.linear_acceleration_covariance[0] = -1.0  # linear acceleration not given
     return msg
+
+
+def quaternion(q_xyzw: Sequence[float]) -> Quaternion:
+    """A Quaternion of four floats, x y z w."""
+    return Quaternion(x=float(q_xyzw[0]), y=float(q_xyzw[1]), z=float(q_xyzw[2]),
+                      w=float(q_xyzw[3]))
+
+
+def pose_msg(stamp_ns: int, q_xyzw: Sequence[float], frame_id: str = INERTIAL) -> PoseStamped:
+    """A PoseStamped of the body in `frame_id` (inertial): the attitude (x y z w), at the
+    origin (the body's centre of mass; the model has no translation)."""
+    return PoseStamped(header=header(stamp_ns, frame_id),
+                       pose=Pose(orientation=quaternion(q_xyzw)))
 
 
 def accel_msg(stamp_ns: int, accel_body_rad_s2: Sequence[float],
@@ -85,10 +98,12 @@ def accel_msg(stamp_ns: int, accel_body_rad_s2: Sequence[float],
 
 
 def body_messages(stamp_ns: int, state: object) -> dict[str, object]:
-    """spacecraft_node's imu, angular_momentum and accel of one `BodyState`, by topic name."""
+    """spacecraft_node's imu, angular_momentum, accel and pose of one `BodyState`, by topic name
+    (the topics of `rw_ros.interface.closed_loop.SPACECRAFT_TELEMETRY`)."""
     return {'imu': imu_msg(stamp_ns, state.attitude_xyzw, state.rate_body_rad_s, BODY),
             'angular_momentum': vector3_stamped(stamp_ns, INERTIAL, state.momentum_inertial),
-            'accel': accel_msg(stamp_ns, state.accel_body_rad_s2, BODY)}
+            'accel': accel_msg(stamp_ns, state.accel_body_rad_s2, BODY),
+            POSE_TOPIC: pose_msg(stamp_ns, state.attitude_xyzw, INERTIAL)}
 
 
 def control_messages(stamp_ns: int, out: object) -> dict[str, object]:

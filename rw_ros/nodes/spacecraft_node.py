@@ -2,7 +2,7 @@
 
 Each wheel's `wrench` and `momentum` go to `rw_ros.model.spacecraft.Spacecraft`, which applies
 every message once over the period ending at its stamp; the node publishes the body as `imu`,
-`angular_momentum`, `accel` and `~/status` (doc/interface.md, "spacecraft_node").
+`angular_momentum`, `accel`, `pose` and `~/status` (doc/interface.md, "spacecraft_node").
 
 Without `clock.publish` the body follows the node clock: every 1/publish_rate it is integrated
 up to the latest time every wheel has been heard to (a wheel silent for `wheel_timeout` no longer
@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -37,6 +37,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
+from rw_ros.interface.closed_loop import SPACECRAFT_TELEMETRY
 from rw_ros.interface.names import (
     CONTROLLER_NODE,
     DIAGNOSTICS_TOPIC,
@@ -104,9 +105,12 @@ RELIABLE = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
 BEST_EFFORT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
 
-PUBLISHED = (('imu', Imu), ('angular_momentum', Vector3Stamped), ('accel', AccelStamped),
+_CLASSES = {cls.__module__.split('.')[0] + '/msg/' + cls.__name__: cls
+            for cls in (Imu, Vector3Stamped, AccelStamped, PoseStamped)}
+PUBLISHED = (*((topic, _CLASSES[kind]) for topic, kind in SPACECRAFT_TELEMETRY.items()),
              (OWN_STATUS_TOPIC, DiagnosticArray))
-"""The topics the spacecraft publishes every period, with their types."""
+"""The topics the spacecraft publishes every period (the interface's table, then its status),
+with their types."""
 HELP_TOPICS = (
     f'publishes:  {", ".join(name for name, _ in PUBLISHED)}, {DIAGNOSTICS_TOPIC}, /clock '
     '(clock.publish)',

@@ -3,7 +3,7 @@
 Every wheel's telemetry topics (the contract's six, `truth/joint_states`, `temperature`) with
 wheel_node's own messages (`TelemetryMessages`), each
 wheel's `cmd/torque` (or `cmd/current`) at the control ticks, and the spacecraft's `imu`,
-`angular_momentum`, `accel` and the controller's `control_torque`, `attitude_error` and
+`angular_momentum`, `accel`, `pose` and the controller's `control_torque`, `attitude_error` and
 `~/status` (the values of its control output: `error_deg` and flags), stamped as
 the live nodes stamp them and received at their stamps (commands: at the tick). `rw-ros plot
 DIR` draws it as it draws a recording of the live loop.

@@ -247,6 +247,14 @@ def test_rw_ros_launch_stops_every_process(tmp_path: Path, sig: int, record: boo
             recorded = bags.open_bag(bag)
             assert recorded.messages['/imu'], sorted(recorded.messages)
             assert recorded.messages['/rw1/joint_states'], sorted(recorded.messages)
+            # the pose (issue 22): per stamp, the imu's attitude, read back from the bag
+            from rw_ros.interface.telemetry import stamp_ns
+            imu_q = {stamp_ns(m): m.orientation for _, m in recorded.messages['/imu']}
+            poses = {stamp_ns(m): m.pose.orientation for _, m in recorded.messages['/pose']}
+            common = sorted(set(imu_q) & set(poses))
+            assert common, sorted(recorded.messages)
+            assert all(imu_q[s] == poses[s] for s in common)
+            assert recorded.messages['/pose'][0][1].header.frame_id == 'inertial'
         for pid in pids:
             assert not Path(f'/proc/{pid}').exists() or \
                 'zombie' in Path(f'/proc/{pid}/status').read_text()

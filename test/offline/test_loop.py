@@ -364,6 +364,7 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
     ticks = stamps[::10]  # 10 Hz control
     expected = {'/imu': 'sensor_msgs/msg/Imu', '/angular_momentum':
                 'geometry_msgs/msg/Vector3Stamped', '/accel': 'geometry_msgs/msg/AccelStamped',
+                '/pose': 'geometry_msgs/msg/PoseStamped',  # the attitude for viewers (issue 22)
                 '/control_torque': 'geometry_msgs/msg/Vector3Stamped',
                 '/attitude_error': 'geometry_msgs/msg/Vector3Stamped',
                 # the controller's ~/status, per tick
@@ -403,6 +404,14 @@ def test_bag_of_the_loop_matches_its_csv(tmp_path: Path, capsys: pytest.CaptureF
         np.testing.assert_array_equal(series('/attitude_error', lambda m, a=a: getattr(
             m.vector, a)), col[f'sigma_{a}'][::10])
     np.testing.assert_array_equal(series('/imu', lambda m: m.orientation.w), col['qw'])
+    # the pose read back from the bag is the CSV's attitude, at the origin of `inertial`
+    for a in 'xyzw':
+        np.testing.assert_array_equal(series('/pose', lambda m, a=a: getattr(
+            m.pose.orientation, a)), col[f'q{a}'])
+    assert not np.any(series('/pose', lambda m: [m.pose.position.x, m.pose.position.y,
+                                                 m.pose.position.z]))
+    assert bag.messages['/pose'][0][1].header.frame_id == 'inertial'
+    assert np.ptp(col['qx']) > 0  # the body turns: the comparison above can fail
     assert bag.messages['/imu'][0][1].header.frame_id == 'body'
     assert bag.messages['/angular_momentum'][0][1].header.frame_id == 'inertial'
     for ns in ('rw1', 'rw2', 'rw3'):
