@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from rw_ros.cli.common import error, positive_float
+from rw_ros.live.view import DEFAULT_PORT
 
 
 def add_parser(commands: Any) -> None:
@@ -29,6 +30,10 @@ def add_parser(commands: Any) -> None:
                         'SIGINT or SIGTERM)')
     launch.add_argument('--record', metavar='DIR',
                         help='also record the topics to a bag in DIR (rw-ros record)')
+    launch.add_argument('--view', action='store_true',
+                        help='also serve the topics to Foxglove (rw-ros view) beside the nodes')
+    launch.add_argument('--view-port', type=int, default=DEFAULT_PORT, metavar='PORT',
+                        help=f'the port of --view (default {DEFAULT_PORT})')
     launch.add_argument('--no-controller', action='store_true',
                         help='leave attitude_controller_node out: flight software publishes the '
                         'wheel commands instead')
@@ -54,11 +59,16 @@ def run(args: argparse.Namespace) -> int:
         nodes = launch_runner.plan(path, controller=not args.no_controller)
     except launch_runner.LaunchError as exc:
         return error('launch', exc)
+    if not 0 <= args.view_port <= 65535:
+        return error('launch', f'--view-port {args.view_port}: expected 0 to 65535')
+    from rw_ros.live.view import VIEW_LABEL, view_command
+
+    extra = [(VIEW_LABEL, view_command(args.view_port))] if args.view else []
     if args.record is None or not nodes:
-        return launch_runner.run(launch_runner.Launch(nodes), duration_s=args.duration)
+        return launch_runner.run(launch_runner.Launch(nodes, extra), duration_s=args.duration)
     # --record: the recorder first, the clock held until it has subscribed to every topic
     from rw_ros.live.staged_start import StagedStart
 
     speed, mode = launch_runner.loop_settings(nodes[0].params_file)
-    staged = StagedStart(nodes, Path(args.record), speed, mode)
+    staged = StagedStart(nodes, Path(args.record), speed, mode, extra=extra)
     return launch_runner.run(staged, duration_s=args.duration)

@@ -93,6 +93,23 @@ def reader_qos(profiles: Sequence[Any]) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def rw_node_topics(node: Node) -> dict[str, str]:
+    """Topic -> type name of every topic a wheel, spacecraft or controller node (any namespace)
+    publishes or subscribes to, as `node` sees the graph now (`rw-ros record`, `rw-ros view`)."""
+    found: dict[str, str] = {}
+    for name, ns in node.get_node_names_and_namespaces():
+        if name not in RW_NODES:
+            continue
+        for lister in (node.get_publisher_names_and_types_by_node,
+                       node.get_subscriber_names_and_types_by_node):
+            try:
+                listed = lister(name, ns)
+            except RuntimeError:  # rclpy's NodeNameNonExistentError: it has just ended
+                continue
+            found.update({t: k[0] for t, k in listed if t not in SKIPPED and k})
+    return found
+
+
 class Recorder(Node):
     """Raw subscriptions into a `Recording`'s queue; discovery and the status on timers."""
 
@@ -133,18 +150,7 @@ class Recorder(Node):
 
     def _rw_node_topics(self) -> dict[str, str]:
         """Every topic a wheel, spacecraft or controller node publishes or subscribes to."""
-        found: dict[str, str] = {}
-        for name, ns in self.get_node_names_and_namespaces():
-            if name not in RW_NODES:
-                continue
-            for lister in (self.get_publisher_names_and_types_by_node,
-                           self.get_subscriber_names_and_types_by_node):
-                try:
-                    listed = lister(name, ns)
-                except RuntimeError:  # rclpy's NodeNameNonExistentError: it has just ended
-                    continue
-                found.update({t: k[0] for t, k in listed if t not in SKIPPED and k})
-        return found
+        return rw_node_topics(self)
 
     def discover(self) -> None:
         """Subscribe to every wanted topic not yet subscribed that has a publisher."""

@@ -188,12 +188,13 @@ class StagedStart:
 
     def __init__(self, nodes: Sequence[NodeLaunch], bag_dir: Path, release_speed: float,
                  command_mode: str = 'torque', log_dir: Path | None = None,
-                 echo: IO[str] | None = sys.stderr) -> None:
+                 echo: IO[str] | None = sys.stderr,
+                 extra: Sequence[tuple[str, list[str]]] = ()) -> None:
         self.paced = any(n.use_sim_time for n in nodes)
         self.release_speed = release_speed
         self.first_topics, self.all_topics = plan_topics(nodes, command_mode)
         hold = ('clock.speed', repr(HELD_SPEED))
-        self.first = Launch([n for n in nodes if n.executable != SPACECRAFT_NODE],
+        self.first = Launch([n for n in nodes if n.executable != SPACECRAFT_NODE], extra,
                             log_dir=log_dir, echo=echo)
         self.last = Launch([replace(n, overrides=(*n.overrides, hold)) if self.paced else n
                             for n in nodes if n.executable == SPACECRAFT_NODE],

@@ -30,7 +30,8 @@ ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'ge
                 'type_description_interfaces'}
 # Imported modules without a rosdep key: pip dependencies, pinned in requirements.txt and named in
 # the README's ROS 2 install steps (`rosdep install` cannot resolve them).
-PIP_ONLY = {'rosbags'}
+PIP_ONLY = {'rosbags': 'rosbags', 'foxglove': 'foxglove-sdk', 'websockets': 'websockets'}
+"""Module -> the PyPI distribution that installs it (rw-ros view's server, its tests' client)."""
 # Test tools the venv brings that have no rosdep key of their own (colcon runs the tests).
 NOT_ROSDEP = {'ruff', 'colcon_core'}
 # The keys `rosdep install` resolves, as written in rosdistro: the ROS packages released in the
@@ -68,7 +69,7 @@ def _key(module: str) -> str:
 
 
 EXEC_DEPENDS = {_key(m) for m in (imported_modules(SOURCE_ROOT / 'rw_ros')
-                                  | imported_modules(SOURCE_ROOT / 'launch')) - PIP_ONLY}
+                                  | imported_modules(SOURCE_ROOT / 'launch')) - set(PIP_ONLY)}
 # The console scripts setup.py installs, each with the module of its `main`.
 CONSOLE_SCRIPTS = {
     'wheel_node': 'rw_ros/nodes/wheel_node.py',
@@ -98,7 +99,7 @@ def test_package_xml_parses_without_warnings() -> None:
     # The tests' own modules, and the benchmark harness that test_bench_harness.py imports.
     local = {p.stem for d in ('test', 'benchmarks') for p in (SOURCE_ROOT / d).glob('*.py')}
     test_only = {_key(m) for m in imported_modules(SOURCE_ROOT / 'test') - local - NOT_ROSDEP
-                 - PIP_ONLY}
+                 - set(PIP_ONLY)}
     assert {d.name for d in package.test_depends} == test_only - EXEC_DEPENDS
 
 
@@ -117,8 +118,8 @@ def test_pip_only_dependencies_are_pinned_and_documented() -> None:
     """What rosdep cannot install is in requirements.txt and the README's ROS 2 install steps."""
     pinned = (SOURCE_ROOT / 'requirements.txt').read_text(encoding='utf-8')
     readme = (SOURCE_ROOT / 'README.md').read_text(encoding='utf-8')
-    for module in PIP_ONLY:
-        line = next(x for x in pinned.splitlines() if x.startswith(f'{module}=='))
+    for module, distribution in PIP_ONLY.items():
+        line = next(x for x in pinned.splitlines() if x.startswith(f'{distribution}=='))
         assert f'pip install {line.split()[0]}' in readme, module
 
 
