@@ -28,7 +28,8 @@ def read_version() -> str:
 
 
 def data_files() -> list[tuple[str, list[str]]]:
-    """Return the ament index marker, package.xml, config/**/*.yaml, launch/*.py and doc/*.md.
+    """Return the ament index marker, package.xml, config/**/*.yaml and *.json, launch/*.py and
+    doc/*.md.
 
     Config files keep their subfolders: config/presets/a.yaml goes to share/rw_ros/config/presets.
     Paths are relative to this file's folder, as setuptools requires.
@@ -39,7 +40,9 @@ def data_files() -> list[tuple[str, list[str]]]:
         (share, ['package.xml']),
     ]
     groups: dict[str, list[str]] = defaultdict(list)
-    for path in sorted((HERE / 'config').glob('**/*.yaml')):
+    # config/foxglove/*.json: the saved Foxglove layouts (issue 22)
+    for path in sorted([*(HERE / 'config').glob('**/*.yaml'),
+                        *(HERE / 'config').glob('**/*.json')]):
         rel = path.relative_to(HERE)
         groups[f'{share}/{rel.parent.as_posix()}'].append(rel.as_posix())
     for path in sorted((HERE / 'launch').glob('*.py')):

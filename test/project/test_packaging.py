@@ -135,7 +135,7 @@ def test_ament_index_marker_and_package_xml_installed(workspace: Workspace) -> N
 
 def test_config_and_launch_files_installed(workspace: Workspace) -> None:
     share = workspace.prefix / 'share' / 'rw_ros'
-    for pattern in ('config/**/*.yaml', 'launch/*.py', 'doc/*.md'):
+    for pattern in ('config/**/*.yaml', 'config/**/*.json', 'launch/*.py', 'doc/*.md'):
         assert relative_files(share, pattern) == relative_files(SOURCE_ROOT, pattern), pattern
 
 
