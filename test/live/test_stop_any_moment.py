@@ -47,6 +47,7 @@ def _programs(tmp: Path) -> dict[str, tuple[list[str], int]]:
         'attitude_controller_node': ([str(BIN / 'attitude_controller_node'), *ros], 0),
         'record': ([str(BIN / 'rw-ros'), 'record', '--out', str(tmp / 'bag')], 0),
         'launch': ([str(BIN / 'rw-ros'), 'launch', loop], 0),
+        'view': ([str(BIN / 'rw-ros'), 'view', '--port', '0'], 0),
         'loop': ([str(BIN / 'rw-ros'), 'loop', '--params-file', loop, '--duration', '3000',
                   '--out', str(tmp / 'loop.csv')], 130),
         'simulate': ([str(BIN / 'rw-ros'), 'simulate', '--params-file', wheel, '--duration',

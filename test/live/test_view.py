@@ -120,7 +120,9 @@ def test_every_message_of_a_100hz_wheel_in_order_none_lost_beside_slow_and_leavi
     message the node published, in order, each deserialising to what the probe received; a
     slow client (never reading) beside it costs the node no cycle and only ever loses messages,
     never reorders them; a client that leaves mid-stream leaves the view and the wheel running,
-    and a new client is served."""
+    and a new client is served. The view subscribes to a topic only while a client watches it.
+    (The node's pace is the test's clock: the slow client leaving it unchanged means every
+    cycle published on every topic beside it, as the probe and the fast client both see.)"""
     probe = Probe('view_probe')
     topics = [f'/rw1/{t}' for t in WHEEL_TELEMETRY]
     published = {t: probe.collect(t, CLASSES[t.removeprefix('/rw1/')], depth=10000)
@@ -139,6 +141,8 @@ def test_every_message_of_a_100hz_wheel_in_order_none_lost_beside_slow_and_leavi
         leaving = FoxgloveClient(port)
         clients.append(leaving)
         assert wait_for(lambda: set(topics) <= set(leaving.topics()), WAIT_S)
+        # advertised from the graph alone: the view has no DDS subscription until a client asks
+        assert all(probe.node.count_subscribers(t) == 1 for t in topics), view.output()
         for c in (fast, slow, leaving):
             c.subscribe(topics)
         assert wait_for(lambda: clock.subscribers() >= 1 and all(
@@ -177,6 +181,10 @@ def test_every_message_of_a_100hz_wheel_in_order_none_lost_beside_slow_and_leavi
         late.subscribe(topics[:1])
         clock.advance(0.1)
         assert clock.hold(lambda: late.received(topics[0])), view.output()
+        for c in clients:  # no client left: the view unsubscribes, the nodes send it nothing
+            c.close()
+        assert wait_for(lambda: all(probe.node.count_subscribers(t) == 1 for t in topics)), \
+            view.output()
     finally:
         for c in clients:
             c.close()
