@@ -54,6 +54,7 @@ class FoxgloveClient:
             ping_interval=None, max_queue=1 if slow else 100000, max_size=None))
         assert self.ws.subprotocol == SUBPROTOCOL
         self.server_info: dict[str, Any] = {}
+        self.binary_opcodes: list[int] = []  # of every binary frame, in order
         self.channels: dict[int, dict[str, Any]] = {}
         self.messages: dict[int, list[bytes]] = {}  # subscription id -> payloads, in order
         self._subscribed: dict[int, int] = {}  # subscription id -> channel id
@@ -75,6 +76,7 @@ class FoxgloveClient:
     def _take(self, frame: str | bytes) -> None:
         with self._lock:
             if isinstance(frame, bytes):
+                self.binary_opcodes.append(frame[0])
                 if frame[0] == MESSAGE_DATA:
                     (sub,) = struct.unpack_from('<I', frame, 1)  # then the log time, u64
                     self.messages.setdefault(sub, []).append(frame[13:])
@@ -194,3 +196,14 @@ def frame_transforms(payload: bytes) -> list[dict[str, Any]]:
                     'translation': tuple(vec.get(k, 0.0) for k in (1, 2, 3)),
                     'rotation': tuple(rot.get(k, 0.0) for k in (1, 2, 3, 4))})
     return out
+
+
+PLAY, PAUSE = 0, 1  # the protocol's playback commands
+PLAYBACK_STATE = 0x05  # the server's binary opcode of a Playback State
+
+
+def playback_request(command: int, speed: float, seek_ns: int | None, request_id: str) -> bytes:
+    """A client's Playback Control Request (binary opcode 3): command, speed, seek (if any)."""
+    rid = request_id.encode()
+    return (struct.pack('<BBfBQI', 3, command, speed, seek_ns is not None, seek_ns or 0,
+                        len(rid)) + rid)

@@ -20,6 +20,9 @@ def add_parser(commands: Any) -> None:
         'is subscribed to only while a client watches it; a slow client loses its oldest '
         'messages, never the nodes\' pace. SIGINT or SIGTERM stops it.',
     )
+    view.add_argument('bag', nargs='?', metavar='BAG',
+                      help='serve this recorded bag instead of the live topics (paused at its '
+                      'start; the client plays, pauses, seeks and sets the speed)')
     view.add_argument('--port', type=int, default=DEFAULT_PORT, metavar='PORT',
                       help=f'the TCP port to listen on (default {DEFAULT_PORT}; 0: any free)')
     view.add_argument('--host', default=DEFAULT_HOST, metavar='HOST',
@@ -37,6 +40,10 @@ def run(args: argparse.Namespace) -> int:
         return error('view', f'--port {args.port}: expected 0 to 65535')
     if args.backlog < 1:
         return error('view', f'--backlog {args.backlog}: expected at least 1 message')
+    if args.bag is not None:
+        from rw_ros.live.view_bag import serve_bag
+
+        return serve_bag(args.bag, args.host, args.port, args.backlog)
     from rw_ros.live.view import serve
 
     return serve(args.host, args.port, args.backlog)

@@ -433,6 +433,10 @@ class Messages(Mapping[str, list[tuple[int, Any]]]):
                 raise BagError(f'{topic} [{kind}]: a message does not decode: {exc}') from None
         return self._decoded[topic]
 
+    def raw(self, topic: str) -> list[tuple[int, bytes]]:
+        """The (receive time ns, serialized CDR bytes) of a topic, as the bag stores them."""
+        return self._raw[topic]
+
     def __iter__(self) -> Iterator[str]:
         return iter(self._raw)
 

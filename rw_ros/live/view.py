@@ -83,6 +83,20 @@ def schema_text(store: Any, type_name: str) -> str:
     return store.generate_msgdef(type_name, ros_version=2)[0]
 
 
+def transforms_message(tree: Any, pose: Any) -> Any:
+    """The foxglove.FrameTransforms of `tree` (a `FrameTree`) at a PoseStamped (rosbags'),
+    stamped as the pose."""
+    from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
+
+    q = pose.pose.orientation
+    stamp = Timestamp(pose.header.stamp.sec, pose.header.stamp.nanosec)
+    return FrameTransforms(transforms=[
+        FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
+                       translation=Vector3(x=t[0], y=t[1], z=t[2]),
+                       rotation=Quaternion(x=r[0], y=r[1], z=r[2], w=r[3]))
+        for parent, child, t, r in tree.transforms((q.x, q.y, q.z, q.w))])
+
+
 class Relay:
     """One topic: its Foxglove channel, and its raw DDS subscription while a client wants it."""
 
@@ -237,23 +251,8 @@ class ViewServer:
 
     # ------------------------------------------------------------------ the transform tree
     def _log_tree(self, pose_cdr: bytes, now_ns: int) -> None:
-        from foxglove.messages import (
-            FrameTransform,
-            FrameTransforms,
-            Quaternion,
-            Timestamp,
-            Vector3,
-        )
-
         msg = self._store.deserialize_cdr(pose_cdr, POSE_TYPE)
-        q = msg.pose.orientation
-        stamp = Timestamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
-        self._tf.log(FrameTransforms(transforms=[
-            FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
-                           translation=Vector3(x=t[0], y=t[1], z=t[2]),
-                           rotation=Quaternion(x=r[0], y=r[1], z=r[2], w=r[3]))
-            for parent, child, t, r in self.tree.transforms((q.x, q.y, q.z, q.w))]),
-            log_time=now_ns)
+        self._tf.log(transforms_message(self.tree, msg), log_time=now_ns)
 
     def _ask_wheel(self, ns: str) -> None:
         """Ask the wheel node of `ns` for its axis and position (once it answers)."""

@@ -254,3 +254,57 @@ def test_rw_ros_launch_view_serves_beside_the_nodes_and_stops_with_them(tmp_path
         status = launch.stop(signal.SIGINT, timeout=60.0)
     assert status == 0, launch.output()
     assert 'all 6 processes stopped cleanly' in launch.output()
+
+
+def test_a_bag_is_served_paused_then_played_sought_and_paused_as_the_client_asks(
+        tmp_path: Path) -> None:
+    """`rw-ros view BAG` on a `rw-ros loop --out` bag: its topics (and /tf) advertised with the
+    live view's schemas, ranged playback over its span; nothing before play; played from the
+    start, every /imu the bag's bytes exactly, in order, and /tf the pose's; after a seek to
+    the middle, a pause and a play, every message from there to the end once, in order."""
+    from view_helpers import PAUSE, PLAY, PLAYBACK_STATE, playback_request
+
+    from rw_ros.cli import main
+    from rw_ros.files.bags import open_bag
+
+    bag_dir = tmp_path / 'bag'
+    assert main(['loop', '--params-file', 'config/closed_loop_three_wheels.yaml',
+                 '--duration', '2', '--out', str(bag_dir)]) == 0
+    bag = open_bag(bag_dir)
+    imu = [raw for _, raw in bag.messages.raw('/imu')]
+    times = [t for t, _ in bag.messages.raw('/imu')]
+    view, port = start_view(tmp_path, str(bag_dir))
+    client = None
+    try:
+        client = FoxgloveClient(port)
+        assert wait_for(lambda: set(client.topics()) == {*bag.types, TF_TOPIC}, WAIT_S), \
+            view.output()
+        assert 'playbackControl' in client.server_info['capabilities']
+        start = client.server_info['dataStartTime']
+        assert start['sec'] * 1_000_000_000 + start['nsec'] == min(
+            t for topic in bag.types for t, _ in bag.messages.raw(topic))
+        store = store_of(client.topics())
+        client.subscribe(['/imu', '/pose', TF_TOPIC])
+        assert not client.received('/imu')  # paused at its start
+        client.ws.send(playback_request(PLAY, 20.0, times[0], 'from-the-start'))
+        assert wait_for(lambda: len(client.received('/imu')) == len(imu), WAIT_S), \
+            view.output()
+        assert client.received('/imu') == imu  # the bag's bytes, in order
+        tree = frame_transforms(client.received(TF_TOPIC)[-1])
+        pose = store.deserialize_cdr(client.received('/pose')[-1], 'geometry_msgs/msg/PoseStamped')
+        q = pose.pose.orientation
+        assert tree[0]['rotation'] == pytest.approx((q.x, q.y, q.z, q.w), abs=1e-15)
+        middle = times[len(times) // 2]
+        before = len(client.received('/imu'))
+        client.ws.send(playback_request(PLAY, 1.0, middle, 'seek'))
+        client.ws.send(playback_request(PAUSE, 1.0, None, 'pause'))
+        client.ws.send(playback_request(PLAY, 5.0, None, 'play-on'))
+        rest = [raw for t, raw in zip(times, imu, strict=True) if t >= middle]
+        assert wait_for(lambda: len(client.received('/imu')) - before == len(rest), WAIT_S), \
+            view.output()
+        assert client.received('/imu')[before:] == rest
+        assert PLAYBACK_STATE in client.binary_opcodes  # the server answered the requests
+    finally:
+        if client is not None:
+            client.close()
+        assert view.stop(signal.SIGINT, timeout=30.0) == 0, view.output()
