@@ -39,8 +39,11 @@ SPAN_S = 60.0
 """Model time relayed at 100 Hz (the issue's 60 s), on the test's own /clock."""
 CHUNK_S = 1.0
 """The clock advances this much, then holds until the client has it all: at most 100 cycles of
-the wheel's topics (800 messages) are in flight, well inside every queue on the way (the
-writers' 1000 samples, the view's reader, the server's backlog per client)."""
+the wheel's topics (800 messages) are in flight, inside every queue on the way (the writers'
+1000 samples, the view's reader, BACKLOG), however late the client reads them."""
+BACKLOG = 2000
+"""The server's queue per client: a chunk's messages and more (the slow client's overflows
+come from what the sockets cannot hold over the whole span, some 3 MB of 5)."""
 PACE = 5.0
 """Model seconds per wall second at most while the clock advances."""
 CLASSES = {'joint_states': JointState, 'momentum': Vector3Stamped,
@@ -128,7 +131,7 @@ def test_every_message_of_a_100hz_wheel_in_order_none_lost_beside_slow_and_leavi
     published = {t: probe.collect(t, CLASSES[t.removeprefix('/rw1/')], depth=10000)
                  for t in topics}
     wheel, clock = _wheel_on_held_clock(tmp_path, probe)
-    view, port = start_view(tmp_path, '--backlog', '200')
+    view, port = start_view(tmp_path, '--backlog', str(BACKLOG))
     clients: list[FoxgloveClient] = []
     try:
         fast = FoxgloveClient(port)
