@@ -38,8 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='rw-ros',
         description='Simulated satellite reaction wheel: simulate, loop, plot and demo run '
-        'offline without ROS; record and launch (marked "(ROS)") run through ROS 2; nsp talks the '
-        'NRWA-T6 protocol over a serial line or a wheel_node\'s pty.',
+        'offline without ROS; record, launch and view (marked "(ROS)") run through ROS 2; nsp '
+        'talks the NRWA-T6 protocol over a serial line or a wheel_node\'s pty.',
     )
     parser.add_argument('--version', action='version', version=f'%(prog)s {__version__}')
     commands = parser.add_subparsers(dest='command', metavar='COMMAND')
