@@ -1,12 +1,13 @@
 """The live system measured side by side with same-run baselines; rewrites benchmarks/RESULTS.md.
 
 `make bench` runs this (at most 20 minutes): telemetry seen from another process (1), command
-latency (2), cost and a profile (3), scale (4), offline throughput (5), shutdown (6), each as a
+latency (2), cost and a profile (3), scale (4), offline throughput (5), shutdown (6), a Monte
+Carlo campaign on Dask against the same runs back to back (7, issue 24), each as a
 table of target, figure, baseline, ratio and met / missed. A part that cannot run is reported
 as "failed: <why>" and the run goes on; every process it started is stopped at the end, and the
 run exits 0. The earlier contents of RESULTS.md are kept under "Previous runs".
 
-    python benchmarks/bench_system.py [--parts 1,2,3,4,5,6] [--quick] [--out FILE]
+    python benchmarks/bench_system.py [--parts 1,2,3,4,5,6,7] [--quick] [--out FILE]
 
 `--quick` shortens every duration (a smoke run: its figures are not the issue's); it writes
 `--out` only when given one.
@@ -26,6 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _campaign import campaign  # noqa: E402
 from _harness import Part, Row, load_average, machine_lines, render_results, stop_all  # noqa: E402
 from _live import Ctx, cost, latency, profile, scale, telemetry  # noqa: E402
 from _offline import shutdown, throughput  # noqa: E402
@@ -44,11 +46,11 @@ loosened one. The older hand-run benchmarks (`bench_core.py`, `bench_loop.py`,
 "Previous runs"."""
 
 PARTS = [('1', telemetry), ('2', latency), ('3', cost), ('3', profile), ('5', throughput),
-         ('6', shutdown), ('4', scale)]
+         ('6', shutdown), ('7', campaign), ('4', scale)]
 """Run order (scale last: it adds wheels while the budget lasts); the tables are in part order.
 The minimum seconds each part needs are in MIN_S."""
 MIN_S = {'telemetry': 220.0, 'latency': 60.0, 'cost': 80.0, 'profile': 40.0, 'scale': 200.0,
-         'throughput': 40.0, 'shutdown': 90.0}
+         'throughput': 40.0, 'shutdown': 90.0, 'campaign': 90.0}
 
 
 def failed(number: str, fn_name: str, why: str) -> Part:
@@ -60,7 +62,7 @@ def failed(number: str, fn_name: str, why: str) -> Part:
 def main() -> int:
     """Run the chosen parts and write RESULTS.md; 0 even when a part fails."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--parts', default='1,2,3,4,5,6', help='comma list of part numbers')
+    parser.add_argument('--parts', default='1,2,3,4,5,6,7', help='comma list of part numbers')
     parser.add_argument('--quick', action='store_true', help='short durations (smoke run)')
     parser.add_argument('--out', type=Path, help=f'results file (default {RESULTS.name}, '
                         'none with --quick)')

@@ -1,7 +1,7 @@
 """The ``rw-ros`` command line (doc/interface.md): one module per verb, dispatched from here.
 
-Offline, without ROS: `simulate`, `loop`, `plot`, `demo`. Through ROS: `record`, `launch`.
-Over a serial line or a pty: `nsp`.
+Offline, without ROS: `simulate`, `loop`, `campaign` (on Dask), `plot`, `demo`. Through ROS:
+`record`, `launch`. Over a serial line or a pty: `nsp`.
 Each verb's module (rw_ros/cli/<verb>.py) has `add_parser(commands)`, which declares its
 arguments, and `run(args)`, which returns the exit status; rw_ros/cli/common.py holds what they
 share.
@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from rw_ros import __version__
-from rw_ros.cli import demo, launch, loop, nsp, plot, record, simulate
+from rw_ros.cli import campaign, demo, launch, loop, nsp, plot, record, simulate
 from rw_ros.cli.common import INTERRUPTED, USAGE_ERROR, command_name
 from rw_ros.cli.demo import DEMO_PROFILE, LOOP_DEMO_DURATION_S
 from rw_ros.cli.loop import LOOP_SETTLE_DEG
@@ -26,7 +26,7 @@ __all__ = ['DEMO_PROFILE', 'INTERRUPTED', 'LOOP_DEMO_DURATION_S', 'LOOP_SETTLE_D
 # As the program: SIGINT and SIGTERM are recorded from here on, never a traceback (see main).
 stopping.install_if_cli_program()
 
-VERBS = (simulate, loop, plot, record, launch, demo, nsp)
+VERBS = (simulate, loop, campaign, plot, record, launch, demo, nsp)
 """The verbs' modules, in the order `rw-ros --help` lists them."""
 
 STOPS_BY_ITSELF = ('record', 'launch')

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -40,6 +40,7 @@ from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConf
 from rw_ros.model.spacecraft import SPACECRAFT, BodyState, Spacecraft, SpacecraftConfig
 from rw_ros.model.tables import read_node_params
 from rw_ros.model.wheel import Output, Wheel
+from rw_ros.model.wheel.inputs import Input, apply_input
 from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
 from rw_ros.params.errors import ParameterError
 
@@ -63,6 +64,19 @@ class LoopSetup:
     controller: ControllerConfig
     wheels: dict[str, WheelConfig]  # namespace -> config, in the spacecraft's order
 
+
+@dataclass(frozen=True)
+class WheelEvent:
+    """An input (a fault, say) for one wheel at `time_s` (s of model time) of a closed loop.
+
+    `ClosedLoop` applies it between two wheel cycles, before the first cycle that starts at or
+    after `time_s` (the loop's wheels advance a whole cycle at a time; a wheel_node applies its
+    scenario at the physics step instead).
+    """
+
+    time_s: float
+    namespace: str
+    input: Input
 
 
 def wheel_node_name(namespace: str) -> str:
@@ -155,10 +169,12 @@ class ClosedLoop:
 
     A wheel is coupled to the body (`I â·ω̇`) when its section names a `body_accel_topic`, as the
     live wheel_node then follows the spacecraft's `accel`: one file, the same physics live and
-    offline. `body_coupling=False` puts every wheel on a fixed base.
+    offline. `body_coupling=False` puts every wheel on a fixed base. `events` (`WheelEvent`)
+    are applied to their wheels as the run reaches them; one a wheel refuses is a LoopError.
     """
 
-    def __init__(self, setup: LoopSetup, body_coupling: bool = True) -> None:
+    def __init__(self, setup: LoopSetup, body_coupling: bool = True,
+                 events: Sequence[WheelEvent] = ()) -> None:
         self.setup = setup
         self.names = tuple(setup.spacecraft.wheels)
         self.wheels = [Wheel(setup.wheels[ns], ns) for ns in self.names]
@@ -178,6 +194,11 @@ class ClosedLoop:
                          if body_coupling and setup.wheels[ns].body_accel_topic]
         self.coupling = BodyCoupling(first.steps_per_publish / first.physics_rate) \
             if self._coupled else None
+        for event in events:
+            if event.namespace not in self.names:
+                raise LoopError(f'an event for wheel {event.namespace!r}, not one of the '
+                                f'loop\'s wheels {list(self.names)}')
+        self.events = sorted(events, key=lambda e: e.time_s)
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -208,7 +229,10 @@ class ClosedLoop:
         yield self._row(body, control, outputs)
         coupling = self.coupling
         steps = [(w.advance, w.config.steps_per_publish) for w in self.wheels]
+        events = list(self.events)
         for k in range(1, cycles + 1):
+            if events:
+                self._apply_due(events, self.stamp_s(k - 1))
             if coupling is not None:
                 accel = coupling.next_accel()
                 for w in self._coupled:
@@ -225,6 +249,15 @@ class ClosedLoop:
                 self._record(record, k, outputs, body, control if tick else None)
             if k % every == 0:
                 yield self._row(body, control, outputs)
+
+    def _apply_due(self, events: list[WheelEvent], start_s: float) -> None:
+        """Apply (and drop) the events due at a cycle that starts at start_s, s."""
+        while events and events[0].time_s <= start_s + 1e-9:
+            event = events.pop(0)
+            refusal = apply_input(self.wheels[self.names.index(event.namespace)], event.input)
+            if refusal is not None:
+                raise LoopError(f'wheel {event.namespace} refused {event.input} at '
+                                f'{start_s:g} s: {refusal.reason}')
 
     def _record(self, record: Recorder, k: int, outputs: list[Output], body: BodyState,
                 control: ControlOutput | None) -> None:
@@ -296,14 +329,20 @@ def coupling_note(setup: LoopSetup, body_coupling: bool = True) -> str | None:
     return ('the controller has coupled_wheels true but the wheels run on a fixed base (no '
             'body_accel_topic, or --fixed-base): its feed-forward assumes J − Σ I â âᵀ')
 
-def run_loop(path: str | Path, duration_s: float, rate_hz: float | None = None,
-             progress: Callable[[int, int], None] | None = None, body_coupling: bool = True
-             ) -> tuple[tuple[str, ...], NDArray[np.float64]]:
-    """Run the closed loop of a params file; (columns, rows as an array (n_rows, n_columns)).
+def setup_of(path: str | Path | LoopSetup) -> LoopSetup:
+    """A params file's loop (`load_loop`), or the given one as it is."""
+    return path if isinstance(path, LoopSetup) else load_loop(path)
+
+
+def run_loop(path: str | Path | LoopSetup, duration_s: float, rate_hz: float | None = None,
+             progress: Callable[[int, int], None] | None = None, body_coupling: bool = True,
+             events: Sequence[WheelEvent] = ()) -> tuple[tuple[str, ...], NDArray[np.float64]]:
+    """Run the closed loop of a params file (or a loaded one); (columns, rows as an array
+    (n_rows, n_columns)).
 
     `progress(done_ms, total_ms)` is called on every row with the simulated time.
     """
-    loop = ClosedLoop(load_loop(path), body_coupling)
+    loop = ClosedLoop(setup_of(path), body_coupling, events)
     rows = []
     total_ms = round(duration_s * 1e3)
     for row in loop.run(duration_s, rate_hz):

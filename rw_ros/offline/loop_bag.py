@@ -15,7 +15,7 @@ attitude_controller_node).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +23,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rw_ros.interface.names import command_topic, hardware_id, status_name, status_topic
-from rw_ros.offline.loop import CONTROLLER_NODE, ClosedLoop, load_loop, wheel_node_name
+from rw_ros.offline.loop import (
+    CONTROLLER_NODE,
+    ClosedLoop,
+    LoopSetup,
+    WheelEvent,
+    setup_of,
+    wheel_node_name,
+)
 
 
 def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
@@ -76,15 +83,16 @@ def loop_records(loop: ClosedLoop, duration_s: float, rows: list[list[float]],
     yield from pending
 
 
-def write_loop_bag(params_file: str | Path, duration_s: float, path: str | Path,
+def write_loop_bag(params_file: str | Path | LoopSetup, duration_s: float, path: str | Path,
                    rate_hz: float | None = None,
                    progress: Callable[[int, int], None] | None = None,
-                   body_coupling: bool = True
+                   body_coupling: bool = True, events: Sequence[WheelEvent] = ()
                    ) -> tuple[tuple[str, ...], NDArray[np.float64], int]:
-    """Run the closed loop of a params file into a bag at `path`; (columns, rows, messages)."""
+    """Run the closed loop of a params file (or a loaded one) into a bag at `path`; (columns,
+    rows, messages)."""
     from rw_ros.files.bags import write_messages
 
-    loop = ClosedLoop(load_loop(params_file), body_coupling)
+    loop = ClosedLoop(setup_of(params_file), body_coupling, events)
     rows: list[list[float]] = []
     count = write_messages(path, loop_records(loop, duration_s, rows, rate_hz, progress))
     return loop.columns, np.array(rows, dtype=np.float64), count

@@ -320,7 +320,10 @@ class ProgressBar:
     """A one-line progress bar on a terminal stream; silent when the stream is not a TTY.
 
     It appears only once a run has taken ``delay_s`` seconds, so short runs print nothing.
+    `note`, if set, ends the line (a campaign's runs done, failed and rate).
     """
+
+    note = ''
 
     def __init__(self, stream: IO[str] | None = None, delay_s: float = 0.5,
                  width: int = 30, label: str = 'simulating') -> None:
@@ -348,7 +351,7 @@ class ProgressBar:
         eta = elapsed * (1.0 - frac) / frac if frac > 0.0 else math.inf
         bar = '#' * filled + '-' * (self._width - filled)
         self._stream.write(f'\r{self._label} [{bar}] {100.0 * frac:5.1f}%  '
-                           f'{elapsed:5.1f} s, {eta:5.1f} s left ')
+                           f'{elapsed:5.1f} s, {eta:5.1f} s left{self.note} ')
         self._stream.flush()
         self._drawn = True
 

@@ -22,7 +22,7 @@ SOURCE_ROOT = Path(rw_ros.__file__).resolve().parent.parent
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'catkin_pkg': 'python3-catkin-pkg',
                'pytest': 'python3-pytest', 'hypothesis': 'python3-hypothesis',
-               'serial': 'python3-serial'}
+               'serial': 'python3-serial', 'psutil': 'python3-psutil'}
 # ROS packages whose Python module has the package's name.
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'geometry_msgs',
                 'sensor_msgs', 'diagnostic_msgs', 'std_srvs', 'rosgraph_msgs',
@@ -30,7 +30,7 @@ ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'ge
                 'type_description_interfaces'}
 # Imported modules without a rosdep key: pip dependencies, pinned in requirements.txt and named in
 # the README's ROS 2 install steps (`rosdep install` cannot resolve them).
-PIP_ONLY = {'rosbags'}
+PIP_ONLY = {'rosbags', 'dask', 'distributed', 'pyarrow'}
 # Test tools the venv brings that have no rosdep key of their own (colcon runs the tests).
 NOT_ROSDEP = {'ruff', 'colcon_core'}
 # The keys `rosdep install` resolves, as written in rosdistro: the ROS packages released in the
@@ -43,6 +43,7 @@ RESOLVABLE_KEYS = {
     'launch', 'launch_ros', 'type_description_interfaces',
     'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-matplotlib',
     'python3-catkin-pkg', 'python3-pytest', 'python3-hypothesis', 'python3-serial',
+    'python3-psutil',
 }
 
 

@@ -1,0 +1,117 @@
+"""A campaign's runs on Dask (dask.distributed): an embedded local cluster, or one by address.
+
+Each run is one task, `run_one(spec, run_id)` in a worker process (the closed loop in-process,
+no subprocess per run). Results come back as they finish; each batch of finished runs is written
+at once as a Parquet part (`rw_ros.offline.campaign.table`), so a campaign stopped by a signal
+or killed keeps every run that had come back, and `--resume` runs only the others. The table is
+sorted by run id and every run draws from (seed, run id) alone, so the table is the same whatever
+the number of workers, their order or the cluster.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import signal
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rw_ros.offline.campaign.draws import draw_run
+from rw_ros.offline.campaign.figures import figure_columns, run_one, template_row
+from rw_ros.offline.campaign.spec import CampaignSpec
+from rw_ros.offline.campaign.table import schema_of, write_part
+
+Progress = Callable[[int, int, int, float], None]
+"""`progress(done, failed, total, runs_per_s)`, after every batch of finished runs."""
+LOCAL_HTTP = '127.0.0.1:0'
+"""Where a local cluster's scheduler serves HTTP: any free port of this host."""
+
+
+@dataclass
+class Tally:
+    """How a campaign went: runs finished (failed among them) out of the runs asked for."""
+
+    total: int
+    done: int = 0
+    failed: int = 0
+    wall_s: float = 0.0
+
+
+@contextlib.contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+    """A dask.distributed Client: of the cluster at `scheduler` (tcp://host:8786), else of an
+    embedded LocalCluster with `workers` worker processes (default: one per core), one thread
+    each (a run holds the GIL). Closed, and the local cluster shut down, on leaving."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler, timeout='20s') as client:
+            yield client
+        return
+    n = workers if workers is not None else (os.cpu_count() or 1)
+    # The workers start with SIGINT ignored: a Ctrl-C at the terminal reaches the whole process
+    # group, and the campaign's own process is the one to stop them (closing the cluster).
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        # Its HTTP server (dashboard or not) on a free port: 8787 may be another cluster's.
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=LOCAL_HTTP, silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    try:
+        with Client(cluster) as client:
+            yield client
+    finally:
+        cluster.close()
+
+
+def run_campaign(spec: CampaignSpec, run_ids: Sequence[int], out_dir: Path, client: Any,
+                 progress: Progress | None = None) -> Tally:
+    """Run `run_ids` on the client's cluster; every finished batch is written to `out_dir` as
+    a part as soon as it is back. A KeyboardInterrupt cancels what has not finished (and
+    propagates): what is written stays."""
+    from distributed import as_completed
+
+    tally = Tally(len(run_ids))
+    if not run_ids:
+        return tally
+    schema = schema_of(template_row(spec))
+    start = time.monotonic()
+    shared = client.scatter(spec, broadcast=True)
+    futures = [client.submit(run_one, shared, k, pure=False, retries=0) for k in run_ids]
+    ids = {f.key: k for f, k in zip(futures, run_ids, strict=True)}
+    try:
+        for batch in as_completed(futures, with_results=True, raise_errors=False).batches():
+            rows = [_row(spec, ids[f.key], result) for f, result in batch]
+            write_part(out_dir, rows, schema)
+            tally.done += len(rows)
+            tally.failed += sum(r['failed'] for r in rows)
+            tally.wall_s = time.monotonic() - start
+            if progress is not None:
+                progress(tally.done, tally.failed, tally.total, tally.done / tally.wall_s)
+    finally:
+        client.cancel(futures)
+        tally.wall_s = time.monotonic() - start
+    return tally
+
+
+def _row(spec: CampaignSpec, run_id: int, result: Any) -> dict[str, Any]:
+    """A finished task's row; a task that raised in Dask itself (its worker lost, a result
+    that would not unpickle) is recorded as a failed run, with Dask's error."""
+    if isinstance(result, dict):
+        return result
+    row = template_row(spec)  # every column, of its type
+    row.update(draw_run(spec, run_id).values)
+    row.update({k: float('nan') for k in figure_columns(spec) if k != 'settled'})
+    row.update({'run_id': run_id, 'failed': True,
+                'error': f'{type(result).__name__}: {result}'})
+    return row
+
+
+def run_serially(spec: CampaignSpec, run_ids: Sequence[int]) -> list[dict[str, Any]]:
+    """The same runs back to back in this process, without Dask (the benchmarks' baseline)."""
+    return [run_one(spec, k) for k in run_ids]
