@@ -75,6 +75,15 @@ def gone(procs: list[psutil.Process], timeout_s: float = 60.0) -> list[psutil.Pr
     return alive
 
 
+@pytest.fixture(autouse=True)
+def no_process_left():
+    """Every process a test started (a command's own cluster, a killed campaign's workers) has
+    ended when it ends."""
+    before = set(_workers())
+    yield
+    assert gone(list(set(_workers()) - before)) == []
+
+
 @pytest.fixture(scope='module')
 def two_workers():
     """A LocalCluster of two worker processes, and its client; shut down after the module."""

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from rw_ros.offline.campaign.draws import draw_run
-from rw_ros.offline.campaign.figures import figure_columns, run_one, template_row
+from rw_ros.offline.campaign.figures import figure_columns, run_one, template_row, timed_run
 from rw_ros.offline.campaign.spec import CampaignSpec
 from rw_ros.offline.campaign.table import schema_of, write_part
 
@@ -33,12 +33,14 @@ LOCAL_HTTP = '127.0.0.1:0'
 
 @dataclass
 class Tally:
-    """How a campaign went: runs finished (failed among them) out of the runs asked for."""
+    """How a campaign went: runs finished (failed among them) out of the runs asked for, the
+    wall time, and the seconds the runs took in their workers (the rest is the engine's)."""
 
     total: int
     done: int = 0
     failed: int = 0
     wall_s: float = 0.0
+    run_s: float = 0.0
 
 
 @contextlib.contextmanager
@@ -82,17 +84,23 @@ def run_campaign(spec: CampaignSpec, run_ids: Sequence[int], out_dir: Path, clie
     schema = schema_of(template_row(spec))
     start = time.monotonic()
     shared = client.scatter(spec, broadcast=True)
-    futures = [client.submit(run_one, shared, k, pure=False, retries=0) for k in run_ids]
+    futures = [client.submit(timed_run, shared, k, pure=False, retries=0) for k in run_ids]
     ids = {f.key: k for f, k in zip(futures, run_ids, strict=True)}
     try:
         for batch in as_completed(futures, with_results=True, raise_errors=False).batches():
             rows = [_row(spec, ids[f.key], result) for f, result in batch]
+            tally.run_s += sum(result[1] for _, result in batch if isinstance(result, tuple))
             write_part(out_dir, rows, schema)
             tally.done += len(rows)
             tally.failed += sum(r['failed'] for r in rows)
             tally.wall_s = time.monotonic() - start
             if progress is not None:
                 progress(tally.done, tally.failed, tally.total, tally.done / tally.wall_s)
+    except KeyboardInterrupt:
+        # Stopping drops results on their way and closes connections mid-message: Dask logs
+        # each as an error, with a traceback, though nothing is lost that was written.
+        logging.getLogger('distributed').setLevel(logging.CRITICAL)
+        raise
     finally:
         client.cancel(futures)
         tally.wall_s = time.monotonic() - start
@@ -102,8 +110,8 @@ def run_campaign(spec: CampaignSpec, run_ids: Sequence[int], out_dir: Path, clie
 def _row(spec: CampaignSpec, run_id: int, result: Any) -> dict[str, Any]:
     """A finished task's row; a task that raised in Dask itself (its worker lost, a result
     that would not unpickle) is recorded as a failed run, with Dask's error."""
-    if isinstance(result, dict):
-        return result
+    if isinstance(result, tuple):
+        return result[0]
     row = template_row(spec)  # every column, of its type
     row.update(draw_run(spec, run_id).values)
     row.update({k: float('nan') for k in figure_columns(spec) if k != 'settled'})

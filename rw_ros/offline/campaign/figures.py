@@ -10,6 +10,7 @@ recorded, and the campaign goes on.
 from __future__ import annotations
 
 import math
+import time
 import traceback
 from typing import Any
 
@@ -56,6 +57,13 @@ def run_one(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
     row.update(figures)
     row.update({'failed': bool(error), 'error': error})
     return row
+
+
+def timed_run(spec: CampaignSpec, run_id: int) -> tuple[dict[str, Any], float]:
+    """`run_one` and the wall seconds it took where it ran (the engine's overhead is the rest)."""
+    start = time.perf_counter()
+    row = run_one(spec, run_id)
+    return row, time.perf_counter() - start
 
 
 class _Tally:
