@@ -152,6 +152,16 @@ def test_rerun_replays_a_run_as_the_campaign_ran_it(tmp_path: Path, two_workers,
     assert float(last['error_deg']) == seized['final_error_deg']
     wheel = seized['wheels.fault.seized.wheel'].strip('/')
     assert float(last[f'{wheel}_speed']) == 0.0  # the failed wheel seized in the replay too
+    # a bag of the same run, read back: the last imu attitude is the CSV's, to the last digit
+    from rw_ros.files.bags import open_bag
+    from rw_ros.interface.closed_loop import loop_columns
+
+    bag = tmp_path / 'run_bag'
+    assert main(['campaign', 'rerun', str(out), str(seized['run_id']), '--out', str(bag)]) == 0
+    columns = loop_columns(open_bag(bag).messages)
+    assert [columns[q][-1] for q in ('qx', 'qy', 'qz', 'qw')] == [
+        float(last[q]) for q in ('qx', 'qy', 'qz', 'qw')]
+    assert columns[f'{wheel}_speed'][-1] == 0.0
     assert main(['campaign', 'report', str(out)]) == 0
     text = capsys.readouterr().out
     assert 'p50' in text and 'p95' in text and 'p99.7' in text and 'failed run' in text

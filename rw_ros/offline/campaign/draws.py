@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import truncnorm
 
 from rw_ros.model.wheel.inputs import ParameterInput
-from rw_ros.offline.campaign.spec import WHEELS, CampaignSpec, Dispersion, _table, node_label
+from rw_ros.offline.campaign.spec import WHEELS, CampaignSpec, Dispersion, node_label, node_table
 from rw_ros.offline.loop import LoopSetup, WheelEvent, wheel_node_name
 
 
@@ -151,7 +151,7 @@ def _base_flat(spec: CampaignSpec, fqn: str) -> dict[str, Any]:
     if kept is None or kept[0] is not spec:
         if len(_BASE) > 64:
             _BASE.clear()
-        kept = _BASE[key] = (spec, _table(fqn).to_flat(_config(spec.setup, fqn)))
+        kept = _BASE[key] = (spec, node_table(fqn).to_flat(_config(spec.setup, fqn)))
     return kept[1]
 
 
@@ -201,7 +201,7 @@ def dispersed_setup(spec: CampaignSpec, draw: RunDraw) -> LoopSetup:
     for fqn, flat in draw.overrides.items():
         if not flat:
             continue
-        config = _table(fqn).from_flat(flat, source, base=_config(setup, fqn))
+        config = node_table(fqn).from_flat(flat, source, base=_config(setup, fqn))
         if fqn in (wheel_node_name(ns) for ns in wheels):
             wheels[next(ns for ns in wheels if wheel_node_name(ns) == fqn)] = config
         else:

@@ -238,7 +238,8 @@ def _node(spec: CampaignSpec, node: Any, name: str) -> str:
     return node
 
 
-def _table(node: str) -> Any:
+def node_table(node: str) -> Any:
+    """The parameter table of a node (spacecraft_node, the controller, or a wheel_node)."""
     from rw_ros.model.attitude import CONTROLLER
     from rw_ros.model.spacecraft import SPACECRAFT
 
@@ -247,7 +248,7 @@ def _table(node: str) -> Any:
 
 def _parameter(spec: CampaignSpec, node: str, parameter: Any, name: str) -> Any:
     """The spec of a dispersed parameter of the node's table."""
-    table = _table(node)
+    table = node_table(node)
     if not isinstance(parameter, str) or parameter not in table.specs \
             or parameter.split('.')[-1] in FROZEN or parameter.startswith('fault.'):
         what = 'a parameter of ' + ('wheel_node' if table is WHEEL else node.strip('/'))
