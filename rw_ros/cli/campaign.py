@@ -60,6 +60,7 @@ def _count(text: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """`rw-ros campaign` with parsed arguments; the exit status."""
+    from rw_ros.offline.campaign.engine import CampaignError
     from rw_ros.offline.loop import LoopError
     from rw_ros.params.errors import ParameterError, ParamsFileError
 
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
             from rw_ros.cli.campaign_report import rerun
             return rerun(args)
         return _campaign(args)
-    except (ParameterError, ParamsFileError, LoopError) as exc:
+    except (ParameterError, ParamsFileError, LoopError, CampaignError) as exc:
         return error('campaign', exc)
     except OSError as exc:
         return error('campaign', f'cannot write {exc.filename!r}: {exc.strerror}')
@@ -94,6 +95,12 @@ def _campaign(args: argparse.Namespace) -> int:
         if args.duration <= 0.0:
             return error('campaign', f'--duration {args.duration!r}: expected a positive time')
         spec = dataclasses.replace(spec, duration_s=args.duration)
+    from rw_ros.offline.simulate import MAX_ROWS
+
+    cycles = spec.duration_s * max(c.publish_rate for c in spec.setup.wheels.values())
+    if cycles > MAX_ROWS:  # as rw-ros loop: every run holds its rows
+        return error('campaign', f'duration {spec.duration_s:g} s is {cycles:.0f} wheel cycles '
+                     f'a run, over the limit of {MAX_ROWS}')
     runs = args.runs if args.runs is not None else spec.runs
     if runs is None:
         return error('campaign', f'{args.target}: no runs given (a `runs:` key or --runs N)')

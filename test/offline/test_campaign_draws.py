@@ -216,3 +216,26 @@ def test_a_seized_wheel_stops_at_its_cycle_and_the_momentum_is_kept() -> None:
     assert np.all(speed[t < 0.265] != 0.0) and np.all(speed[t > 0.265] == 0.0)
     h = rows[:, [cols.index(f'total_momentum_inertial_{a}') for a in 'xyz']]
     assert np.abs(h - h[0]).max() < 1e-9
+
+
+def test_the_command_refuses_bad_arguments_in_one_line(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture) -> None:
+    from rw_ros.cli import main
+
+    good = campaign(tmp_path, DISPERSIONS)
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(good.read_text(encoding='utf-8').replace('std_deg: 0.2', 'std_deg: -0.2'),
+                   encoding='utf-8')
+    cases = [
+        (['campaign', str(bad)], "'dispersions[4].std_deg' = -0.2"),
+        (['campaign', str(good), '--workers', '1', '--scheduler', 'tcp://h:1'],
+         '--workers is for the local cluster'),
+        (['campaign', 'rerun', str(tmp_path)], 'usage: rw-ros campaign rerun DIR RUN_ID'),
+        (['campaign', 'report', str(tmp_path / 'none')], 'holds no campaign table'),
+        (['campaign', str(good), '--duration', '200000'], 'over the limit'),
+    ]
+    for argv, text in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith('rw-ros campaign: error: ') and text in err, err
+        assert 'Traceback' not in err

@@ -31,6 +31,10 @@ LOCAL_HTTP = '127.0.0.1:0'
 """Where a local cluster's scheduler serves HTTP: any free port of this host."""
 
 
+class CampaignError(ValueError):
+    """A campaign that cannot run where it was sent (no scheduler at the address)."""
+
+
 @dataclass
 class Tally:
     """How a campaign went: runs finished (failed among them) out of the runs asked for, the
@@ -51,7 +55,12 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler, timeout='20s') as client:
+        try:
+            client = Client(scheduler, timeout='10s')
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise CampaignError(f'--scheduler {scheduler!r}: no Dask scheduler answers there '
+                                f'({type(exc).__name__}: {exc})') from None
+        with client:
             yield client
         return
     n = workers if workers is not None else (os.cpu_count() or 1)
