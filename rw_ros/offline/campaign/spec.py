@@ -28,6 +28,7 @@ from typing import Any
 
 import yaml
 
+from rw_ros.interface import names
 from rw_ros.model.wheel.parameters import WHEEL
 from rw_ros.offline.loop import CONTROLLER_NODE, SPACECRAFT_NODE, LoopSetup, wheel_node_name
 from rw_ros.params.errors import ParameterError, ParamsFileError
@@ -251,7 +252,7 @@ def _parameter(spec: CampaignSpec, node: str, parameter: Any, name: str) -> Any:
     table = node_table(node)
     if not isinstance(parameter, str) or parameter not in table.specs \
             or parameter.split('.')[-1] in FROZEN or parameter.startswith('fault.'):
-        what = 'a parameter of ' + ('wheel_node' if table is WHEEL else node.strip('/'))
+        what = 'a parameter of ' + (names.WHEEL_NODE if table is WHEEL else node.strip('/'))
         raise ParameterError(name, parameter, f'{what}, not one that shapes the loop ('
                              f'{", ".join(sorted(FROZEN))}) nor a fault (distribution failure '
                              'sets those)', spec.source)
@@ -350,7 +351,7 @@ def _failure(spec: CampaignSpec, entry: Mapping[str, Any], where: str, node: str
 def node_label(node: str) -> str:
     """Short name of a node in column names: spacecraft, controller, rw1, wheels."""
     return {SPACECRAFT_NODE: 'spacecraft', CONTROLLER_NODE: 'controller'}.get(
-        node, node.removesuffix('/wheel_node').strip('/').replace('/', '.'))
+        node, node.removesuffix(names.fqn('/', names.WHEEL_NODE)).strip('/').replace('/', '.'))
 
 
 def _label(entry: Mapping[str, Any], where: str, source: str, node: str, parameter: str,
