@@ -90,8 +90,13 @@ def test_a_running_loop_is_advertised_with_parseable_schemas_and_its_tree(
         common = set(imu) & set(poses)
         assert common and all(plain(poses[s].pose.orientation) == plain(imu[s]) for s in common)
         trees = [frame_transforms(p) for p in client.received(TF_TOPIC)]
-        tree = trees[-1]
-        body = next(t for t in tree if (t['parent'], t['child']) == ('inertial', 'body'))
+
+        def body_of(tree: list[dict]) -> dict:
+            return next(t for t in tree if (t['parent'], t['child']) == ('inertial', 'body'))
+        # the newest tree whose pose the client has too: /tf and /pose are two channels, and
+        # /tf was read after /pose, so its newest trees may be of poses not yet received
+        tree = next(t for t in reversed(trees) if body_of(t)['stamp_ns'] in poses)
+        body = body_of(tree)
         q = poses[body['stamp_ns']].pose.orientation
         assert body['rotation'] == pytest.approx((q.x, q.y, q.z, q.w), abs=1e-12)
         assert math.dist(body['rotation'], (0, 0, 0, 1)) > 1e-6  # the body has turned
