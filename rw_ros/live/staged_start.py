@@ -32,7 +32,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import IO, Any
 
-from rw_ros.interface.closed_loop import POSE_TOPIC
+from rw_ros.interface.closed_loop import CONTROLLER_TELEMETRY, SPACECRAFT_TELEMETRY
 from rw_ros.interface.names import (
     CONTROLLER_NODE,
     RECORDER_NODE,
@@ -71,8 +71,8 @@ def plan_topics(nodes: Sequence[NodeLaunch], command_mode: str) -> tuple[set[str
     for n in nodes:
         if n.executable == CONTROLLER_NODE:
             first |= {f'{ns}/{command_topic(command_mode)}' for ns in wheels}
-            first |= {'/control_torque', '/attitude_error', status_topic(n.fqn)}
-    every = first | {'/imu', '/angular_momentum', f'/{POSE_TOPIC}'}
+            first |= {f'/{t}' for t in CONTROLLER_TELEMETRY} | {status_topic(n.fqn)}
+    every = first | {f'/{t}' for t in SPACECRAFT_TELEMETRY}  # /accel too, from the one table
     every |= {status_topic(n.fqn) for n in nodes if n.executable == SPACECRAFT_NODE}
     if any(n.use_sim_time for n in nodes):
         every.add('/clock')

@@ -122,8 +122,8 @@ def test_rw_ros_launch_records_from_the_first_period(tmp_path) -> None:  # noqa:
     recorded = open_bag(bag)
     period_ns = round(1e9 / 20.0)  # the test loop's publish_rate
     fixed_rate = [t for t in WHEEL_TELEMETRY if t not in OPTIONAL_TELEMETRY]
-    topics = ['/imu', '/angular_momentum'] + [f'{ns}/{t}' for ns in ('/rw1', '/rw2', '/rw3')
-                                               for t in fixed_rate]
+    topics = ['/imu', '/angular_momentum', '/accel', '/pose'] + [
+        f'{ns}/{t}' for ns in ('/rw1', '/rw2', '/rw3') for t in fixed_rate]
     for topic in topics:
         stamps = sorted({stamp_ns(m) for _, m in recorded.messages[topic]})
         assert len(stamps) > 5, topic
