@@ -93,6 +93,11 @@ def test_the_driver_closes_and_reopens_the_port(line: tuple) -> None:
         with serial.Serial(str(path), BAUD, timeout=0.05) as port:
             assert unframe(exchange(port, frame(0x01, 0x00)))[0][2] == 0xA0
     assert device.counters.frames_received == 3
+    # the link records a reply once its last byte is written, so the driver may read the third
+    # reply before the thread has recorded it: wait for the record, never for a time
+    deadline = time.monotonic() + 5.0
+    while [d for d, _ in frames].count('tx') < 3 and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert [d for d, _ in frames].count('tx') == 3
     assert b''.join(b for d, b in frames if d == 'rx') == frame(0x01, 0x00) * 3
 
