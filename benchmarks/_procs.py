@@ -22,6 +22,7 @@ import json
 import random
 import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -46,15 +47,16 @@ from rw_ros.nodes.cycle_probe import CycleProbe
 QOS = qos_profile(TELEMETRY_QOS)
 """As wheel_node's telemetry."""
 
-_stop = False
+STOP = threading.Event()
+"""Set by SIGINT or SIGTERM: every process's loop ends on it (`_procs_loop.py`'s too)."""
 
 
 def _on_signal(signum: int, frame: object) -> None:
-    global _stop
-    _stop = True
+    STOP.set()
 
 
-def _start(name: str) -> tuple[object, SingleThreadedExecutor]:
+def start_node(name: str) -> tuple[object, SingleThreadedExecutor]:
+    """A bare rclpy node on SingleThreadedExecutor, SIGINT and SIGTERM setting STOP."""
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
@@ -71,7 +73,7 @@ def _end(node: object) -> None:
 
 def sub(out: str, *topics: str) -> None:
     """Record (stamp, arrival) of every message on `topics` until a signal."""
-    node, ex = _start('bench_sub')
+    node, ex = start_node('bench_sub')
     data: dict[str, tuple[list[int], list[int]]] = {t: ([], []) for t in topics}
 
     def make(topic: str):  # noqa: ANN202
@@ -87,7 +89,7 @@ def sub(out: str, *topics: str) -> None:
         node.create_subscription(JointState, t, make(t), QOS, event_callbacks=quiet)
     count = Path(out + '.count')
     next_count = 0.0
-    while not _stop:
+    while not STOP.is_set():
         ex.spin_once(timeout_sec=0.05)
         if time.monotonic() >= next_count:
             count.write_text(json.dumps({t: len(v[0]) for t, v in data.items()}))
@@ -120,14 +122,14 @@ def _publish_all(pubs: dict[str, object], msgs: dict[str, object], k: int, stamp
 
 def pub(ns: str, rate: str) -> None:
     """Publish five topics at `rate` Hz on absolute deadlines until a signal."""
-    node, _ = _start('bench_pub')
+    node, _ = start_node('bench_pub')
     rate_hz = float(rate)
     msgs = _messages(ns)
     pubs = {n: node.create_publisher(type(m), f'{ns}/{n}', QOS) for n, m in msgs.items()}
     probe = CycleProbe.from_env()  # the wheel's own probe rows: woke = computed (no physics)
     t0_wall, t0 = time.time_ns(), time.monotonic_ns()
     k = 0
-    while not _stop:
+    while not STOP.is_set():
         offset = round(k * 1e9 / rate_hz)
         delay = (t0 + offset - time.monotonic_ns()) / 1e9
         if delay > 0:
@@ -144,7 +146,7 @@ def pub(ns: str, rate: str) -> None:
 
 def echo(ns: str) -> None:
     """Echo each NS/cmd/torque at once as the effort of NS/joint_states."""
-    node, ex = _start('bench_echo')
+    node, ex = start_node('bench_echo')
     out = node.create_publisher(JointState, f'{ns}/joint_states', QOS)
 
     def cb(msg: Float64) -> None:
@@ -153,14 +155,14 @@ def echo(ns: str) -> None:
         js.header.stamp.sec, js.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
         out.publish(js)
     node.create_subscription(Float64, f'{ns}/cmd/torque', cb, 10)
-    while not _stop:
+    while not STOP.is_set():
         ex.spin_once(timeout_sec=0.05)
     _end(node)
 
 
 def step(ns: str, out: str, n: str, interval: str, phase: str = '0.01') -> None:
     """`n` torque steps; per step the seconds to the first joint_states whose effort shows it."""
-    node, ex = _start('bench_step')
+    node, ex = start_node('bench_step')
     cmd = node.create_publisher(Float64, f'{ns}/cmd/torque', 10)
     seen: list[tuple[int, float]] = []
     node.create_subscription(JointState, f'{ns}/joint_states',
@@ -168,7 +170,8 @@ def step(ns: str, out: str, n: str, interval: str, phase: str = '0.01') -> None:
     result: dict[str, object] = {'latency_s': [], 'timeouts': 0}
     deadline = time.monotonic() + 30.0
     topic = f'{ns}/joint_states'
-    while not _stop and (cmd.get_subscription_count() == 0 or not node.count_publishers(topic)):
+    while not STOP.is_set() and (cmd.get_subscription_count() == 0
+                                 or not node.count_publishers(topic)):
         ex.spin_once(timeout_sec=0.05)
         if time.monotonic() > deadline:
             result['error'] = f'no subscriber of cmd/torque or no publisher of {topic} within 30 s'
@@ -177,7 +180,7 @@ def step(ns: str, out: str, n: str, interval: str, phase: str = '0.01') -> None:
         time.sleep(1.0)  # matched here is not yet matched there
     rng = random.Random(1)
     for i in range(int(n) + 3 if 'error' not in result else 0):  # the first 3 warm up
-        if _stop:
+        if STOP.is_set():
             break
         value = 0.02 if i % 2 == 0 else -0.02
         # A random phase: the spin loop wakes on each telemetry arrival, so a command sent
@@ -190,7 +193,7 @@ def step(ns: str, out: str, n: str, interval: str, phase: str = '0.01') -> None:
         cmd.publish(Float64(data=value))
         t_end = time.monotonic() + 1.0
         got = None
-        while got is None and time.monotonic() < t_end and not _stop:
+        while got is None and time.monotonic() < t_end and not STOP.is_set():
             ex.spin_once(timeout_sec=0.01)
             got = next((t for t, e in seen if e * value > 0 and abs(e) > 0.01), None)
         if i >= 3:
@@ -199,7 +202,7 @@ def step(ns: str, out: str, n: str, interval: str, phase: str = '0.01') -> None:
             else:
                 result['latency_s'].append((got - t_send) / 1e9)
         pause = time.monotonic() + rng.uniform(float(interval), 2 * float(interval))
-        while time.monotonic() < pause and not _stop:
+        while time.monotonic() < pause and not STOP.is_set():
             ex.spin_once(timeout_sec=0.005)
     Path(out + '.json').write_text(json.dumps(result))
     _end(node)
@@ -207,9 +210,9 @@ def step(ns: str, out: str, n: str, interval: str, phase: str = '0.01') -> None:
 
 def bare_node() -> None:
     """Spin a node that does nothing until a signal."""
-    node, ex = _start('bench_bare')
+    node, ex = start_node('bench_bare')
     print('ready', flush=True)
-    while not _stop:
+    while not STOP.is_set():
         ex.spin_once(timeout_sec=0.05)
     _end(node)
 

@@ -24,7 +24,6 @@ design with no physics, no checks, no pacing. Every process ends on SIGINT or SI
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
@@ -35,11 +34,11 @@ with warnings.catch_warnings():  # a third-party DeprecationWarning of lark (ros
     import rosidl_generator_py  # noqa: F401
 
 import rclpy
+from _procs import STOP, start_node  # benchmarks/, this script's folder
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Vector3Stamped, WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
@@ -52,25 +51,8 @@ BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 STATUS_VALUES = 13
 """Key/value pairs in the spacecraft's ~/status (as spacecraft_node's when pacing)."""
 
-_stop = threading.Event()
-
-
-def _on_signal(signum: int, frame: object) -> None:
-    _stop.set()
-
-
-def _start(name: str) -> tuple[object, SingleThreadedExecutor]:
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
-    node = rclpy.create_node(name)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    return node, ex
-
-
 def _spin(node: object, ex: SingleThreadedExecutor) -> None:
-    while not _stop.is_set():
+    while not STOP.is_set():
         ex.spin_once(timeout_sec=0.1)
     node.destroy_node()
     rclpy.try_shutdown()
@@ -91,7 +73,7 @@ def _status(t_ns: int, name: str, n: int) -> DiagnosticArray:
 
 def wheel(ns: str, rate: str) -> None:
     """A wheel's three loop topics at `rate` Hz; the loop's subscriptions of a wheel_node."""
-    node, ex = _start('floor_wheel')
+    node, ex = start_node('floor_wheel')
     for topic in ('/clock', '/clock'):
         node.create_subscription(Clock, topic, lambda m: None, BEST_EFFORT)
     node.create_subscription(AccelStamped, '/accel', lambda m: None, RELIABLE)
@@ -103,7 +85,7 @@ def wheel(ns: str, rate: str) -> None:
     period_ns = round(1e9 / float(rate))
     t0 = time.monotonic_ns()
     k = 0
-    while not _stop.is_set():
+    while not STOP.is_set():
         delay = (t0 + k * period_ns - time.monotonic_ns()) / 1e9
         if delay > 0:
             time.sleep(delay)
@@ -118,7 +100,7 @@ def wheel(ns: str, rate: str) -> None:
 
 def spacecraft(*wheels: str) -> None:
     """Relay: the five per-period topics once each wheel's wrench and momentum of it are in."""
-    node, ex = _start('floor_spacecraft')
+    node, ex = start_node('floor_spacecraft')
     pubs = {'imu': node.create_publisher(Imu, 'imu', RELIABLE),
             'angular_momentum': node.create_publisher(Vector3Stamped, 'angular_momentum',
                                                       RELIABLE),
@@ -159,7 +141,7 @@ def spacecraft(*wheels: str) -> None:
 
 def controller(*wheels: str) -> None:
     """Every tenth imu: a command per wheel, control_torque, attitude_error and ~/status."""
-    node, ex = _start('floor_controller')
+    node, ex = start_node('floor_controller')
     cmds = [node.create_publisher(Float64, f'{ns}/cmd/torque', RELIABLE) for ns in wheels]
     torque = node.create_publisher(Vector3Stamped, 'control_torque', RELIABLE)
     error = node.create_publisher(Vector3Stamped, 'attitude_error', RELIABLE)
@@ -191,7 +173,7 @@ def controller(*wheels: str) -> None:
 
 def pace(out: str) -> None:
     """Append (monotonic s, periods published) of every spacecraft diagnostics to `out`."""
-    node, ex = _start('bench_pace_probe')
+    node, ex = start_node('bench_pace_probe')
 
     def cb(msg: DiagnosticArray) -> None:
         for status in msg.status:
