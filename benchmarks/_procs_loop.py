@@ -51,9 +51,13 @@ BEST_EFFORT = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 STATUS_VALUES = 13
 """Key/value pairs in the spacecraft's ~/status (as spacecraft_node's when pacing)."""
 
-def _spin(node: object, ex: SingleThreadedExecutor) -> None:
+def _serve(ex: SingleThreadedExecutor) -> None:
     while not STOP.is_set():
         ex.spin_once(timeout_sec=0.1)
+
+
+def _spin(node: object, ex: SingleThreadedExecutor) -> None:
+    _serve(ex)
     node.destroy_node()
     rclpy.try_shutdown()
 
@@ -81,7 +85,8 @@ def wheel(ns: str, rate: str) -> None:
     pubs = {'wrench': node.create_publisher(WrenchStamped, f'{ns}/wrench', RELIABLE),
             'momentum': node.create_publisher(Vector3Stamped, f'{ns}/momentum', RELIABLE),
             'joint_states': node.create_publisher(JointState, f'{ns}/joint_states', RELIABLE)}
-    threading.Thread(target=_spin, args=(node, ex), daemon=True).start()
+    spinner = threading.Thread(target=_serve, args=(ex,), daemon=True)
+    spinner.start()
     period_ns = round(1e9 / float(rate))
     t0 = time.monotonic_ns()
     k = 0
@@ -96,6 +101,9 @@ def wheel(ns: str, rate: str) -> None:
             _stamp(msg, stamp)
             pubs[name].publish(msg)
         k += 1
+    spinner.join()  # a node destroyed while the other thread uses it aborts the process
+    node.destroy_node()
+    rclpy.try_shutdown()
 
 
 def spacecraft(*wheels: str) -> None:
