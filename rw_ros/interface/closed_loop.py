@@ -49,6 +49,10 @@ POSE_TOPIC = 'pose'
 """The body's attitude as a pose (geometry_msgs/PoseStamped), `inertial` -> `body`, for viewers
 that draw a pose or a transform tree (issue 22); relative to the spacecraft's namespace."""
 
+WHEEL_ANSWER_TOPICS = ('wrench', 'momentum')
+"""A wheel's telemetry (relative to its namespace) that the paced spacecraft waits for in each
+period before its clock advances."""
+
 SPACECRAFT_TELEMETRY = {
     'imu': 'sensor_msgs/msg/Imu',
     'angular_momentum': 'geometry_msgs/msg/Vector3Stamped',

@@ -213,6 +213,9 @@ class SpacecraftNode(Node):
             if refusal is not None:
                 self.refusals.refuse(topic, refusal)
                 return
+            pacer = self._pacer
+            if pacer is not None and not pacer.started and stamp == self._stamps[ns][slot]:
+                return  # the first answer again, for a reader that matched late (wheel_node)
             if self._t0_ns is None:
                 self._t0_ns = stamp  # real time: model time 0 at the first wheel message
             if not take(ns, (stamp - self._t0_ns) * 1e-9, values):
@@ -223,7 +226,6 @@ class SpacecraftNode(Node):
             stamps = self._stamps[ns]
             stamps[slot] = max(stamps[slot], stamp)
             self.heard_wall[ns] = time.monotonic()
-            pacer = self._pacer
             # What the pacer waits for changes only when a wheel has answered the period (both
             # its messages) or rejoins: a poll on its first message would find the same wheels
             # due (the wall timer polls meanwhile). Half the polls of a running loop.

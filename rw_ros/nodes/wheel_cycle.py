@@ -1,5 +1,6 @@
 """What wheel_node's physics thread takes and gives: its inbox of inputs from the executor
-thread, the check of each output before it is published, and the loop's rate statistics."""
+thread, the check of each output before it is published, the loop's rate statistics, and its
+first answer on sim time sent again to readers that matched late."""
 
 from __future__ import annotations
 
@@ -7,9 +8,11 @@ import dataclasses
 import math
 import threading
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from rw_ros.interface.closed_loop import WHEEL_ANSWER_TOPICS
 from rw_ros.model.wheel import Output
 from rw_ros.model.wheel.inputs import ClearFaultsInput, Input, ParameterInput, ResetInput
 
@@ -115,3 +118,28 @@ class CycleStats:
         worst = self._worst_s * 1e3
         self._t_report, self._count, self._worst_s = now_s, 0, 0.0
         return rate, worst
+
+
+class FirstAnswer:
+    """A wheel's first period on sim time, sent again to readers matched after it went out.
+
+    A paced spacecraft holds its clock at the first period until every wheel's answer
+    (WHEEL_ANSWER_TOPICS) is in, and it sends its first `/clock` once its own readers have
+    matched. DDS announces a node's publications and its subscriptions separately, so a wheel can
+    hear that `/clock` before its writers have matched the spacecraft's readers: the answer went
+    out to no one (volatile) and the loop held until STARTUP_WAIT_S. While no second cycle is
+    due, a topic whose matched readers grew since the answer is sent it again.
+    """
+
+    def __init__(self, pubs: dict[str, Any], first: dict[str, Any]) -> None:
+        self._pubs = pubs
+        self._first = {t: first[t] for t in WHEEL_ANSWER_TOPICS if t in first}
+        self._readers = {t: pubs[t].get_subscription_count() for t in self._first}
+
+    def send_to_late_readers(self) -> None:
+        """Send the first answer again on each topic that matched readers since it went out."""
+        for topic, msg in self._first.items():
+            readers = self._pubs[topic].get_subscription_count()
+            if readers > self._readers[topic]:
+                self._readers[topic] = readers
+                self._pubs[topic].publish(msg)

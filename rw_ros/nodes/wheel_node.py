@@ -69,7 +69,14 @@ from rw_ros.nodes.runtime import (
     read_files,
     run_node,
 )
-from rw_ros.nodes.wheel_cycle import Arrival, CycleStats, Inbox, non_finite_field, zero_output
+from rw_ros.nodes.wheel_cycle import (
+    Arrival,
+    CycleStats,
+    FirstAnswer,
+    Inbox,
+    non_finite_field,
+    zero_output,
+)
 from rw_ros.params.errors import ParameterError, ParamsFileError
 
 NODE_NAME = WHEEL_NODE
@@ -323,7 +330,8 @@ class WheelNode(Node):
         # From the grid's start (wall clock: `base` itself), so the first report covers a full
         # second of cycles: cycle `rate` is not due before then.
         stats = CycleStats(time.monotonic() if self._use_sim_time else base * 1e-9)
-        self._publish(self._checked(self._wheel.initial_output()), t_start, 0)
+        first = self._publish(self._checked(self._wheel.initial_output()), t_start, 0)
+        answer = FirstAnswer(self._pubs, first) if self._use_sim_time else None
         k = k0 = 0  # cycle, and the cycle at which the grid last started (base, t_start)
         jumped = False
         while self._running():
@@ -333,6 +341,8 @@ class WheelNode(Node):
                 k0, epoch, jumped = k, now_epoch, True
             due_offset = now - base
             if cycle_offset_ns(k - k0 + 1, rate) > due_offset:
+                if k == 0 and answer is not None:
+                    answer.send_to_late_readers()
                 self._wait(base + cycle_offset_ns(k - k0 + 1, rate))
                 continue
             while not self._stop.is_set() and cycle_offset_ns(k - k0 + 1, rate) <= due_offset:
@@ -439,18 +449,21 @@ class WheelNode(Node):
         apply_input(self._wheel, ResetInput())
         self._schedule.rewind()
 
-    def _publish(self, out: Output, stamp_ns: int, j: int) -> None:
-        """Cycle j of the grid's telemetry: every topic whose rate divisor divides j."""
+    def _publish(self, out: Output, stamp_ns: int, j: int) -> dict[str, Any]:
+        """Cycle j of the grid's telemetry: every topic whose rate divisor divides j; what was
+        published, by topic."""
         config = self._wheel.config  # the rates in force (changes apply at a cycle boundary)
         if config is not self._rates_of:
             self._rates_of = config
             self._divisors = _divisors(config)
         skip = frozenset(t for t, n in self._divisors if j % n) if self._divisors else None
         pubs = self._pubs
-        for topic, msg in self._messages.live(out, stamp_ns, skip).items():
+        messages = self._messages.live(out, stamp_ns, skip)
+        for topic, msg in messages.items():
             pubs[topic].publish(msg)  # serialized bytes or a message object
         if self._nsp is not None:
             self._nsp.observe(out, self._wheel)
+        return messages
 
     def _publish_diagnostics(self, out: Output, stamp_ns: int, stats: CycleStats) -> None:
         rate_hz, worst_ms = stats.report(time.monotonic())

@@ -239,3 +239,32 @@ def test_a_wheel_on_sim_time_takes_clock_once_for_its_loop_and_its_node_clock(
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
     assert out.stdout.split()[-4:] == ['1', '5000000250', '5000000250', '1'], out.stdout
+
+
+def test_a_reader_matched_after_the_first_answer_gets_it_while_the_clock_holds(
+        probe: Probe, tmp_path: Path) -> None:
+    """A paced spacecraft can match a wheel's writers after the wheel answered the first /clock
+    (DDS announces its readers apart from its writers): the loop would hold at model time 0. So
+    while no second cycle is due, a reader of `wrench` or `momentum` matched after the first
+    period went out gets that period, once; other topics are not sent again."""
+    ns = '/t_late'
+    params = write_params(tmp_path, 'late.yaml', {'model': 'ideal'})
+    joints = probe.collect(f'{ns}/joint_states', JointState)
+    clock = probe.publisher('/clock', Clock)
+    t0 = 1_000 * 1_000_000_000
+    with WheelProcess(['--params-file', str(params), '-r', f'__ns:={ns}', '-p',
+                       'use_sim_time:=true'], tmp_path / 'late.log') as proc:
+        assert wait_for(lambda: joints.matched() and clock.get_subscription_count() >= 1), \
+            proc.output()
+        probe.known_to(f'{ns}/wheel_node')
+        clock.publish(Clock(clock=time_from_ns(t0)))
+        assert wait_for(lambda: joints.snapshot()), proc.output()  # the first answer went out
+        wrench = probe.collect(f'{ns}/wrench', WrenchStamped)
+        momentum = probe.collect(f'{ns}/momentum', Vector3Stamped)
+        for late in (wrench, momentum):
+            assert wait_for(lambda c=late: [stamp_ns(m) for m in c.snapshot()] == [t0]), \
+                proc.output()
+        time.sleep(0.5)  # the wheel looks again every 0.1 s while it waits: nothing more comes
+        assert [stamp_ns(m) for m in wrench.snapshot()] == [t0]
+        assert [stamp_ns(m) for m in momentum.snapshot()] == [t0]
+        assert [stamp_ns(m) for m in joints.snapshot()] == [t0]
