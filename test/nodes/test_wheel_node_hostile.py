@@ -71,9 +71,11 @@ def test_a_flood_of_refused_commands_is_counted_and_summarised(probe: Probe,
                 pub.publish(Float64(data=math.nan))
             sent += 20
             time.sleep(0.002)
-        probe.send(f'{ns}/cmd/torque', 0.001)  # a good one after the flood is applied
-        last = wait_for(lambda: next((s for s in reversed(statuses(status))
-                                      if s['command'] == '0.001'), None))
+        # a good one after the flood is applied; the wheel takes commands best effort, and one
+        # sample can be lost behind thousands: sent again until a status shows it
+        last = wait_for(lambda: (pub.publish(Float64(data=0.001)), next(
+            (s for s in reversed(statuses(status)) if s['command'] == '0.001'), None))[1],
+            interval=0.2)
         assert last, proc.output()[-2000:]
         refused = int(last['rejected_commands'])
         assert 0 < refused <= sent
