@@ -137,7 +137,8 @@ class Recording:
             while not (self.hurry.is_set() or (self._finish.is_set() and not self.queue)):
                 written = self._write_some()
                 if time.monotonic() >= next_flush:
-                    self.bag.flush()
+                    with self._lock:  # a topic added meanwhile writes its records to the file
+                        self.bag.flush()
                     next_flush = time.monotonic() + FLUSH_PERIOD_S
                 if written < WRITE_BATCH:
                     self._wake.wait(WRITE_PERIOD_S)
