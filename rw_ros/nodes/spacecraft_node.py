@@ -37,7 +37,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
-from rw_ros.interface.closed_loop import SPACECRAFT_TELEMETRY
+from rw_ros.interface.closed_loop import SPACECRAFT_TELEMETRY, WHEEL_ANSWER_TOPICS
 from rw_ros.interface.names import (
     CONTROLLER_NODE,
     DIAGNOSTICS_TOPIC,
@@ -204,7 +204,7 @@ class SpacecraftNode(Node):
 
     def _on_wheel(self, ns: str, slot: int):  # noqa: ANN202
         take = self._body.wheel_wrench if slot == 0 else self._body.wheel_momentum
-        topic = f'{ns}/{"wrench" if slot == 0 else "momentum"}'
+        topic = f'{ns}/{WHEEL_ANSWER_TOPICS[slot]}'  # slot 0 wrench, 1 momentum
 
         def callback(msg: Any) -> None:
             stamp = stamp_of(msg)
