@@ -80,6 +80,10 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
         cluster.close()
 
 
+INTERRUPT_NOISE = ('distributed', 'tornado.application', 'asyncio')
+"""Loggers that report, with a traceback, the connections a Ctrl-C closes mid-message."""
+
+
 def run_campaign(spec: CampaignSpec, run_ids: Sequence[int], out_dir: Path, client: Any,
                  progress: Progress | None = None) -> Tally:
     """Run `run_ids` on the client's cluster; every finished batch is written to `out_dir` as
@@ -107,8 +111,10 @@ def run_campaign(spec: CampaignSpec, run_ids: Sequence[int], out_dir: Path, clie
                 progress(tally.done, tally.failed, tally.total, tally.done / tally.wall_s)
     except KeyboardInterrupt:
         # Stopping drops results on their way and closes connections mid-message: Dask logs
-        # each as an error, with a traceback, though nothing is lost that was written.
-        logging.getLogger('distributed').setLevel(logging.CRITICAL)
+        # each as an error, with a traceback, though nothing is lost that was written; so does
+        # tornado for as_completed's own tasks still gathering a result (tornado.application).
+        for name in INTERRUPT_NOISE:
+            logging.getLogger(name).setLevel(logging.CRITICAL)
         raise
     finally:
         client.cancel(futures)
