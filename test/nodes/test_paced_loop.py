@@ -100,8 +100,10 @@ def test_a_node_on_sim_time_without_a_clock_says_it_waits(tmp_path) -> None:  # 
 
 
 def test_rw_ros_launch_records_from_the_first_period(tmp_path) -> None:  # noqa: ANN001
-    """`rw-ros launch FILE --record DIR` starts as the demo does: the bag's first /imu is model
-    time 0 and every fixed-rate topic holds every period from there on, read back."""
+    """`rw-ros launch FILE --record DIR` starts as the demo does: every fixed-rate topic of the
+    bag, read back, starts at model time 0 and holds every period from there on, or the
+    recorder named what it lacks: at clock.speed 0 a recorder the machine starves for longer
+    than the publishers' history (TELEMETRY_QOS) loses samples, and DDS tells it so."""
     import sys
 
     from rw_ros.files.bags import open_bag
@@ -118,7 +120,8 @@ def test_rw_ros_launch_records_from_the_first_period(tmp_path) -> None:  # noqa:
         assert launch.wait(RUN_WAIT_S + 60.0) == 0, launch.output()
     finally:
         launch.stop()
-    assert 'clock released (clock.speed 0)' in launch.output(), launch.output()
+    out = launch.output()
+    assert 'clock released (clock.speed 0)' in out, out
     recorded = open_bag(bag)
     period_ns = round(1e9 / 20.0)  # the test loop's publish_rate
     fixed_rate = [t for t in WHEEL_TELEMETRY if t not in OPTIONAL_TELEMETRY]
@@ -127,7 +130,14 @@ def test_rw_ros_launch_records_from_the_first_period(tmp_path) -> None:  # noqa:
     for topic in topics:
         stamps = sorted({stamp_ns(m) for _, m in recorded.messages[topic]})
         assert len(stamps) > 5, topic
-        grid = [CLOCK_START_NS + k * period_ns for k in range(len(stamps))]
-        assert stamps == grid, f'{topic}: {stamps[:5]} ... of {len(stamps)}'
-    first_imu = min(stamp_ns(m) for _, m in recorded.messages['/imu'])
-    assert first_imu == CLOCK_START_NS  # model time 0
+        assert stamps[0] == CLOCK_START_NS, f'{topic}: {stamps[:5]}'  # model time 0
+        assert all((s - CLOCK_START_NS) % period_ns == 0 for s in stamps), topic
+        missing = (stamps[-1] - stamps[0]) // period_ns + 1 - len(stamps)
+        if missing:  # said at the end, from the stamps and from DDS
+            assert f'{missing} stamps missing' in _report_line(out, topic), out
+            assert f'  {topic}: DDS reported ' in out, out
+
+
+def _report_line(output: str, topic: str) -> str:
+    """The line of `topic` in the report `rw-ros record` prints at the end."""
+    return next((line for line in output.splitlines() if line.startswith(f'  {topic} [')), '')
