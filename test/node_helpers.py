@@ -26,6 +26,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 from type_description_interfaces.srv import GetTypeDescription
 
+from rw_ros.interface.names import readers_owner
 from rw_ros.interface.telemetry import stamp_ns
 from rw_ros.nodes.conversions import time_from_ns
 
@@ -319,7 +320,8 @@ class Probe:
         assert wait_for(lambda: named() is not None), \
             f'{topic}: subscribers without a node name yet'
         for name, namespace in sorted(named() or ()):
-            self.known_to(f'{namespace.rstrip("/")}/{name}')
+            # a node's hidden readers share its process's participant: it answers for them
+            self.known_to(f'{namespace.rstrip("/")}/{readers_owner(name) or name}')
 
     def known_to(self, node_fqn: str) -> None:
         """Return once the node has matched every publisher and subscription this probe made

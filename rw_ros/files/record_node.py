@@ -37,6 +37,7 @@ from rw_ros.interface.names import (
     status_name,
 )
 from rw_ros.nodes.loop_conversions import status_array
+from rw_ros.nodes.runtime import take_pending
 
 RW_NODES = NODE_PROGRAMS
 """Node names whose topics are recorded by default, in any namespace."""
@@ -192,15 +193,7 @@ class Recorder(Node):
             waited = time.time_ns() - info.get('source_timestamp', 0)  # the batch's oldest
             if waited > self._take_lag_ns:
                 self._take_lag_ns = waited
-            batch = [data]
-            sub = holder[0]
-            with sub.handle:
-                while len(batch) < TAKE_BATCH:
-                    taken = sub.handle.take_message(sub.msg_type, True)
-                    if taken is None:
-                        break
-                    batch.append(taken[0])
-            self._queue(topic, now, batch)
+            self._queue(topic, now, [data, *take_pending(holder[0], True, TAKE_BATCH - 1)])
 
         return on_message
 

@@ -21,6 +21,22 @@ RECORDER_NODE = 'rw_ros_record'
 VIEW_NODE = 'rw_ros_view'
 """`rw-ros view`'s node (issue 22)."""
 
+READERS_SUFFIX = '_telemetry'
+"""A node's hidden companion that holds readers no executor serves: `_NAME_telemetry`."""
+
+
+def readers_node(name: str) -> str:
+    """The hidden readers' node of node `name` (a leading `_` hides it from `ros2 node list`)."""
+    return f'_{name}{READERS_SUFFIX}'
+
+
+def readers_owner(name: str) -> str | None:
+    """The node whose hidden readers' node `name` is, or None if it is none."""
+    if name.startswith('_') and name.endswith(READERS_SUFFIX):
+        return name[1:-len(READERS_SUFFIX)]
+    return None
+
+
 NODE_MODULES = {
     WHEEL_NODE: 'rw_ros.nodes.wheel_node',
     SPACECRAFT_NODE: 'rw_ros.nodes.spacecraft_node',

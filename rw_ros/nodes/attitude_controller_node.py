@@ -27,6 +27,7 @@ from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
@@ -38,6 +39,7 @@ from rw_ros.interface.names import (
     OWN_STATUS_TOPIC,
     command_topic,
     hardware_id,
+    readers_node,
     status_name,
 )
 from rw_ros.interface.telemetry import TELEMETRY_QOS
@@ -73,6 +75,7 @@ from rw_ros.nodes.runtime import (
     declare_config,
     run_node,
     start_line,
+    take_pending,
 )
 
 NODE_NAME = CONTROLLER_NODE
@@ -92,6 +95,51 @@ MISSING_AFTER_S = 0.5
 RELIABLE = qos_profile(TELEMETRY_QOS)
 """Every topic of the loop as the wheels' telemetry (deep enough that a recorder stalled for a
 while under load gets every sample: at depth 100 a paced loop outran it by 15 periods)."""
+RETRY_S = 0.002
+"""How often a due tick whose wheel telemetry is not in yet looks again (wall s)."""
+
+
+TYPE_DESCRIPTION_SERVICE = 'start_type_description_service'
+"""rclpy's read-only parameter that starts a node's `~/get_type_description` service."""
+
+
+def _taken_only(msg: Any) -> None:
+    """The callback of a reader no executor serves (never called: its messages are taken)."""
+
+
+class TelemetryReaders:
+    """The wheels' `momentum` and `joint_states` readers, on a hidden node that no executor
+    serves: a tick takes what they hold (about ten messages each at 100 Hz and a 10 Hz tick),
+    where a subscription woke the executor for each of the 800 a second of four wheels. Same
+    QoS, so a wheel sees the same readers; the names resolve through the controller's node (its
+    remappings), and the hidden node takes no process-wide arguments (a `__node:=` there would
+    give it the controller's name). It offers no service, which no executor would answer; it
+    shares the controller's DDS participant (one per process), so what matched the controller
+    matched its readers."""
+
+    def __init__(self, node: Node, wheels: Sequence[str], qos: Any) -> None:
+        self._node = Node(readers_node(node.get_name()), namespace=node.get_namespace(),
+                          context=node.context, use_global_arguments=False,
+                          enable_rosout=False, start_parameter_services=False,
+                          parameter_overrides=[Parameter(TYPE_DESCRIPTION_SERVICE, value=False)])
+        self._subs = [tuple(self._node.create_subscription(
+            kind, node.resolve_topic_name(f'{ns}/{topic}'), _taken_only, qos,
+            event_callbacks=QUIET_SUBSCRIPTION)
+            for kind, topic in ((Vector3Stamped, 'momentum'), (JointState, 'joint_states')))
+            for ns in wheels]
+
+    @property
+    def topics(self) -> list[str]:
+        """The topics read, as resolved."""
+        return [sub.topic_name for pair in self._subs for sub in pair]
+
+    def take(self) -> list[tuple[list[Any], list[Any]]]:
+        """Per wheel, its momentum and its joint_states messages held, oldest first."""
+        return [(take_pending(m, False), take_pending(j, False)) for m, j in self._subs]
+
+    def destroy(self) -> None:
+        """Destroy the readers' node."""
+        self._node.destroy_node()
 
 
 class AttitudeControllerNode(Node):
@@ -140,17 +188,17 @@ class AttitudeControllerNode(Node):
         self.create_subscription(Imu, 'imu', self._on_imu, RELIABLE,
                                  event_callbacks=QUIET_SUBSCRIPTION)
         self.create_subscription(QuaternionStamped, 'target_attitude', self._on_target, RELIABLE)
-        for i, ns in enumerate(c.wheels):
-            self.create_subscription(Vector3Stamped, f'{ns}/momentum', self._on_momentum(i),
-                                     RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
-            self.create_subscription(JointState, f'{ns}/joint_states', self._on_joints(i),
-                                     RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
+        self._readers = TelemetryReaders(self, c.wheels, RELIABLE)
         self.create_timer(1.0 / c.control_rate, self._on_timer)  # node clock: sim time capable
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.create_timer(0.1, self._try_tick, clock=steady)  # the wall bound of a waiting tick
+        # while a due tick waits for a wheel's telemetry, it looks again this often
+        self._retry = self.create_timer(RETRY_S, self._try_tick, clock=steady)
+        self._retry.cancel()
         self.get_logger().info(start_line(
-            self, f'{n} wheels, {c.command_mode} commands, ticks at {c.control_rate:g} Hz'))
+            self, f'{n} wheels, {c.command_mode} commands, ticks at {c.control_rate:g} Hz',
+            extra_in=self._readers.topics))
 
     # ------------------------------------------------------------------ the runtime's
     def start(self) -> None:
@@ -158,6 +206,11 @@ class AttitudeControllerNode(Node):
 
     def stop(self) -> None:
         """Nothing to stop beside the executor."""
+
+    def destroy_node(self) -> None:
+        """Destroy the node and the wheel telemetry's readers."""
+        self._readers.destroy()
+        super().destroy_node()
 
     @property
     def failed(self) -> bool:
@@ -168,36 +221,38 @@ class AttitudeControllerNode(Node):
     def _accept(self, old: ControllerConfig, new: ControllerConfig) -> None:
         self._core.update_config(new)
 
-    def _on_momentum(self, i: int):  # noqa: ANN202
-        def callback(msg: Vector3Stamped) -> None:
-            h = vector_of(msg.vector)
-            stamp = stamp_of(msg)
-            if not is_finite(h) or max(map(abs, h)) > MAX_WHEEL_MOMENTUM_NMS:
-                self.refusals.refuse('momentum', f'{self._wheels[i]}: {h!r} (finite, each '
-                                     f'component within ±{MAX_WHEEL_MOMENTUM_NMS:g} N·m·s)')
-                return
-            if self._refused_stamp('momentum', stamp, self._momentum_ns[i]):
-                return
-            self._momentum[i] = h
-            self._momentum_ns[i] = stamp
-            self._try_tick()
-        return callback
+    def _take_telemetry(self) -> None:
+        """Take what the wheels' readers hold, each message in order through its checks."""
+        for i, (momentum, joints) in enumerate(self._readers.take()):
+            for msg in momentum:
+                self._on_momentum(i, msg)
+            for msg in joints:
+                self._on_joints(i, msg)
 
-    def _on_joints(self, i: int):  # noqa: ANN202
-        def callback(msg: JointState) -> None:
-            speed = float(msg.velocity[0]) if len(msg.velocity) else float('nan')
-            stamp = stamp_of(msg)
-            if not is_finite((speed,)) or abs(speed) > MAX_WHEEL_SPEED_RAD_S:
-                self.refusals.refuse('joint_states', f'{self._wheels[i]}: velocity '
-                                     f'{list(msg.velocity)[:3]!r} (one finite speed within '
-                                     f'±{MAX_WHEEL_SPEED_RAD_S:g} rad/s)')
-                return
-            if self._refused_stamp('joint_states', stamp, self._heard_ns[i]):
-                return
-            self._speed[i] = speed
-            self._heard_ns[i] = stamp
-            self._try_tick()
-        return callback
+    def _on_momentum(self, i: int, msg: Vector3Stamped) -> None:
+        h = vector_of(msg.vector)
+        stamp = stamp_of(msg)
+        if not is_finite(h) or max(map(abs, h)) > MAX_WHEEL_MOMENTUM_NMS:
+            self.refusals.refuse('momentum', f'{self._wheels[i]}: {h!r} (finite, each '
+                                 f'component within ±{MAX_WHEEL_MOMENTUM_NMS:g} N·m·s)')
+            return
+        if self._refused_stamp('momentum', stamp, self._momentum_ns[i]):
+            return
+        self._momentum[i] = h
+        self._momentum_ns[i] = stamp
+
+    def _on_joints(self, i: int, msg: JointState) -> None:
+        speed = float(msg.velocity[0]) if len(msg.velocity) else float('nan')
+        stamp = stamp_of(msg)
+        if not is_finite((speed,)) or abs(speed) > MAX_WHEEL_SPEED_RAD_S:
+            self.refusals.refuse('joint_states', f'{self._wheels[i]}: velocity '
+                                 f'{list(msg.velocity)[:3]!r} (one finite speed within '
+                                 f'±{MAX_WHEEL_SPEED_RAD_S:g} rad/s)')
+            return
+        if self._refused_stamp('joint_states', stamp, self._heard_ns[i]):
+            return
+        self._speed[i] = speed
+        self._heard_ns[i] = stamp
 
     def _on_target(self, msg: QuaternionStamped) -> None:
         q = quaternion_of(msg.quaternion)
@@ -246,14 +301,19 @@ class AttitudeControllerNode(Node):
         same sample however the processes are scheduled.
         """
         if self._imu is None or self._next_tick_ns is None or self._imu[0] < self._next_tick_ns:
+            self._retry.cancel()
             return
+        self._take_telemetry()
         stamp = self._imu[0]
         missing = set(self._missing(stamp))
         waiting = [ns for ns, heard, h_ns in zip(self._wheels, self._heard_ns, self._momentum_ns,
                                                   strict=True)
                    if ns not in missing and min(heard, h_ns) < stamp]
         if waiting and time.monotonic() - self._pending_wall < TELEMETRY_WAIT_S:
+            if self._retry.is_canceled():
+                self._retry.reset()
             return
+        self._retry.cancel()
         if self._may_command():
             self._tick()
 
@@ -279,6 +339,7 @@ class AttitudeControllerNode(Node):
         now = self.get_clock().now().nanoseconds
         stale = now - self._imu[0] > round(MISSING_AFTER_S * 1e9)
         if now >= self._next_tick_ns + self._period_ns and not stale:
+            self._take_telemetry()
             self._late_ticks += 1
             self._tick()
 
@@ -323,6 +384,7 @@ class AttitudeControllerNode(Node):
         """The 1 Hz summary on /diagnostics: the latest tick's status and the tick rate achieved
         over the wall time since the last report (the first covers the second after start);
         before the first tick, a WARN saying what the controller waits for."""
+        self._take_telemetry()  # refusals counted, wheels heard, with no tick due
         now = time.monotonic()
         span = now - self._diag_wall
         rate = (self._ticks - self._diag_ticks) / span if span > 0 else 0.0

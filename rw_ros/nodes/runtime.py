@@ -374,14 +374,30 @@ def watch_duplicate_names(node: Node, period_s: float = 1.0) -> Any:
     return node.create_timer(period_s, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
-def start_line(node: Node, summary: str) -> str:
+def start_line(node: Node, summary: str, extra_in: Sequence[str] = ()) -> str:
     """The one INFO line a node logs at start: its namespace, `summary`, and its topics in and
-    out as they resolved (ROS's own left out), so that a launch log says it is up and where."""
-    def topics(endpoints: Any) -> str:
-        names = sorted({e.topic_name for e in endpoints} - set(ROS_OWN_TOPICS))
-        return ', '.join(names) or 'none'
+    out as they resolved (ROS's own left out; `extra_in`: topics it reads by other readers), so
+    that a launch log says it is up and where."""
+    def topics(names: Any) -> str:
+        return ', '.join(sorted(set(names) - set(ROS_OWN_TOPICS))) or 'none'
     return (f'started in namespace {node.get_namespace()}: {summary}; topics in: '
-            f'{topics(node.subscriptions)}; topics out: {topics(node.publishers)}')
+            f'{topics([*(e.topic_name for e in node.subscriptions), *extra_in])}; topics out: '
+            f'{topics(e.topic_name for e in node.publishers)}')
+
+
+def take_pending(sub: Any, raw: bool, limit: int | None = None) -> list[Any]:
+    """What a subscription's reader holds, oldest first (messages, or their bytes if `raw`), at
+    most `limit`, taken outside the executor. rclpy has no public call for it; its own
+    `wait_for_message` takes so (`handle.take_message`), on Jazzy's rclpy 7.1 as on Kilted's."""
+    taken: list[Any] = []
+    handle = sub.handle
+    with handle:
+        while limit is None or len(taken) < limit:
+            one = handle.take_message(sub.msg_type, raw)
+            if one is None:
+                break
+            taken.append(one[0])
+    return taken
 
 
 def warn_while_no_clock(node: Node, period_s: float = CLOCK_WAIT_WARN_S) -> Any:
