@@ -158,13 +158,11 @@ class SpacecraftNode(Node):
         self._hardware_id = hardware_id(self.get_namespace())
         self.wheel_subscriptions: list[Any] = []
         """Each wheel's wrench and momentum subscriptions (the pacer waits for publishers)."""
-        for ns in c.wheels:
-            self.wheel_subscriptions.append(self.create_subscription(
-                WrenchStamped, f'{ns}/wrench', self._on_wheel(ns, 0), RELIABLE,
-                event_callbacks=QUIET_SUBSCRIPTION))
-            self.wheel_subscriptions.append(self.create_subscription(
-                Vector3Stamped, f'{ns}/momentum', self._on_wheel(ns, 1), RELIABLE,
-                event_callbacks=QUIET_SUBSCRIPTION))
+        for ns in c.wheels:  # slot 0 wrench, 1 momentum (WHEEL_ANSWER_TOPICS)
+            for slot, kind in enumerate((WrenchStamped, Vector3Stamped)):
+                self.wheel_subscriptions.append(self.create_subscription(
+                    kind, f'{ns}/{WHEEL_ANSWER_TOPICS[slot]}', self._on_wheel(ns, slot),
+                    RELIABLE, event_callbacks=QUIET_SUBSCRIPTION))
         self.create_subscription(Vector3Stamped, 'external_torque', self._on_external, RELIABLE)
         self._steps = 0
         self._diag_steps = 0
@@ -462,7 +460,7 @@ class _Pacer:
             if not self.published:
                 wheels = self._wheels_due()
                 gone = [ns for ns in wheels if self._gone(self.node.heard_wall.get(ns),
-                                                          f'{ns}/wrench')]
+                                                          f'{ns}/{WHEEL_ANSWER_TOPICS[0]}')]
                 self._give_up(gone, False)
                 waiting = tuple(ns for ns in wheels if ns not in gone)
                 if waiting:  # alive, maybe slow: waited for (the pace report says so)
