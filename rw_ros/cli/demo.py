@@ -112,10 +112,11 @@ def _demo_simulation(out_dir: Path) -> int:
 
 def _loop_report(label: str, columns: object) -> tuple[float, float]:
     """Print and return (settle time s, final error deg) of a loop run's columns by name."""
+    from rw_ros.interface.closed_loop import ERROR_COLUMN, TIME_COLUMN
     from rw_ros.offline.loop import settle_time_s
 
-    error_deg = columns['error_deg']  # type: ignore[index]
-    settle = settle_time_s(columns['time'], error_deg, LOOP_SETTLE_DEG)  # type: ignore[index]
+    error_deg = columns[ERROR_COLUMN]  # type: ignore[index]
+    settle = settle_time_s(columns[TIME_COLUMN], error_deg, LOOP_SETTLE_DEG)  # type: ignore[index]
     when = (f'settled below {LOOP_SETTLE_DEG:g}° from {settle:.2f} s' if math.isfinite(settle)
             else f'not settled below {LOOP_SETTLE_DEG:g}°')
     print(f'  {label}: {when}, final error {error_deg[-1]:.3g}°')

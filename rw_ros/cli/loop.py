@@ -130,9 +130,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _summary(duration_s: float, wall_s: float, columns: Any, rows: Any, report: Any) -> None:
     """Print how fast the run was, its final error and when it settled."""
+    from rw_ros.interface.closed_loop import ERROR_COLUMN
     from rw_ros.offline.loop import settle_time_s
 
-    error_deg = rows[:, columns.index('error_deg')]
+    error_deg = rows[:, columns.index(ERROR_COLUMN)]
     settle = settle_time_s(rows[:, 0], error_deg, LOOP_SETTLE_DEG)
     print(f'closed loop, {duration_s:g} s simulated in {wall_s:.2f} s '
           f'({duration_s / wall_s:.0f}× real time)', file=report)

@@ -50,8 +50,16 @@ from rosbags.typesys.store import Typestore
 
 from rw_ros.files.paths import STORAGE_SUFFIXES
 from rw_ros.interface import telemetry
+from rw_ros.interface.closed_loop import IMU_TOPIC, SPACECRAFT_TELEMETRY
 from rw_ros.interface.names import STATUS_TOPIC
-from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY, QosSpec, wheel_namespace
+from rw_ros.interface.telemetry import (
+    FLOAT64,
+    JOINT_STATES_TOPIC,
+    MOMENTUM_TOPIC,
+    WHEEL_TELEMETRY,
+    QosSpec,
+    wheel_namespace,
+)
 
 BAG_VERSION = 9
 """rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
@@ -458,14 +466,14 @@ class Bag:
         out = []
         for topic, msgtype in self.types.items():
             ns = wheel_namespace(topic)
-            if ns is not None and msgtype == WHEEL_TELEMETRY['joint_states']:
-                if f'{ns}/momentum' in self.types or f'{ns}/{STATUS_TOPIC}' in self.types:
+            if ns is not None and msgtype == WHEEL_TELEMETRY[JOINT_STATES_TOPIC]:
+                if f'{ns}/{MOMENTUM_TOPIC}' in self.types or f'{ns}/{STATUS_TOPIC}' in self.types:
                     out.append(ns)
         return sorted(out)
 
     def has_closed_loop(self) -> bool:
         """Whether the bag holds the spacecraft's ``imu`` (sensor_msgs/Imu)."""
-        return any(t.rsplit('/', 1)[-1] == 'imu' and m == 'sensor_msgs/msg/Imu'
+        return any(t.rsplit('/', 1)[-1] == IMU_TOPIC and m == SPACECRAFT_TELEMETRY[IMU_TOPIC]
                    for t, m in self.types.items())
 
 

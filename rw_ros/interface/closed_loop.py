@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from rw_ros.interface.names import (
+    COMMAND_TOPICS,
     CONTROLLER_NODE,
     CONTROLLER_STATUS_TOPICS,
     DIAGNOSTICS_TOPIC,
@@ -25,9 +26,12 @@ from rw_ros.interface.names import (
     status_topic,
 )
 from rw_ros.interface.telemetry import (
+    JOINT_STATES_TOPIC,
+    MOMENTUM_TOPIC,
     STATUS_TOPIC,
     WHEEL_COMMANDS,
     WHEEL_TELEMETRY,
+    WRENCH_TOPIC,
     Messages,
     TelemetryError,
     column_value,
@@ -49,25 +53,54 @@ POSE_TOPIC = 'pose'
 """The body's attitude as a pose (geometry_msgs/PoseStamped), `inertial` -> `body`, for viewers
 that draw a pose or a transform tree (issue 22); relative to the spacecraft's namespace."""
 
-WHEEL_ANSWER_TOPICS = ('wrench', 'momentum')
+WHEEL_ANSWER_TOPICS = (WRENCH_TOPIC, MOMENTUM_TOPIC)
 """A wheel's telemetry (relative to its namespace) that the paced spacecraft waits for in each
 period before its clock advances."""
 
+IMU_TOPIC = 'imu'
+"""The body's attitude and rates (sensor_msgs/Imu), what the controller closes the loop on."""
+ANGULAR_MOMENTUM_TOPIC = 'angular_momentum'
+"""The total angular momentum of body and wheels, inertial frame."""
+ACCEL_TOPIC = 'accel'
+"""The body's angular acceleration (a wheel's body_accel_topic follows it)."""
+CONTROL_TORQUE_TOPIC = 'control_torque'
+"""The controller's commanded body torque (N·m, body frame)."""
+ATTITUDE_ERROR_TOPIC = 'attitude_error'
+"""The controller's σ_BR (MRP of the body relative to the target)."""
+EXTERNAL_TORQUE_TOPIC = 'external_torque'
+"""A disturbance torque on the body (N·m, body frame), held until the next one."""
+TARGET_ATTITUDE_TOPIC = 'target_attitude'
+"""A new target for the controller (x y z w), as its `target_attitude` parameter."""
+
 SPACECRAFT_TELEMETRY = {
-    'imu': 'sensor_msgs/msg/Imu',
-    'angular_momentum': 'geometry_msgs/msg/Vector3Stamped',
-    'accel': 'geometry_msgs/msg/AccelStamped',
+    IMU_TOPIC: 'sensor_msgs/msg/Imu',
+    ANGULAR_MOMENTUM_TOPIC: 'geometry_msgs/msg/Vector3Stamped',
+    ACCEL_TOPIC: 'geometry_msgs/msg/AccelStamped',
     POSE_TOPIC: 'geometry_msgs/msg/PoseStamped',
 }
 """The topics spacecraft_node publishes every period (besides its `~/status`), with their types:
 what `rw_ros.nodes.loop_conversions.body_messages` builds, live and for `rw-ros loop --out`."""
 
 CONTROLLER_TELEMETRY = {
-    'control_torque': 'geometry_msgs/msg/Vector3Stamped',
-    'attitude_error': 'geometry_msgs/msg/Vector3Stamped',
+    CONTROL_TORQUE_TOPIC: 'geometry_msgs/msg/Vector3Stamped',
+    ATTITUDE_ERROR_TOPIC: 'geometry_msgs/msg/Vector3Stamped',
 }
 """The topics attitude_controller_node publishes every tick (besides its `~/status` and the
 wheels' commands), with their types (`control_messages`)."""
+
+SPACECRAFT_INPUTS = {EXTERNAL_TORQUE_TOPIC: 'geometry_msgs/msg/Vector3Stamped'}
+"""The topics spacecraft_node subscribes to besides each wheel's WHEEL_ANSWER_TOPICS (and,
+pacing, CONTROL_TORQUE_TOPIC and the controller's status), with their types."""
+
+CONTROLLER_INPUTS = {IMU_TOPIC: 'sensor_msgs/msg/Imu',
+                     TARGET_ATTITUDE_TOPIC: 'geometry_msgs/msg/QuaternionStamped'}
+"""The topics attitude_controller_node subscribes to besides each wheel's telemetry
+(CONTROLLER_WHEEL_TOPICS), with their types."""
+
+CONTROLLER_WHEEL_TOPICS = {MOMENTUM_TOPIC: 'geometry_msgs/msg/Vector3Stamped',
+                           JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState'}
+"""A wheel's telemetry (relative to its namespace) that the controller reads at each tick,
+with their types."""
 
 TF_TOPIC = '/tf'
 """`rw-ros view`'s transform tree (foxglove.FrameTransforms, not a ROS topic): `inertial` ->
@@ -92,7 +125,14 @@ def loop_topics(wheels: Iterable[str]) -> set[str]:
     return topics | {DIAGNOSTICS_TOPIC, CLOCK_TOPIC, TF_TOPIC}
 
 
-BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg',
+TIME_COLUMN = 'time'
+"""s since the loop's start."""
+ATTITUDE_COLUMNS = ('qx', 'qy', 'qz', 'qw')
+RATE_COLUMNS = ('rate_x', 'rate_y', 'rate_z')
+"""The body rates (rad/s, body frame); spacecraft_node's status reports them by these keys."""
+ERROR_COLUMN = 'error_deg'
+"""The angle to the target (deg); the controller's status reports it by this key."""
+BODY_COLUMNS = (TIME_COLUMN, *ATTITUDE_COLUMNS, *RATE_COLUMNS, ERROR_COLUMN,
                 'sigma_x', 'sigma_y', 'sigma_z', 'control_torque_x', 'control_torque_y',
                 'control_torque_z', 'total_momentum_inertial_x', 'total_momentum_inertial_y',
                 'total_momentum_inertial_z')
@@ -100,7 +140,8 @@ BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'e
 frame), the angle to the target (deg), the controller's σ_BR and torque (N·m, body frame), the
 total angular momentum of body and wheels (N·m·s, inertial frame)."""
 
-WHEEL_COLUMNS = ('speed', 'command', 'motor_torque')
+SPEED_COLUMN, COMMAND_COLUMN, MOTOR_TORQUE_COLUMN = WHEEL_COLUMNS = (
+    'speed', 'command', 'motor_torque')
 """Per wheel, after `<name>_` (`column_name`): speed (rad/s), the command applied (its mode's
 unit), the motor torque (N·m)."""
 
@@ -114,9 +155,21 @@ def column_name(namespace: str) -> str:
     return namespace.replace('/', '')
 
 
+def wheel_column(namespace: str, column: str) -> str:
+    """The loop column `column` (one of WHEEL_COLUMNS) of the wheel in `namespace`
+    (`/rw1`, `speed` -> `rw1_speed`)."""
+    return f'{column_name(namespace)}_{column}'
+
+
+def column_wheels(columns: Iterable[str]) -> list[str]:
+    """The wheels' column prefixes (`column_name`) of a loop's columns, in their order."""
+    suffix = f'_{SPEED_COLUMN}'
+    return [name[:-len(suffix)] for name in columns if name.endswith(suffix)]
+
+
 def loop_column_names(namespaces: Iterable[str]) -> tuple[str, ...]:
     """The CSV columns of a loop with these wheels, in order: the body's, then per wheel."""
-    return BODY_COLUMNS + tuple(f'{column_name(ns)}_{c}' for ns in namespaces
+    return BODY_COLUMNS + tuple(wheel_column(ns, c) for ns in namespaces
                                 for c in WHEEL_COLUMNS)
 
 
@@ -191,18 +244,18 @@ def loop_columns(messages: Messages, target_xyzw: Sequence[float] | None = None,
     4·atan|σ_BR| (relative to the reference). ``time`` is s since the first imu; absent topics
     give NaN. Raises TelemetryError without imu.
     """
-    imu = _by_stamp(messages, '/imu')
+    imu = _by_stamp(messages, f'/{IMU_TOPIC}')
     if not imu:
-        raise TelemetryError('no messages on /imu: not a closed loop')
+        raise TelemetryError(f'no messages on /{IMU_TOPIC}: not a closed loop')
     stamps = sorted(imu)
     nan3 = (math.nan,) * 3
 
     def vec(msg: Any) -> tuple[float, float, float]:
         return nan3 if msg is None else (msg.vector.x, msg.vector.y, msg.vector.z)
 
-    sigma = [vec(m) for m in _held(_by_stamp(messages, '/attitude_error'), stamps)]
-    torque = [vec(m) for m in _held(_by_stamp(messages, '/control_torque'), stamps)]
-    momentum = _by_stamp(messages, '/angular_momentum')
+    sigma = [vec(m) for m in _held(_by_stamp(messages, f'/{ATTITUDE_ERROR_TOPIC}'), stamps)]
+    torque = [vec(m) for m in _held(_by_stamp(messages, f'/{CONTROL_TORQUE_TOPIC}'), stamps)]
+    momentum = _by_stamp(messages, f'/{ANGULAR_MOMENTUM_TOPIC}')
     rows = []
     for k, s in enumerate(stamps):
         m = imu[s]
@@ -212,11 +265,11 @@ def loop_columns(messages: Messages, target_xyzw: Sequence[float] | None = None,
                      *vec(momentum.get(s))])
     table = np.array(rows, dtype=np.float64).reshape(-1, len(BODY_COLUMNS))
     columns = {name: table[:, i] for i, name in enumerate(BODY_COLUMNS)}
-    columns['error_deg'] = _error_deg(messages, stamps, columns, sigma, target_xyzw)
+    columns[ERROR_COLUMN] = _error_deg(messages, stamps, columns, sigma, target_xyzw)
     for ns in loop_wheels(messages) if wheels is None else wheels:
         values = _wheel_loop_values(messages, ns, stamps)
         for c in WHEEL_COLUMNS:
-            columns[f'{column_name(ns)}_{c}'] = values[c]
+            columns[wheel_column(ns, c)] = values[c]
     return columns
 
 
@@ -226,9 +279,9 @@ def _error_deg(messages: Messages, stamps: list[int], columns: dict[str, np.ndar
     """error_deg per row: from the target, else the controller's status, else from σ."""
     if target_xyzw is not None:
         target = [float(v) for v in target_xyzw]
-        q = np.column_stack([columns[c] for c in ('qx', 'qy', 'qz', 'qw')])
+        q = np.column_stack([columns[c] for c in ATTITUDE_COLUMNS])
         return np.array([error_angle_deg(target, row) for row in q.tolist()])
-    status = _controller_status(messages, 'error_deg')
+    status = _controller_status(messages, ERROR_COLUMN)
     if status:
         held = _held(status, stamps)
         return np.array([math.nan if v is None else v for v in held], dtype=np.float64)
@@ -237,12 +290,12 @@ def _error_deg(messages: Messages, stamps: list[int], columns: dict[str, np.ndar
 
 def _wheel_loop_values(messages: Messages, ns: str, stamps: list[int]) -> dict[str, np.ndarray]:
     """speed, command and motor_torque of one wheel at the given stamps (NaN where absent)."""
-    joints = _by_stamp(messages, f'{ns}/joint_states')
+    joints = _by_stamp(messages, f'{ns}/{JOINT_STATES_TOPIC}')
     status = _by_stamp(messages, f'{ns}/{STATUS_TOPIC}')
     cycle = sorted(joints)
     period = int(np.median(np.diff(cycle))) if len(cycle) > 1 else 0
-    sent = sorted((t, float(m.data)) for topic in ('torque', 'current', 'speed')
-                  for t, m in messages.get(f'{ns}/cmd/{topic}', []))
+    sent = sorted((t, float(m.data)) for topic in COMMAND_TOPICS
+                  for t, m in messages.get(f'{ns}/{topic}', []))
     speed, command, motor = [], [], []
     for s in stamps:
         js = joints.get(s)
@@ -255,6 +308,6 @@ def _wheel_loop_values(messages: Messages, ns: str, stamps: list[int]) -> dict[s
         applied = applied if applied is not None else status.get(s)
         value = status_value(applied, 'command') if applied is not None else None
         command.append(column_value('float', value))
-    return {'speed': np.array(speed, dtype=np.float64),
-            'command': np.array(command, dtype=np.float64),
-            'motor_torque': np.array(motor, dtype=np.float64)}
+    return {SPEED_COLUMN: np.array(speed, dtype=np.float64),
+            COMMAND_COLUMN: np.array(command, dtype=np.float64),
+            MOTOR_TORQUE_COLUMN: np.array(motor, dtype=np.float64)}

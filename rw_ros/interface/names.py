@@ -20,6 +20,8 @@ RECORDER_NODE = 'rw_ros_record'
 """`rw-ros record`'s node."""
 VIEW_NODE = 'rw_ros_view'
 """`rw-ros view`'s node (issue 22)."""
+LAUNCHER_NODE = 'rw_ros_launcher'
+"""`rw-ros launch`'s helper node that follows `/clock` (`rw_ros.live.staged_start`)."""
 
 READERS_SUFFIX = '_telemetry'
 """A node's hidden companion that holds readers no executor serves: `_NAME_telemetry`."""

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from rw_ros.interface.names import STATUS_TOPIC
+from rw_ros.interface.names import COMMAND_TOPICS, STATUS_TOPIC
 
 Messages = Mapping[str, list[tuple[int, Any]]]
 """Topic -> [(receive time ns, message)], as a bag holds them."""
@@ -30,16 +30,26 @@ class TelemetryError(ValueError):
     """Recorded messages that do not give a wheel's columns (a topic missing, no common cycle)."""
 
 
-# Contract topic names (relative to a wheel namespace) and their types.
+# Contract topic names (relative to a wheel namespace), each spelled here once.
+JOINT_STATES_TOPIC = 'joint_states'
+MOMENTUM_TOPIC = 'momentum'
+REACTION_TORQUE_TOPIC = 'reaction_torque'
+IMBALANCE_TOPIC = 'imbalance'
+WRENCH_TOPIC = 'wrench'
+TRUTH_TOPIC = 'truth/joint_states'
+TEMPERATURE_TOPIC = 'temperature'
+BUS_VOLTAGE_TOPIC = 'bus_voltage'
+"""The wheel's supply voltage in (std_msgs/Float64, V), beside its command topics."""
+
 WHEEL_TELEMETRY = {
-    'joint_states': 'sensor_msgs/msg/JointState',
-    'momentum': 'geometry_msgs/msg/Vector3Stamped',
-    'reaction_torque': 'geometry_msgs/msg/Vector3Stamped',
-    'imbalance': 'geometry_msgs/msg/WrenchStamped',
-    'wrench': 'geometry_msgs/msg/WrenchStamped',
-    'status': 'diagnostic_msgs/msg/DiagnosticArray',
-    'truth/joint_states': 'sensor_msgs/msg/JointState',
-    'temperature': 'sensor_msgs/msg/Temperature',
+    JOINT_STATES_TOPIC: 'sensor_msgs/msg/JointState',
+    MOMENTUM_TOPIC: 'geometry_msgs/msg/Vector3Stamped',
+    REACTION_TORQUE_TOPIC: 'geometry_msgs/msg/Vector3Stamped',
+    IMBALANCE_TOPIC: 'geometry_msgs/msg/WrenchStamped',
+    WRENCH_TOPIC: 'geometry_msgs/msg/WrenchStamped',
+    STATUS_TOPIC: 'diagnostic_msgs/msg/DiagnosticArray',
+    TRUTH_TOPIC: 'sensor_msgs/msg/JointState',
+    TEMPERATURE_TOPIC: 'sensor_msgs/msg/Temperature',
 }
 """The per-cycle telemetry topics of a wheel_node: the contract's six in its order, then the
 exact state (`truth/joint_states`; `joint_states` carries the tachometer's reading) and the
@@ -48,20 +58,19 @@ bearing temperature (°C; thermal.*)."""
 # STATUS_TOPIC (names.py): the wheel's per-cycle DiagnosticArray; its fields are the keys of
 # its values.
 
-TOPIC_RATES = {'status': 'telemetry.status_rate', 'imbalance': 'telemetry.imbalance_rate',
-               'temperature': 'telemetry.temperature_rate',
-               'truth/joint_states': 'telemetry.truth_rate'}
+TOPIC_RATES = {STATUS_TOPIC: 'telemetry.status_rate', IMBALANCE_TOPIC: 'telemetry.imbalance_rate',
+               TEMPERATURE_TOPIC: 'telemetry.temperature_rate',
+               TRUTH_TOPIC: 'telemetry.truth_rate'}
 """The topics a wheel may send at a fraction of `publish_rate`, and the wheel parameter of each
 (Hz, a divisor of publish_rate; default publish_rate): what a human or an analysis reads. The
 others are always at publish_rate: `joint_states` and `momentum` are what a controller and
 spacecraft_node read every cycle, and `reaction_torque` and `wrench` are averages over the one
 period ending at their stamp, so a thinned stream of them would lose impulse."""
 
-OPTIONAL_TELEMETRY = frozenset({'truth/joint_states', 'temperature'})
+OPTIONAL_TELEMETRY = frozenset({TRUTH_TOPIC, TEMPERATURE_TOPIC})
 """Topics whose absence or late start does not remove rows (their columns are NaN there)."""
 
-WHEEL_COMMANDS = {'cmd/torque': 'torque', 'cmd/current': 'current', 'cmd/speed': 'speed',
-                  'bus_voltage': 'bus_voltage'}
+WHEEL_COMMANDS = {**COMMAND_TOPICS, BUS_VOLTAGE_TOPIC: 'bus_voltage'}
 """Command topics of a wheel (std_msgs/msg/Float64) -> the kind of input they carry."""
 
 FLOAT64 = 'std_msgs/msg/Float64'
@@ -120,37 +129,38 @@ def _vector(prefix: str, output: str, topic: str, path: str, unit: str,
 _AXIS = 'spin axis'
 
 WHEEL_FIELDS: tuple[Field, ...] = (
-    Field('speed', 'measured_speed_rad_s', 'joint_states', 'velocity[0]', 'rad/s', _AXIS,
+    Field('speed', 'measured_speed_rad_s', JOINT_STATES_TOPIC, 'velocity[0]', 'rad/s', _AXIS,
           required=True),
-    Field('angle', 'measured_angle_rad', 'joint_states', 'position[0]', 'rad', _AXIS,
+    Field('angle', 'measured_angle_rad', JOINT_STATES_TOPIC, 'position[0]', 'rad', _AXIS,
           required=True),
-    Field('motor_torque', 'motor_torque_nm', 'joint_states', 'effort[0]', 'N·m', _AXIS,
+    Field('motor_torque', 'motor_torque_nm', JOINT_STATES_TOPIC, 'effort[0]', 'N·m', _AXIS,
           required=True),
-    Field('friction_torque', 'friction_torque_nm', 'status', 'friction_torque_nm', 'N·m', _AXIS,
-          required=True),
-    Field('current', 'current_a', 'status', 'current_a', 'A', required=True),
-    Field('bus_power', 'bus_power_w', 'status', 'bus_power_w', 'W', required=True),
-    *_vector('momentum', 'momentum_body', 'momentum', 'vector', 'N·m·s', True),
-    *_vector('reaction_torque', 'reaction_torque_body', 'reaction_torque', 'vector', 'N·m',
+    Field('friction_torque', 'friction_torque_nm', STATUS_TOPIC, 'friction_torque_nm', 'N·m',
+          _AXIS, required=True),
+    Field('current', 'current_a', STATUS_TOPIC, 'current_a', 'A', required=True),
+    Field('bus_power', 'bus_power_w', STATUS_TOPIC, 'bus_power_w', 'W', required=True),
+    *_vector('momentum', 'momentum_body', MOMENTUM_TOPIC, 'vector', 'N·m·s', True),
+    *_vector('reaction_torque', 'reaction_torque_body', REACTION_TORQUE_TOPIC, 'vector', 'N·m',
              True),
-    *_vector('imbalance_force', 'imbalance_force_body', 'imbalance', 'wrench.force', 'N', True),
-    *_vector('imbalance_torque', 'imbalance_torque_body', 'imbalance', 'wrench.torque', 'N·m',
+    *_vector('imbalance_force', 'imbalance_force_body', IMBALANCE_TOPIC, 'wrench.force', 'N',
              True),
-    Field('mode', 'mode', 'status', 'mode', '', kind='str'),
-    Field('command', 'command', 'status', 'command', 'N·m, A or rad/s'),
-    Field('command_clipped', 'command_clipped', 'status', 'command_clipped', '', kind='bool'),
-    Field('limits', 'limits', 'status', 'limits', '', kind='list'),
-    Field('faults', 'faults', 'status', 'faults', '', kind='list'),
-    Field('bus_voltage', 'bus_voltage_v', 'status', 'bus_voltage_v', 'V'),
-    *_vector('wrench_force', 'wrench_force_body', 'wrench', 'wrench.force', 'N'),
-    *_vector('wrench_torque', 'wrench_torque_body', 'wrench', 'wrench.torque', 'N·m'),
+    *_vector('imbalance_torque', 'imbalance_torque_body', IMBALANCE_TOPIC, 'wrench.torque', 'N·m',
+             True),
+    Field('mode', 'mode', STATUS_TOPIC, 'mode', '', kind='str'),
+    Field('command', 'command', STATUS_TOPIC, 'command', 'N·m, A or rad/s'),
+    Field('command_clipped', 'command_clipped', STATUS_TOPIC, 'command_clipped', '', kind='bool'),
+    Field('limits', 'limits', STATUS_TOPIC, 'limits', '', kind='list'),
+    Field('faults', 'faults', STATUS_TOPIC, 'faults', '', kind='list'),
+    Field('bus_voltage', 'bus_voltage_v', STATUS_TOPIC, 'bus_voltage_v', 'V'),
+    *_vector('wrench_force', 'wrench_force_body', WRENCH_TOPIC, 'wrench.force', 'N'),
+    *_vector('wrench_torque', 'wrench_torque_body', WRENCH_TOPIC, 'wrench.torque', 'N·m'),
     # The energy balance (doc/model.md §6) is for offline analysis: no topic carries it.
     Field('kinetic_energy', 'kinetic_energy_j', None, '', 'J'),
     Field('motor_work', 'motor_work_j', None, '', 'J'),
     Field('friction_work', 'friction_work_j', None, '', 'J'),
-    Field('true_speed', 'speed_rad_s', 'truth/joint_states', 'velocity[0]', 'rad/s', _AXIS),
-    Field('true_angle', 'angle_rad', 'truth/joint_states', 'position[0]', 'rad', _AXIS),
-    Field('temperature', 'temperature_c', 'temperature', 'temperature', '°C'),
+    Field('true_speed', 'speed_rad_s', TRUTH_TOPIC, 'velocity[0]', 'rad/s', _AXIS),
+    Field('true_angle', 'angle_rad', TRUTH_TOPIC, 'position[0]', 'rad', _AXIS),
+    Field('temperature', 'temperature_c', TEMPERATURE_TOPIC, 'temperature', '°C'),
 )
 """Every CSV column of ``rw-ros simulate`` but ``time`` (the header stamp), in the CSV's order."""
 
@@ -213,18 +223,18 @@ def wheel_columns(messages: Messages, namespace: str,
     stamps. Raises TelemetryError.
     """
     fields = [f for f in TOPIC_FIELDS if only is None or f.column in set(only)]
-    needed = {'joint_states'} | {f.topic for f in fields}
+    needed = {JOINT_STATES_TOPIC} | {f.topic for f in fields}
     present = [t for t in WHEEL_TELEMETRY
                if t in needed and f'{namespace}/{t}' in messages
                and messages[f'{namespace}/{t}']]
-    if 'joint_states' not in present:
-        raise TelemetryError(f'no messages on {namespace}/joint_states')
+    if JOINT_STATES_TOPIC not in present:
+        raise TelemetryError(f'no messages on {namespace}/{JOINT_STATES_TOPIC}')
     by_topic = {topic: {stamp_ns(m): m for _, m in messages.get(f'{namespace}/{topic}', [])}
                 for topic in present}
     # The truth topic is an addition: it gives its columns where present, never fewer rows;
     # so does a topic the wheel sent below publish_rate (TOPIC_RATES).
     sparse = {t for t in present if t in TOPIC_RATES
-              and _sparser(by_topic[t], by_topic['joint_states'])}
+              and _sparser(by_topic[t], by_topic[JOINT_STATES_TOPIC])}
     stamps = sorted(set.intersection(*(set(by_topic[t]) for t in present
                                        if t not in OPTIONAL_TELEMETRY and t not in sparse)))
     if not stamps:

@@ -139,6 +139,7 @@ def _run_to(staged: Any, setup: LoopSetup, duration_s: float, log_dir: Path) -> 
 def _bag_columns(bag_dir: Path, setup: LoopSetup, duration_s: float) -> dict[str, np.ndarray]:
     """The loop's columns of the recorded bag, from model time 0 to duration_s."""
     from rw_ros.files.bags import open_bag
+    from rw_ros.interface.closed_loop import TIME_COLUMN
     from rw_ros.interface.closed_loop import loop_columns as columns_of
     from rw_ros.model.attitude import AttitudeController
 
@@ -146,5 +147,5 @@ def _bag_columns(bag_dir: Path, setup: LoopSetup, duration_s: float) -> dict[str
     # the target as the offline loop's controller holds it (normalised), for the same error_deg
     target = AttitudeController(setup.controller).target.as_quat().tolist()
     columns = columns_of(bag.messages, target, list(setup.spacecraft.wheels))
-    keep = columns['time'] <= duration_s + 1e-9
+    keep = columns[TIME_COLUMN] <= duration_s + 1e-9
     return {name: values[keep] for name, values in columns.items()}

@@ -32,9 +32,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import IO, Any
 
-from rw_ros.interface.closed_loop import CONTROLLER_TELEMETRY, SPACECRAFT_TELEMETRY
+from rw_ros.interface.closed_loop import CLOCK_TOPIC, CONTROLLER_TELEMETRY, SPACECRAFT_TELEMETRY
 from rw_ros.interface.names import (
     CONTROLLER_NODE,
+    LAUNCHER_NODE,
     RECORDER_NODE,
     SPACECRAFT_NODE,
     WHEEL_NODE,
@@ -75,7 +76,7 @@ def plan_topics(nodes: Sequence[NodeLaunch], command_mode: str) -> tuple[set[str
     every = first | {f'/{t}' for t in SPACECRAFT_TELEMETRY}  # /accel too, from the one table
     every |= {status_topic(n.fqn) for n in nodes if n.executable == SPACECRAFT_NODE}
     if any(n.use_sim_time for n in nodes):
-        every.add('/clock')
+        every.add(CLOCK_TOPIC)
     return first, every
 
 
@@ -129,13 +130,13 @@ class ClockHelper:
 
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node('rw_ros_launcher', context=self.context)
+        self.node = rclpy.create_node(LAUNCHER_NODE, context=self.context)
         self.clock_ns = 0
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
         def on_clock(msg: Any) -> None:
             self.clock_ns = max(self.clock_ns, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
-        self.node.create_subscription(Clock, '/clock', on_clock, qos)
+        self.node.create_subscription(Clock, CLOCK_TOPIC, on_clock, qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()

@@ -31,6 +31,15 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
+from rw_ros.interface.closed_loop import (
+    ATTITUDE_ERROR_TOPIC,
+    CONTROL_TORQUE_TOPIC,
+    CONTROLLER_INPUTS,
+    CONTROLLER_TELEMETRY,
+    CONTROLLER_WHEEL_TOPICS,
+    IMU_TOPIC,
+    TARGET_ATTITUDE_TOPIC,
+)
 from rw_ros.interface.names import (
     CONTROLLER_COMPONENT,
     CONTROLLER_NODE,
@@ -42,7 +51,7 @@ from rw_ros.interface.names import (
     readers_node,
     status_name,
 )
-from rw_ros.interface.telemetry import TELEMETRY_QOS
+from rw_ros.interface.telemetry import JOINT_STATES_TOPIC, MOMENTUM_TOPIC, TELEMETRY_QOS
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import (
     MAX_BODY_RATE_RAD_S,
@@ -50,7 +59,7 @@ from rw_ros.model.spacecraft import (
     MAX_WHEEL_SPEED_RAD_S,
     unit_quaternion,
 )
-from rw_ros.nodes.conversions import qos_profile
+from rw_ros.nodes.conversions import message_class, qos_profile
 from rw_ros.nodes.edge import (
     STAMP_AHEAD_TOLERANCE_NS,
     apply_refusal_status,
@@ -80,11 +89,13 @@ from rw_ros.nodes.runtime import (
 
 NODE_NAME = CONTROLLER_NODE
 HELP_TOPICS = (
-    'publishes:  WHEEL/cmd/torque (or WHEEL/cmd/current, by command_mode) for each WHEEL of the '
-    f'wheels parameter, control_torque, attitude_error, {OWN_STATUS_TOPIC}, {DIAGNOSTICS_TOPIC}',
-    'subscribes: imu, target_attitude, WHEEL/momentum and WHEEL/joint_states for each WHEEL',
+    f'publishes:  WHEEL/{command_topic("torque")} (or WHEEL/{command_topic("current")}, by '
+    f'command_mode) for each WHEEL of the wheels parameter, {", ".join(CONTROLLER_TELEMETRY)}, '
+    f'{OWN_STATUS_TOPIC}, {DIAGNOSTICS_TOPIC}',
+    f'subscribes: {", ".join(CONTROLLER_INPUTS)}, '
+    f'{" and ".join(f"WHEEL/{t}" for t in CONTROLLER_WHEEL_TOPICS)} for each WHEEL',
 )
-"""The topics `attitude_controller_node --help` lists."""
+"""The topics `attitude_controller_node --help` lists, from the interface's tables."""
 COMMAND_MATCH_WAIT_S = 10.0
 """Longest wall time the first tick waits for every wheel's command subscriber."""
 TELEMETRY_WAIT_S = 0.5
@@ -101,6 +112,11 @@ RETRY_S = 0.002
 
 TYPE_DESCRIPTION_SERVICE = 'start_type_description_service'
 """rclpy's read-only parameter that starts a node's `~/get_type_description` service."""
+
+
+_WHEEL_TOPICS = tuple((topic, message_class(kind))
+                      for topic, kind in CONTROLLER_WHEEL_TOPICS.items())
+"""Each wheel's topics the controller reads (momentum, then joint_states), with their classes."""
 
 
 def _taken_only(msg: Any) -> None:
@@ -125,8 +141,7 @@ class TelemetryReaders:
         self._subs = [tuple(self._node.create_subscription(
             kind, node.resolve_topic_name(f'{ns}/{topic}'), _taken_only, qos,
             event_callbacks=QUIET_SUBSCRIPTION)
-            for kind, topic in ((Vector3Stamped, 'momentum'), (JointState, 'joint_states')))
-            for ns in wheels]
+            for topic, kind in _WHEEL_TOPICS) for ns in wheels]
 
     @property
     def topics(self) -> list[str]:
@@ -177,17 +192,18 @@ class AttitudeControllerNode(Node):
         self._cmd_pubs = [self.create_publisher(Float64, f'{ns}/{command}', RELIABLE,
                                                 event_callbacks=QUIET_PUBLISHER)
                           for ns in c.wheels]
-        self._torque_pub = self.create_publisher(Vector3Stamped, 'control_torque', RELIABLE,
+        self._torque_pub = self.create_publisher(Vector3Stamped, CONTROL_TORQUE_TOPIC, RELIABLE,
                                                  event_callbacks=QUIET_PUBLISHER)
-        self._error_pub = self.create_publisher(Vector3Stamped, 'attitude_error', RELIABLE,
+        self._error_pub = self.create_publisher(Vector3Stamped, ATTITUDE_ERROR_TOPIC, RELIABLE,
                                                 event_callbacks=QUIET_PUBLISHER)
         self._status_pub = self.create_publisher(DiagnosticArray, OWN_STATUS_TOPIC, RELIABLE,
                                                  event_callbacks=QUIET_PUBLISHER)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, RELIABLE,
                                                event_callbacks=QUIET_PUBLISHER)
-        self.create_subscription(Imu, 'imu', self._on_imu, RELIABLE,
+        self.create_subscription(Imu, IMU_TOPIC, self._on_imu, RELIABLE,
                                  event_callbacks=QUIET_SUBSCRIPTION)
-        self.create_subscription(QuaternionStamped, 'target_attitude', self._on_target, RELIABLE)
+        self.create_subscription(QuaternionStamped, TARGET_ATTITUDE_TOPIC, self._on_target,
+                                 RELIABLE)
         self._readers = TelemetryReaders(self, c.wheels, RELIABLE)
         self.create_timer(1.0 / c.control_rate, self._on_timer)  # node clock: sim time capable
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
@@ -233,10 +249,10 @@ class AttitudeControllerNode(Node):
         h = vector_of(msg.vector)
         stamp = stamp_of(msg)
         if not is_finite(h) or max(map(abs, h)) > MAX_WHEEL_MOMENTUM_NMS:
-            self.refusals.refuse('momentum', f'{self._wheels[i]}: {h!r} (finite, each '
+            self.refusals.refuse(MOMENTUM_TOPIC, f'{self._wheels[i]}: {h!r} (finite, each '
                                  f'component within ±{MAX_WHEEL_MOMENTUM_NMS:g} N·m·s)')
             return
-        if self._refused_stamp('momentum', stamp, self._momentum_ns[i]):
+        if self._refused_stamp(MOMENTUM_TOPIC, stamp, self._momentum_ns[i]):
             return
         self._momentum[i] = h
         self._momentum_ns[i] = stamp
@@ -245,11 +261,11 @@ class AttitudeControllerNode(Node):
         speed = float(msg.velocity[0]) if len(msg.velocity) else float('nan')
         stamp = stamp_of(msg)
         if not is_finite((speed,)) or abs(speed) > MAX_WHEEL_SPEED_RAD_S:
-            self.refusals.refuse('joint_states', f'{self._wheels[i]}: velocity '
+            self.refusals.refuse(JOINT_STATES_TOPIC, f'{self._wheels[i]}: velocity '
                                  f'{list(msg.velocity)[:3]!r} (one finite speed within '
                                  f'±{MAX_WHEEL_SPEED_RAD_S:g} rad/s)')
             return
-        if self._refused_stamp('joint_states', stamp, self._heard_ns[i]):
+        if self._refused_stamp(JOINT_STATES_TOPIC, stamp, self._heard_ns[i]):
             return
         self._speed[i] = speed
         self._heard_ns[i] = stamp
@@ -257,7 +273,7 @@ class AttitudeControllerNode(Node):
     def _on_target(self, msg: QuaternionStamped) -> None:
         q = quaternion_of(msg.quaternion)
         if not self._core.set_target(q):
-            self.refusals.refuse('target_attitude', f'{q!r}: a finite non-zero quaternion '
+            self.refusals.refuse(TARGET_ATTITUDE_TOPIC, f'{q!r}: a finite non-zero quaternion '
                                  'x, y, z, w, each component within ±1e3')
 
     def _refused_stamp(self, topic: str, stamp: int, last_ns: int | None) -> bool:
@@ -273,14 +289,14 @@ class AttitudeControllerNode(Node):
         q = unit_quaternion(quaternion_of(msg.orientation))
         rate = vector_of(msg.angular_velocity)
         if q is None or not is_finite(rate) or max(map(abs, rate)) > MAX_BODY_RATE_RAD_S:
-            self.refusals.refuse('imu', f'orientation {quaternion_of(msg.orientation)!r}, '
+            self.refusals.refuse(IMU_TOPIC, f'orientation {quaternion_of(msg.orientation)!r}, '
                                  f'angular_velocity {rate!r}: a non-zero quaternion (components '
                                  f'within ±1e3), rates within ±{MAX_BODY_RATE_RAD_S:g} rad/s')
             return
         if self.get_clock().now().nanoseconds == 0:
             return  # on sim time before the first /clock: a pacing spacecraft sends it again
         last = self._imu[0] if self._imu is not None else None
-        if self._refused_stamp('imu', stamp, last):
+        if self._refused_stamp(IMU_TOPIC, stamp, last):
             return
         if last is not None and stamp == last and self._ticks > 0:
             return  # the same sample again (a pacing spacecraft repeats the first)
@@ -353,8 +369,8 @@ class AttitudeControllerNode(Node):
             for pub, value in zip(self._cmd_pubs, out.commands, strict=True):
                 pub.publish(Float64(data=float(value)))
             messages = control_messages(stamp, out)
-            self._torque_pub.publish(messages['control_torque'])
-            self._error_pub.publish(messages['attitude_error'])
+            self._torque_pub.publish(messages[CONTROL_TORQUE_TOPIC])
+            self._error_pub.publish(messages[ATTITUDE_ERROR_TOPIC])
         else:  # never a non-finite command: the wheels hold the last one, command_timeout acts
             self.refusals.refuse('output', f'tick at {stamp} ns: commands '
                                  f'{out.commands.tolist()!r} not finite')

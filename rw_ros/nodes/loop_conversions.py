@@ -17,7 +17,17 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 
-from rw_ros.interface.closed_loop import BODY_FRAME, INERTIAL_FRAME, POSE_TOPIC
+from rw_ros.interface.closed_loop import (
+    ACCEL_TOPIC,
+    ANGULAR_MOMENTUM_TOPIC,
+    ATTITUDE_ERROR_TOPIC,
+    BODY_FRAME,
+    CONTROL_TORQUE_TOPIC,
+    ERROR_COLUMN,
+    IMU_TOPIC,
+    INERTIAL_FRAME,
+    POSE_TOPIC,
+)
 from rw_ros.interface.names import (
     CONTROLLER_COMPONENT,
     CONTROLLER_NODE,
@@ -100,16 +110,17 @@ def accel_msg(stamp_ns: int, accel_body_rad_s2: Sequence[float],
 def body_messages(stamp_ns: int, state: object) -> dict[str, object]:
     """spacecraft_node's imu, angular_momentum, accel and pose of one `BodyState`, by topic name
     (the topics of `rw_ros.interface.closed_loop.SPACECRAFT_TELEMETRY`)."""
-    return {'imu': imu_msg(stamp_ns, state.attitude_xyzw, state.rate_body_rad_s, BODY),
-            'angular_momentum': vector3_stamped(stamp_ns, INERTIAL, state.momentum_inertial),
-            'accel': accel_msg(stamp_ns, state.accel_body_rad_s2, BODY),
+    return {IMU_TOPIC: imu_msg(stamp_ns, state.attitude_xyzw, state.rate_body_rad_s, BODY),
+            ANGULAR_MOMENTUM_TOPIC: vector3_stamped(stamp_ns, INERTIAL,
+                                                    state.momentum_inertial),
+            ACCEL_TOPIC: accel_msg(stamp_ns, state.accel_body_rad_s2, BODY),
             POSE_TOPIC: pose_msg(stamp_ns, state.attitude_xyzw, INERTIAL)}
 
 
 def control_messages(stamp_ns: int, out: object) -> dict[str, object]:
     """attitude_controller_node's control_torque and attitude_error of one `ControlOutput`."""
-    return {'control_torque': vector3_stamped(stamp_ns, BODY, out.control_torque_body),
-            'attitude_error': vector3_stamped(stamp_ns, BODY, out.sigma_br)}
+    return {CONTROL_TORQUE_TOPIC: vector3_stamped(stamp_ns, BODY, out.control_torque_body),
+            ATTITUDE_ERROR_TOPIC: vector3_stamped(stamp_ns, BODY, out.sigma_br)}
 
 
 def control_status(stamp_ns: int, out: object, node_fqn: str = fqn('/', CONTROLLER_NODE),
@@ -124,7 +135,7 @@ def control_status(stamp_ns: int, out: object, node_fqn: str = fqn('/', CONTROLL
     message = ', '.join(([f'wheels missing: {",".join(missing)}'] if missing else [])
                         + flags) or 'ok'
     pairs: list[tuple[str, object]] = [
-        ('error_deg', float(out.error_deg)),
+        (ERROR_COLUMN, float(out.error_deg)),
         ('saturated', out.saturated),
         ('integral_clamped', out.integral_clamped),
         ('wheels_missing', ','.join(missing)),

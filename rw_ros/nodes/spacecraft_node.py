@@ -37,7 +37,15 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
-from rw_ros.interface.closed_loop import SPACECRAFT_TELEMETRY, WHEEL_ANSWER_TOPICS
+from rw_ros.interface.closed_loop import (
+    CLOCK_TOPIC,
+    CONTROL_TORQUE_TOPIC,
+    EXTERNAL_TORQUE_TOPIC,
+    RATE_COLUMNS,
+    SPACECRAFT_INPUTS,
+    SPACECRAFT_TELEMETRY,
+    WHEEL_ANSWER_TOPICS,
+)
 from rw_ros.interface.names import (
     CONTROLLER_NODE,
     DIAGNOSTICS_TOPIC,
@@ -115,12 +123,13 @@ PUBLISHED = (*((topic, _CLASSES[kind]) for topic, kind in SPACECRAFT_TELEMETRY.i
 """The topics the spacecraft publishes every period (the interface's table, then its status),
 with their types."""
 HELP_TOPICS = (
-    f'publishes:  {", ".join(name for name, _ in PUBLISHED)}, {DIAGNOSTICS_TOPIC}, /clock '
-    '(clock.publish)',
-    'subscribes: WHEEL/wrench, WHEEL/momentum for each WHEEL of the wheels parameter, '
-    'external_torque; control_torque and the controller\'s status (clock.publish)',
+    f'publishes:  {", ".join(name for name, _ in PUBLISHED)}, {DIAGNOSTICS_TOPIC}, '
+    f'{CLOCK_TOPIC} (clock.publish)',
+    f'subscribes: {", ".join(f"WHEEL/{t}" for t in WHEEL_ANSWER_TOPICS)} for each WHEEL of the '
+    f'wheels parameter, {", ".join(SPACECRAFT_INPUTS)}; {CONTROL_TORQUE_TOPIC} and the '
+    'controller\'s status (clock.publish)',
 )
-"""The topics `spacecraft_node --help` lists."""
+"""The topics `spacecraft_node --help` lists, from the interface's tables."""
 
 
 def _steady() -> RosClock:
@@ -163,7 +172,8 @@ class SpacecraftNode(Node):
                 self.wheel_subscriptions.append(self.create_subscription(
                     kind, f'{ns}/{WHEEL_ANSWER_TOPICS[slot]}', self._on_wheel(ns, slot),
                     RELIABLE, event_callbacks=QUIET_SUBSCRIPTION))
-        self.create_subscription(Vector3Stamped, 'external_torque', self._on_external, RELIABLE)
+        self.create_subscription(Vector3Stamped, EXTERNAL_TORQUE_TOPIC, self._on_external,
+                                 RELIABLE)
         self._steps = 0
         self._diag_steps = 0
         self._diag_wall = time.monotonic()
@@ -248,7 +258,7 @@ class SpacecraftNode(Node):
     def _on_external(self, msg: Vector3Stamped) -> None:
         values = vector_of(msg.vector)
         if not self._body.set_external_torque(values):
-            self.refusals.refuse('external_torque', f'{values!r}: a finite vector, each '
+            self.refusals.refuse(EXTERNAL_TORQUE_TOPIC, f'{values!r}: a finite vector, each '
                                  'component within ±1e4 N·m')
 
     def answered_ns(self, ns: str) -> int:
@@ -318,8 +328,7 @@ class SpacecraftNode(Node):
             # the body's publications so far, this one included (a republish is the same one):
             # what a recording lost of `imu` is its shortfall over the stamps it holds
             ('periods_published', self._steps),
-            ('rate_x', float(s.rate_body_rad_s[0])), ('rate_y', float(s.rate_body_rad_s[1])),
-            ('rate_z', float(s.rate_body_rad_s[2])),
+            *((key, float(s.rate_body_rad_s[i])) for i, key in enumerate(RATE_COLUMNS)),
         ]
         if self._pacer is not None:
             pairs += self._pacer.status_pairs()
@@ -357,10 +366,10 @@ class _Pacer:
         self.slow: str | None = None  # the last pace report's WARN line, while it holds
         self._ran_whole_window = False  # whether the clock ran through the report's window
         self._last_send = 0.0
-        self.clock_pub = node.create_publisher(Clock, '/clock', RELIABLE,
+        self.clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, RELIABLE,
                                               event_callbacks=QUIET_PUBLISHER)
-        node.create_subscription(Vector3Stamped, 'control_torque', self._on_control, RELIABLE,
-                                 event_callbacks=QUIET_SUBSCRIPTION)
+        node.create_subscription(Vector3Stamped, CONTROL_TORQUE_TOPIC, self._on_control,
+                                 RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
         node.create_subscription(DiagnosticArray, CONTROLLER_STATUS, self._on_controller_status,
                                  RELIABLE, event_callbacks=QUIET_SUBSCRIPTION)
         node.create_timer(0.02, self.poll, clock=_steady())
@@ -371,7 +380,7 @@ class _Pacer:
         stamp = stamp_of(msg)
         refusal = stamp_refusal(stamp, self.clock_ns, tolerance_ns=0)
         if refusal is not None:  # an answer to an imu not yet published
-            self.node.refusals.refuse('control_torque', refusal)
+            self.node.refusals.refuse(CONTROL_TORQUE_TOPIC, refusal)
             return
         self.answered_tick_ns = max(self.answered_tick_ns, stamp)
         self.controller_heard_wall = time.monotonic()
@@ -406,7 +415,7 @@ class _Pacer:
         t = self.clock_ns
         if self.next_tick_ns is None:  # not heard: wait for it at the start, if it is coming
             return not self.started and self.controller_state == 'not heard' and (
-                self.node.count_publishers('control_torque') > 0
+                self.node.count_publishers(CONTROL_TORQUE_TOPIC) > 0
                 or time.monotonic() - self.start_wall < CONTROLLER_GRACE_S)
         if self.next_tick_ns > t:
             return False
@@ -472,7 +481,7 @@ class _Pacer:
                 self.published = True
                 self.waiting_since = time.monotonic()
             if self._controller_due():
-                if not self._gone(self.controller_heard_wall, 'control_torque'):
+                if not self._gone(self.controller_heard_wall, CONTROL_TORQUE_TOPIC):
                     self._waiting(('controller',))
                     if not self.started:  # a controller that starts late missed the first imu
                         self._republish_clock(imu=True)

@@ -19,6 +19,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from rw_ros.interface import telemetry
+from rw_ros.interface.closed_loop import CLOCK_TOPIC
 from rw_ros.interface.names import (
     COMMAND_LINK_KEY,
     COMMAND_TOPICS,
@@ -29,7 +30,7 @@ from rw_ros.interface.names import (
     hardware_id,
     status_name,
 )
-from rw_ros.interface.telemetry import TOPIC_RATES, WHEEL_TELEMETRY
+from rw_ros.interface.telemetry import BUS_VOLTAGE_TOPIC, TOPIC_RATES, WHEEL_TELEMETRY
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BodyAccelInput,
@@ -84,7 +85,8 @@ TELEMETRY_TOPICS = {topic: message_class(kind) for topic, kind in WHEEL_TELEMETR
 """The telemetry topics of `rw_ros.interface.telemetry` and their rclpy message classes."""
 HELP_TOPICS = (
     f'publishes:  {", ".join(TELEMETRY_TOPICS)}, {DIAGNOSTICS_TOPIC}',
-    f'subscribes: {", ".join(COMMAND_TOPICS)}, bus_voltage, /clock (use_sim_time), the '
+    f'subscribes: {", ".join(COMMAND_TOPICS)}, {BUS_VOLTAGE_TOPIC}, {CLOCK_TOPIC} '
+    '(use_sim_time), the '
     'body_accel_topic parameter\'s (if set)',
     'services:   ~/reset, ~/clear_faults',
     f'NSP:        the NRWA-T6 protocol on the nsp.device line (a pty or a serial port) when set; '
@@ -156,14 +158,14 @@ class WheelNode(Node):
                                                event_callbacks=QUIET_PUBLISHER)
         subs = [self.create_subscription(Float64, topic, self._command_callback(mode),
                                          COMMAND_QOS) for topic, mode in COMMAND_TOPICS.items()]
-        subs.append(self.create_subscription(Float64, 'bus_voltage', self._on_bus_voltage,
+        subs.append(self.create_subscription(Float64, BUS_VOLTAGE_TOPIC, self._on_bus_voltage,
                                              COMMAND_QOS))
         if c.body_accel_topic:  # body coupling: follow the spacecraft's angular acceleration
             subs.append(self.create_subscription(AccelStamped, c.body_accel_topic,
                                                  self._on_body_accel, COMMAND_QOS))
         if self._use_sim_time:
             clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-            self.create_subscription(Clock, '/clock', self._sim_clock.on_clock, clock_qos)
+            self.create_subscription(Clock, CLOCK_TOPIC, self._sim_clock.on_clock, clock_qos)
             self._sim_clock.forward = take_over_time_source(self)  # one /clock subscription
         services = [self.create_service(Trigger, '~/reset', self._on_reset),
                     self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)]

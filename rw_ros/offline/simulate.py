@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from rw_ros.interface.names import COMMAND_MODES, DEFAULT_WHEEL_FQN, command_topic
-from rw_ros.interface.telemetry import COLUMNS, WHEEL_FIELDS
+from rw_ros.interface.telemetry import BUS_VOLTAGE_TOPIC, COLUMNS, WHEEL_FIELDS
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BusVoltageInput,
@@ -364,7 +364,8 @@ class ProgressBar:
 
 
 def _command_topic(prefix: str, kind: str) -> str:
-    return f'{prefix}/bus_voltage' if kind == 'bus_voltage' else f'{prefix}/{command_topic(kind)}'
+    topic = BUS_VOLTAGE_TOPIC if kind == 'bus_voltage' else command_topic(kind)
+    return f'{prefix}/{topic}'
 
 
 def write_bag(outputs: Iterable[tuple[float, Output]], path: str | Path, config: WheelConfig,
@@ -418,13 +419,13 @@ def replay_inputs(bag_path: str | Path, node_fqn: str) -> tuple[list[Command], f
     """
     from rw_ros.files.bags import BagError, open_bag
     from rw_ros.interface.names import STATUS_TOPIC
-    from rw_ros.interface.telemetry import WHEEL_COMMANDS, commands, stamp_ns
+    from rw_ros.interface.telemetry import JOINT_STATES_TOPIC, WHEEL_COMMANDS, commands, stamp_ns
 
     prefix = namespace_of(node_fqn).rstrip('/')
     status = f'{prefix}/{STATUS_TOPIC}'
-    topics = [f'{prefix}/joint_states', status] + [f'{prefix}/{t}' for t in WHEEL_COMMANDS]
+    topics = [f'{prefix}/{JOINT_STATES_TOPIC}', status] + [f'{prefix}/{t}' for t in WHEEL_COMMANDS]
     bag = open_bag(bag_path, topics)
-    stamps = [stamp_ns(m) for _, m in bag.messages.get(f'{prefix}/joint_states', [])]
+    stamps = [stamp_ns(m) for _, m in bag.messages.get(f'{prefix}/{JOINT_STATES_TOPIC}', [])]
     if not stamps:
         wheels = ', '.join(w or '/' for w in bag.wheels()) or 'none'
         raise BagError(f'{str(bag_path)!r} has no {prefix}/joint_states to replay (wheels in it: '

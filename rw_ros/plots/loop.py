@@ -17,6 +17,15 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from rw_ros.interface.closed_loop import (
+    ERROR_COLUMN,
+    MOTOR_TORQUE_COLUMN,
+    RATE_COLUMNS,
+    SPEED_COLUMN,
+    TIME_COLUMN,
+    column_wheels,
+)
+
 PANEL_LABELS = (
     'attitude error [deg]',
     'body rate [rad/s]',
@@ -37,22 +46,22 @@ def by_name(columns: tuple[str, ...], rows: NDArray[np.float64]) -> dict[str, ND
 def loop_figure(col: Mapping[str, NDArray[np.float64]], title: str = '',
                 settle_deg: float | None = 0.01) -> Figure:
     """The four panels against time from `rw-ros loop`'s columns (name -> values)."""
-    wheels = [name[:-len('_speed')] for name in col if name.endswith('_speed')]
-    t = col['time']
+    wheels = column_wheels(col)
+    t = col[TIME_COLUMN]
     fig = Figure(figsize=(10.0, 10.0), layout='constrained')
     axes = fig.subplots(4, 1, sharex=True)
     err = axes[0]
-    err.semilogy(t, np.maximum(col['error_deg'], ERROR_FLOOR_DEG), color='k', lw=1.0,
+    err.semilogy(t, np.maximum(col[ERROR_COLUMN], ERROR_FLOOR_DEG), color='k', lw=1.0,
                  label='body to target')
     if settle_deg is not None:
         err.axhline(settle_deg, color='tab:red', ls='--', lw=0.8, label=f'{settle_deg:g}°')
     err.legend(loc='upper right')
-    for axis in 'xyz':
-        axes[1].plot(t, col[f'rate_{axis}'], lw=1.0, label=f'ω_{axis}')
+    for axis, column in zip('xyz', RATE_COLUMNS, strict=True):
+        axes[1].plot(t, col[column], lw=1.0, label=f'ω_{axis}')
     axes[1].legend(loc='upper right')
     for name in wheels:
-        axes[2].plot(t, col[f'{name}_speed'], lw=1.0, label=name)
-        axes[3].plot(t, col[f'{name}_motor_torque'], lw=0.8, label=name)
+        axes[2].plot(t, col[f'{name}_{SPEED_COLUMN}'], lw=1.0, label=name)
+        axes[3].plot(t, col[f'{name}_{MOTOR_TORQUE_COLUMN}'], lw=0.8, label=name)
     for ax in axes[2:]:
         ax.legend(loc='upper right', ncols=max(1, len(wheels)))
     for ax, label in zip(axes, PANEL_LABELS, strict=True):

@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 
 from rw_ros.files.bags import BagError, open_bag
 from rw_ros.files.paths import is_bag
-from rw_ros.interface.closed_loop import BODY_COLUMNS, current_name, loop_columns
+from rw_ros.interface.closed_loop import BODY_COLUMNS, ERROR_COLUMN, current_name, loop_columns
 from rw_ros.interface.telemetry import REQUIRED_COLUMNS, TelemetryError, wheel_columns
 from rw_ros.plots.loop import loop_figure
 from rw_ros.plots.spectrum import amplitude_spectrum, is_sweep, waterfall
@@ -58,7 +58,7 @@ class PlotError(ValueError):
     """An input that cannot be plotted: unreadable, or missing the columns the figure needs."""
 
 
-LOOP_REQUIRED = BODY_COLUMNS[:BODY_COLUMNS.index('error_deg') + 1]
+LOOP_REQUIRED = BODY_COLUMNS[:BODY_COLUMNS.index(ERROR_COLUMN) + 1]
 """The columns that mark a CSV of `rw-ros loop` (besides its per-wheel ones)."""
 
 

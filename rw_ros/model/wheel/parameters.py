@@ -12,6 +12,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from rw_ros.interface.telemetry import (
+    IMBALANCE_TOPIC,
+    STATUS_TOPIC,
+    TEMPERATURE_TOPIC,
+    TRUTH_TOPIC,
+)
 from rw_ros.params.errors import ParameterError
 from rw_ros.params.specs import (  # noqa: F401 (re-exported: the names the wheel's code uses)
     BOOL,
@@ -287,10 +293,10 @@ class TelemetryParams:
     / rate, with that cycle's stamp; `rw_ros.interface.telemetry.TOPIC_RATES` maps the topics.
     """
 
-    status_rate: float | None = _rate('status')
-    imbalance_rate: float | None = _rate('imbalance')
-    temperature_rate: float | None = _rate('temperature')
-    truth_rate: float | None = _rate('truth/joint_states')
+    status_rate: float | None = _rate(STATUS_TOPIC)
+    imbalance_rate: float | None = _rate(IMBALANCE_TOPIC)
+    temperature_rate: float | None = _rate(TEMPERATURE_TOPIC)
+    truth_rate: float | None = _rate(TRUTH_TOPIC)
 
 
 TELEMETRY_RATES = ('status_rate', 'imbalance_rate', 'temperature_rate', 'truth_rate')

@@ -16,7 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from rw_ros.interface.closed_loop import column_name
+from rw_ros.interface.closed_loop import (
+    ERROR_COLUMN,
+    MOTOR_TORQUE_COLUMN,
+    SPEED_COLUMN,
+    column_name,
+    wheel_column,
+)
 from rw_ros.offline.campaign.draws import RunDraw, dispersed_setup, draw_run
 from rw_ros.offline.campaign.spec import CampaignSpec
 from rw_ros.offline.loop import ClosedLoop, settle_time_s
@@ -94,7 +100,7 @@ def run_figures(spec: CampaignSpec, draw: RunDraw) -> dict[str, Any]:
     tally = _Tally(len(loop.names), 1.0 / first.publish_rate)
     rows = np.array(list(loop.run(spec.duration_s, record=tally)), dtype=np.float64)
     columns = loop.columns
-    error = rows[:, columns.index('error_deg')]
+    error = rows[:, columns.index(ERROR_COLUMN)]
     settle = settle_time_s(rows[:, 0], error, spec.settle_threshold_deg)
     figures: dict[str, Any] = {
         'settled': bool(math.isfinite(settle)), 'settle_time_s': settle,
@@ -104,9 +110,9 @@ def run_figures(spec: CampaignSpec, draw: RunDraw) -> dict[str, Any]:
     for i, ns in enumerate(loop.names):
         name = column_name(ns)
         figures[f'{name}.peak_speed_rad_s'] = float(
-            np.abs(rows[:, columns.index(f'{name}_speed')]).max())
+            np.abs(rows[:, columns.index(wheel_column(ns, SPEED_COLUMN))]).max())
         figures[f'{name}.peak_torque_nm'] = float(
-            np.abs(rows[:, columns.index(f'{name}_motor_torque')]).max())
+            np.abs(rows[:, columns.index(wheel_column(ns, MOTOR_TORQUE_COLUMN))]).max())
         figures[f'{name}.saturated_s'] = float(tally.saturated_s[i])
     return figures
 
