@@ -91,6 +91,15 @@ deep enough to hold the burst of cycles published when the loop catches up after
 wake-up, and a second of a 1 kHz wheel's cycles for a reliable subscriber (a recorder) that
 stalls: the writer keeps the last `depth` samples until they are acknowledged."""
 
+COMMAND_QOS = QosSpec(depth=10, reliable=False)
+"""What wheel_node's command subscriptions ask (`cmd/*`, `bus_voltage`, body_accel_topic),
+KEEP_LAST, volatile: a best-effort subscription connects to reliable and best-effort publishers
+alike."""
+
+CLOCK_QOS = QosSpec(depth=10, reliable=False)
+"""What a `/clock` subscription asks (wheel_node under use_sim_time, `rw-ros launch`'s clock
+helper), KEEP_LAST, volatile, best effort: it hears the spacecraft's reliable clock too."""
+
 
 @dataclass(frozen=True)
 class Field:

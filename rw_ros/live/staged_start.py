@@ -43,7 +43,7 @@ from rw_ros.interface.names import (
     fqn,
     status_topic,
 )
-from rw_ros.interface.telemetry import WHEEL_TELEMETRY
+from rw_ros.interface.telemetry import CLOCK_QOS, WHEEL_TELEMETRY
 from rw_ros.live.launch_runner import STOP_GRACE_S, Launch, NodeLaunch, NodeProcess
 
 HELD_SPEED = 1e-9
@@ -125,18 +125,18 @@ class ClockHelper:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
+
+        from rw_ros.nodes.conversions import qos_profile
 
         self.context = Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(LAUNCHER_NODE, context=self.context)
         self.clock_ns = 0
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
         def on_clock(msg: Any) -> None:
             self.clock_ns = max(self.clock_ns, msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
-        self.node.create_subscription(Clock, CLOCK_TOPIC, on_clock, qos)
+        self.node.create_subscription(Clock, CLOCK_TOPIC, on_clock, qos_profile(CLOCK_QOS))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()

@@ -33,7 +33,6 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, Vector3Stamped, WrenchS
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
@@ -113,8 +112,6 @@ MAX_TICK_NS = round(1e9 / MIN_RATE_HZ)
 RELIABLE = qos_profile(TELEMETRY_QOS)
 """Every topic of the loop as the wheels' telemetry (deep enough that a recorder stalled for a
 while under load gets every sample: at depth 100 a paced loop outran it by 15 periods)."""
-BEST_EFFORT = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.BEST_EFFORT)
 
 _CLASSES = {cls.__module__.split('.')[0] + '/msg/' + cls.__name__: cls
             for cls in (Imu, Vector3Stamped, AccelStamped, PoseStamped)}

@@ -13,7 +13,6 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -94,9 +93,7 @@ HELP_TOPICS = (
 )
 """The topics `wheel_node --help` lists."""
 
-# A best-effort subscription connects to reliable and best-effort publishers alike.
-COMMAND_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                         reliability=ReliabilityPolicy.BEST_EFFORT)
+COMMAND_QOS = qos_profile(telemetry.COMMAND_QOS)
 TELEMETRY_QOS = qos_profile(telemetry.TELEMETRY_QOS)
 
 SLEEP_CHUNK_S = 0.05
@@ -164,8 +161,8 @@ class WheelNode(Node):
             subs.append(self.create_subscription(AccelStamped, c.body_accel_topic,
                                                  self._on_body_accel, COMMAND_QOS))
         if self._use_sim_time:
-            clock_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-            self.create_subscription(Clock, CLOCK_TOPIC, self._sim_clock.on_clock, clock_qos)
+            self.create_subscription(Clock, CLOCK_TOPIC, self._sim_clock.on_clock,
+                                     qos_profile(telemetry.CLOCK_QOS))
             self._sim_clock.forward = take_over_time_source(self)  # one /clock subscription
         services = [self.create_service(Trigger, '~/reset', self._on_reset),
                     self.create_service(Trigger, '~/clear_faults', self._on_clear_faults)]

@@ -125,6 +125,23 @@ def test_wheel_node_publishes_the_tables_topics_with_its_qos() -> None:
     assert recorded.depth == spec.depth and recorded.reliability.name == 'RELIABLE'
 
 
+def test_the_command_and_clock_subscriptions_ask_the_tables_qos() -> None:
+    """wheel_node's commands and every `/clock` reader: KEEP_LAST 10, best effort, volatile
+    (they hear reliable publishers too), as doc/interface.md's command table says."""
+    from rclpy.qos import DurabilityPolicy
+
+    from rw_ros.nodes.conversions import qos_profile
+
+    for spec in (telemetry.COMMAND_QOS, telemetry.CLOCK_QOS):
+        qos = qos_profile(spec)
+        assert (qos.depth, qos.history, qos.reliability, qos.durability) == (
+            10, HistoryPolicy.KEEP_LAST, ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE)
+    assert wheel_node.COMMAND_QOS == qos_profile(telemetry.COMMAND_QOS)
+    rows = {r[0].strip('`'): r[3] for r in doc_table('command topics: wheel_node')}
+    assert set(rows) == set(telemetry.WHEEL_COMMANDS)
+    assert set(rows.values()) == {f'best effort, depth {telemetry.COMMAND_QOS.depth}'}
+
+
 # ------------------------------------------------------------------------------- old bags
 def test_a_bag_written_by_the_old_status_name_rule_still_reads(tmp_path: Path) -> None:
     """Loop bags before issue 20 named the wheel status `/rw1/wheel_node` (no `: wheel`); the
