@@ -25,6 +25,7 @@ from rw_ros.interface.names import (
     status_topic,
 )
 from rw_ros.interface.telemetry import (
+    FLOAT64,
     STATUS_TOPIC,
     WHEEL_COMMANDS,
     WHEEL_TELEMETRY,
@@ -80,16 +81,28 @@ def wheel_frame(namespace: str) -> str:
     return namespace.strip('/').replace('/', '_') or 'wheel'
 
 
-def loop_topics(wheels: Iterable[str]) -> set[str]:
-    """Every topic of a closed loop with these wheel namespaces, absolute: each wheel's
-    telemetry and commands, the spacecraft's and the controller's, their statuses,
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+TF_TYPE = 'foxglove.FrameTransforms'
+"""TF_TOPIC's schema: Foxglove's own message (protobuf), not a ROS 2 type."""
+
+
+def loop_topic_types(wheels: Iterable[str]) -> dict[str, str]:
+    """Every topic of a closed loop with these wheel namespaces, absolute, with its type: each
+    wheel's telemetry and commands, the spacecraft's and the controller's, their statuses,
     `/diagnostics`, `/clock` and `rw-ros view`'s TF_TOPIC (what a saved layout may name)."""
-    topics = {f'/{t}' for t in (*SPACECRAFT_TELEMETRY, *CONTROLLER_TELEMETRY)}
+    status_type = WHEEL_TELEMETRY[STATUS_TOPIC]
+    types = {f'/{t}': k for t, k in {**SPACECRAFT_TELEMETRY, **CONTROLLER_TELEMETRY}.items()}
     for ns in wheels:
         prefix = namespace_name(ns).rstrip('/')
-        topics |= {f'{prefix}/{t}' for t in (*WHEEL_TELEMETRY, *WHEEL_COMMANDS)}
-    topics |= {status_topic(fqn('/', n)) for n in (SPACECRAFT_NODE, CONTROLLER_NODE)}
-    return topics | {DIAGNOSTICS_TOPIC, CLOCK_TOPIC, TF_TOPIC}
+        types |= {f'{prefix}/{t}': k for t, k in WHEEL_TELEMETRY.items()}
+        types |= {f'{prefix}/{t}': FLOAT64 for t in WHEEL_COMMANDS}
+    types |= {status_topic(fqn('/', n)): status_type for n in (SPACECRAFT_NODE, CONTROLLER_NODE)}
+    return types | {DIAGNOSTICS_TOPIC: status_type, CLOCK_TOPIC: CLOCK_TYPE, TF_TOPIC: TF_TYPE}
+
+
+def loop_topics(wheels: Iterable[str]) -> set[str]:
+    """The topics of `loop_topic_types`, absolute."""
+    return set(loop_topic_types(wheels))
 
 
 BODY_COLUMNS = ('time', 'qx', 'qy', 'qz', 'qw', 'rate_x', 'rate_y', 'rate_z', 'error_deg',
