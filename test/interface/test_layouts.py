@@ -19,7 +19,12 @@ import pytest
 from rosbags.interfaces import Nodetype
 
 from rw_ros.files.bags import typestore
-from rw_ros.interface.closed_loop import loop_topic_types, loop_topics
+from rw_ros.interface.closed_loop import (
+    INERTIAL_FRAME,
+    POSE_TOPIC,
+    loop_topic_types,
+    loop_topics,
+)
 from rw_ros.params.loader import read_params_file
 
 REPO = Path(__file__).resolve().parents[2]
@@ -38,10 +43,12 @@ def _strings(value: Any, key: str = '') -> list[tuple[str, str]]:
 
 
 def named_topics(layout: dict[str, Any]) -> set[str]:
-    """The topics the panels read: message paths (`/rw1/joint_states.velocity[0]`) and topic
-    settings (`topicToRender`)."""
-    return {m.group(1) for k, s in _strings(layout['configById'])
-            if k in ('value', 'topicToRender') and (m := _TOPIC.match(s))}
+    """The topics the panels read: message paths (`/rw1/joint_states.velocity[0]`), topic
+    settings (`topicToRender`) and the topics a 3D panel draws (the keys of its `topics`)."""
+    drawn = {t for k, c in layout['configById'].items() if k.startswith('3D!')
+             for t in c.get('topics', {})}
+    return drawn | {m.group(1) for k, s in _strings(layout['configById'])
+                    if k in ('value', 'topicToRender') and (m := _TOPIC.match(s))}
 
 
 def scripts(layout: dict[str, Any]) -> list[tuple[list[str], str, str]]:
@@ -179,6 +186,20 @@ def test_the_check_finds_series_a_plot_would_not_draw() -> None:
     assert plot_faults(layout, table) == []
     table['/attitude_error'] = 'std_msgs/msg/Float64'  # an input without a header
     assert len(plot_faults(layout, table)) == 1
+
+
+def test_the_3d_panel_draws_the_pose_in_the_frame_it_follows() -> None:
+    """A bag opened in Foxglove has no `/tf`: the 3D panel shows the body by `pose` alone
+    (Foxglove's Poses extension: `topics` settings, hidden unless `visible`, drawn as `axis`
+    or `arrow`), in the frame the panel follows, the pose's own frame_id."""
+    layout = json.loads((LAYOUTS / 'closed_loop.json').read_text(encoding='utf-8'))
+    (panel,) = [c for k, c in layout['configById'].items() if k.startswith('3D!')]
+    pose = f'/{POSE_TOPIC}'
+    assert loop_topic_types(loop_wheels())[pose] == 'geometry_msgs/msg/PoseStamped'
+    settings = panel['topics'][pose]
+    assert settings['visible'] is True and settings['type'] in ('axis', 'arrow')
+    assert panel['followTf'] == INERTIAL_FRAME
+    assert pose in named_topics(layout)
 
 
 def test_the_speed_limit_drawn_is_the_params_files() -> None:
