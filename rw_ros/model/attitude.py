@@ -64,6 +64,9 @@ class GainParams:
                              'integral does not grow while that deepens a saturation (torque '
                              'scaled, a wheel at wheel_max_speed); none: the clamp only',
                              choices=ANTI_WINDUP, runtime=True)
+    integral_band: float = param(0.0, DOUBLE, 'rad', 'the integral grows only while the error '
+                                 'angle to the reference is below this (integral separation); '
+                                 '0.0: at any error', low=0.0, high=math.pi, runtime=True)
 
 
 @dataclass(frozen=True)
@@ -390,6 +393,9 @@ class AttitudeController:
         gains = self._config.gains
         if gains.ki == 0.0:
             return False
+        if gains.integral_band > 0.0 and 4.0 * math.atan(math.sqrt(float(sigma @ sigma))) \
+                >= gains.integral_band:
+            return False  # outside the band the integral is held (§10)
         integral = self._integral + sigma * dt
         limit = gains.integral_limit
         clamped = bool(limit > 0.0 and np.any(np.abs(integral) > limit))

@@ -322,6 +322,31 @@ def test_integral_is_clamped_component_wise() -> None:
                                -2.0 * 0.01 * 0.4 * np.array([0.05, -0.05, 0.0]), atol=1e-15)
 
 
+@pytest.mark.parametrize('angle_deg, grows', [(4.0, False), (2.0, True)])
+def test_integral_band_holds_the_integral_outside_it(angle_deg: float, grows: bool) -> None:
+    """gains.integral_band 3°: at a 4° error ∫σ dt stays at zero and the torque is the PD
+    law's; at 2° it grows by σ dt each tick, as with no band (integral separation, §10)."""
+    attitude = Rotation.from_rotvec(math.radians(angle_deg) * np.array([0.6, -0.8, 0.0]))
+    flat = {'gains.ki': 0.01}
+    banded = controller(**flat, **{'gains.integral_band': math.radians(3.0)})
+    free = controller(**flat)
+    ticks = [[ctl.tick(k * 0.1, attitude.as_quat(), [0.0] * 3, [0.0] * 3, [0.0] * 3)
+              for k in range(20)] for ctl in (banded, free)]
+    sigma = ticks[0][0].sigma_br
+    j = np.diag([10.0, 12.0, 8.0])
+    pd = feedback_torque(banded.config.gains, j, sigma, np.zeros(3), np.zeros(3), np.zeros(3),
+                         np.zeros(3), np.zeros(3))
+    integral = 19 * 0.1 * sigma  # 19 steps of 0.1 s after the first tick
+    if grows:
+        np.testing.assert_array_equal(ticks[0][-1].control_torque_body,
+                                      ticks[1][-1].control_torque_body)
+        np.testing.assert_allclose(ticks[0][-1].control_torque_body - pd,
+                                   -2.0 * 0.01 * 0.4 * integral, atol=1e-15)
+    else:
+        np.testing.assert_array_equal(ticks[0][-1].control_torque_body, pd)
+        assert not np.allclose(ticks[1][-1].control_torque_body, pd)
+
+
 def test_current_mode_divides_by_the_torque_constants() -> None:
     """command_mode current: each command is u_i / K_t,i, A."""
     ctl = controller(command_mode='current', wheel_torque_constants=[0.029, 0.05, 0.1])
