@@ -86,6 +86,7 @@
                  0.0, 0.0, 1.0]
     wheel_max_torque: [0.05, 0.05, 0.05]       # N·m each; assumption, margin below 0.08
     wheel_inertias: [0.031, 0.031, 0.031]      # kg·m², as the wheels' wheel.inertia
+    wheel_max_speed: [680.0, 680.0, 680.0]     # rad/s, as the wheels' wheel.max_speed
     inertia: [10.0, 0.2, -0.1, 0.2, 11.0, 0.1, -0.1, 0.1, 9.0]  # kg·m², as spacecraft_node
     gains:
       k: 0.4                      # N·m: natural frequency sqrt(K/4J) = 0.1 rad/s at J = 10
