@@ -8,12 +8,14 @@ integral gathered over the 82° approach, with nothing saturated: windup from a 
 change, which the saturation-based conditional integration rightly leaves alone (it settles
 at 688 s against 662 s). Integral separation (`gains.integral_band` 2.5°, the integral held
 while the error is above the band) settles it at 585 s (10 Hz) / 584 s (100 Hz) against
-662 / 663 s, and cuts the rebound after the approach from 0.16° to 0.06°. Monotonic it is not at
+662 / 663 s, and cuts the largest rise of the error's 10 s window maxima after the approach
+from 0.44° to 0.026°. Monotonic it is not at
 `ki` 0.01: the linearised loop's integral mode is a complex pair (ζ ≈ 0.76), so the
 friction offset left by the PD approach is removed with a small overshoot; at `ki` 0.005
 (a real pair) the same band does come down monotonically. In (b), since the allocation gives
 the attitude priority, nothing saturates and the integral is not involved; what is left
-after the slew are wiggles below 0.1° while the wheels come down through their friction.
+after the slew are wiggles below 0.1°, the response to the wheels' imbalance (balanced
+wheels settle at the slew's end).
 
 Rates: 10 Hz physics and telemetry keep each run at a few seconds of wall time; the cases are
 repeated at 100 Hz physics and telemetry (the issue's "several physics rates").
@@ -29,7 +31,7 @@ from offline_helpers import PYRAMID, THREE, variant
 from scipy.spatial.transform import Rotation
 
 from rw_ros.model.attitude import ControlOutput
-from rw_ros.offline.loop import ClosedLoop, LoopSetup, settle_time_s
+from rw_ros.offline.loop import ClosedLoop, LoopSetup, load_loop, settle_time_s
 
 RATES = {'physics_rate': 10.0, 'publish_rate': 10.0}  # Hz, every wheel
 PHYSICS_RATES_HZ = (10.0, 100.0)  # each wheel's physics_rate and publish_rate
@@ -204,7 +206,9 @@ def test_stored_momentum_settles_after_the_slew_without_saturating(rate_hz: floa
     null-space term within its margin (doc/model.md §10): nothing scales the attitude, and with
     the anti-windup and the band on the error is below 0.1° from the slew's end on, never
     returns above it, and settles no later than without them (10 Hz: 299 s against 334 s;
-    100 Hz: 351 s both, nothing saturating, the integral's course the same)."""
+    100 Hz: 351 s both, nothing saturating, the integral's course the same). That tail, up to
+    0.05° (0.07° at 100 Hz), is the wheels' imbalance: balanced wheels settle at the slew's
+    end, 65 s, under both."""
     slew_end_s = 72.0  # 90° at 2 °/s with 20 s ramps: the reference stops at 65 s
     runs = {anti: Run(stored_momentum(anti, BAND if anti == 'conditional' else None, rate_hz),
                       400.0) for anti in ('conditional', 'none')}
@@ -216,6 +220,15 @@ def test_stored_momentum_settles_after_the_slew_without_saturating(rate_hz: floa
         speeds = [run.rows[-1, i] for i, c in enumerate(run.columns) if c.endswith('_speed')]
         assert len(speeds) == 4 and all(abs(w) < 100.0 for w in speeds), speeds
     assert runs['conditional'].settle_s() <= runs['none'].settle_s() < 360.0
+    # What keeps it above 0.01° after the slew is the wheels' imbalance (the shipped wheels'
+    # jitter), not the integral: without it the same run is below 0.01° from the slew's end.
+    balanced = Run(variant(PYRAMID, wheel={**wheel_rates(rate_hz), 'imbalance.enable': False},
+                           spacecraft={'publish_rate': 10.0},
+                           controller={'gains.anti_windup': 'conditional', **BAND,
+                                       'wheel_max_speed': [680.0] * 4},
+                           speeds=STORED_SPEEDS_RAD_S), 200.0)
+    assert balanced.settle_s() <= 66.0
+    assert balanced.error_deg[balanced.t >= slew_end_s].max() < 0.01
 
 
 # ---------------------------------------------------------------- (a) integral separation
@@ -224,8 +237,8 @@ def test_integral_band_settles_scenario_6_sooner_with_a_smaller_rebound(rate_hz:
     """(a) with integral separation (band 2.5°): the 82° approach is the PD law's, the integral
     starts inside the band and removes the friction offset. Below 0.01° at 585 s (10 Hz) and
     584 s (100 Hz), where without anti-windup it is still above at 600 s (settles at 662 s);
-    the rebound after the approach (largest rise of a 10 s window maximum) falls from 0.9° to
-    0.06°. It is not monotonic: see the next test."""
+    the rebound after the approach (largest rise of a 10 s window maximum) falls from 0.44° to
+    0.026°. It is not monotonic: see the next test."""
     runs = {anti: Run(scenario_6(anti, controller=BAND if anti == 'conditional' else None,
                                  rate_hz=rate_hz), 600.0) for anti in ('conditional', 'none')}
     band, none = runs['conditional'], runs['none']
@@ -250,3 +263,16 @@ def test_integral_band_comes_down_monotonically_where_the_integral_mode_is_real(
     none = Run(scenario_6('none', controller=slow), 400.0)
     assert monotonic(band.window_maxima(20.0)) and band.at(400.0) < 0.2
     assert not monotonic(none.window_maxima(20.0))
+
+
+# ---------------------------------------------------------------- the speed limit known
+def test_the_shipped_loops_controller_knows_the_wheels_speed_limits() -> None:
+    """config/closed_loop*.yaml give the controller each wheel's wheel.max_speed (and, as
+    before, wheel.inertia), in the controller's wheel order: the anti-windup's speed
+    saturation is then live in the shipped loops, from the same numbers as the wheels'."""
+    for path in (PYRAMID, THREE):
+        setup = load_loop(path)
+        c = setup.controller
+        wheels = [setup.wheels[ns].wheel for ns in c.wheels]
+        assert list(c.wheel_max_speed) == [w.max_speed for w in wheels] != [], path
+        assert list(c.wheel_inertias) == [w.inertia for w in wheels], path
