@@ -389,7 +389,8 @@ class AttitudeController:
         return kept[1]
 
     def _integrate(self, sigma: Vector, dt: float) -> bool:
-        """Add σ dt to the integral (only with K_I > 0) and clamp it; True if clamped."""
+        """Add σ dt (s) to the integral (only with K_I > 0, and with gains.integral_band only while
+        the error angle is inside it) and clamp it; True if clamped."""
         gains = self._config.gains
         if gains.ki == 0.0:
             return False
