@@ -46,7 +46,8 @@ dispersions:
      low: 0.0, high: 1.0, apply: scale}
   - {node: wheels, per_wheel: true, parameter: imbalance.dynamic, distribution: uniform,
      low: 0.0, high: 1.0, apply: scale}
-  # Tachometer noise 0 to 0.01 rad/s (1σ), the same on every wheel; assumption.
+  # Tachometer noise 0 to 0.01 rad/s (1σ), the same on every wheel; assumption. Every run draws
+  # its own noise (the wheels' random_seed, in the table as rw1.random_seed, ...).
   - {node: wheels, parameter: sensor.speed_noise, distribution: uniform, low: 0.0, high: 0.01}
   # Failures on one wheel at a random time: a bearing degraded ×5 in 5 % of the runs, a seized
   # rotor in 2 % (the law has no failure detection: it keeps commanding all four); assumption.

@@ -75,7 +75,7 @@ def rerun(args: argparse.Namespace) -> int:
 
     from rw_ros.cli.loop import _is_bag
     from rw_ros.offline.campaign import table
-    from rw_ros.offline.campaign.draws import dispersed_setup, draw_run
+    from rw_ros.offline.campaign.draws import as_recorded, dispersed_setup, draw_run
     from rw_ros.offline.campaign.spec import campaign_of
     from rw_ros.offline.loop import run_loop, write_csv
 
@@ -90,6 +90,13 @@ def rerun(args: argparse.Namespace) -> int:
                        LOOP_SETTLE_DEG, params_file=out_dir / table.BASE_PARAMS)
     spec = dataclasses.replace(spec, duration_s=kept['duration'])
     draw = draw_run(spec, run_id)
+    recorded = table.row_of(out_dir, run_id)
+    if recorded is not None:  # the table's draws and noise seeds, checked against this draw
+        try:
+            draw = as_recorded(draw, recorded)
+        except ValueError as exc:
+            return error('campaign', f'rerun: run {run_id} of {str(out_dir)!r} cannot be '
+                         f'replayed as it ran: {exc} (another version of rw_ros wrote it)')
     setup = dispersed_setup(spec, draw)
     bag = _is_bag(args.out)
     if bag and Path(args.out).exists():

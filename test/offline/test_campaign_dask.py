@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import psutil
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 import yaml
@@ -39,6 +40,9 @@ DISPERSIONS = [
      'values': [0.002, 0.0015, -1.0]},
     {'node': 'wheels', 'distribution': 'failure', 'fault': 'seized', 'probability': 0.5,
      'time': [0.1, 0.4]},
+    # torque noise on: each run's own noise seeds (the table's <wheel>.random_seed) matter
+    {'node': 'wheels', 'parameter': 'motor.torque_noise', 'distribution': 'uniform',
+     'low': 1e-4, 'high': 3e-4},
 ]
 
 
@@ -134,6 +138,8 @@ def test_one_two_workers_and_a_cluster_by_address_give_the_same_table(
     assert all(math.isfinite(r['final_error_deg']) and r['error'] == ''
                for r in rows if not r['failed'])
     assert {r['wheels.fault.seized.wheel'] for r in rows} - {''}, 'no failure drawn'
+    seeds = [r[f'rw{i}.random_seed'] for r in rows for i in range(1, 5)]
+    assert len(set(seeds)) == len(seeds), 'every run and wheel its own noise seed'
 
 
 def test_rerun_replays_a_run_as_the_campaign_ran_it(tmp_path: Path, two_workers,
@@ -149,7 +155,7 @@ def test_rerun_replays_a_run_as_the_campaign_ran_it(tmp_path: Path, two_workers,
     assert main(['campaign', 'rerun', str(out), str(seized['run_id']), '--out', str(csv)]) == 0
     header, *lines = csv.read_text(encoding='utf-8').splitlines()
     last = dict(zip(header.split(','), lines[-1].split(','), strict=True))
-    assert float(last['error_deg']) == seized['final_error_deg']
+    assert float(last['error_deg']) == seized['final_error_deg']  # its noise seeds too
     wheel = seized['wheels.fault.seized.wheel'].strip('/')
     assert float(last[f'{wheel}_speed']) == 0.0  # the failed wheel seized in the replay too
     # a bag of the same run, read back: the last imu attitude is the CSV's, to the last digit
@@ -162,9 +168,21 @@ def test_rerun_replays_a_run_as_the_campaign_ran_it(tmp_path: Path, two_workers,
     assert [columns[q][-1] for q in ('qx', 'qy', 'qz', 'qw')] == [
         float(last[q]) for q in ('qx', 'qy', 'qz', 'qw')]
     assert columns[f'{wheel}_speed'][-1] == 0.0
+    # a table whose noise seed is not the one the run draws is refused, not replayed otherwise
+    whole = pq.read_table(out / table.TABLE)
+    k = whole.column_names.index('rw1.random_seed')
+    pq.write_table(whole.set_column(k, 'rw1.random_seed', pc.add(whole.column(k), 1)),
+                   out / table.TABLE)
+    capsys.readouterr()
+    assert main(['campaign', 'rerun', str(out), str(seized['run_id']), '--out',
+                 str(tmp_path / 'other.csv')]) == 2
+    assert 'rw1.random_seed is' in capsys.readouterr().err
+    assert not (tmp_path / 'other.csv').exists()
+    pq.write_table(whole, out / table.TABLE)
     assert main(['campaign', 'report', str(out)]) == 0
     text = capsys.readouterr().out
     assert 'p50' in text and 'p95' in text and 'p99.7' in text and 'failed run' in text
+    assert 'random_seed' not in text  # a noise seed is no driver of a figure
     assert (out / 'report.png').stat().st_size > 10_000
 
 

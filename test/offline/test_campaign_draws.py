@@ -13,7 +13,7 @@ from scipy.stats import truncnorm
 
 from rw_ros.model.wheel.inputs import ParameterInput
 from rw_ros.model.wheel.parameters import WHEEL
-from rw_ros.offline.campaign.draws import dispersed_setup, draw_run
+from rw_ros.offline.campaign.draws import as_recorded, dispersed_setup, draw_run
 from rw_ros.offline.campaign.figures import run_one
 from rw_ros.offline.campaign.spec import load_campaign
 from rw_ros.offline.loop import ClosedLoop, WheelEvent, load_loop
@@ -151,6 +151,67 @@ def test_a_run_draws_from_its_seed_and_id_alone(tmp_path: Path, draws: tuple) ->
     assert 'spacecraft.initial_rate.add[2]' in values
     other_seed = load_campaign(campaign(tmp_path, DISPERSIONS, seed=12), 0.01)
     assert draw_run(other_seed, 17).values != runs[17].values
+
+
+NOISY = [{'node': 'wheels', 'parameter': 'motor.torque_noise', 'distribution': 'choice',
+          'values': [2e-4]},
+         {'node': 'wheels', 'parameter': 'sensor.speed_noise', 'distribution': 'choice',
+          'values': [0.01]}]
+"""Torque and tachometer noise on every wheel, the same amplitude in every run: what differs
+between runs is the noise's realization alone."""
+
+
+def speeds(spec: object, run_id: int) -> np.ndarray:
+    """The wheels' true and measured speeds over 0.2 s of run `run_id` of `spec`."""
+    loop = ClosedLoop(dispersed_setup(spec, draw_run(spec, run_id)))
+    rows = np.array(list(loop.run(0.2)))
+    return rows[:, [i for i, c in enumerate(loop.columns) if c.endswith('speed')]]
+
+
+def test_every_run_has_its_own_noise_and_a_run_id_gives_the_same(tmp_path: Path) -> None:
+    spec = load_campaign(campaign(tmp_path, NOISY), 0.01)
+    runs = [draw_run(spec, k) for k in range(200)]
+    wheels = [f'rw{i}' for i in range(1, 5)]
+    seeds = np.array([[d.values[f'{w}.random_seed'] for w in wheels] for d in runs])
+    assert len(set(seeds.ravel().tolist())) == seeds.size, 'a noise seed drawn twice'
+    assert (seeds >= 0).all() and (seeds < 2**53).all()
+    # the seeds drawn are the wheels' own: the base file's random_seed (0) is not used
+    setup = dispersed_setup(spec, runs[3])
+    assert [setup.wheels[f'/{w}'].random_seed for w in wheels] == seeds[3].tolist()
+    assert draw_run(spec, 3).values == runs[3].values
+    # the noise differs run to run (amplitudes alike) and a run id replays its own exactly
+    first, second = speeds(spec, 0), speeds(spec, 1)
+    assert not np.array_equal(first, second)
+    assert np.array_equal(first, speeds(spec, 0))
+    quiet = load_campaign(campaign(tmp_path, []), 0.01)
+    assert np.array_equal(speeds(quiet, 0), speeds(quiet, 1)), 'no noise, no difference'
+
+
+def test_a_dispersed_noise_seed_wins_and_leaves_the_other_wheels_seeds(tmp_path: Path) -> None:
+    spec = load_campaign(campaign(tmp_path, NOISY), 0.01)
+    seeded = load_campaign(campaign(tmp_path, [*NOISY, {
+        'node': '/rw2/wheel_node', 'parameter': 'random_seed', 'distribution': 'choice',
+        'values': [5, 6]}]), 0.01)
+    for k in range(5):
+        d, e = draw_run(spec, k), draw_run(seeded, k)
+        assert e.values['rw2.random_seed'] in (5, 6)
+        assert dispersed_setup(seeded, e).wheels['/rw2'].random_seed == e.values[
+            'rw2.random_seed']
+        assert [e.values[f'rw{i}.random_seed'] for i in (1, 3, 4)] == [
+            d.values[f'rw{i}.random_seed'] for i in (1, 3, 4)]
+
+
+def test_a_rerun_takes_the_tables_draws_or_refuses(tmp_path: Path) -> None:
+    """as_recorded: the row's values are the draw's, or a ValueError names the first that is
+    not; a row without noise seeds (a table from before) leaves the base file's seeds."""
+    spec = load_campaign(campaign(tmp_path, NOISY), 0.01)
+    draw = draw_run(spec, 2)
+    assert as_recorded(draw, dict(draw.values)) == draw
+    with pytest.raises(ValueError, match=r'rw3.random_seed is \d+ in the table'):
+        as_recorded(draw, {**draw.values, 'rw3.random_seed': draw.values['rw3.random_seed'] + 1})
+    old = as_recorded(draw, {k: v for k, v in draw.values.items() if 'random_seed' not in k})
+    assert not any('random_seed' in k for k in old.values)
+    assert {c.random_seed for c in dispersed_setup(spec, old).wheels.values()} == {0}
 
 
 @pytest.mark.parametrize('entry, named, allowed', [

@@ -5,13 +5,20 @@ numbers whatever the number of runs, of workers or the order they run in, and an
 the file leaves the others' draws as they were. Each dispersion draws the same count of numbers
 in every run (a failure draws its chance, its wheel and its time even when it does not happen),
 so one entry's values never shift another's.
+
+Every run also has its own noise: each wheel's `random_seed` (the seed of its torque noise and
+its tachometer's, `rw_ros.model.wheel.state`) is drawn from the run's own stream
+`SeedSequence(seed, spawn_key=(k, NOISE_STREAM))`, one per wheel in the loop's order, and recorded
+in the table as `<wheel>.random_seed` (the base file's `random_seed` is not used). A dispersion
+of `random_seed` sets it instead for the wheels it names (its own column then records it). The
+wheels are the loop's only random source (spacecraft_node and the controller draw nothing).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +40,14 @@ class RunDraw:
     values: dict[str, Any]  # column -> drawn value, in the table's order
     overrides: dict[str, dict[str, Any]]  # node fqn -> {parameter: value}
     events: tuple[WheelEvent, ...]
+
+
+NOISE_SEED = 'random_seed'
+"""The wheels' noise seed parameter: each run draws its own unless a dispersion sets it."""
+NOISE_STREAM = 2**32 - 1
+"""The spawn key entry of a run's noise seeds (a dispersion's entry counts from 0)."""
+NOISE_SEED_END = 2**53
+"""Noise seeds are drawn in [0, 2**53): exact as a float too, in any tool that opens the table."""
 
 
 def run_rng(seed: int, run_id: int, entry: int) -> np.random.Generator:
@@ -79,7 +94,47 @@ def draw_run(spec: CampaignSpec, run_id: int) -> RunDraw:
                 overrides.setdefault(fqn, {})
             drawn = _draw_parameter(spec, d, rng, label, target, overrides)
             values.update(drawn)
-    return RunDraw(run_id, values, overrides, tuple(events))
+    seeds = noise_seeds(spec, run_id, overrides)
+    for fqn, seed in seeds.items():
+        overrides.setdefault(fqn, {})[NOISE_SEED] = seed
+    columns = {noise_column(fqn): seed for fqn, seed in seeds.items()}
+    return RunDraw(run_id, {**columns, **values}, overrides, tuple(events))
+
+
+def noise_column(wheel_fqn: str) -> str:
+    """The table's column of a wheel's drawn noise seed: `rw1.random_seed`."""
+    return f'{node_label(wheel_fqn)}.{NOISE_SEED}'
+
+
+def noise_seeds(spec: CampaignSpec, run_id: int,
+                overrides: dict[str, dict[str, Any]]) -> dict[str, int]:
+    """Run `run_id`'s noise seed of every wheel whose `random_seed` no dispersion set (wheel
+    fqn -> seed); one drawn per wheel of the loop in any case, so which wheels a dispersion
+    seeds never shifts the others' seeds."""
+    rng = run_rng(spec.seed, run_id, NOISE_STREAM)
+    wheels = [wheel_node_name(ns) for ns in spec.setup.wheels]
+    drawn = rng.integers(0, NOISE_SEED_END, size=len(wheels))
+    return {fqn: int(s) for fqn, s in zip(wheels, drawn, strict=True)
+            if NOISE_SEED not in overrides.get(fqn, {})}
+
+
+def as_recorded(draw: RunDraw, row: Mapping[str, Any]) -> RunDraw:
+    """Run `draw` as its table `row` recorded it: every drawn value the row holds must be the
+    drawn one, to the last digit (a ValueError names the first that is not); a noise seed the
+    row lacks (a table from before runs had their own) is left to the base file, as then."""
+    values = dict(draw.values)
+    overrides = {fqn: dict(flat) for fqn, flat in draw.overrides.items()}
+    for fqn, flat in overrides.items():
+        column = noise_column(fqn)
+        if column in values and column not in row:
+            del values[column], flat[NOISE_SEED]
+    for column, value in values.items():
+        held = row.get(column, value)
+        same = held == value or (isinstance(held, float) and isinstance(value, float)
+                                 and math.isnan(held) and math.isnan(value))
+        if not same:
+            raise ValueError(f'{column} is {held!r} in the table, {value!r} drawn again')
+    return dataclasses.replace(draw, values=values, overrides=overrides)
 
 
 def _column(d: Dispersion, wheel_fqn: str) -> str:

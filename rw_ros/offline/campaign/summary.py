@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import spearmanr
 
+from rw_ros.offline.campaign.draws import NOISE_SEED
 from rw_ros.offline.campaign.figures import FIGURES, STATUS, WHEEL_FIGURES
 
 PERCENTILES = (50.0, 95.0, 99.7)
@@ -44,10 +45,13 @@ def drawn_columns(columns: list[str]) -> list[str]:
 
 
 def numeric_draws(table: dict[str, list[Any]]) -> dict[str, NDArray[np.float64]]:
-    """The drawn values as float columns: numbers as they are, a failure's time as happened."""
+    """The drawn values as float columns: numbers as they are, a failure's time as happened;
+    not the noise seeds (a seed is no quantity: its rank says nothing of its effect)."""
     out: dict[str, NDArray[np.float64]] = {}
     for c in drawn_columns(list(table)):
         values = table[c]
+        if c.endswith(f'.{NOISE_SEED}'):
+            continue
         if c.endswith('.time_s'):
             times = np.array(values, dtype=float)
             out[f'{c.removesuffix(".time_s")}.happened'] = np.isfinite(times).astype(float)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 TABLE = 'campaign.parquet'
@@ -62,6 +63,15 @@ def read_rows(out_dir: Path) -> pa.Table | None:
         return None
     table = pa.concat_tables(tables, promote_options='default')
     return table.sort_by('run_id')
+
+
+def row_of(out_dir: Path, run_id: int) -> dict[str, Any] | None:
+    """Run `run_id`'s row of DIR's table or parts (column -> value); None if it has not run."""
+    table = read_rows(out_dir)
+    if table is None:
+        return None
+    rows = table.filter(pc.equal(table['run_id'], run_id)).to_pylist()
+    return rows[0] if rows else None
 
 
 def _files(out_dir: Path) -> list[Path]:
