@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -145,6 +146,16 @@ def _save_spec(args: argparse.Namespace, spec: Any, out: Path) -> int | None:
     return None
 
 
+def campaign_progress(bar: Any) -> Callable[[int, int, int, float], None]:
+    """The engine's progress callback (`engine.Progress`) on `bar`: the runs done of all, the
+    failed among them and the rate (runs/s) end its line."""
+    def progress(done: int, failed: int, total: int, rate: float) -> None:
+        bar.note = f' {done}/{total} runs, {failed} failed, {rate:.2f} runs/s'
+        bar(done, total)
+
+    return progress
+
+
 def _execute(args: argparse.Namespace, spec: Any, out: Path, todo: list[int],
              runs: int) -> int:
     """Run `todo` on Dask with a progress bar; the table combined in DIR in any case."""
@@ -152,11 +163,7 @@ def _execute(args: argparse.Namespace, spec: Any, out: Path, todo: list[int],
     from rw_ros.offline.campaign.engine import dask_client, run_campaign
 
     bar = progress_bar(label='campaign')
-
-    def progress(done: int, failed: int, total: int, rate: float) -> None:
-        bar.note = f' {done}/{total} runs, {failed} failed, {rate:.2f} runs/s'
-        bar(done, total)
-
+    progress = campaign_progress(bar)
     interrupted = False
     try:
         if todo:

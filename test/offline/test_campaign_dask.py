@@ -90,14 +90,12 @@ def no_process_left():
 
 @pytest.fixture(scope='module')
 def two_workers():
-    """A LocalCluster of two worker processes, and its client; shut down after the module."""
-    from distributed import Client, LocalCluster
-
+    """The engine's local cluster of two worker processes: its scheduler's address and its
+    client; shut down after the module."""
     before = set(_workers())
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=engine.LOCAL_HTTP) as cluster, Client(cluster) as client:
+    with engine.dask_client(2) as client:
         client.wait_for_workers(2)
-        yield cluster, client
+        yield client.scheduler.address, client
     assert gone(list(set(_workers()) - before)) == []
 
 
@@ -110,22 +108,29 @@ def _workers() -> list[psutil.Process]:
 
 def test_one_two_workers_and_a_cluster_by_address_give_the_same_table(
         tmp_path: Path, two_workers) -> None:
-    cluster, client = two_workers
+    address, client = two_workers
     path = campaign_file(tmp_path)
     # two workers: the engine on the fixture's cluster
     spec = load_campaign(path, 0.01)
     two = tmp_path / 'two'
-    tally = engine.run_campaign(spec, list(range(RUNS)), two, client)
+    calls: list[tuple] = []
+    tally = engine.run_campaign(spec, list(range(RUNS)), two, client,
+                                lambda *a: calls.append(a))
     table.combine(two)
     assert (tally.done, tally.total) == (RUNS, RUNS)
+    # progress after every batch: runs done (rising to all), failed, of all, a rate
+    assert [c[0] for c in calls] == sorted({c[0] for c in calls}) and calls[-1][0] == RUNS
+    assert calls[-1][1:3] == (tally.failed, RUNS) and all(c[3] > 0.0 for c in calls)
     workers = {ws for ws in client.run(os.getpid).values()}
     assert len(workers) == 2
     # one worker: the command's own embedded cluster
     one = tmp_path / 'one'
+    environ = dict(os.environ)
     assert main(['campaign', str(path), '--workers', '1', '--out', str(one)]) == 0
+    assert dict(os.environ) == environ, 'the workers\' environment (OMP_NUM_THREADS) left here'
     # by address: the command sends the runs to the fixture's scheduler
     by_address = tmp_path / 'address'
-    assert main(['campaign', str(path), '--scheduler', cluster.scheduler_address,
+    assert main(['campaign', str(path), '--scheduler', address,
                  '--out', str(by_address)]) == 0
     assert rows_of(one) == rows_of(two) == rows_of(by_address)
     rows = pq.read_table(one / table.TABLE).to_pylist()
@@ -144,10 +149,10 @@ def test_one_two_workers_and_a_cluster_by_address_give_the_same_table(
 
 def test_rerun_replays_a_run_as_the_campaign_ran_it(tmp_path: Path, two_workers,
                                                     capsys: pytest.CaptureFixture) -> None:
-    cluster, _ = two_workers
+    address, _ = two_workers
     path = campaign_file(tmp_path)
     out = tmp_path / 'c'
-    assert main(['campaign', str(path), '--scheduler', cluster.scheduler_address,
+    assert main(['campaign', str(path), '--scheduler', address,
                  '--out', str(out)]) == 0
     rows = pq.read_table(out / table.TABLE).to_pylist()
     seized = next(r for r in rows if r['wheels.fault.seized.wheel'] and not r['failed'])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 from pathlib import Path
 
@@ -92,6 +93,11 @@ def test_truncated_normal_stays_in_range_with_the_truncated_mean(draws: tuple) -
     law = truncnorm(a, b, loc=1e-6, scale=1e-6)
     assert x.min() >= 0.5e-6 and x.max() <= 3e-6
     assert within(x, law.mean(), law.std())
+    # the deviation: the sample variance against the truncated law's closed form, within 4 of
+    # its standard errors (var(s²) ≈ σ⁴ (κ + 2) / n, κ the law's excess kurtosis)
+    var, kurtosis = (float(v) for v in law.stats(moments='vk'))
+    assert var < 0.6 * 1e-6 ** 2  # the truncation narrows it: the check tells the two apart
+    assert abs(x.var(ddof=1) - var) < 4.0 * var * math.sqrt((kurtosis + 2.0) / len(x))
 
 
 def test_choice_follows_its_weights_and_a_shared_draw_sets_every_wheel(draws: tuple) -> None:
@@ -212,6 +218,29 @@ def test_a_rerun_takes_the_tables_draws_or_refuses(tmp_path: Path) -> None:
     old = as_recorded(draw, {k: v for k, v in draw.values.items() if 'random_seed' not in k})
     assert not any('random_seed' in k for k in old.values)
     assert {c.random_seed for c in dispersed_setup(spec, old).wheels.values()} == {0}
+
+
+def test_the_progress_line_shows_runs_done_failed_and_the_rate() -> None:
+    """The campaign's progress callback on a bar drawn to a terminal (a stream that says it is
+    one, no delay): each line ends with runs done of all, failed and the rate."""
+    from rw_ros.cli.campaign import campaign_progress
+    from rw_ros.offline.simulate import ProgressBar
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    stream = Terminal()
+    bar = ProgressBar(stream=stream, delay_s=0.0, label='campaign')
+    progress = campaign_progress(bar)
+    progress(3, 1, 6, 0.5)    # the first line is drawn at once
+    progress(6, 2, 6, 1.234)  # and the last always
+    bar.close()
+    first, last = stream.getvalue().split('\r')[1:]
+    assert first.startswith('campaign [' + '#' * 15 + '-' * 15 + ']  50.0%')
+    assert first.endswith(' s left 3/6 runs, 1 failed, 0.50 runs/s ')
+    assert last.startswith('campaign [' + '#' * 30 + '] 100.0%')
+    assert last.endswith(' 6/6 runs, 2 failed, 1.23 runs/s \n')
 
 
 @pytest.mark.parametrize('entry, named, allowed', [

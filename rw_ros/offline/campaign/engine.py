@@ -67,17 +67,31 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
     # The workers start with SIGINT ignored: a Ctrl-C at the terminal reaches the whole process
     # group, and the campaign's own process is the one to stop them (closing the cluster).
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Dask's nanny sets its workers' environment (OMP_NUM_THREADS=1, MALLOC_TRIM_THRESHOLD_,
+    # PYTHONHASHSEED...) in this process's os.environ before it spawns them, and leaves it:
+    # this process and whatever it starts afterwards would inherit it (GNU nproc then counts
+    # one core). It is put back once the workers are up, and again at the end (a respawn).
+    environ = dict(os.environ)
     try:
         # Its HTTP server (dashboard or not) on a free port: 8787 may be another cluster's.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=LOCAL_HTTP, silence_logs=logging.ERROR)
     finally:
         signal.signal(signal.SIGINT, previous)
+        restore_environ(environ)
     try:
         with Client(cluster) as client:
             yield client
     finally:
         cluster.close()
+        restore_environ(environ)
+
+
+def restore_environ(environ: dict[str, str]) -> None:
+    """Make os.environ `environ` again: the variables added since removed, the changed reset."""
+    for name in set(os.environ) - set(environ):
+        del os.environ[name]
+    os.environ.update(environ)
 
 
 INTERRUPT_NOISE = ('distributed', 'tornado.application', 'asyncio')
