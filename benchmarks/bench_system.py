@@ -50,7 +50,7 @@ PARTS = [('1', telemetry), ('2', latency), ('3', cost), ('3', profile), ('5', th
 """Run order (scale last: it adds wheels while the budget lasts); the tables are in part order.
 The minimum seconds each part needs are in MIN_S."""
 MIN_S = {'telemetry': 220.0, 'latency': 60.0, 'cost': 80.0, 'profile': 40.0, 'scale': 200.0,
-         'throughput': 40.0, 'shutdown': 90.0, 'campaign': 90.0}
+         'throughput': 40.0, 'shutdown': 90.0, 'campaign': 150.0}
 
 
 def failed(number: str, fn_name: str, why: str) -> Part:
