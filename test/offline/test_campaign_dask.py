@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import psutil
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 import yaml
@@ -39,6 +40,9 @@ DISPERSIONS = [
      'values': [0.002, 0.0015, -1.0]},
     {'node': 'wheels', 'distribution': 'failure', 'fault': 'seized', 'probability': 0.5,
      'time': [0.1, 0.4]},
+    # torque noise on: each run's own noise seeds (the table's <wheel>.random_seed) matter
+    {'node': 'wheels', 'parameter': 'motor.torque_noise', 'distribution': 'uniform',
+     'low': 1e-4, 'high': 3e-4},
 ]
 
 
@@ -86,14 +90,12 @@ def no_process_left():
 
 @pytest.fixture(scope='module')
 def two_workers():
-    """A LocalCluster of two worker processes, and its client; shut down after the module."""
-    from distributed import Client, LocalCluster
-
+    """The engine's local cluster of two worker processes: its scheduler's address and its
+    client; shut down after the module."""
     before = set(_workers())
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=engine.LOCAL_HTTP) as cluster, Client(cluster) as client:
+    with engine.dask_client(2) as client:
         client.wait_for_workers(2)
-        yield cluster, client
+        yield client.scheduler.address, client
     assert gone(list(set(_workers()) - before)) == []
 
 
@@ -106,22 +108,29 @@ def _workers() -> list[psutil.Process]:
 
 def test_one_two_workers_and_a_cluster_by_address_give_the_same_table(
         tmp_path: Path, two_workers) -> None:
-    cluster, client = two_workers
+    address, client = two_workers
     path = campaign_file(tmp_path)
     # two workers: the engine on the fixture's cluster
     spec = load_campaign(path, 0.01)
     two = tmp_path / 'two'
-    tally = engine.run_campaign(spec, list(range(RUNS)), two, client)
+    calls: list[tuple] = []
+    tally = engine.run_campaign(spec, list(range(RUNS)), two, client,
+                                lambda *a: calls.append(a))
     table.combine(two)
     assert (tally.done, tally.total) == (RUNS, RUNS)
+    # progress after every batch: runs done (rising to all), failed, of all, a rate
+    assert [c[0] for c in calls] == sorted({c[0] for c in calls}) and calls[-1][0] == RUNS
+    assert calls[-1][1:3] == (tally.failed, RUNS) and all(c[3] > 0.0 for c in calls)
     workers = {ws for ws in client.run(os.getpid).values()}
     assert len(workers) == 2
     # one worker: the command's own embedded cluster
     one = tmp_path / 'one'
+    environ = dict(os.environ)
     assert main(['campaign', str(path), '--workers', '1', '--out', str(one)]) == 0
+    assert dict(os.environ) == environ, 'the workers\' environment (OMP_NUM_THREADS) left here'
     # by address: the command sends the runs to the fixture's scheduler
     by_address = tmp_path / 'address'
-    assert main(['campaign', str(path), '--scheduler', cluster.scheduler_address,
+    assert main(['campaign', str(path), '--scheduler', address,
                  '--out', str(by_address)]) == 0
     assert rows_of(one) == rows_of(two) == rows_of(by_address)
     rows = pq.read_table(one / table.TABLE).to_pylist()
@@ -134,14 +143,16 @@ def test_one_two_workers_and_a_cluster_by_address_give_the_same_table(
     assert all(math.isfinite(r['final_error_deg']) and r['error'] == ''
                for r in rows if not r['failed'])
     assert {r['wheels.fault.seized.wheel'] for r in rows} - {''}, 'no failure drawn'
+    seeds = [r[f'rw{i}.random_seed'] for r in rows for i in range(1, 5)]
+    assert len(set(seeds)) == len(seeds), 'every run and wheel its own noise seed'
 
 
 def test_rerun_replays_a_run_as_the_campaign_ran_it(tmp_path: Path, two_workers,
                                                     capsys: pytest.CaptureFixture) -> None:
-    cluster, _ = two_workers
+    address, _ = two_workers
     path = campaign_file(tmp_path)
     out = tmp_path / 'c'
-    assert main(['campaign', str(path), '--scheduler', cluster.scheduler_address,
+    assert main(['campaign', str(path), '--scheduler', address,
                  '--out', str(out)]) == 0
     rows = pq.read_table(out / table.TABLE).to_pylist()
     seized = next(r for r in rows if r['wheels.fault.seized.wheel'] and not r['failed'])
@@ -149,7 +160,7 @@ def test_rerun_replays_a_run_as_the_campaign_ran_it(tmp_path: Path, two_workers,
     assert main(['campaign', 'rerun', str(out), str(seized['run_id']), '--out', str(csv)]) == 0
     header, *lines = csv.read_text(encoding='utf-8').splitlines()
     last = dict(zip(header.split(','), lines[-1].split(','), strict=True))
-    assert float(last['error_deg']) == seized['final_error_deg']
+    assert float(last['error_deg']) == seized['final_error_deg']  # its noise seeds too
     wheel = seized['wheels.fault.seized.wheel'].strip('/')
     assert float(last[f'{wheel}_speed']) == 0.0  # the failed wheel seized in the replay too
     # a bag of the same run, read back: the last imu attitude is the CSV's, to the last digit
@@ -162,9 +173,21 @@ def test_rerun_replays_a_run_as_the_campaign_ran_it(tmp_path: Path, two_workers,
     assert [columns[q][-1] for q in ('qx', 'qy', 'qz', 'qw')] == [
         float(last[q]) for q in ('qx', 'qy', 'qz', 'qw')]
     assert columns[f'{wheel}_speed'][-1] == 0.0
+    # a table whose noise seed is not the one the run draws is refused, not replayed otherwise
+    whole = pq.read_table(out / table.TABLE)
+    k = whole.column_names.index('rw1.random_seed')
+    pq.write_table(whole.set_column(k, 'rw1.random_seed', pc.add(whole.column(k), 1)),
+                   out / table.TABLE)
+    capsys.readouterr()
+    assert main(['campaign', 'rerun', str(out), str(seized['run_id']), '--out',
+                 str(tmp_path / 'other.csv')]) == 2
+    assert 'rw1.random_seed is' in capsys.readouterr().err
+    assert not (tmp_path / 'other.csv').exists()
+    pq.write_table(whole, out / table.TABLE)
     assert main(['campaign', 'report', str(out)]) == 0
     text = capsys.readouterr().out
     assert 'p50' in text and 'p95' in text and 'p99.7' in text and 'failed run' in text
+    assert 'random_seed' not in text  # a noise seed is no driver of a figure
     assert (out / 'report.png').stat().st_size > 10_000
 
 
