@@ -34,7 +34,13 @@ from rw_ros.nsp.message import (
     parse,
     reply_to,
 )
-from rw_ros.nsp.registers import MODE_CODES, mode_of, setpoint_from_si, setpoint_to_si
+from rw_ros.nsp.registers import (
+    MODE_CODES,
+    mode_of,
+    pwm_counts,
+    setpoint_from_si,
+    setpoint_to_si,
+)
 from rw_ros.nsp.slip import Decoder, Discard, encode
 
 NOMINAL_RAILS_V = {'v1v5': 1.5, 'v3v3': 3.3, 'v5_analog': 5.0, 'v12': 12.0,
@@ -237,10 +243,13 @@ class Device:
     def _command(self, register: int, raw: int) -> int | None:
         """Select a mode; the mode register after it, or None if the model cannot take it."""
         mode = mode_of(register)
-        if mode == 'pwm' or (mode in ('current', 'speed') and not self._port.has_motor()):
+        if mode in ('current', 'speed', 'pwm') and not self._port.has_motor():
             return None
-        fmt = Q10_22 if mode == 'torque' else Q14_18
-        value = setpoint_to_si(mode, raw / (1 << fmt.n))
+        if mode == 'pwm':  # a duty of d: d·V_bus on the winding (the model's PWM mode)
+            value = setpoint_to_si(mode, pwm_counts(raw))
+        else:
+            fmt = Q10_22 if mode == 'torque' else Q14_18
+            value = setpoint_to_si(mode, raw / (1 << fmt.n))
         self._port.command(mode, value)
         self.commands += 1
         return (register & registers.DEBUG) | MODE_CODES[mode]
@@ -284,12 +293,16 @@ class Device:
     def _values(self, block_id: int) -> dict[str, float]:
         snap = self._snapshot
         if block_id == blocks.STANDARD:
-            fmt = Q10_22 if snap.mode == 'torque' else Q14_18
-            setpoint = fmt.raw(setpoint_from_si(snap.mode, snap.command))
+            if snap.mode == 'pwm':  # the setpoint is the duty itself, in counts
+                duty = setpoint = round(setpoint_from_si('pwm', snap.command))
+            else:
+                fmt = Q10_22 if snap.mode == 'torque' else Q14_18
+                setpoint = fmt.raw(setpoint_from_si(snap.mode, snap.command))
+                duty = 0  # the current and speed loops' duty is not modelled
             current_ma = snap.current_a * 1e3
             target_ma = snap.command * 1e3 if snap.mode == 'current' else current_ma
             return {'status': self.status_register(), 'fault': self.fault_register(),
-                    'mode': MODE_CODES.get(snap.mode, 0), 'setpoint': setpoint,
+                    'mode': MODE_CODES.get(snap.mode, 0), 'setpoint': setpoint, 'pwm_duty': duty,
                     'current_target_ma': target_ma, 'current_ma': current_ma,
                     'speed_rpm': snap.speed_rad_s / registers.RPM}
         if block_id == blocks.TEMPERATURES:

@@ -38,6 +38,18 @@ MODE_CODES = {name: code for code, name in MODES.items()}
 RPM = 2.0 * math.pi / 60.0
 """One rpm in rad/s."""
 
+PWM_FULL_SCALE = 511
+"""A PWM setpoint's 9-bit magnitude: 511 counts are a duty of 1 (the full bus voltage)."""
+PWM_MAX_COUNTS = 500
+"""The ICD's hard duty limit, 97.85 % (= 500/511), which cannot be disabled."""
+
+
+def pwm_counts(raw: int) -> int:
+    """A PWM setpoint's duty in signed counts: the 9 low bits of the magnitude, the sign the
+    direction, held to the hard limit (±500)."""
+    counts = min(abs(raw) & 0x1FF, PWM_MAX_COUNTS)
+    return -counts if raw < 0 else counts
+
 
 def mode_of(register: int) -> str:
     """The mode a mode register selects ('idle' for a pattern that is none of the five)."""
@@ -45,10 +57,14 @@ def mode_of(register: int) -> str:
 
 
 def setpoint_to_si(mode: str, value: float) -> float:
-    """A setpoint in the mode's ICD unit (mA, rpm, mN·m) in the model's (A, rad/s, N·m)."""
-    return {'current': 1e-3, 'speed': RPM, 'torque': 1e-3}.get(mode, 0.0) * value
+    """A setpoint in the mode's ICD unit (mA, rpm, mN·m, duty counts) in the model's (A, rad/s,
+    N·m, duty fraction)."""
+    return {'current': 1e-3, 'speed': RPM, 'torque': 1e-3,
+            'pwm': 1.0 / PWM_FULL_SCALE}.get(mode, 0.0) * value
 
 
 def setpoint_from_si(mode: str, value: float) -> float:
-    """A command in the model's unit (A, rad/s, N·m) in the mode's ICD unit (mA, rpm, mN·m)."""
-    return {'current': 1e3, 'speed': 1.0 / RPM, 'torque': 1e3}.get(mode, 0.0) * value
+    """A command in the model's unit (A, rad/s, N·m, duty fraction) in the mode's ICD unit (mA,
+    rpm, mN·m, duty counts)."""
+    return {'current': 1e3, 'speed': 1.0 / RPM, 'torque': 1e3,
+            'pwm': float(PWM_FULL_SCALE)}.get(mode, 0.0) * value

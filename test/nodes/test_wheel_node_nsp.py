@@ -221,7 +221,8 @@ def test_every_other_command(wheel: dict) -> None:
     for code in (0x01, 0x04, 0x05, 0x06, 0x0C, 0x1F):
         assert d.ask(code) == (0x80 | code, b'')
     assert d.ask(0x07, b'\x09') == (0x87, b'')  # no block 9
-    assert d.ask(0x08, b'\x08' + bytes(4)) == (0x88, b'')  # PWM: not supported
+    assert d.ask(0x08, b'\x08' + bytes(4)) == (0xA8, b'\x08')  # PWM, duty 0
+    assert d.ask(0x08, b'\x00' + bytes(4)) == (0xA8, b'\x00')  # IDLE again
     assert d.ask(0x0A, struct.pack('<I', 0b00011)) == (0xAA, b'')
     assert (int(d.standard()['status']) >> 17) & 0x1F == 0b00011
     assert d.ask(0x0A, bytes(4)) == (0xAA, b'')

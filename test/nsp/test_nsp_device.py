@@ -65,12 +65,35 @@ def test_app_command_modes(wheel: tuple[Device, Port], register: int, value: flo
     assert port.commands == [(mode, pytest.approx(si))]
 
 
-def test_pwm_and_motorless_modes_are_nacked(wheel: tuple[Device, Port]) -> None:
+@pytest.mark.parametrize(('raw', 'duty'), [
+    (255, 255 / 511), (-100, -100 / 511), (0, 0.0),
+    (511, 500 / 511), (-600, -(600 & 0x1FF) / 511),  # the hard limit 97.85 %; 9 low bits
+    (0x200 | 7, 7 / 511),
+])
+def test_pwm_is_a_duty_fraction(wheel: tuple[Device, Port], raw: int, duty: float) -> None:
+    """PROTOCOL.md §5: the 9 low bits of the magnitude are the duty (511 = the full bus
+    voltage), the sign the direction; no more than the ICD's hard limit of 97.85 % (500)."""
     dev, port = wheel
+    assert one(dev, 0x08, b'\x08' + struct.pack('<i', raw)) == (0xA8, b'\x08')
+    assert port.commands == [('pwm', pytest.approx(duty, abs=1e-15))]
+
+
+def test_standard_reports_the_pwm_duty(wheel: tuple[Device, Port]) -> None:
+    """In PWM mode STANDARD's mode register is PWM and the duty (counts) is the setpoint."""
+    dev, _ = wheel
+    dev.observe(Snapshot(mode='pwm', command=-300 / 511, current_a=0.25))
+    s = standard(one(dev, 0x07, b'\x00')[1])
+    assert s['mode'] == 0x08 and s['pwm'] == -300 and s['setpoint_raw'] == -300
+    assert s['current_ma'] == pytest.approx(250.0, abs=2**-12)
+    dev.observe(Snapshot(mode='current', command=0.25, current_a=0.25))
+    assert standard(one(dev, 0x07, b'\x00')[1])['pwm'] == 0
+
+
+def test_motorless_modes_are_nacked() -> None:
+    dev = Device(1, Port(config=WHEEL.from_flat({'model': 'near_ideal'})))
+    assert one(dev, 0x08, b'\x02' + setpoint(100, 18)) == (0x88, b'')
     assert one(dev, 0x08, b'\x08' + setpoint(100, 0)) == (0x88, b'')
-    dev2 = Device(1, Port(config=WHEEL.from_flat({'model': 'near_ideal'})))
-    assert one(dev2, 0x08, b'\x02' + setpoint(100, 18)) == (0x88, b'')
-    assert one(dev2, 0x08, b'\x04' + setpoint(1, 22))[0] == 0xA8
+    assert one(dev, 0x08, b'\x04' + setpoint(1, 22))[0] == 0xA8
 
 
 @pytest.mark.parametrize(('code', 'data'), [

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from rw_ros.model.wheel.drive import L_TORQUE, quantised_command, speed_loop_current
 from rw_ros.model.wheel.parameters import WheelConfig
 
-MODES = ('idle', 'torque', 'current', 'speed')
+MODES = ('idle', 'torque', 'current', 'speed', 'pwm')
 INJECTED_FAULTS = ('bearing_degradation', 'seized', 'motor_derating', 'bus_undervoltage',
                    'command_loss', 'overspeed_latch', 'tachometer_frozen', 'tachometer_bias',
                    'tachometer_noise')
@@ -71,13 +71,15 @@ class CommandState:
             return refused
         limit = {'torque': config.wheel.max_torque,
                  'current': config.motor.max_current,
-                 'speed': config.wheel.max_speed}.get(mode, 0.0)
+                 'speed': config.wheel.max_speed,
+                 'pwm': 1.0}.get(mode, 0.0)
         applied = 0.0 if mode == 'idle' else float(value)
         clipped = limit > 0.0 and abs(applied) > limit
         if clipped:
             applied = math.copysign(limit, applied)
             self.clipped += 1
-        resolution = config.motor.command_resolution
+        # motor.command_resolution is an LSB in A, N·m or rad/s: a duty is not rounded by it
+        resolution = 0.0 if mode == 'pwm' else config.motor.command_resolution
         applied = quantised_command(applied, resolution, limit)
         if mode == 'speed' and self.mode != 'speed':
             self.integ = 0.0
@@ -107,15 +109,20 @@ class CommandState:
         if mode != 'idle' and abs(value) > IMPLAUSIBLE:
             return CommandResult(False, 0.0, False, f'{mode} command {value!r}: beyond '
                                  f'{IMPLAUSIBLE:g} in magnitude, refused as corrupt')
-        if mode in ('current', 'speed') and config.model != 'proposed':
+        if mode in ('current', 'speed', 'pwm') and config.model != 'proposed':
             return CommandResult(False, 0.0, False, f'{mode} commands need the motor of the '
                                  f'proposed model (model is {config.model!r})')
         return None
 
     def command_current(self, config: WheelConfig, w: float, ke: float, bus_voltage_v: float,
                         dt: float) -> tuple[float, int]:
-        """The step's command current (torque limit, speed loop), A, and limit bits, at speed w
-        (rad/s), back-EMF constant ke (V·s/rad), bus voltage (V), physics step dt (s)."""
+        """The step's command current (torque limit, speed loop, PWM), A, and limit bits, at
+        speed w (rad/s), back-EMF constant ke (V·s/rad), bus voltage (V), physics step dt (s).
+
+        PWM (a duty d in [−1, 1]): the bridge puts d·V_bus on the winding, whose current is
+        (d·V_bus − K_e ω)/R at the step's start speed, held over the step as the speed loop's
+        is (doc/model.md §4); the overspeed limiter, the current and back-EMF limits follow.
+        """
         mode = self.mode
         if mode == 'idle':
             return 0.0, 0
@@ -126,6 +133,8 @@ class CommandState:
             i_c = self.cmd / kt
         elif mode == 'current':
             i_c = self.cmd_drive  # not clipped to motor.max_current: the limits clamp it
+        elif mode == 'pwm':
+            i_c = (self.cmd * bus_voltage_v - ke * w) / m.resistance
         else:
             err = self.cmd - w
             limit = i_torque_max

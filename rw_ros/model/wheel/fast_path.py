@@ -74,8 +74,9 @@ class FastPath:
         components) and the limit flags as `Wheel.advance` does.
         """
         mode = self._cs.mode
-        if count <= 0 or mode == 'speed' or self._off:
-            return 0  # seizure, latch, harmonics and b(T) are decided step by step
+        if count <= 0 or mode in ('speed', 'pwm') or self._off:
+            return 0  # the speed loop's and PWM's current, seizure, latch, harmonics and b(T)
+            # are decided step by step (at each step's start speed)
         rs = self._rs
         w = rs.w
         idle = mode == 'idle'

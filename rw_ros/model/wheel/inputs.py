@@ -32,7 +32,7 @@ class ScheduleError(ValueError):
 
 @dataclass(frozen=True)
 class CommandInput:
-    """A command: `mode` (idle, torque, current, speed) and its value (N·m, A, rad/s)."""
+    """A command: `mode` (idle, torque, current, speed, pwm) and its value (N·m, A, rad/s, -)."""
 
     mode: str
     value: float = 0.0

@@ -225,7 +225,7 @@ class Wheel:
 
     @property
     def mode(self) -> str:
-        """Drive mode: idle, torque, current or speed."""
+        """Drive mode: idle, torque, current, speed or pwm."""
         return self._cs.mode
 
     @property
