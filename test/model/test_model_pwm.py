@@ -18,7 +18,7 @@ def test_pwm_reaches_the_no_load_speed(duty: float, bus_v: float, r_ohm: float,
                                        rate_hz: float) -> None:
     """No friction, no current limit: ω(t) = (d V_bus/K_e)(1 − e^(−t/τ)), τ = I R/(K_t K_e).
 
-    From MODEL.md §4 with a terminal voltage d V_bus: the winding current is
+    From doc/model.md §4 with a terminal voltage d V_bus: the winding current is
     i = (d V_bus − K_e ω)/R (τ_d = 0), so I ω̇ = K_t i = (K_t K_e/R)(d V_bus/K_e − ω), a first
     order lag to the no-load speed d V_bus/K_e with τ = I R/(K_t K_e). The model holds each
     step's current at the step's start speed (as the speed loop's), a forward-Euler step whose
