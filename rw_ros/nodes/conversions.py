@@ -24,7 +24,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Header
 
-from rw_ros.interface.names import STATUS_TOPIC, status_text
+from rw_ros.interface.names import COMMAND_LINK_KEY, STATUS_TOPIC, status_text
 from rw_ros.interface.telemetry import WHEEL_TELEMETRY, QosSpec
 from rw_ros.model.wheel import Output
 from rw_ros.nodes import cdr
@@ -32,6 +32,14 @@ from rw_ros.nodes import cdr
 STATUS_KEYS = ('mode', 'current_a', 'bus_voltage_v', 'bus_power_w', 'command', 'command_clipped',
                'limits', 'faults', 'rejected_commands')
 """The keys of the `status` values the contract fixes, in order (more keys follow them)."""
+NSP_STATUS_KEYS = (COMMAND_LINK_KEY, 'nsp_bytes_received', 'nsp_frames_received',
+                   'nsp_frames_discarded')
+"""The keys that end a wheel's `status` values while nsp.device is set (issue 21): which link
+commanded last (none, topics, nsp) and the NSP line's counters of bytes and frames received and
+frames discarded (as block 0x06 counts them); absent without NSP."""
+
+StatusExtra = Callable[[], Sequence[tuple[str, str]]]
+"""Key/value pairs to end each `status` with, asked for once a cycle (`status_extra`)."""
 
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
@@ -149,6 +157,8 @@ class TelemetryMessages:
         self._builders: dict[str, Callable[[Output, Time], Any]] = {
             topic: getattr(self, f'_{_method(topic)}') for topic in WHEEL_TELEMETRY}
         self._live: list[tuple[str, Callable[[Output, int, int], Any]]] = []
+        self.status_extra: StatusExtra | None = None
+        """Pairs after the status values (wheel_node's NSP ones, NSP_STATUS_KEYS); None: none."""
 
     def build(self, out: Output, stamp_ns: int) -> dict[str, object]:
         """Messages keyed by topic name, all stamped `stamp_ns` with header frame `frame_id`."""
@@ -223,15 +233,20 @@ class TelemetryMessages:
                            variance=0.0)
 
     def _status(self, out: Output, stamp: Time) -> DiagnosticArray:
+        extra = self.status_extra
         return DiagnosticArray(header=self._header(stamp), status=[
-            diagnostic_status(out, self.status_name, self.hardware_id)])
+            diagnostic_status(out, self.status_name, self.hardware_id,
+                              extra() if extra is not None else ())])
 
-    @staticmethod
-    def _status_bytes(wire: cdr.TelemetryEncoder) -> Callable[[Output, int, int], bytes]:
+    def _status_bytes(self, wire: cdr.TelemetryEncoder) -> Callable[[Output, int, int], bytes]:
         """The status encoder over the same values and level as `diagnostic_status`."""
         def encode(out: Output, sec: int, nsec: int) -> bytes:
             level, message = status_level(out)
-            return wire.status(sec, nsec, level, message, status_values(out))
+            values = status_values(out)
+            extra = self.status_extra
+            if extra is not None:
+                values += extra()
+            return wire.status(sec, nsec, level, message, values)
         return encode
 
 

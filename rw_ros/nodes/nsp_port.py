@@ -24,6 +24,7 @@ from rw_ros.interface.names import NSP_FRAMES_TOPIC
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import ClearFaultsInput, Input
 from rw_ros.model.wheel.parameters import WheelConfig
+from rw_ros.nodes.conversions import NSP_STATUS_KEYS
 from rw_ros.nsp.device import Device, Snapshot
 from rw_ros.nsp.link import LinkThread, open_line
 
@@ -42,6 +43,8 @@ class NspPort:
         self._has_motor = config.has_motor
         self._ambient_c = config.thermal.ambient_temperature_c
         self._seq = 0
+        self._status_key: tuple = ()
+        self._status_pairs: tuple[tuple[str, str], ...] = ()
         self.device = Device(n.address, self)
         self._frames = (node.create_publisher(UInt8MultiArray, NSP_FRAMES_TOPIC, 100)
                         if n.frames else None)
@@ -84,14 +87,26 @@ class NspPort:
         """The wheel was reset: the device lights again after a TRIP-LCL, its counters zero."""
         self.device.reset()
 
+    def status_pairs(self, command_link: str) -> tuple[tuple[str, str], ...]:
+        """The per-cycle status's NSP pairs (NSP_STATUS_KEYS): which link commanded last and
+        the line's counters; the same tuple until one of them changes (no text per cycle)."""
+        c = self.device.counters
+        key = (command_link, c.bytes_received, c.frames_received, c.frames_discarded)
+        if key != self._status_key:
+            self._status_key = key
+            self._status_pairs = tuple(zip(NSP_STATUS_KEYS, (command_link, *map(str, key[1:])),
+                                           strict=True))
+        return self._status_pairs
+
     def status_items(self) -> list[tuple[str, str]]:
         """The NSP counters as diagnostics key/value pairs."""
         c = self.device.counters
         discards = ' '.join(f'{k}={v}' for k, v in sorted(c.discards.items())) or 'none'
-        return [('nsp_device', self.line.path), ('nsp_bytes_received', str(c.bytes_received)),
+        received, frames, discarded = NSP_STATUS_KEYS[1:]
+        return [('nsp_device', self.line.path), (received, str(c.bytes_received)),
                 ('nsp_bytes_sent', str(c.bytes_sent)),
-                ('nsp_frames_received', str(c.frames_received)),
-                ('nsp_frames_discarded', str(c.frames_discarded)),
+                (frames, str(c.frames_received)),
+                (discarded, str(c.frames_discarded)),
                 ('nsp_discards', discards), ('nsp_nacks', str(c.nacks)),
                 ('nsp_commands', str(self.device.commands)),
                 ('nsp_dark', 'true' if self.device.dark else 'false')]

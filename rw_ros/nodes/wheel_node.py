@@ -174,6 +174,8 @@ class WheelNode(Node):
         except OSError as err:
             self.destroy_node()
             raise StartupError(f'nsp.device {c.nsp.device!r}: cannot open it: {err}') from None
+        if self._nsp is not None:  # status then ends with the link and the NSP counters
+            self._messages.status_extra = self._nsp_status
         self._rates_of: WheelConfig | None = None  # the config _divisors were found for
         self._divisors: tuple[tuple[str, int], ...] = ()
         self._probe = None if self._use_sim_time else CycleProbe.from_env()  # benchmarks only
@@ -238,6 +240,10 @@ class WheelNode(Node):
         """A command from the NSP link (its thread), down the same path as the topics'."""
         self._command_link = 'nsp'
         self._put(CommandInput(mode, value))
+
+    def _nsp_status(self) -> tuple[tuple[str, str], ...]:
+        """The status's NSP pairs of this cycle (physics thread; only while NSP is on)."""
+        return self._nsp.status_pairs(self._command_link)  # type: ignore[union-attr]
 
     def _on_bus_voltage(self, msg: Float64) -> None:
         self._put(BusVoltageInput(float(msg.data)))

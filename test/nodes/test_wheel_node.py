@@ -25,7 +25,7 @@ from node_helpers import (
 from rclpy.qos import ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from rw_ros.nodes.conversions import STATUS_KEYS, cycle_offset_ns
+from rw_ros.nodes.conversions import NSP_STATUS_KEYS, STATUS_KEYS, cycle_offset_ns
 
 INERTIA = 0.031
 RATE = 100.0
@@ -162,6 +162,7 @@ def test_frames_joint_name_and_status_keys(wheels: dict[str, Wheel]) -> None:
     assert len(js.position) == len(js.velocity) == len(js.effort) == 1
     status = w.topics['status'].last().status[0]
     assert [kv.key for kv in status.values][:len(STATUS_KEYS)] == list(STATUS_KEYS)
+    assert not {kv.key for kv in status.values} & set(NSP_STATUS_KEYS)  # no NSP: no NSP keys
     assert status.name == '/t_ideal/wheel_node: wheel'
     assert status.hardware_id == '/t_ideal'
     assert w.latest()['mode'] == 'idle'

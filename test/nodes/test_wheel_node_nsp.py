@@ -228,6 +228,22 @@ def test_every_other_command(wheel: dict) -> None:
     assert d.ask(0x0A, bytes(4)) == (0xAA, b'')
 
 
+def test_status_shows_the_link_and_the_nsp_counters(wheel: dict) -> None:
+    """The per-cycle `status` ends with command_link and the counters block 0x06 has: at a
+    held instant, the block then adds only its own request (its bytes, one frame)."""
+    d = wheel['driver']
+    assert d.ask(0x08, b'\x00' + bytes(4))[0] == 0xA8
+    status = settle(wheel, 0.01)
+    assert status['command_link'] == 'nsp'
+    rx, _, frames, dropped = d.counters()
+    assert rx == int(status['nsp_bytes_received']) + len(frame(0x01, 0x07, b'\x06'))
+    assert frames == int(status['nsp_frames_received']) + 1
+    assert dropped == int(status['nsp_frames_discarded'])
+    keys = [kv.key for kv in wheel['topics']['status'].last().status[0].values]
+    assert keys[-4:] == ['command_link', 'nsp_bytes_received', 'nsp_frames_received',
+                         'nsp_frames_discarded']
+
+
 def test_malformed_frames_are_dropped_and_counted(wheel: dict) -> None:
     d = wheel['driver']
     rx0, _, frames0, dropped0 = d.counters()
