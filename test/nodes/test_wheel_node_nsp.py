@@ -27,7 +27,7 @@ from node_helpers import (
     write_params,
 )
 from nsp_helpers import crc, escape, frame, q, setpoint, standard, unframe
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import UInt8MultiArray
 
 from rw_ros.interface.telemetry import stamp_ns
@@ -35,6 +35,7 @@ from rw_ros.interface.telemetry import stamp_ns
 NS = '/t_nsp'
 FQN = f'{NS}/wheel_node'
 RPM = 2 * math.pi / 60
+AMBIENT_C = 25.0  # thermal on, the bearing starting warmer: the motor's thermistor stands out
 
 
 class Driver:
@@ -78,11 +79,14 @@ class Driver:
 def wheel(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     tmp = tmp_path_factory.mktemp('nsp')
     path = tmp / 'rw1'
-    params = write_params(tmp, 'wheel.yaml', {'nsp.device': str(path), 'nsp.frames': True,
-                                              'nsp.turnaround': 0.0})
+    params = write_params(tmp, 'wheel.yaml', {
+        'nsp.device': str(path), 'nsp.frames': True, 'nsp.turnaround': 0.0,
+        'thermal.enable': True, 'thermal.ambient_temperature_c': AMBIENT_C,
+        'thermal.initial_temperature_c': 60.0, 'thermal.heat_capacity': 1e4})
     probe = Probe('test_wheel_node_nsp_probe')
     topics = {'status': probe.collect(f'{NS}/status', DiagnosticArray),
               'joint': probe.collect(f'{NS}/joint_states', JointState),
+              'temperature': probe.collect(f'{NS}/temperature', Temperature),
               'diag': probe.collect('/diagnostics', DiagnosticArray),
               'frames': probe.collect(f'{NS}/nsp/frames', UInt8MultiArray)}
     clock = HeldClock(probe)
@@ -228,6 +232,90 @@ def test_every_other_command(wheel: dict) -> None:
     assert d.ask(0x0A, bytes(4)) == (0xAA, b'')
 
 
+def ntc_counts(temperature_c: float) -> float:
+    """The 12-bit count of rw_ros's thermistor (README: 10 kΩ NTC, β 3950 K, Rs 10 kΩ in
+    series, Rp 1 MΩ in parallel), unrounded: R(T) = R25 e^(β(1/T − 1/T25)), R ∥ Rp over Rs."""
+    r = 10e3 * math.exp(3950.0 * (1.0 / (temperature_c + 273.15) - 1.0 / 298.15))
+    r_par = r * 1e6 / (r + 1e6)
+    return 4096.0 * r_par / (10e3 + r_par)
+
+
+def test_temperatures_block_against_the_temperature_topic(wheel: dict) -> None:
+    """Block 0x01 at a held instant: the motor's count is the bearing temperature the
+    `temperature` topic carries (rounded to a count), the other three the ambient's."""
+    d = wheel['driver']
+    settle(wheel, 0.1)
+    temperature = wheel['topics']['temperature'].last()
+    assert stamp_ns(temperature) == wheel['clock'].now_ns
+    ctrl, data = d.ask(0x07, b'\x01')
+    assert ctrl == 0xA7 and len(data) == 8
+    dcdc, enclosure, driver, motor = struct.unpack('<4H', data)
+    assert abs(motor - ntc_counts(temperature.temperature)) <= 0.5
+    assert temperature.temperature > AMBIENT_C + 10.0  # the bearing is warmer: distinct counts
+    assert dcdc == enclosure == driver and abs(dcdc - ntc_counts(AMBIENT_C)) <= 0.5
+    assert motor < dcdc  # an NTC: warmer reads fewer counts
+
+
+def test_currents_block_against_the_bus(wheel: dict) -> None:
+    """Block 0x03: the 30 V rail's current (Q16.16 A) is the bus power over the bus voltage
+    that `status` shows at the same instant; the other rails (not modelled) read 0 mA."""
+    d = wheel['driver']
+    assert d.ask(0x08, b'\x01' + setpoint(300.0, 18))[0] == 0xA8  # some power to see
+    status = settle(wheel, 0.2)
+    ctrl, data = d.ask(0x07, b'\x03')
+    assert ctrl == 0xA7 and len(data) == 24
+    assert data[:20] == bytes(20)
+    i30 = q(data[20:24], 16)
+    bus_a = float(status['bus_power_w']) / float(status['bus_voltage_v'])
+    assert bus_a > 0.0 and i30 == pytest.approx(bus_a, abs=2**-16)
+    assert d.ask(0x08, b'\x00' + bytes(4))[0] == 0xA8
+
+
+def test_edac_and_port_b_blocks_are_zeros(wheel: dict) -> None:
+    """Blocks 0x05 (DIAG-EDAC: no SEUs are modelled) and 0x07 (DIAG-SCIB: one line, frames at
+    address + 0x80 count on port A) read zeros, as the README says, while port A's block
+    0x06 has counted this module's traffic."""
+    d = wheel['driver']
+    assert d.ask(0x07, b'\x05') == (0xA7, bytes(20))
+    assert d.ask(0x07, b'\x07') == (0xA7, bytes(16))
+    assert all(d.counters()[:3])  # bytes in and out, frames (none discarded yet)
+
+
+def test_current_command_against_the_status(wheel: dict) -> None:
+    """CURRENT 250 mA (Q14.18) through the pty: the wheel's status shows mode current, the
+    command and the current (the driver settles at once, no limit binds); STANDARD has the
+    same in its fixed-point formats."""
+    d = wheel['driver']
+    assert d.ask(0x08, b'\x01' + setpoint(250.0, 18)) == (0xA8, b'\x01')
+    status = settle(wheel, 0.5)
+    assert status['mode'] == 'current' and status['command_link'] == 'nsp'
+    assert float(status['command']) == 0.25 and float(status['current_a']) == 0.25
+    s = d.standard()
+    assert s['mode'] == 1 and s['setpoint_raw'] == 250 * 2**18
+    assert s['current_target_ma'] == 250.0
+    assert s['current_ma'] == pytest.approx(float(status['current_a']) * 1e3, abs=2**-12)
+    assert d.ask(0x08, b'\x00' + bytes(4))[0] == 0xA8
+
+
+def test_pwm_command_drives_the_winding(wheel: dict) -> None:
+    """PWM 40 counts (of 511) through the pty: mode pwm, the duty as the command, the current
+    (d V_bus − K_e ω)/R (the defaults K_e = 0.029 V·s/rad, R = 1 Ω; ω of the step's start:
+    within a step's speed change, well under a mA here), STANDARD's mode PWM and its duty."""
+    d = wheel['driver']
+    assert d.ask(0x08, b'\x08' + struct.pack('<i', 40)) == (0xA8, b'\x08')
+    status = settle(wheel, 0.5)
+    duty = 40 / 511
+    assert status['mode'] == 'pwm'
+    assert float(status['command']) == pytest.approx(duty, rel=1e-15)
+    volts, w = float(status['bus_voltage_v']), float(status['speed_rad_s'])
+    assert w > 0.5  # it spun up
+    assert float(status['current_a']) == pytest.approx((duty * volts - 0.029 * w) / 1.0,
+                                                       abs=1e-4)
+    s = d.standard()
+    assert s['mode'] == 8 and s['pwm'] == 40 and s['setpoint_raw'] == 40
+    assert d.ask(0x08, b'\x00' + bytes(4))[0] == 0xA8
+
+
 def test_status_shows_the_link_and_the_nsp_counters(wheel: dict) -> None:
     """The per-cycle `status` ends with command_link and the counters block 0x06 has: at a
     held instant, the block then adds only its own request (its bytes, one frame)."""
@@ -322,8 +410,8 @@ def test_a_flight_driver_loop_at_10_hz_closes_a_speed_loop(wheel: dict) -> None:
 def test_trip_lcl_goes_dark_until_reset(wheel: dict) -> None:
     d, probe = wheel['driver'], wheel['probe']
     d.write(frame(0x01, 0x0B))
-    status = settle(wheel, 0.5)
-    assert status['mode'] == 'idle'
+    # handshake: the TRIP-LCL's idle reaches the wheel once the link's thread has read it
+    assert wait_for(lambda: settle(wheel, 0.01)['mode'] == 'idle'), wheel['proc'].output()
     with pytest.raises(AssertionError, match='no reply'):
         d.ask(0x00, timeout=0.5)  # dark: nothing comes back
     assert probe.reset(FQN).success
