@@ -5,7 +5,8 @@ the replies to send (SLIP-encoded), each with the request's length for pacing. E
 does to the wheel goes through a `WheelPort`: a command (the same path as the topics'), a
 parameter set (the same validation), clearing the latched faults. `observe(Snapshot)` gives it
 the wheel's state after each cycle, from which the telemetry blocks and the live status bits
-come. Thread-safe: the link's thread calls `receive`, the physics thread `observe`.
+come. Thread-safe: the link's thread calls `receive`, the physics thread `observe`; a POKE's
+parameter set runs outside the device's lock, so `observe` never waits on one.
 """
 
 from __future__ import annotations
@@ -178,6 +179,8 @@ class Device:
                 wire = encode(reply.to_bytes()) if reply is not None and msg.poll else b''
                 self.counters.bytes_sent += len(wire)
                 out.append(Exchange(msg, len(encode(item)), wire))
+                if self.dark:  # TRIP-LCL: the frames after it in the same read reach no one
+                    break
             return out
 
     def _drop(self, reason: str, raw: bytes) -> None:
@@ -238,7 +241,15 @@ class Device:
         value = word.to_si(word.fmt.unpack(data))
         if not math.isfinite(value):
             return False
-        return self._port.set_parameter(word.parameter, value) is None
+        # The parameter set runs the node's validation and callbacks: not under the lock, so
+        # that the physics thread's observe() never waits on it. Only the link's thread runs
+        # receive(), and the set touches nothing of the device's state.
+        self._lock.release()
+        try:
+            refused = self._port.set_parameter(word.parameter, value)
+        finally:
+            self._lock.acquire()
+        return refused is None
 
     def _command(self, register: int, raw: int) -> int | None:
         """Select a mode; the mode register after it, or None if the model cannot take it."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 
 import pytest
 from nsp_helpers import Port, crc, escape, frame, q, setpoint, standard, unframe
@@ -213,5 +214,34 @@ def test_trip_lcl_goes_dark_until_reset(wheel: tuple[Device, Port]) -> None:
     assert ask(dev, frame(0x01, 0x0B)) == []
     assert port.commands == [('idle', 0.0)]
     assert ask(dev, frame(0x01, 0x00)) == []
+    dev.reset()
+    assert one(dev, 0x00)[0] == 0xA0
+
+
+def test_observe_does_not_wait_on_a_poke() -> None:
+    """A POKE's parameter set runs outside the device's lock: the physics thread's observe()
+    completes while the set is in progress (it blocked until the set returned before)."""
+    observed = threading.Event()
+
+    class SlowPort(Port):
+        def set_parameter(self, name: str, value: float) -> str | None:
+            physics = threading.Thread(target=dev.observe, args=(Snapshot(seq=7),))
+            physics.start()
+            physics.join(timeout=10.0)  # a deadlock guard, not a timing: it returns at once
+            if not physics.is_alive():
+                observed.set()
+            return super().set_parameter(name, value)
+
+    dev = Device(1, SlowPort())
+    word = struct.pack('<I', round(3000 * 2**18))
+    assert one(dev, 0x03, b'\x07' + word) == (0xA3, b'')
+    assert observed.is_set()
+
+
+def test_nothing_after_trip_lcl_is_answered_in_the_same_read(wheel: tuple[Device, Port]) -> None:
+    """TRIP-LCL then PING in one chunk of bytes: the wheel is dark from the TRIP on."""
+    dev, port = wheel
+    assert ask(dev, frame(0x01, 0x0B) + frame(0x01, 0x00)) == []
+    assert dev.dark and port.commands == [('idle', 0.0)]
     dev.reset()
     assert one(dev, 0x00)[0] == 0xA0
