@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 
 import pytest
 from nsp_helpers import Port, crc, escape, frame, q, setpoint, standard, unframe
@@ -65,12 +66,35 @@ def test_app_command_modes(wheel: tuple[Device, Port], register: int, value: flo
     assert port.commands == [(mode, pytest.approx(si))]
 
 
-def test_pwm_and_motorless_modes_are_nacked(wheel: tuple[Device, Port]) -> None:
+@pytest.mark.parametrize(('raw', 'duty'), [
+    (255, 255 / 511), (-100, -100 / 511), (0, 0.0),
+    (511, 500 / 511), (-600, -(600 & 0x1FF) / 511),  # the hard limit 97.85 %; 9 low bits
+    (0x200 | 7, 7 / 511),
+])
+def test_pwm_is_a_duty_fraction(wheel: tuple[Device, Port], raw: int, duty: float) -> None:
+    """PROTOCOL.md §5: the 9 low bits of the magnitude are the duty (511 = the full bus
+    voltage), the sign the direction; no more than the ICD's hard limit of 97.85 % (500)."""
     dev, port = wheel
+    assert one(dev, 0x08, b'\x08' + struct.pack('<i', raw)) == (0xA8, b'\x08')
+    assert port.commands == [('pwm', pytest.approx(duty, abs=1e-15))]
+
+
+def test_standard_reports_the_pwm_duty(wheel: tuple[Device, Port]) -> None:
+    """In PWM mode STANDARD's mode register is PWM and the duty (counts) is the setpoint."""
+    dev, _ = wheel
+    dev.observe(Snapshot(mode='pwm', command=-300 / 511, current_a=0.25))
+    s = standard(one(dev, 0x07, b'\x00')[1])
+    assert s['mode'] == 0x08 and s['pwm'] == -300 and s['setpoint_raw'] == -300
+    assert s['current_ma'] == pytest.approx(250.0, abs=2**-12)
+    dev.observe(Snapshot(mode='current', command=0.25, current_a=0.25))
+    assert standard(one(dev, 0x07, b'\x00')[1])['pwm'] == 0
+
+
+def test_motorless_modes_are_nacked() -> None:
+    dev = Device(1, Port(config=WHEEL.from_flat({'model': 'near_ideal'})))
+    assert one(dev, 0x08, b'\x02' + setpoint(100, 18)) == (0x88, b'')
     assert one(dev, 0x08, b'\x08' + setpoint(100, 0)) == (0x88, b'')
-    dev2 = Device(1, Port(config=WHEEL.from_flat({'model': 'near_ideal'})))
-    assert one(dev2, 0x08, b'\x02' + setpoint(100, 18)) == (0x88, b'')
-    assert one(dev2, 0x08, b'\x04' + setpoint(1, 22))[0] == 0xA8
+    assert one(dev, 0x08, b'\x04' + setpoint(1, 22))[0] == 0xA8
 
 
 @pytest.mark.parametrize(('code', 'data'), [
@@ -190,5 +214,34 @@ def test_trip_lcl_goes_dark_until_reset(wheel: tuple[Device, Port]) -> None:
     assert ask(dev, frame(0x01, 0x0B)) == []
     assert port.commands == [('idle', 0.0)]
     assert ask(dev, frame(0x01, 0x00)) == []
+    dev.reset()
+    assert one(dev, 0x00)[0] == 0xA0
+
+
+def test_observe_does_not_wait_on_a_poke() -> None:
+    """A POKE's parameter set runs outside the device's lock: the physics thread's observe()
+    completes while the set is in progress (it blocked until the set returned before)."""
+    observed = threading.Event()
+
+    class SlowPort(Port):
+        def set_parameter(self, name: str, value: float) -> str | None:
+            physics = threading.Thread(target=dev.observe, args=(Snapshot(seq=7),))
+            physics.start()
+            physics.join(timeout=10.0)  # a deadlock guard, not a timing: it returns at once
+            if not physics.is_alive():
+                observed.set()
+            return super().set_parameter(name, value)
+
+    dev = Device(1, SlowPort())
+    word = struct.pack('<I', round(3000 * 2**18))
+    assert one(dev, 0x03, b'\x07' + word) == (0xA3, b'')
+    assert observed.is_set()
+
+
+def test_nothing_after_trip_lcl_is_answered_in_the_same_read(wheel: tuple[Device, Port]) -> None:
+    """TRIP-LCL then PING in one chunk of bytes: the wheel is dark from the TRIP on."""
+    dev, port = wheel
+    assert ask(dev, frame(0x01, 0x0B) + frame(0x01, 0x00)) == []
+    assert dev.dark and port.commands == [('idle', 0.0)]
     dev.reset()
     assert one(dev, 0x00)[0] == 0xA0
