@@ -121,16 +121,18 @@ def _save_spec(args: argparse.Namespace, spec: Any, out: Path) -> int | None:
     import yaml
 
     from rw_ros.offline.campaign import table
+    from rw_ros.params.errors import ParamsFileError
+    from rw_ros.params.input_files import read_text
 
-    text = Path(args.target).read_text(encoding='utf-8')
-    kept = {'campaign': text, 'params': spec.params_file.read_text(encoding='utf-8'),
+    kept = {'campaign': read_text(args.target, 'campaign file', ParamsFileError),
+            'params': read_text(spec.params_file, 'params file', ParamsFileError),
             'duration': spec.duration_s}
     saved = out / table.SPEC
     if saved.exists():
         if not args.resume:
             return error('campaign', f'--out {str(out)!r} holds a campaign already: pass '
                          '--resume to go on with it, or another --out')
-        before = yaml.safe_load(saved.read_text(encoding='utf-8'))
+        before = yaml.safe_load(read_text(saved, 'kept campaign', ParamsFileError))
         if before != kept:
             return error('campaign', f'--resume: {str(out)!r} holds another campaign (its file, '
                          'base params or --duration differ); pass another --out')

@@ -78,14 +78,16 @@ def rerun(args: argparse.Namespace) -> int:
     from rw_ros.offline.campaign.draws import dispersed_setup, draw_run
     from rw_ros.offline.campaign.spec import campaign_of
     from rw_ros.offline.loop import run_loop, write_csv
+    from rw_ros.params.errors import ParamsFileError
+    from rw_ros.params.input_files import read_text
 
     if len(args.more) != 2 or not args.more[1].isdigit() or args.out is None:
         return error('campaign', 'usage: rw-ros campaign rerun DIR RUN_ID --out OUT.csv|BAG_DIR')
     out_dir, run_id = Path(args.more[0]), int(args.more[1])
     kept_path = out_dir / table.SPEC
-    if not kept_path.is_file():
+    if not kept_path.exists():  # a FIFO or a directory there: read_text refuses it
         return error('campaign', f'{str(out_dir)!r} holds no campaign ({table.SPEC} missing)')
-    kept = yaml.safe_load(kept_path.read_text(encoding='utf-8'))
+    kept = yaml.safe_load(read_text(kept_path, 'kept campaign', ParamsFileError))
     spec = campaign_of(yaml.safe_load(kept['campaign']), str(kept_path), out_dir,
                        LOOP_SETTLE_DEG, params_file=out_dir / table.BASE_PARAMS)
     spec = dataclasses.replace(spec, duration_s=kept['duration'])

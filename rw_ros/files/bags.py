@@ -52,6 +52,7 @@ from rw_ros.files.paths import STORAGE_SUFFIXES
 from rw_ros.interface import telemetry
 from rw_ros.interface.names import STATUS_TOPIC
 from rw_ros.interface.telemetry import FLOAT64, WHEEL_TELEMETRY, QosSpec, wheel_namespace
+from rw_ros.params.input_files import open_regular
 
 BAG_VERSION = 9
 """rosbag2 metadata version written (the one of ROS 2 Jazzy and Kilted)."""
@@ -477,8 +478,8 @@ def _bag_dir(path: Path) -> Path:
 
 def mcap_complete_end(path: Path) -> tuple[int, bool]:
     """(end of the last whole record, whether the file ends with a footer and magic)."""
-    size = path.stat().st_size
-    with path.open('rb') as f:
+    with open_regular(path, 'bag file', BagError) as f:  # a FIFO named *.mcap is not waited on
+        size = os.fstat(f.fileno()).st_size
         if f.read(8) != MCAP_MAGIC:
             return 0, False
         f.seek(max(8, size - 37))

@@ -31,6 +31,8 @@ from rw_ros.interface.names import SPACECRAFT_NODE, WHEEL_NODE, fqn
 from rw_ros.live.domain import use_free_domain
 from rw_ros.live.staged_start import HELD_SPEED
 from rw_ros.offline.loop import LoopSetup, load_loop
+from rw_ros.params.errors import ParamsFileError
+from rw_ros.params.input_files import read_text
 
 DEMO_RATE_HZ = 10.0
 """Telemetry and imu rate of the demo's runs, Hz (the file's 100 Hz, lowered for wall time)."""
@@ -40,7 +42,7 @@ LIVE_WAIT_S = 180.0
 
 def demo_params(source: str | Path, out: str | Path) -> Path:
     """Write `source` with the demo's rates and a paced clock (speed 0.0); the new file's path."""
-    doc = yaml.safe_load(Path(source).read_text(encoding='utf-8'))
+    doc = yaml.safe_load(read_text(source, 'params file', ParamsFileError))
     wheels = doc[f'/**/{WHEEL_NODE}']['ros__parameters']
     wheels['publish_rate'] = DEMO_RATE_HZ
     spacecraft = doc[fqn('/', SPACECRAFT_NODE)]['ros__parameters']

@@ -19,6 +19,7 @@ instantaneous at the row's time.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import sys
 import time
@@ -41,6 +42,7 @@ from rw_ros.model.wheel.inputs import (
     check_inputs,
 )
 from rw_ros.model.wheel.parameters import WheelConfig
+from rw_ros.params.input_files import read_text
 from rw_ros.params.loader import namespace_of
 
 """Modes a command or a profile can drive (N·m, A, rad/s)."""
@@ -125,13 +127,9 @@ class Profile:
 def read_profile(path: str | Path, mode: str = 'torque') -> Profile:
     """Read a profile CSV with a header naming columns ``time`` (s) and ``value``; '#' comments."""
     path = Path(path)
-    try:
-        with path.open(newline='', encoding='utf-8') as f:
-            lines = [line for line in f if line.strip() and not line.lstrip().startswith('#')]
-    except OSError as exc:
-        raise SimulationError(f'cannot read profile {str(path)!r}: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise SimulationError(f'profile {str(path)!r}: not a UTF-8 text CSV') from None
+    text = read_text(path, 'profile', SimulationError)  # refuses a FIFO, a device, a directory
+    lines = [line for line in io.StringIO(text, newline='')
+             if line.strip() and not line.lstrip().startswith('#')]
     reader = csv.reader(lines)
     header = [h.strip() for h in next(reader, [])]
     missing = [c for c in PROFILE_COLUMNS if c not in header]

@@ -17,9 +17,7 @@ exponentially) and without a key given twice in one mapping. It is parsed once.
 
 from __future__ import annotations
 
-import os
 import re
-import stat
 from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
@@ -31,6 +29,7 @@ from yaml.events import AliasEvent, CollectionStartEvent, ScalarEvent
 
 from rw_ros.interface.names import DEFAULT_WHEEL_FQN
 from rw_ros.params.errors import ParameterError, ParamsFileError
+from rw_ros.params.input_files import read_text
 from rw_ros.params.specs import unknown_parameter
 
 DEFAULT_NODE = DEFAULT_WHEEL_FQN
@@ -188,39 +187,9 @@ def parameters_for_node(doc: Any, node_fqn: str = DEFAULT_NODE, source: str = '<
 
 
 def _read_text(path: Path) -> str:
-    """The file's text: refused if unreadable, not a regular file, larger than MAX_FILE_BYTES or
-    not UTF-8.
-
-    Opened without blocking and checked to be a regular file before any read: a FIFO with no
-    writer (or a device) would otherwise hang the reader for ever.
-    """
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-    except OSError as exc:
-        raise ParamsFileError(f'cannot read params file {str(path)!r}: {exc.strerror}') from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise ParamsFileError(f'{path}: not a regular file (a FIFO, a device or a '
-                                  'directory); a params file is read whole at start')
-        os.set_blocking(fd, True)
-        with os.fdopen(fd, 'rb') as f:
-            fd = -1
-            size = info.st_size
-            data = f.read(MAX_FILE_BYTES + 1) if size <= MAX_FILE_BYTES else b''
-    except OSError as exc:
-        raise ParamsFileError(f'cannot read params file {str(path)!r}: {exc.strerror}') from None
-    finally:
-        if fd >= 0:
-            os.close(fd)
-    if size > MAX_FILE_BYTES or len(data) > MAX_FILE_BYTES:
-        raise ParamsFileError(f'{path}: {max(size, len(data))} bytes or more, over the limit of '
-                              f'{MAX_FILE_BYTES} bytes for a params file')
-    try:
-        return data.decode('utf-8')
-    except UnicodeDecodeError as exc:
-        raise ParamsFileError(f'{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset '
-                              f'{exc.start})') from None
+    """The file's text: refused if unreadable, not a regular file (a FIFO with no writer would
+    hang the reader), larger than MAX_FILE_BYTES or not UTF-8 (`input_files.read_text`)."""
+    return read_text(path, 'params file', ParamsFileError, MAX_FILE_BYTES, name=str(path))
 
 
 def parse_yaml(text: str, source: str) -> Any:

@@ -13,6 +13,7 @@ axes before anything is saved.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -25,6 +26,7 @@ from rw_ros.files.bags import BagError, open_bag
 from rw_ros.files.paths import is_bag
 from rw_ros.interface.closed_loop import BODY_COLUMNS, current_name, loop_columns
 from rw_ros.interface.telemetry import REQUIRED_COLUMNS, TelemetryError, wheel_columns
+from rw_ros.params.input_files import read_text
 from rw_ros.plots.loop import loop_figure
 from rw_ros.plots.spectrum import amplitude_spectrum, is_sweep, waterfall
 
@@ -87,15 +89,9 @@ def read_csv_columns(path: str | Path,
 
 def _read_csv(path: Path) -> tuple[list[str], list[list[str]]]:
     """(header, records) of a CSV; PlotError if it cannot be read or is empty."""
-    try:
-        with path.open(newline='', encoding='utf-8') as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            records = list(reader)
-    except OSError as exc:
-        raise PlotError(f'cannot read {str(path)!r}: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise PlotError(f'{str(path)!r}: not a text CSV') from None
+    reader = csv.reader(io.StringIO(read_text(path, 'CSV', PlotError), newline=''))
+    header = next(reader, None)
+    records = list(reader)
     if not header:
         raise PlotError(f'{str(path)!r}: empty file, expected a CSV written by rw-ros simulate '
                         'or rw-ros loop')

@@ -22,6 +22,7 @@ import yaml
 from rw_ros.model.wheel import MODES, Wheel
 from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
 from rw_ros.params.errors import ParameterError
+from rw_ros.params.input_files import read_text
 
 _STEP_TOLERANCE = 1e-9  # relative slack when a time is compared with a step boundary
 
@@ -220,12 +221,7 @@ def load_scenario(path: str | Path, config: WheelConfig) -> list[Timed]:
     true` instead of a value sets it back to healthy (refused if not set). Raises ScheduleError.
     """
     source = f'scenario {str(path)!r}'
-    try:
-        text = Path(path).read_text(encoding='utf-8')
-    except OSError as exc:
-        raise ScheduleError(f'cannot read {source}: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise ScheduleError(f'{source}: not a UTF-8 text file') from None
+    text = read_text(path, 'scenario', ScheduleError)  # refuses a FIFO, a device, a directory
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -32,6 +32,7 @@ from rw_ros.interface import names
 from rw_ros.model.wheel.parameters import WHEEL
 from rw_ros.offline.loop import CONTROLLER_NODE, SPACECRAFT_NODE, LoopSetup, wheel_node_name
 from rw_ros.params.errors import ParameterError, ParamsFileError
+from rw_ros.params.input_files import read_text
 from rw_ros.params.specs import BOOL, DOUBLE, DOUBLE_ARRAY, INTEGER, STRING
 
 WHEELS = 'wheels'
@@ -98,10 +99,9 @@ class CampaignSpec:
 def load_campaign(path: str | Path, default_settle_deg: float) -> CampaignSpec:
     """Read and check a campaign file and its base params file (`load_loop`)."""
     source = str(path)
+    text = read_text(path, 'campaign file', ParamsFileError)  # refuses a FIFO, a directory
     try:
-        doc = yaml.safe_load(Path(path).read_text(encoding='utf-8'))
-    except OSError as exc:
-        raise ParamsFileError(f'cannot read campaign file {source!r}: {exc.strerror}') from None
+        doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ParamsFileError(f'campaign file {source!r} is not YAML: {exc}') from None
     return campaign_of(doc, source, Path(path).parent, default_settle_deg)

@@ -65,7 +65,8 @@ def read_rows(out_dir: Path) -> pa.Table | None:
 
 
 def _files(out_dir: Path) -> list[Path]:
-    found = sorted((out_dir / PARTS).glob('part-*.parquet')) if (out_dir / PARTS).is_dir() else []
+    found = sorted(p for p in (out_dir / PARTS).glob('part-*.parquet') if p.is_file()) \
+        if (out_dir / PARTS).is_dir() else []  # is_file: a FIFO there is not waited on
     return ([out_dir / TABLE] if (out_dir / TABLE).is_file() else []) + found
 
 
