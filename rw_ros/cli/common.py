@@ -11,13 +11,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rw_ros.model.bounds import MAX_DURATION_S  # the longest run, as profiles and scenarios
+
 USAGE_ERROR = 2
 """Exit status of a bad argument, parameter file, profile or input (as argparse's)."""
 INTERRUPTED = 130
 """Exit status of an offline run ended by SIGINT or SIGTERM (128 + SIGINT, as a shell gives)."""
 
-MAX_DURATION_S = 1e6
-"""Longest simulated time `simulate` and `loop` accept, s (11.6 days)."""
 
 
 def finite_float(text: str) -> float:

@@ -39,6 +39,9 @@ MAX_EXTERNAL_TORQUE_NM = 1e4
 """Largest `external_torque` component, N·m."""
 MAX_QUATERNION_COMPONENT = 1e3
 """Largest magnitude of a quaternion component given to be normalised."""
+MAX_DURATION_S = 1e6
+"""Longest simulated time, s (11.6 days): `rw-ros simulate` and `rw-ros loop` run at most this
+long, and a time in a profile or a scenario is at most this (beyond, a step count overflows)."""
 MIN_RATE_HZ, MAX_RATE_HZ = 1e-3, 1e4
 """Range of the loop's rates (publish_rate, control_rate), Hz: as wheel_node's publish_rate."""
 

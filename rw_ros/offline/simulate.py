@@ -31,6 +31,7 @@ from typing import IO, Any
 
 from rw_ros.interface.names import COMMAND_MODES, DEFAULT_WHEEL_FQN, command_topic
 from rw_ros.interface.telemetry import COLUMNS, WHEEL_FIELDS
+from rw_ros.model.bounds import MAX_DURATION_S
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BusVoltageInput,
@@ -109,6 +110,10 @@ class Profile:
             if not (math.isfinite(t) and math.isfinite(v)):
                 raise SimulationError(f'profile entry {i}: time {t!r} s, value {v!r}: expected '
                                       'finite numbers')
+            if abs(t) > MAX_DURATION_S:  # beyond, the time's physics step overflows
+                raise SimulationError(f'profile entry {i}: time {t!r} s: expected a time in '
+                                      f'[-{MAX_DURATION_S:g}, {MAX_DURATION_S:g}] s (the '
+                                      'longest run)')
             if i and t <= self.times_s[i - 1]:
                 raise SimulationError(f'profile entry {i}: time {t!r} s after '
                                       f'{self.times_s[i - 1]!r} s: expected strictly '
@@ -163,7 +168,7 @@ def steps_per_row(config: WheelConfig, rate_hz: float | None = None) -> int:
     if not (math.isfinite(rate_hz) and rate_hz > 0.0):
         raise SimulationError(f'output rate {rate_hz!r} Hz: expected a positive number')
     ratio = config.physics_rate / rate_hz
-    n = round(ratio)
+    n = round(ratio) if math.isfinite(ratio) else 0  # 1e-300 Hz: no whole number of steps
     if n < 1 or abs(ratio - n) > _STEP_TOLERANCE * ratio:
         divisors = [config.physics_rate / k for k in range(1, 11)
                     if float(config.physics_rate / k).is_integer()]

@@ -239,3 +239,36 @@ def test_loop_to_a_closed_pipe_ends_as_simulate_does(tmp_path: Path) -> None:
     run = subprocess.run(['bash', '-c', shell], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert run.stdout.startswith('time,') and 'Traceback' not in run.stderr, run.stderr
+
+
+@pytest.mark.parametrize('entry', ['profile', 'profile_negative', 'scenario', 'wheel_node'])
+def test_a_time_beyond_the_longest_run_is_refused_in_one_line(tmp_path: Path, entry: str) -> None:
+    """A time of 1e308 s made a NaN step number: a 31-line traceback, an unnamed FATAL."""
+    if entry.startswith('profile'):
+        path = tmp_path / 'profile.csv'
+        sign = '-' if entry == 'profile_negative' else ''
+        path.write_text(f'time,value\n0.0,0.01\n{sign}1.0e+308,0.0\n', encoding='utf-8')
+        where = 'profile entry 1: time'
+        run = rw_ros('simulate', '--params-file', str(CONFIG / 'wheel.yaml'), '--duration', '1',
+                     '--profile', str(path), '--out', str(tmp_path / 'x.csv'), timeout=60.0)
+        assert run.returncode == 2
+        out = run.stderr
+    else:
+        path = tmp_path / 'scenario.yaml'
+        path.write_text('- {time: 1.0, command: torque, value: 0.01}\n'
+                        '- {time: 1.0e+308, command: idle}\n', encoding='utf-8')
+        where = 'entry 1: time'
+        if entry == 'scenario':
+            run = rw_ros('simulate', '--params-file', str(CONFIG / 'wheel.yaml'), '--duration',
+                         '1', '--idle', '--scenario', str(path), '--out',
+                         str(tmp_path / 'x.csv'), timeout=60.0)
+            assert run.returncode == 2
+            out = run.stderr
+        else:
+            proc = WheelProcess(['-p', f'scenario_file:={path}'], tmp_path / 'node.log')
+            assert proc.wait(60.0) == 1
+            out = proc.output()
+    lines = out.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert str(path) in lines[0] and where in lines[0] and '1e+06' in lines[0], lines[0]
+    assert not (tmp_path / 'x.csv').exists()

@@ -19,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from rw_ros.model.bounds import MAX_DURATION_S
 from rw_ros.model.wheel import MODES, Wheel
 from rw_ros.model.wheel.parameters import WHEEL, WheelConfig
 from rw_ros.params.errors import ParameterError
@@ -200,11 +201,12 @@ class Schedule:
 def check_inputs(config: WheelConfig, timed: Sequence[Timed], source: str = 'inputs') -> None:
     """Validate a whole timeline before it runs: each input applied in time order to a scratch
     wheel (no stepping), so the core's own rules refuse it; raises ScheduleError, one line."""
+    for i, t in enumerate(timed):  # before Schedule turns the times into step numbers
+        if not (math.isfinite(t.time_s) and 0.0 <= t.time_s <= MAX_DURATION_S):
+            raise ScheduleError(f'{source}: entry {i}: time {t.time_s!r} s: expected a time in '
+                                f'[0, {MAX_DURATION_S:g}] s (the longest run)')
     scratch = Wheel(config)
     for i, t in enumerate(Schedule(timed, config.physics_rate).timed):
-        if not math.isfinite(t.time_s) or t.time_s < 0.0:
-            raise ScheduleError(f'{source}: entry {i}: time {t.time_s!r} s: expected a finite '
-                                'time >= 0.0 s')
         refusal = apply_input(scratch, t.input)
         if refusal is not None:
             raise ScheduleError(f'{source}: entry {i} (time {t.time_s!r} s): {refusal.reason}')
@@ -245,8 +247,9 @@ def parse_scenario(doc: Any, source: str = 'scenario') -> list[Timed]:
                                 f'{", ".join(_ENTRY_KINDS)}')
         t = entry.get('time')
         if isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) \
-                or t < 0.0:
-            raise ScheduleError(f'{where}: time {t!r}: expected a finite number of seconds >= 0')
+                or not 0.0 <= t <= MAX_DURATION_S:
+            raise ScheduleError(f'{where}: time {t!r}: expected a number of seconds in [0, '
+                                f'{MAX_DURATION_S:g}] (the longest run)')
         if t <= last:
             raise ScheduleError(f'{where}: time {t!r} s after {last!r} s: expected strictly '
                                 'increasing times')
