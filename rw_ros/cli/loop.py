@@ -77,13 +77,14 @@ def _run(args: argparse.Namespace, bag: bool) -> tuple[Any, Any, int, Path | Non
             from rw_ros.offline.loop_bag import write_loop_bag
             columns, rows, count = write_loop_bag(args.params_file, args.duration, args.out,
                                                   args.rate, bar, not args.fixed_base)
-        else:
+        else:  # to stdout row by row: a reader that closes the pipe ends the run at once
             columns, rows = run_loop(args.params_file, args.duration, args.rate, bar,
-                                     not args.fixed_base)
+                                     not args.fixed_base,
+                                     stream=sys.stdout if args.out == '-' else None)
     finally:
         bar.close()
-    if args.out is not None and not bag:
-        write_csv(columns, rows, sys.stdout if args.out == '-' else args.out)
+    if args.out not in (None, '-') and not bag:
+        write_csv(columns, rows, args.out)
     if args.plot is not None:
         from rw_ros.plots.loop import plot_loop
         png = plot_loop(columns, rows, args.plot,

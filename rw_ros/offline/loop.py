@@ -336,20 +336,38 @@ def setup_of(path: str | Path | LoopSetup) -> LoopSetup:
 
 def run_loop(path: str | Path | LoopSetup, duration_s: float, rate_hz: float | None = None,
              progress: Callable[[int, int], None] | None = None, body_coupling: bool = True,
-             events: Sequence[WheelEvent] = ()) -> tuple[tuple[str, ...], NDArray[np.float64]]:
+             events: Sequence[WheelEvent] = (), stream: IO[str] | None = None
+             ) -> tuple[tuple[str, ...], NDArray[np.float64]]:
     """Run the closed loop of a params file (or a loaded one); (columns, rows as an array
     (n_rows, n_columns)).
 
-    `progress(done_ms, total_ms)` is called on every row with the simulated time.
+    `progress(done_ms, total_ms)` is called on every row with the simulated time. `stream`, if
+    given, gets the CSV (`write_csv`'s bytes) row by row as the rows are computed, so that a
+    reader that closes it (`--out - | head`) ends the run at once (BrokenPipeError).
     """
     loop = ClosedLoop(setup_of(path), body_coupling, events)
+    writer = None if stream is None else _csv_writer(stream, loop.columns)
     rows = []
     total_ms = round(duration_s * 1e3)
     for row in loop.run(duration_s, rate_hz):
         rows.append(row)
+        if writer is not None:
+            writer.writerow(_csv_cells(row))
         if progress is not None:
             progress(round(row[0] * 1e3), total_ms)
     return loop.columns, np.array(rows, dtype=np.float64)
+
+
+def _csv_writer(f: IO[str], columns: tuple[str, ...]) -> Any:
+    """A CSV writer on f that has written the header."""
+    writer = csv.writer(f, lineterminator='\n')
+    writer.writerow(columns)
+    return writer
+
+
+def _csv_cells(row: Sequence[float]) -> list[str]:
+    """One row's cells: each value as a float's repr, exact on reading back."""
+    return [repr(float(v)) for v in row]
 
 
 def write_csv(columns: tuple[str, ...], rows: NDArray[np.float64],
@@ -360,8 +378,7 @@ def write_csv(columns: tuple[str, ...], rows: NDArray[np.float64],
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open('w', newline='', encoding='utf-8') as f:
             return write_csv(columns, rows, f)
-    writer = csv.writer(path, lineterminator='\n')
-    writer.writerow(columns)
+    writer = _csv_writer(path, columns)
     for row in rows.tolist():
-        writer.writerow([repr(v) for v in row])
+        writer.writerow(_csv_cells(row))
     return len(rows)

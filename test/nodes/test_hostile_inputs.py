@@ -233,10 +233,15 @@ def test_the_cli_bounds_what_it_computes(tmp_path: Path, command: str, file: str
 
 
 def test_loop_to_a_closed_pipe_ends_as_simulate_does(tmp_path: Path) -> None:
-    # 5 s: 500 rows, more than a pipe's buffer, so the writer meets the closed pipe
+    """The rows go out as they are computed: a closed pipe ends the run at its first rows.
+
+    1e5 s is the longest run the row bound allows (1e7 wheel cycles); computed whole it takes
+    about 45 min on this machine (36x real time at best), twenty times the timeout: only a run
+    that stops at the closed pipe ends in time. (test_loop.py counts the rows it computes.)
+    """
     shell = (f'{sys.executable} -m rw_ros.cli loop --params-file {CONFIG / "closed_loop.yaml"} '
-             '--duration 5 --out - | head -1; exit ${PIPESTATUS[0]}')
-    run = subprocess.run(['bash', '-c', shell], capture_output=True, text=True, timeout=300)
+             '--duration 100000 --out - | head -1; exit ${PIPESTATUS[0]}')
+    run = subprocess.run(['bash', '-c', shell], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert run.stdout.startswith('time,') and 'Traceback' not in run.stderr, run.stderr
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 from pathlib import Path
 
@@ -16,7 +17,9 @@ from rw_ros.offline.loop import (
     ClosedLoop,
     coupling_note,
     load_loop,
+    run_loop,
     settle_time_s,
+    write_csv,
 )
 
 
@@ -484,3 +487,27 @@ def test_full_imbalance_coupling_conserves_momentum_over_five_minutes() -> None:
     size = np.linalg.norm(momentum[0])
     assert np.abs(momentum - momentum[0]).max() < 1e-9 * size
     assert rows[-1, columns.index('error_deg')] < 0.1  # and the slew was flown
+
+
+class _ClosedPipe(io.StringIO):
+    """A stream whose reader goes away after its first 4 kB (`--out - | head -1`)."""
+
+    def write(self, text: str) -> int:
+        if self.tell() + len(text) > 4096:
+            raise BrokenPipeError(32, 'Broken pipe')
+        return super().write(text)
+
+
+def test_a_stream_gets_the_csv_row_by_row_and_a_closed_one_ends_the_run(tmp_path: Path) -> None:
+    """`run_loop(stream=...)` (`rw-ros loop --out -`) writes write_csv's very bytes, as the rows
+    are computed: a reader that closes the stream stops the run within its first rows."""
+    streamed = io.StringIO()
+    columns, rows = run_loop(THREE, 2.0, stream=streamed)
+    write_csv(columns, rows, tmp_path / 'whole.csv')
+    assert streamed.getvalue() == (tmp_path / 'whole.csv').read_text(encoding='utf-8')
+    assert len(rows) == 201
+    computed: list[int] = []
+    with pytest.raises(BrokenPipeError):  # 1e5 s: 1e7 rows if it went on
+        run_loop(THREE, 1e5, progress=lambda done_ms, total_ms: computed.append(done_ms),
+                 stream=_ClosedPipe())
+    assert 0 < len(computed) < 20  # 4 kB is a few rows (about 550 bytes each) of 1e7
