@@ -32,6 +32,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
+from rw_ros.interface.closed_loop import SPACECRAFT_TELEMETRY
+from rw_ros.interface.telemetry import TOPIC_RATES, WHEEL_TELEMETRY
 from rw_ros.model.spacecraft import (
     MAX_BODY_RATE_RAD_S,
     MAX_EXTERNAL_TORQUE_NM,
@@ -40,7 +42,7 @@ from rw_ros.model.spacecraft import (
     MAX_WHEEL_SPEED_RAD_S,
     MAX_WHEEL_TORQUE_NM,
 )
-from rw_ros.nodes.conversions import time_from_ns
+from rw_ros.nodes.conversions import message_class, time_from_ns
 from rw_ros.nodes.spacecraft_node import CLOCK_START_NS
 
 S = 1_000_000_000
@@ -50,8 +52,15 @@ HOSTILE = 'hostile'
 # and /clock); /clock: three wheels, the spacecraft's and the controller's time sources, probe.
 CONTROLLER_STATUS_TOPIC = '/attitude_controller_node/status'
 """The controller's `~/status`, which the pacing spacecraft and the probe listen to."""
-LISTENERS = {'/imu': 2, CONTROLLER_STATUS_TOPIC: 2, '/control_torque': 2, '/rw1/momentum': 2,
-             '/clock': 6}
+LISTENERS = {'/imu': 2, CONTROLLER_STATUS_TOPIC: 2, '/control_torque': 2, '/clock': 6,
+             **{f'{ns}/{topic}': n for ns in WHEELS
+                for topic, n in (('momentum', 3), ('joint_states', 2), ('wrench', 2),
+                                 ('cmd/torque', 2))}}
+# The outputs checked finite after every injection, besides imu, control_torque, attitude_error
+# and the commands: each wheel's telemetry sent every cycle, the spacecraft's other topics.
+OUTPUTS = {**{f'{ns}/{topic}': kind for ns in WHEELS for topic, kind in WHEEL_TELEMETRY.items()
+              if topic not in TOPIC_RATES},
+           **{f'/{topic}': kind for topic, kind in SPACECRAFT_TELEMETRY.items() if topic != 'imu'}}
 
 
 class HostileLoop(Loop):
@@ -71,6 +80,10 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Loop]:
     lp.error = lp.probe.collect('/attitude_error', Vector3Stamped, depth=10000)
     lp.commands = {ns: lp.probe.collect(f'{ns}/cmd/torque', Float64, depth=10000)
                    for ns in WHEELS}
+    lp.outputs = {t: lp.probe.collect(t, message_class(kind), depth=10000)
+                  for t, kind in OUTPUTS.items()}
+    lp.checked = dict.fromkeys(OUTPUTS, 0)  # the outputs checked finite so far, per topic
+    lp.injected = dict.fromkeys(WHEELS, 0)  # non-finite commands the fuzz sent, per wheel
     lp.pubs = {}
     try:
         lp.start_all()
@@ -138,10 +151,15 @@ def run_on(lp: Loop, model_s: float = 1.0) -> float:
     start = lp.model_time()
     n_torque = len(lp.torque.snapshot())
     n_cmd = {ns: len(c.snapshot()) for ns, c in lp.commands.items()}
+    n_out = {t: len(c.snapshot()) for t, c in lp.outputs.items()}
     lp.run_until(start + model_s)
     assert wait_for(lambda: len(lp.torque.snapshot()) > n_torque + 2, RUN_WAIT_S), lp.logs()
     assert wait_for(lambda: all(len(c.snapshot()) > n_cmd[ns]
                                 for ns, c in lp.commands.items()), RUN_WAIT_S), lp.logs()
+
+    def silent() -> list[str]:
+        return [t for t, c in lp.outputs.items() if len(c.snapshot()) <= n_out[t]]
+    assert wait_for(lambda: not silent(), RUN_WAIT_S), silent()
     assert all(CLOCK_START_NS < m.header.stamp.sec * S + m.header.stamp.nanosec
                < CLOCK_START_NS + (start + 60.0) * S for m in lp.torque.snapshot()[n_torque:]
                if m.header.frame_id != HOSTILE)
@@ -151,8 +169,25 @@ def run_on(lp: Loop, model_s: float = 1.0) -> float:
     return start
 
 
+def floats_of(msg: Any) -> Iterator[float]:
+    """Every float of a message, its nested messages and arrays included (not the stamp)."""
+    for name in msg.get_fields_and_field_types():
+        value = getattr(msg, name)
+        if isinstance(value, float):
+            yield value
+        elif hasattr(value, 'get_fields_and_field_types'):
+            yield from floats_of(value)
+        elif not isinstance(value, str):
+            try:
+                yield from (float(v) for v in value if isinstance(v, float))
+            except TypeError:  # not a sequence: an integer
+                pass
+
+
 def assert_finite(lp: Loop) -> None:
-    """Every imu, control torque, attitude error and wheel command so far is finite."""
+    """Every imu, control torque, attitude error and wheel command so far is finite (but the
+    non-finite commands the fuzz sent itself), and every output of `OUTPUTS` since the last
+    check."""
     for m in lp.spacecraft_imu():
         q, w = m.orientation, m.angular_velocity
         assert all(math.isfinite(v) for v in (q.x, q.y, q.z, q.w, w.x, w.y, w.z)), m
@@ -160,8 +195,14 @@ def assert_finite(lp: Loop) -> None:
         if m.header.frame_id == HOSTILE:
             continue
         assert all(math.isfinite(v) for v in (m.vector.x, m.vector.y, m.vector.z)), m
-    for c in lp.commands.values():
-        assert all(math.isfinite(m.data) for m in c.snapshot())
+    for ns, c in lp.commands.items():  # Float64 has no frame_id: the fuzz's own are counted
+        assert sum(not math.isfinite(m.data) for m in c.snapshot()) <= lp.injected[ns], ns
+    for topic, c in lp.outputs.items():
+        msgs = c.snapshot()
+        for m in msgs[lp.checked[topic]:]:
+            if m.header.frame_id != HOSTILE:
+                assert all(math.isfinite(v) for v in floats_of(m)), (topic, m)
+        lp.checked[topic] = len(msgs)
 
 
 def said(statuses: list[dict[str, str]], kind: str, since_s: float) -> dict[str, str] | None:
@@ -311,9 +352,10 @@ FLOATS = st.one_of(st.sampled_from([0.0, -0.0, 1e-3, -0.5, 1.0, math.nan, math.i
 STAMPS = st.sampled_from(['now', 'zero', 'past', 'future', 'far', 'max'])
 TOPICS = ('/imu', '/target_attitude', '/rw1/momentum', '/rw2/joint_states', '/rw3/wrench',
           '/external_torque', '/control_torque', CONTROLLER_STATUS_TOPIC, '/clock',
-          # the wheels' own inputs but cmd/torque (the controller's, which the probe records):
-          # under the ideal model current and speed commands are refused whatever their value
-          '/rw2/cmd/current', '/rw3/cmd/speed', '/rw1/bus_voltage')
+          # the wheels' own inputs: under the ideal model current and speed commands are
+          # refused whatever their value; cmd/torque is the controller's too (the probe records
+          # it, and counts the non-finite ones the fuzz sends)
+          '/rw1/cmd/torque', '/rw2/cmd/current', '/rw3/cmd/speed', '/rw1/bus_voltage')
 
 
 def _stamp(lp: Loop, which: str) -> int:
@@ -350,7 +392,9 @@ def _message(lp: Loop, topic: str, stamp: str, v: Sequence[float]) -> tuple[Any,
         return vector(t, *v[:3]), int(_bad(v[:3], MAX_EXTERNAL_TORQUE_NM)), 0
     if topic == '/control_torque':
         return vector(t, *v[:3]), 0, 0
-    if topic.startswith(('/rw2/cmd', '/rw3/cmd', '/rw1/bus')):  # best effort: not counted here
+    if topic == '/rw1/cmd/torque':
+        lp.injected['/rw1'] += not math.isfinite(v[0])
+    if topic.startswith(('/rw1/cmd', '/rw2/cmd', '/rw3/cmd', '/rw1/bus')):  # counted elsewhere
         return Float64(data=float(v[0])), 0, 0
     if topic == CONTROLLER_STATUS_TOPIC:
         status = DiagnosticStatus(name=CONTROLLER_STATUS[0], values=[
