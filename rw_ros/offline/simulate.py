@@ -19,6 +19,7 @@ instantaneous at the row's time.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import sys
 import time
@@ -30,6 +31,7 @@ from typing import IO, Any
 
 from rw_ros.interface.names import COMMAND_MODES, DEFAULT_WHEEL_FQN, command_topic
 from rw_ros.interface.telemetry import BUS_VOLTAGE_TOPIC, COLUMNS, WHEEL_FIELDS
+from rw_ros.model.bounds import MAX_DURATION_S
 from rw_ros.model.wheel import Output, Wheel
 from rw_ros.model.wheel.inputs import (
     BusVoltageInput,
@@ -41,6 +43,7 @@ from rw_ros.model.wheel.inputs import (
     check_inputs,
 )
 from rw_ros.model.wheel.parameters import WheelConfig
+from rw_ros.params.input_files import read_text
 from rw_ros.params.loader import namespace_of
 
 """Modes a command or a profile can drive (N·m, A, rad/s)."""
@@ -107,6 +110,10 @@ class Profile:
             if not (math.isfinite(t) and math.isfinite(v)):
                 raise SimulationError(f'profile entry {i}: time {t!r} s, value {v!r}: expected '
                                       'finite numbers')
+            if abs(t) > MAX_DURATION_S:  # beyond, the time's physics step overflows
+                raise SimulationError(f'profile entry {i}: time {t!r} s: expected a time in '
+                                      f'[-{MAX_DURATION_S:g}, {MAX_DURATION_S:g}] s (the '
+                                      'longest run)')
             if i and t <= self.times_s[i - 1]:
                 raise SimulationError(f'profile entry {i}: time {t!r} s after '
                                       f'{self.times_s[i - 1]!r} s: expected strictly '
@@ -125,13 +132,9 @@ class Profile:
 def read_profile(path: str | Path, mode: str = 'torque') -> Profile:
     """Read a profile CSV with a header naming columns ``time`` (s) and ``value``; '#' comments."""
     path = Path(path)
-    try:
-        with path.open(newline='', encoding='utf-8') as f:
-            lines = [line for line in f if line.strip() and not line.lstrip().startswith('#')]
-    except OSError as exc:
-        raise SimulationError(f'cannot read profile {str(path)!r}: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise SimulationError(f'profile {str(path)!r}: not a UTF-8 text CSV') from None
+    text = read_text(path, 'profile', SimulationError)  # refuses a FIFO, a device, a directory
+    lines = [line for line in io.StringIO(text, newline='')
+             if line.strip() and not line.lstrip().startswith('#')]
     reader = csv.reader(lines)
     header = [h.strip() for h in next(reader, [])]
     missing = [c for c in PROFILE_COLUMNS if c not in header]
@@ -165,7 +168,7 @@ def steps_per_row(config: WheelConfig, rate_hz: float | None = None) -> int:
     if not (math.isfinite(rate_hz) and rate_hz > 0.0):
         raise SimulationError(f'output rate {rate_hz!r} Hz: expected a positive number')
     ratio = config.physics_rate / rate_hz
-    n = round(ratio)
+    n = round(ratio) if math.isfinite(ratio) else 0  # 1e-300 Hz: no whole number of steps
     if n < 1 or abs(ratio - n) > _STEP_TOLERANCE * ratio:
         divisors = [config.physics_rate / k for k in range(1, 11)
                     if float(config.physics_rate / k).is_integer()]
