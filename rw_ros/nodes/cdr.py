@@ -197,3 +197,107 @@ def agreeing(encoders: Mapping[str, Callable[[Any, int, int], bytes]],
             if not same:
                 agreed.discard(topic)
     return agreed
+
+
+# ---------------------------------------------------------------------- reading
+# The attitude controller reads about 900 messages a second (four wheels' momentum and
+# joint_states, the imu) for a handful of numbers each; rclpy's conversion into message
+# objects cost 12-36 µs a message (JointState, Imu), the whole of it Python objects the
+# controller drops at once. These read the numbers from the bytes taken raw, in plain CDR little
+# endian only (anything else: None, and the caller deserializes as rclpy does), and
+# `readers_agree` checks them against rclpy's own serialization before a node uses them.
+
+_F64X4 = struct.Struct('<4d')
+
+
+def _after_header(data: bytes) -> tuple[int, int] | None:
+    """(stamp ns, offset after header.frame_id) of a plain little-endian CDR message whose
+    first field is a std_msgs/Header; None for another encoding."""
+    if data[:2] != ENCAPSULATION[:2]:
+        return None
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    (n,) = _U32.unpack_from(data, 12)
+    return sec * 1_000_000_000 + nsec, 16 + n
+
+
+def _aligned(offset: int, n: int) -> int:
+    """`offset` (from the start of the bytes) padded to a multiple of n from the payload's."""
+    return offset + (-(offset - len(ENCAPSULATION)) % n)
+
+
+def _doubles(data: bytes, offset: int) -> tuple[tuple[float, ...], int]:
+    """A sequence<float64> at `offset`: its values and the offset after it."""
+    offset = _aligned(offset, 4)
+    (n,) = _U32.unpack_from(data, offset)
+    start = _aligned(offset + 4, 8) if n else offset + 4
+    if start + 8 * n > len(data):
+        raise ValueError(f'a sequence of {n} float64 past the end of {len(data)} bytes')
+    return struct.unpack_from(f'<{n}d', data, start), start + 8 * n
+
+
+def read_vector3_stamped(data: bytes) -> tuple[int, tuple[float, float, float]] | None:
+    """geometry_msgs/Vector3Stamped: (stamp ns, (x, y, z)); None if not plain CDR."""
+    header = _after_header(data)
+    if header is None:
+        return None
+    return header[0], _F64X3.unpack_from(data, _aligned(header[1], 8))
+
+
+def read_joint_velocity(data: bytes) -> tuple[int, tuple[float, ...]] | None:
+    """sensor_msgs/JointState: (stamp ns, velocity); None if not plain CDR."""
+    header = _after_header(data)
+    if header is None:
+        return None
+    offset = _aligned(header[1], 4)
+    (names,) = _U32.unpack_from(data, offset)
+    offset += 4
+    for _ in range(names):
+        offset = _aligned(offset, 4)
+        (n,) = _U32.unpack_from(data, offset)
+        offset += 4 + n
+    _, offset = _doubles(data, offset)  # position
+    return header[0], _doubles(data, offset)[0]
+
+
+def read_imu(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]] | None:
+    """sensor_msgs/Imu: (stamp ns, orientation x y z w, angular_velocity); None if not plain
+    CDR."""
+    header = _after_header(data)
+    if header is None:
+        return None
+    at = _aligned(header[1], 8)
+    # orientation, its covariance (9), then angular_velocity
+    return header[0], _F64X4.unpack_from(data, at), _F64X3.unpack_from(data, at + 8 * 13)
+
+
+def readers_agree() -> bool:
+    """Whether the readers above give rclpy's values for its own serialization of sample
+    messages (frame ids and joint names of every length modulo 4, empty sequences)."""
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Imu, JointState
+
+    for k, frame in enumerate(('', 'b', 'bo', 'bod', 'body', 'body_frame')):
+        v = Vector3Stamped()
+        v.header.frame_id = frame
+        v.header.stamp.sec, v.header.stamp.nanosec = k - 2, 123_456_789 + k
+        v.vector.x, v.vector.y, v.vector.z = 1.5 * k, -2.0, 1e-300
+        j = JointState()
+        j.header = v.header
+        j.name = [frame * n for n in range(k % 3)]
+        j.position = [0.25] * (k % 2)
+        j.velocity = [float(k) - 2.5, 7.0][:k % 3]
+        imu = Imu()
+        imu.header = v.header
+        imu.orientation.x, imu.orientation.y, imu.orientation.z = 0.1, -0.2, 0.3 * k
+        imu.orientation_covariance[8] = 9.0
+        imu.angular_velocity.x, imu.angular_velocity.z = -1e-3, float(k)
+        stamp = (k - 2) * 1_000_000_000 + 123_456_789 + k
+        o, w = imu.orientation, imu.angular_velocity
+        expected = (
+            (read_vector3_stamped(serialize_message(v)), (stamp, (v.vector.x, -2.0, 1e-300))),
+            (read_joint_velocity(serialize_message(j)), (stamp, tuple(j.velocity))),
+            (read_imu(serialize_message(imu)), (stamp, (o.x, o.y, o.z, o.w), (w.x, w.y, w.z))))
+        if any(got != want for got, want in expected):
+            return False
+    return True

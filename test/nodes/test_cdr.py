@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import node_helpers  # noqa: F401 - message support imported with its warnings filtered
 import numpy as np
@@ -116,3 +117,92 @@ def test_a_topic_without_an_encoder_is_published_as_its_object() -> None:
     live = telemetry.live(out, 10)
     assert live['extra'] == Float64(data=out.speed_rad_s)
     assert all(isinstance(live[t], bytes) for t in live if t != 'extra')
+
+
+# ---------------------------------------------------------------------- reading
+# The attitude controller reads the wheels' momentum and joint_states and the imu from their
+# bytes (rw_ros.nodes.cdr.read_*): what it reads must be what rclpy's own deserializer gives.
+
+def _random_messages(seed: int) -> list[tuple[Any, Any, Any]]:
+    """(Vector3Stamped, JointState, Imu) with varied strings, sequence lengths and numbers."""
+    from geometry_msgs.msg import Vector3Stamped
+    from sensor_msgs.msg import Imu, JointState
+
+    rng = np.random.default_rng(seed)
+    odd = [math.nan, math.inf, -math.inf, -0.0, 5e-324, 1.7976931348623157e308]
+    out = []
+    for k in range(60):
+        def number() -> float:
+            return float(rng.choice(odd)) if rng.random() < 0.2 else \
+                float(rng.normal() * 10.0 ** rng.integers(-300, 300))
+        frame = 'f' * int(rng.integers(0, 9)) + 'é' * (k % 2)
+        v = Vector3Stamped()
+        v.header.frame_id = frame
+        v.header.stamp.sec = int(rng.integers(-2**31, 2**31))
+        v.header.stamp.nanosec = int(rng.integers(0, 2**32))
+        v.vector.x, v.vector.y, v.vector.z = number(), number(), number()
+        j = JointState()
+        j.header = v.header
+        j.name = ['n' * int(rng.integers(0, 6)) for _ in range(int(rng.integers(0, 4)))]
+        j.position = [number() for _ in range(int(rng.integers(0, 3)))]
+        j.velocity = [number() for _ in range(int(rng.integers(0, 4)))]
+        j.effort = [number() for _ in range(int(rng.integers(0, 3)))]
+        imu = Imu()
+        imu.header = v.header
+        o, w = imu.orientation, imu.angular_velocity
+        o.x, o.y, o.z, o.w = number(), number(), number(), number()
+        w.x, w.y, w.z = number(), number(), number()
+        imu.orientation_covariance = [number() for _ in range(9)]
+        imu.linear_acceleration.x = number()
+        out.append((v, j, imu))
+    return out
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal, NaN equal to NaN (and -0.0 told from 0.0)."""
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(map(_same, a, b))
+    if isinstance(a, float):
+        return isinstance(b, float) and (math.isnan(a) and math.isnan(b) or
+                                         (a == b and math.copysign(1, a) == math.copysign(1, b)))
+    return a == b
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_the_readers_give_rclpys_values(seed: int) -> None:
+    from rclpy.serialization import serialize_message
+
+    from rw_ros.interface.telemetry import stamp_ns
+
+    for v, j, imu in _random_messages(seed):
+        got_v = cdr.read_vector3_stamped(serialize_message(v))
+        assert _same(got_v, (stamp_ns(v), (v.vector.x, v.vector.y, v.vector.z))), (got_v, v)
+        got_j = cdr.read_joint_velocity(serialize_message(j))
+        assert _same(got_j, (stamp_ns(j), tuple(float(x) for x in j.velocity))), (got_j, j)
+        o, w = imu.orientation, imu.angular_velocity
+        got_i = cdr.read_imu(serialize_message(imu))
+        assert _same(got_i, (stamp_ns(imu), (o.x, o.y, o.z, o.w), (w.x, w.y, w.z))), got_i
+    assert cdr.readers_agree()
+
+
+def test_bytes_not_plain_little_endian_cdr_are_left_to_rclpy() -> None:
+    """Another encapsulation (big endian, XCDR2) gives None: the node deserializes those; bytes
+    cut short raise, and the node deserializes those too (rclpy's error is then counted)."""
+    import struct
+
+    from rclpy.serialization import serialize_message
+
+    from rw_ros.nodes.attitude_controller_node import joint_velocity
+
+    v, j, imu = _random_messages(4)[0]
+    for data in (serialize_message(v), serialize_message(j), serialize_message(imu)):
+        for head in (b'\x00\x00', b'\x00\x07', b'\x00\x09'):
+            other = head + data[2:]
+            assert cdr.read_vector3_stamped(other) is None
+            assert cdr.read_joint_velocity(other) is None
+            assert cdr.read_imu(other) is None
+    j.velocity, j.effort = [1.0, 2.0, 3.0], []  # the cut falls in the velocity
+    data = serialize_message(j)
+    with pytest.raises((struct.error, ValueError)):
+        cdr.read_joint_velocity(data[:-9])
+    assert joint_velocity(data) == (cdr.read_joint_velocity(data)[0], (1.0, 2.0, 3.0))
