@@ -18,6 +18,7 @@ achieved.
 
 from __future__ import annotations
 
+import struct
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -28,11 +29,14 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
 from rw_ros.interface.closed_loop import (
     ATTITUDE_ERROR_TOPIC,
+    CLOCK_TOPIC,
     CONTROL_TORQUE_TOPIC,
     CONTROLLER_INPUTS,
     CONTROLLER_TELEMETRY,
@@ -51,7 +55,12 @@ from rw_ros.interface.names import (
     readers_node,
     status_name,
 )
-from rw_ros.interface.telemetry import JOINT_STATES_TOPIC, MOMENTUM_TOPIC, TELEMETRY_QOS
+from rw_ros.interface.telemetry import (
+    CLOCK_QOS,
+    JOINT_STATES_TOPIC,
+    MOMENTUM_TOPIC,
+    TELEMETRY_QOS,
+)
 from rw_ros.model.attitude import CONTROLLER, AttitudeController, ControllerConfig, ControlOutput
 from rw_ros.model.spacecraft import (
     MAX_BODY_RATE_RAD_S,
@@ -59,6 +68,7 @@ from rw_ros.model.spacecraft import (
     MAX_WHEEL_SPEED_RAD_S,
     unit_quaternion,
 )
+from rw_ros.nodes.cdr import read_imu, read_joint_velocity, read_vector3_stamped, readers_agree
 from rw_ros.nodes.conversions import message_class, qos_profile
 from rw_ros.nodes.edge import (
     STAMP_AHEAD_TOLERANCE_NS,
@@ -66,6 +76,7 @@ from rw_ros.nodes.edge import (
     finite,
     guard_time_source,
     stamp_refusal,
+    take_over_time_source,
 )
 from rw_ros.nodes.loop_conversions import (
     control_messages,
@@ -123,34 +134,85 @@ def _taken_only(msg: Any) -> None:
     """The callback of a reader no executor serves (never called: its messages are taken)."""
 
 
-class TelemetryReaders:
-    """The wheels' `momentum` and `joint_states` readers, on a hidden node that no executor
-    serves: a tick takes what they hold (about ten messages each at 100 Hz and a 10 Hz tick),
-    where a subscription woke the executor for each of the 800 a second of four wheels. Same
-    QoS, so a wheel sees the same readers; the names resolve through the controller's node (its
-    remappings), and the hidden node takes no process-wide arguments (a `__node:=` there would
-    give it the controller's name). It offers no service, which no executor would answer; it
-    shares the controller's DDS participant (one per process), so what matched the controller
-    matched its readers."""
+FAST_READ = readers_agree()
+"""Whether this middleware's bytes are read directly (rw_ros.nodes.cdr), else deserialized."""
 
-    def __init__(self, node: Node, wheels: Sequence[str], qos: Any) -> None:
+
+def momentum_values(data: bytes) -> tuple[int, tuple[float, float, float]]:
+    """A wheel's momentum message (CDR): its stamp (ns) and vector (N·m·s, body)."""
+    got = _read(read_vector3_stamped, data)
+    if got is None:
+        msg = deserialize_message(data, Vector3Stamped)
+        return stamp_of(msg), vector_of(msg.vector)
+    return got
+
+
+def joint_velocity(data: bytes) -> tuple[int, tuple[float, ...]]:
+    """A wheel's joint_states message (CDR): its stamp (ns) and velocity (rad/s)."""
+    got = _read(read_joint_velocity, data)
+    if got is None:
+        msg = deserialize_message(data, JointState)
+        return stamp_of(msg), tuple(float(v) for v in msg.velocity)
+    return got
+
+
+def imu_values(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
+    """An imu message (CDR): stamp (ns), orientation (x, y, z, w) and rate (rad/s, body)."""
+    got = _read(read_imu, data)
+    if got is None:
+        msg = deserialize_message(data, Imu)
+        return stamp_of(msg), quaternion_of(msg.orientation), vector_of(msg.angular_velocity)
+    return got
+
+
+def _read(reader: Any, data: bytes) -> Any:
+    """`reader`'s values of `data`, or None to deserialize it instead."""
+    if not FAST_READ:
+        return None
+    try:
+        return reader(data)
+    except (struct.error, ValueError):
+        return None
+
+
+class TelemetryReaders:
+    """The controller's readers that no executor serves, on a hidden node: each wheel's
+    `momentum` and `joint_states` and (on sim time) `/clock`. A tick takes what the wheels'
+    hold (about ten messages each at 100 Hz and a 10 Hz tick), where a subscription woke the
+    executor for each of the 800 a second of four wheels; the clock's are taken at every imu
+    and timer, where rclpy's time source woke it for each of 100 a second. Same QoS (the
+    interface's; /clock's CLOCK_QOS, as the wheels'), so a publisher sees the same readers; the
+    names resolve through the controller's node (its remappings), and the hidden node takes no
+    process-wide arguments (a `__node:=` there would give it the controller's name). It offers
+    no service, which no executor would answer; it shares the controller's DDS participant (one
+    per process), so what matched the controller matched its readers."""
+
+    def __init__(self, node: Node, wheels: Sequence[str], qos: Any, clock: bool) -> None:
         self._node = Node(readers_node(node.get_name()), namespace=node.get_namespace(),
                           context=node.context, use_global_arguments=False,
                           enable_rosout=False, start_parameter_services=False,
                           parameter_overrides=[Parameter(TYPE_DESCRIPTION_SERVICE, value=False)])
-        self._subs = [tuple(self._node.create_subscription(
-            kind, node.resolve_topic_name(f'{ns}/{topic}'), _taken_only, qos,
-            event_callbacks=QUIET_SUBSCRIPTION)
-            for topic, kind in _WHEEL_TOPICS) for ns in wheels]
+        self._subs = [tuple(self._reader(node, kind, f'{ns}/{topic}', qos)
+                            for topic, kind in _WHEEL_TOPICS) for ns in wheels]
+        self._clock = self._reader(node, Clock, CLOCK_TOPIC, qos_profile(CLOCK_QOS)) \
+            if clock else None
+
+    def _reader(self, node: Node, kind: Any, topic: str, qos: Any) -> Any:
+        return self._node.create_subscription(kind, node.resolve_topic_name(topic), _taken_only,
+                                              qos, event_callbacks=QUIET_SUBSCRIPTION)
 
     @property
     def topics(self) -> list[str]:
         """The topics read, as resolved."""
-        return [sub.topic_name for pair in self._subs for sub in pair]
+        return [sub.topic_name for sub in self._node.subscriptions]
 
-    def take(self) -> list[tuple[list[Any], list[Any]]]:
-        """Per wheel, its momentum and its joint_states messages held, oldest first."""
-        return [(take_pending(m, False), take_pending(j, False)) for m, j in self._subs]
+    def take(self) -> list[tuple[list[bytes], list[bytes]]]:
+        """Per wheel, its momentum and its joint_states messages held (CDR), oldest first."""
+        return [(take_pending(m, True), take_pending(j, True)) for m, j in self._subs]
+
+    def take_clock(self) -> list[Any]:
+        """The /clock messages held (none off sim time), oldest first."""
+        return take_pending(self._clock, False) if self._clock is not None else []
 
     def destroy(self) -> None:
         """Destroy the readers' node."""
@@ -200,17 +262,19 @@ class AttitudeControllerNode(Node):
                                                  event_callbacks=QUIET_PUBLISHER)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, RELIABLE,
                                                event_callbacks=QUIET_PUBLISHER)
-        self.create_subscription(Imu, IMU_TOPIC, self._on_imu, RELIABLE,
+        # taken as bytes: the few numbers a tick uses are read from them (rw_ros.nodes.cdr)
+        self.create_subscription(Imu, IMU_TOPIC, self._on_imu_data, RELIABLE, raw=True,
                                  event_callbacks=QUIET_SUBSCRIPTION)
         self.create_subscription(QuaternionStamped, TARGET_ATTITUDE_TOPIC, self._on_target,
                                  RELIABLE)
-        self._readers = TelemetryReaders(self, c.wheels, RELIABLE)
+        self._set_clock = take_over_time_source(self)  # None off sim time
+        self._readers = TelemetryReaders(self, c.wheels, RELIABLE, self._set_clock is not None)
         self.create_timer(1.0 / c.control_rate, self._on_timer)  # node clock: sim time capable
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.create_timer(0.1, self._try_tick, clock=steady)  # the wall bound of a waiting tick
+        self.create_timer(0.1, self._on_wake, clock=steady)  # the wall bound of a waiting tick
         # while a due tick waits for a wheel's telemetry, it looks again this often
-        self._retry = self.create_timer(RETRY_S, self._try_tick, clock=steady)
+        self._retry = self.create_timer(RETRY_S, self._on_wake, clock=steady)
         self._retry.cancel()
         self.get_logger().info(start_line(
             self, f'{n} wheels, {c.command_mode} commands, ticks at {c.control_rate:g} Hz',
@@ -237,17 +301,31 @@ class AttitudeControllerNode(Node):
     def _accept(self, old: ControllerConfig, new: ControllerConfig) -> None:
         self._core.update_config(new)
 
+    def _on_wake(self) -> None:
+        """A wall timer's look at the due tick, the node clock brought up to date first."""
+        self._take_clock()
+        self._try_tick()
+
+    def _take_clock(self) -> None:
+        """Set the node clock from the /clock messages its reader holds, each in order through
+        rclpy's time source (and its guard), as that source's own subscription would have."""
+        if self._set_clock is not None:
+            for msg in self._readers.take_clock():
+                self._set_clock(msg)
+
+    def _on_imu_data(self, data: bytes) -> None:
+        self._take_clock()  # the clock this imu is checked against, as it has arrived
+        self._on_imu(*imu_values(data))
+
     def _take_telemetry(self) -> None:
         """Take what the wheels' readers hold, each message in order through its checks."""
         for i, (momentum, joints) in enumerate(self._readers.take()):
-            for msg in momentum:
-                self._on_momentum(i, msg)
-            for msg in joints:
-                self._on_joints(i, msg)
+            for data in momentum:
+                self._on_momentum(i, *momentum_values(data))
+            for data in joints:
+                self._on_joints(i, *joint_velocity(data))
 
-    def _on_momentum(self, i: int, msg: Vector3Stamped) -> None:
-        h = vector_of(msg.vector)
-        stamp = stamp_of(msg)
+    def _on_momentum(self, i: int, stamp: int, h: tuple[float, float, float]) -> None:
         if not is_finite(h) or max(map(abs, h)) > MAX_WHEEL_MOMENTUM_NMS:
             self.refusals.refuse(MOMENTUM_TOPIC, f'{self._wheels[i]}: {h!r} (finite, each '
                                  f'component within ±{MAX_WHEEL_MOMENTUM_NMS:g} N·m·s)')
@@ -257,12 +335,11 @@ class AttitudeControllerNode(Node):
         self._momentum[i] = h
         self._momentum_ns[i] = stamp
 
-    def _on_joints(self, i: int, msg: JointState) -> None:
-        speed = float(msg.velocity[0]) if len(msg.velocity) else float('nan')
-        stamp = stamp_of(msg)
+    def _on_joints(self, i: int, stamp: int, velocity: tuple[float, ...]) -> None:
+        speed = float(velocity[0]) if len(velocity) else float('nan')
         if not is_finite((speed,)) or abs(speed) > MAX_WHEEL_SPEED_RAD_S:
             self.refusals.refuse(JOINT_STATES_TOPIC, f'{self._wheels[i]}: velocity '
-                                 f'{list(msg.velocity)[:3]!r} (one finite speed within '
+                                 f'{list(velocity)[:3]!r} (one finite speed within '
                                  f'±{MAX_WHEEL_SPEED_RAD_S:g} rad/s)')
             return
         if self._refused_stamp(JOINT_STATES_TOPIC, stamp, self._heard_ns[i]):
@@ -284,12 +361,11 @@ class AttitudeControllerNode(Node):
             self.refusals.refuse(topic, refusal)
         return refusal is not None
 
-    def _on_imu(self, msg: Imu) -> None:
-        stamp = stamp_of(msg)
-        q = unit_quaternion(quaternion_of(msg.orientation))
-        rate = vector_of(msg.angular_velocity)
+    def _on_imu(self, stamp: int, orientation: tuple[float, ...],
+                rate: tuple[float, ...]) -> None:
+        q = unit_quaternion(orientation)
         if q is None or not is_finite(rate) or max(map(abs, rate)) > MAX_BODY_RATE_RAD_S:
-            self.refusals.refuse(IMU_TOPIC, f'orientation {quaternion_of(msg.orientation)!r}, '
+            self.refusals.refuse(IMU_TOPIC, f'orientation {orientation!r}, '
                                  f'angular_velocity {rate!r}: a non-zero quaternion (components '
                                  f'within ±1e3), rates within ±{MAX_BODY_RATE_RAD_S:g} rad/s')
             return
@@ -350,6 +426,7 @@ class AttitudeControllerNode(Node):
         An imu older than MISSING_AFTER_S is stale: no tick then, so that the wheels' own
         command_timeout can act rather than commands computed from an old attitude.
         """
+        self._take_clock()
         if self._imu is None or self._next_tick_ns is None:
             return
         now = self.get_clock().now().nanoseconds
@@ -400,6 +477,7 @@ class AttitudeControllerNode(Node):
         """The 1 Hz summary on /diagnostics: the latest tick's status and the tick rate achieved
         over the wall time since the last report (the first covers the second after start);
         before the first tick, a WARN saying what the controller waits for."""
+        self._take_clock()
         self._take_telemetry()  # refusals counted, wheels heard, with no tick due
         now = time.monotonic()
         span = now - self._diag_wall

@@ -160,16 +160,19 @@ def test_a_wheel_killed_mid_slew_is_flagged_and_the_loop_converges_after_its_res
     assert loop.errors()[-1][1] < 0.05, loop.errors()[-10:]
 
 
-def test_the_controllers_wheel_readers_are_a_hidden_node_without_services(loop: Loop) -> None:
-    """Its wheels' momentum and joint_states readers (taken at each tick, rw_ros.nodes.
-    attitude_controller_node.TelemetryReaders) are on `_attitude_controller_node_telemetry`:
-    on the graph with those subscriptions, and no service that no executor would answer."""
+def test_the_controllers_readers_are_a_hidden_node_without_services(loop: Loop) -> None:
+    """Its wheels' momentum and joint_states readers and its /clock (taken at each tick, at
+    each imu, rw_ros.nodes.attitude_controller_node.TelemetryReaders) are on
+    `_attitude_controller_node_telemetry`: on the graph with those subscriptions, and no
+    service that no executor would answer. The controller's own node keeps its imu and no
+    /clock (its time source's subscription is taken over)."""
     from rw_ros.interface.names import CONTROLLER_NODE, readers_node
 
     loop.start_all()
     loop.run_until(1.0)  # ticks ran: the readers' messages were taken
     node, hidden = loop.probe.node, readers_node(CONTROLLER_NODE)
-    wanted = {f'{ns}/{t}' for ns in WHEELS for t in ('momentum', 'joint_states')}
+    wheels = {f'{ns}/{t}' for ns in WHEELS for t in ('momentum', 'joint_states')}
+    wanted = wheels | {'/clock'}
 
     def topics() -> set[str]:  # the graph's node info may come after the endpoints
         if (hidden, '/') not in node.get_node_names_and_namespaces():
@@ -179,7 +182,8 @@ def test_the_controllers_wheel_readers_are_a_hidden_node_without_services(loop: 
     assert wait_for(lambda: topics() == wanted), (topics(), wanted)
     assert node.get_service_names_and_types_by_node(hidden, '/') == []
     controller = {t for t, _ in node.get_subscriber_names_and_types_by_node(CONTROLLER_NODE, '/')}
-    assert not controller & wanted
+    assert not controller & (wheels | {'/clock'}), controller
+    assert '/imu' in controller, controller
 
 
 def test_nothing_a_publisher_sends_stops_a_node(loop: Loop) -> None:
