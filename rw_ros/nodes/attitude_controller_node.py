@@ -318,31 +318,33 @@ class AttitudeControllerNode(Node):
         self._on_imu(*imu_values(data))
 
     def _take_telemetry(self) -> None:
-        """Take what the wheels' readers hold, each message in order through its checks."""
+        """Take what the wheels' readers hold, each message in order through its checks (against
+        the node clock of the take: on sim time it only moves between callbacks)."""
+        now = self.get_clock().now().nanoseconds
         for i, (momentum, joints) in enumerate(self._readers.take()):
             for data in momentum:
-                self._on_momentum(i, *momentum_values(data))
+                self._on_momentum(i, now, *momentum_values(data))
             for data in joints:
-                self._on_joints(i, *joint_velocity(data))
+                self._on_joints(i, now, *joint_velocity(data))
 
-    def _on_momentum(self, i: int, stamp: int, h: tuple[float, float, float]) -> None:
+    def _on_momentum(self, i: int, now: int, stamp: int, h: tuple[float, float, float]) -> None:
         if not is_finite(h) or max(map(abs, h)) > MAX_WHEEL_MOMENTUM_NMS:
             self.refusals.refuse(MOMENTUM_TOPIC, f'{self._wheels[i]}: {h!r} (finite, each '
                                  f'component within ±{MAX_WHEEL_MOMENTUM_NMS:g} N·m·s)')
             return
-        if self._refused_stamp(MOMENTUM_TOPIC, stamp, self._momentum_ns[i]):
+        if self._refused_stamp(MOMENTUM_TOPIC, now, stamp, self._momentum_ns[i]):
             return
         self._momentum[i] = h
         self._momentum_ns[i] = stamp
 
-    def _on_joints(self, i: int, stamp: int, velocity: tuple[float, ...]) -> None:
+    def _on_joints(self, i: int, now: int, stamp: int, velocity: tuple[float, ...]) -> None:
         speed = float(velocity[0]) if len(velocity) else float('nan')
         if not is_finite((speed,)) or abs(speed) > MAX_WHEEL_SPEED_RAD_S:
             self.refusals.refuse(JOINT_STATES_TOPIC, f'{self._wheels[i]}: velocity '
                                  f'{list(velocity)[:3]!r} (one finite speed within '
                                  f'±{MAX_WHEEL_SPEED_RAD_S:g} rad/s)')
             return
-        if self._refused_stamp(JOINT_STATES_TOPIC, stamp, self._heard_ns[i]):
+        if self._refused_stamp(JOINT_STATES_TOPIC, now, stamp, self._heard_ns[i]):
             return
         self._speed[i] = speed
         self._heard_ns[i] = stamp
@@ -353,9 +355,9 @@ class AttitudeControllerNode(Node):
             self.refusals.refuse(TARGET_ATTITUDE_TOPIC, f'{q!r}: a finite non-zero quaternion '
                                  'x, y, z, w, each component within ±1e3')
 
-    def _refused_stamp(self, topic: str, stamp: int, last_ns: int | None) -> bool:
-        """Refuse (and count) a message stamped ahead of the node clock or before `last_ns`."""
-        now = self.get_clock().now().nanoseconds
+    def _refused_stamp(self, topic: str, now: int, stamp: int, last_ns: int | None) -> bool:
+        """Refuse (and count) a message stamped ahead of node clock time `now` (ns) or before
+        `last_ns`."""
         refusal = stamp_refusal(stamp, now, last_ns, self._ahead_ns)
         if refusal is not None:
             self.refusals.refuse(topic, refusal)
@@ -369,10 +371,11 @@ class AttitudeControllerNode(Node):
                                  f'angular_velocity {rate!r}: a non-zero quaternion (components '
                                  f'within ±1e3), rates within ±{MAX_BODY_RATE_RAD_S:g} rad/s')
             return
-        if self.get_clock().now().nanoseconds == 0:
+        now = self.get_clock().now().nanoseconds
+        if now == 0:
             return  # on sim time before the first /clock: a pacing spacecraft sends it again
         last = self._imu[0] if self._imu is not None else None
-        if self._refused_stamp(IMU_TOPIC, stamp, last):
+        if self._refused_stamp(IMU_TOPIC, now, stamp, last):
             return
         if last is not None and stamp == last and self._ticks > 0:
             return  # the same sample again (a pacing spacecraft repeats the first)
