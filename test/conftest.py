@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import xdist_balance
 
 from rw_ros.live.domain import DOMAIN_IDS, claim_domain_id, lock_domain_id, release_domain_id
 
@@ -50,6 +51,11 @@ def _exported_domain_id(text: str) -> int:
     return domain_id
 
 
+def pytest_addoption(parser: pytest.Parser) -> None:
+    """The options of test/xdist_balance.py."""
+    xdist_balance.addoption(parser)
+
+
 def pytest_configure(config: pytest.Config) -> None:
     """Set the ROS environment before any test module imports rclpy; subprocesses inherit it.
 
@@ -58,6 +64,8 @@ def pytest_configure(config: pytest.Config) -> None:
     hear each other.
     """
     global _domain_source
+    if config.pluginmanager.hasplugin('xdist'):  # how `make test` shares the suite out
+        config.pluginmanager.register(xdist_balance, 'rw_ros_xdist_balance')
     if os.environ.get('RW_ROS_BLOCK_ROS') == '1':
         sys.meta_path.insert(0, _NoRos())
     exported = os.environ.get('ROS_DOMAIN_ID', '').strip()
