@@ -96,7 +96,7 @@ $(INSTALL_STAMP): $(VENV_STAMP) $(INSTALL_INPUTS)
 	@touch $@
 
 # The tests run on TEST_WORKERS processes at once (pytest-xdist, each worker in a ROS domain of its
-# own). --dist loadgroup as test/xdist_balance.py groups it: the tests sharing a module fixture
+# own). --dist loadscope as test/xdist_balance.py groups it: the tests sharing a module fixture
 # stay on one worker, so it starts once; every other test is a unit of its own; the units go out
 # heaviest first (test/durations.json), so both workers finish together. Four workers on
 # two cores took 7-9 min instead of 14-16 but loaded the live-loop tests enough that a wheel
@@ -104,7 +104,7 @@ $(INSTALL_STAMP): $(VENV_STAMP) $(INSTALL_INPUTS)
 # nodes near the machine's cores. TEST_WORKERS=0 runs the suite in one process, as `pytest` does.
 TEST_WORKERS ?= 2
 test: $(INSTALL_STAMP)
-	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup $(PYTEST_ARGS)
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadscope $(PYTEST_ARGS)
 
 # `make test` LOAD_RUNS times in a row beside a CPU hog of twice the cores (busy shell loops):
 # the load of a shared HIL bench, under which the suite must pass as it does at rest. The hogs

@@ -1,4 +1,4 @@
-"""How `make test` shares the suite between its xdist workers (`--dist loadgroup`).
+"""How `make test` shares the suite between its xdist workers (`--dist loadscope`).
 
 A test that starts no node or file once for a whole module (no module-, class- or
 package-scoped fixture) is a unit of work of its own: the heavy files of live tests (each test
@@ -14,6 +14,8 @@ it is, on a worker in a ROS domain of its own (test/conftest.py).
 from __future__ import annotations
 
 import json
+import shutil
+import tempfile
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any
@@ -27,11 +29,6 @@ UNKNOWN_S = 1.0
 SHARED_SCOPES = frozenset({'module', 'class', 'package'})
 
 
-def _plain_nodeid(nodeid: str) -> str:
-    """The test's own node ID, without the `@group` that --dist loadgroup appends."""
-    return nodeid.split('@')[0] if nodeid.rfind('@') > nodeid.rfind(']') else nodeid
-
-
 def _shares_a_fixture(item: pytest.Item) -> bool:
     """Whether the test uses a fixture made once for more than one test of its file."""
     info = getattr(item, '_fixtureinfo', None)
@@ -40,13 +37,43 @@ def _shares_a_fixture(item: pytest.Item) -> bool:
     return any(d.scope in SHARED_SCOPES for defs in info.name2fixturedefs.values() for d in defs)
 
 
-@pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the marks into the node IDs
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Group every test that shares a file's fixture with the rest of its file."""
-    for item in items:
-        if not any(True for _ in item.iter_markers('xdist_group')) and _shares_a_fixture(item):
-            item.add_marker(pytest.mark.xdist_group(item.path.relative_to(
-                config.rootpath).as_posix()))
+def _group_of(item: pytest.Item, root: Path) -> str:
+    """The unit of work of a test: its file if it shares a fixture there, else itself."""
+    return item.path.relative_to(root).as_posix() if _shares_a_fixture(item) else item.nodeid
+
+
+# xdist's own --dist loadgroup cannot carry the grouping here: it appends `@group` to
+# `item._nodeid`, which pytest 9 no longer reads (a node's ID is `item._id`), so every test
+# went out alone and a module fixture started on both workers. Each worker instead writes the
+# group of every test it collected to a file the controller named (all workers collect the
+# same tests), before it reports its collection finished; the scheduler reads it.
+_GROUPS_KEY = 'rw_ros_groups_file'
+
+
+def pytest_configure_node(node: Any) -> None:
+    """The file the worker writes its tests' groups to (on the controller)."""
+    node.workerinput[_GROUPS_KEY] = str(_groups_dir(node.config) / f'{node.gateway.id}.json')
+
+
+def _groups_dir(config: pytest.Config) -> Path:
+    if not hasattr(config, '_rw_ros_groups_dir'):
+        config._rw_ros_groups_dir = Path(tempfile.mkdtemp(prefix='rw_ros_xdist_'))
+    return config._rw_ros_groups_dir
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Remove the controller's folder of group files."""
+    if hasattr(config, '_rw_ros_groups_dir'):
+        shutil.rmtree(config._rw_ros_groups_dir, ignore_errors=True)
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist's own hook tells the controller it is done
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """On a worker: write the group of every test collected."""
+    path = getattr(session.config, 'workerinput', {}).get(_GROUPS_KEY)
+    if path:
+        groups = {item.nodeid: _group_of(item, session.config.rootpath) for item in session.items}
+        Path(path).write_text(json.dumps(groups), encoding='utf-8')
 
 
 def _load_durations() -> dict[str, float]:
@@ -57,23 +84,31 @@ def _load_durations() -> dict[str, float]:
 
 
 def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
-    """--dist loadgroup with its units of work heaviest first; other modes as xdist has them."""
-    if config.getoption('dist') != 'loadgroup':
+    """--dist loadscope with the units above, heaviest first; other modes as xdist has them."""
+    if config.getoption('dist') != 'loadscope':
         return None
-    from xdist.scheduler import LoadGroupScheduling
+    from xdist.scheduler import LoadScopeScheduling
 
     durations = _load_durations()
+    groups: dict[str, str] = {}
 
-    class HeaviestFirst(LoadGroupScheduling):
-        """xdist's loadgroup, its queue sorted by the units' seconds (most first) once built."""
+    class HeaviestFirst(LoadScopeScheduling):
+        """xdist's loadscope with the workers' groups, its queue sorted by the units' seconds
+        (most first) once built."""
 
         _sorted = False
+
+        def _split_scope(self, nodeid: str) -> str:
+            if not groups:  # every worker has collected (and written) by now
+                for path in sorted(_groups_dir(config).glob('*.json')):
+                    groups.update(json.loads(path.read_text(encoding='utf-8')))
+            return groups.get(nodeid, nodeid.split('::')[0])
 
         def _assign_work_unit(self, node: Any) -> None:
             if not self._sorted:  # the first assignment comes once the whole queue is built
                 self._sorted = True
                 units = sorted(self.workqueue.items(), key=lambda unit: -sum(
-                    durations.get(_plain_nodeid(n), UNKNOWN_S) for n in unit[1]))
+                    durations.get(n, UNKNOWN_S) for n in unit[1]))
                 self.workqueue = OrderedDict(units)
             super()._assign_work_unit(node)
 
@@ -93,8 +128,7 @@ _took: dict[str, float] = {}
 
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:
     """Add up the setup, call and teardown of every test (a worker's reports included)."""
-    nodeid = _plain_nodeid(report.nodeid)
-    _took[nodeid] = _took.get(nodeid, 0.0) + report.duration
+    _took[report.nodeid] = _took.get(report.nodeid, 0.0) + report.duration
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
@@ -103,3 +137,4 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
     if config.getoption('store_durations') and not hasattr(config, 'workerinput') and _took:
         DURATIONS.write_text(json.dumps({k: round(v, 2) for k, v in sorted(_took.items())},
                                         indent=0) + '\n', encoding='utf-8')
+
