@@ -7,9 +7,12 @@ Waits are bounded by wall time; nothing asserts a wall-clock timing.
 
 from __future__ import annotations
 
+import csv
 import math
 import re
 import signal
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -357,25 +360,51 @@ def test_a_bad_file_is_refused_at_start_in_one_line(tmp_path: Path, module: str,
     assert name in out[0] and str(params) in out[0], out
 
 
-def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
+@pytest.fixture(scope='module')
+def demo_run(tmp_path_factory: pytest.TempPathFactory
+             ) -> tuple[Path, subprocess.CompletedProcess[str]]:
+    """`rw-ros demo` as `make demo` runs it, once (its live run is the suite's longest loop):
+    the output directory and the finished process. The two tests below only read what it
+    printed and left: its bag, its live CSV (run_live's columns, floats as repr) and logs."""
+    out = tmp_path_factory.mktemp('demo') / 'demo'
+    proc = subprocess.run([sys.executable, '-m', 'rw_ros.cli', 'demo', '--out-dir', str(out)],
+                          capture_output=True, text=True, timeout=300)
+    return out, proc
+
+
+def _csv_columns(path: Path) -> dict[str, np.ndarray]:
+    """The columns of a loop CSV by name, in their order (the values exact: written as repr)."""
+    with open(path, encoding='utf-8', newline='') as f:
+        header, *rows = list(csv.reader(f))
+    values = np.array([[float(x) for x in row] for row in rows])
+    return {name: values[:, i] for i, name in enumerate(header)}
+
+
+def test_live_and_offline_agree_on_the_demo_slew(
+        demo_run: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
     """The demo's 90° slew with four wheels coupled to the body, recorded by rw-ros record:
     nothing lost from model time 0, the settle time from the bag within 5 % of the offline
     loop's, and the error history (so also the final error) within what the live wheels'
-    later body acceleration can move it (`rw_ros.live.demo.coupling_lag_bound_deg`)."""
+    later body acceleration can move it (`rw_ros.live.demo.coupling_lag_bound_deg`). The live
+    run is `rw-ros demo`'s (`run_live`, its columns as it wrote them to loop_live.csv)."""
     from rw_ros.cli import LOOP_DEMO_DURATION_S, LOOP_SETTLE_DEG
     from rw_ros.files.bags import open_bag
     from rw_ros.interface.telemetry import WHEEL_TELEMETRY, stamp_ns
-    from rw_ros.live.demo import DEMO_RATE_HZ, coupling_lag_bound_deg, demo_params, run_live
+    from rw_ros.live.demo import DEMO_RATE_HZ, coupling_lag_bound_deg, demo_params
     from rw_ros.offline.loop import load_loop, run_loop
     from rw_ros.offline.loop import settle_time_s as loop_settle_time_s
     from rw_ros.resources import config_path
 
-    params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')
+    out, proc = demo_run
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    params = out / 'closed_loop_demo.yaml'  # the demo's own, as demo_params writes it
+    assert params.read_text(encoding='utf-8') == demo_params(
+        config_path('closed_loop.yaml'), out.parent / 'demo.yaml').read_text(encoding='utf-8')
     columns, offline = run_loop(params, LOOP_DEMO_DURATION_S)
     _, fixed_base = run_loop(params, LOOP_DEMO_DURATION_S, body_coupling=False)
     wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
-    bag_dir = tmp_path / 'loop_live'
-    live_columns = run_live(params, LOOP_DEMO_DURATION_S, bag_dir, tmp_path / 'logs')
+    bag_dir = out / 'loop_live'
+    live_columns = _csv_columns(out / 'loop_live.csv')
     assert tuple(live_columns) == columns
     live = np.column_stack(list(live_columns.values()))
     assert live.shape == offline.shape
@@ -406,7 +435,7 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     assert np.max(np.abs(live[:, e] - fixed_base[:, e])) > 10.0 * bound
     # The recorder says when it falls behind (a busy machine: its honest WARN, the bag whole as
     # checked above); anything else it warns of, or an error, fails.
-    assert not [line for line in (tmp_path / 'logs' / 'rw_ros_record.log').read_text(
+    assert not [line for line in (out / 'logs' / 'rw_ros_record.log').read_text(
         encoding='utf-8').splitlines() if 'Traceback' in line or 'error:' in line
         or ('warning:' in line and ' behind: ' not in line)]
     # with the integral on it settles below 0.01° and stays there (issue 8)
@@ -414,17 +443,13 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     assert offline[-1, e] < LOOP_SETTLE_DEG and settle[0] < LOOP_DEMO_DURATION_S - 10.0
 
 
-def test_make_demo_records_its_live_run_and_plots_from_the_bag(tmp_path: Path) -> None:
+def test_make_demo_records_its_live_run_and_plots_from_the_bag(
+        demo_run: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
     """`rw-ros demo` as `make demo` runs it: a bag, its figure and the numbers from the bag."""
-    import subprocess
-    import sys
-
     from rw_ros.live.demo import coupling_lag_bound_deg
     from rw_ros.offline.loop import load_loop
 
-    out = tmp_path / 'demo'
-    proc = subprocess.run([sys.executable, '-m', 'rw_ros.cli', 'demo', '--out-dir', str(out)],
-                          capture_output=True, text=True, timeout=300)
+    out, proc = demo_run
     assert proc.returncode == 0, proc.stdout + proc.stderr
     from rw_ros.files.bags import open_bag
     assert open_bag(out / 'loop_live').has_closed_loop()
