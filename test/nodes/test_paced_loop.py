@@ -115,7 +115,7 @@ def test_rw_ros_launch_records_from_the_first_period(tmp_path) -> None:  # noqa:
     bag = tmp_path / 'bag'
     launch = WheelProcess([], tmp_path / 'launch.log', ros=False, command=[
         sys.executable, '-m', 'rw_ros.cli', 'launch', str(params), '--record', str(bag),
-        '--duration', '20'])
+        '--duration', '5'])  # wall s from the clock's release: the start is what counts
     try:
         assert launch.wait(RUN_WAIT_S + 60.0) == 0, launch.output()
     finally:
