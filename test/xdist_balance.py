@@ -29,17 +29,44 @@ UNKNOWN_S = 1.0
 SHARED_SCOPES = frozenset({'module', 'class', 'package'})
 
 
-def _shares_a_fixture(item: pytest.Item) -> bool:
-    """Whether the test uses a fixture made once for more than one test of its file."""
+def _shared_fixtures(item: pytest.Item) -> set[str] | None:
+    """The fixtures the test uses that are made once for more than one test of its file (None:
+    not a plain test function: one unit with the others of its file)."""
     info = getattr(item, '_fixtureinfo', None)
     if info is None:
-        return True  # not a plain test function: keep it with its file
-    return any(d.scope in SHARED_SCOPES for defs in info.name2fixturedefs.values() for d in defs)
+        return None
+    return {name for name, defs in info.name2fixturedefs.items()
+            if any(d.scope in SHARED_SCOPES for d in defs)}
 
 
-def _group_of(item: pytest.Item, root: Path) -> str:
-    """The unit of work of a test: its file if it shares a fixture there, else itself."""
-    return item.path.relative_to(root).as_posix() if _shares_a_fixture(item) else item.nodeid
+def _groups(items: list[pytest.Item], root: Path) -> dict[str, str]:
+    """The unit of work of every test: the tests of a file linked by a shared fixture (one
+    using fixtures a and b joins those using a with those using b) are one unit; a test that
+    shares none is a unit of its own."""
+    owner: dict[tuple[str, str], str] = {}  # (file, fixture) -> its unit's name
+
+    def find(key: tuple[str, str]) -> str:
+        while owner[key] != key[1]:
+            key = (key[0], owner[key])
+        return key[1]
+
+    uses: dict[str, tuple[str, set[str] | None]] = {}
+    for item in items:
+        path = item.path.relative_to(root).as_posix()
+        shared = _shared_fixtures(item)
+        names = {''} if shared is None else shared  # '' stands for the whole file
+        uses[item.nodeid] = (path, names if names else None)
+        if not names:
+            continue
+        for name in names:
+            owner.setdefault((path, name), name)
+        first, *rest = sorted(find((path, n)) for n in names)
+        for other in rest:
+            owner[(path, other)] = first
+    out = {}
+    for nodeid, (path, names) in uses.items():
+        out[nodeid] = nodeid if names is None else f'{path}::{find((path, min(names)))}'
+    return out
 
 
 # xdist's own --dist loadgroup cannot carry the grouping here: it appends `@group` to
@@ -72,7 +99,7 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     """On a worker: write the group of every test collected."""
     path = getattr(session.config, 'workerinput', {}).get(_GROUPS_KEY)
     if path:
-        groups = {item.nodeid: _group_of(item, session.config.rootpath) for item in session.items}
+        groups = _groups(session.items, session.config.rootpath)
         Path(path).write_text(json.dumps(groups), encoding='utf-8')
 
 
