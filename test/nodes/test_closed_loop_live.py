@@ -35,6 +35,7 @@ from node_helpers import (
     CONTROLLER_MODULE,
     NODE_MODULE,
     SPACECRAFT_MODULE,
+    Collector,
     Probe,
     WheelProcess,
     wait_for,
@@ -60,11 +61,25 @@ def settle_time_s(errors: list[tuple[float, float]], band_deg: float) -> float:
     return max(outside) if outside else 0.0
 
 
-def test_the_slew_converges_live(loop: Loop) -> None:
+@pytest.fixture(scope='module')
+def slewed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Loop, Collector]]:
+    """One loop run to 60 s of model time and its /accel, for the tests that only look at it
+    (what it published, the graph); stopped after them, every node with exit status 0."""
     from geometry_msgs.msg import AccelStamped
-    accel = loop.probe.collect('/accel', AccelStamped, depth=10000)
-    loop.start_all()
-    loop.run_until(60.0)
+    lp = Loop(tmp_path_factory.mktemp('slewed'), loop_yaml())
+    try:
+        accel = lp.probe.collect('/accel', AccelStamped, depth=10000)
+        lp.start_all()
+        lp.run_until(60.0)
+        yield lp, accel
+    finally:
+        statuses = lp.close()
+    assert statuses == dict.fromkeys(statuses, 0)
+
+
+def test_the_slew_converges_live(slewed: tuple[Loop, Collector]) -> None:
+    """(Every node's exit status 0 at the end: `slewed`.)"""
+    loop, accel = slewed
     errors = loop.errors()
     # accel is the mean angular acceleration over the period ending at its stamp
     rates = {round(model_time_s(m) * 20): (m.angular_velocity.x, m.angular_velocity.y,
@@ -101,8 +116,6 @@ def test_the_slew_converges_live(loop: Loop) -> None:
         assert status_topic in outs.split(', ') and '/rosout' not in outs, line
         if label == 'spacecraft':
             assert STATUS_TOPICS[1] in ins.split(', ') and '/rw1/wrench' in ins, line
-    statuses = loop.close()
-    assert statuses == dict.fromkeys(statuses, 0)
 
 
 def test_without_a_paced_clock_the_loop_runs_on_the_wall_clock(tmp_path: Path) -> None:
@@ -163,14 +176,14 @@ def test_a_wheel_killed_mid_slew_is_flagged_and_the_loop_converges_after_its_res
     assert loop.errors()[-1][1] < 0.05, loop.errors()[-10:]
 
 
-def test_the_controllers_wheel_readers_are_a_hidden_node_without_services(loop: Loop) -> None:
+def test_the_controllers_wheel_readers_are_a_hidden_node_without_services(
+        slewed: tuple[Loop, Collector]) -> None:
     """Its wheels' momentum and joint_states readers (taken at each tick, rw_ros.nodes.
     attitude_controller_node.TelemetryReaders) are on `_attitude_controller_node_telemetry`:
     on the graph with those subscriptions, and no service that no executor would answer."""
     from rw_ros.interface.names import CONTROLLER_NODE, readers_node
 
-    loop.start_all()
-    loop.run_until(1.0)  # ticks ran: the readers' messages were taken
+    loop, _ = slewed  # ticks ran: the readers' messages were taken
     node, hidden = loop.probe.node, readers_node(CONTROLLER_NODE)
     wanted = {f'{ns}/{t}' for ns in WHEELS for t in ('momentum', 'joint_states')}
 
