@@ -153,7 +153,19 @@ def test_without_a_paced_clock_the_loop_runs_on_the_wall_clock(tmp_path: Path) -
 
 
 def test_a_wheel_killed_mid_slew_is_flagged_and_the_loop_converges_after_its_restart(
-        loop: Loop) -> None:
+        tmp_path: Path) -> None:
+    # wheel_timeout 5 s of wall time, as the demo has it (rw_ros.live.demo.demo_params), not
+    # the 15 s the other tests give a stalled process: the test waits for it to pass once; a
+    # wheel the machine stalls for longer is flagged and back as soon as it answers again,
+    # and nothing below depends on which other wheel that was
+    loop = Loop(tmp_path, loop_yaml(timeout_s=5.0))
+    try:
+        _killed_and_restarted(loop)
+    finally:
+        loop.close()
+
+
+def _killed_and_restarted(loop: Loop) -> None:
     loop.start_all()
     loop.run_until(3.0)
     loop.procs['/rw2'].proc.kill()
