@@ -34,8 +34,10 @@ PIP_ONLY = {'rosbags': 'rosbags', 'foxglove': 'foxglove-sdk', 'websockets': 'web
             'dask': 'dask', 'distributed': 'distributed', 'pyarrow': 'pyarrow'}
 """Module -> the PyPI distribution that installs it (rw-ros view's server, its tests' client;
 rw-ros campaign's Dask and Parquet)."""
-# Test tools the venv brings that have no rosdep key of their own (colcon runs the tests).
-NOT_ROSDEP = {'ruff', 'colcon_core'}
+# Test tools the venv brings that have no rosdep key of their own (colcon runs the tests); xdist
+# (pytest-xdist, pinned in requirements.txt) is `make test`'s workers: test/xdist_balance.py
+# imports it only where it is installed.
+NOT_ROSDEP = {'ruff', 'colcon_core', 'xdist'}
 # The keys `rosdep install` resolves, as written in rosdistro: the ROS packages released in the
 # distribution (distribution.yaml) and the system packages of rosdep/base.yaml and python.yaml.
 # Written out here, not derived from the maps above, so that a made-up key (python3-rosbags)
