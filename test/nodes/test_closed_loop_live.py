@@ -61,10 +61,12 @@ def settle_time_s(errors: list[tuple[float, float]], band_deg: float) -> float:
     return max(outside) if outside else 0.0
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture(scope='class')
 def slewed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Loop, Collector]]:
-    """One loop run to 60 s of model time and its /accel, for the tests that only look at it
-    (what it published, the graph); stopped after them, every node with exit status 0."""
+    """One loop run to 60 s of model time and its /accel, for the tests of `TestOneSlew`, which
+    only look at it (what it published, the graph); stopped after them (class scope: before
+    any other test of the module starts a loop in the same domain), every node with exit
+    status 0."""
     from geometry_msgs.msg import AccelStamped
     lp = Loop(tmp_path_factory.mktemp('slewed'), loop_yaml())
     try:
@@ -77,45 +79,71 @@ def slewed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Loop, Col
     assert statuses == dict.fromkeys(statuses, 0)
 
 
-def test_the_slew_converges_live(slewed: tuple[Loop, Collector]) -> None:
-    """(Every node's exit status 0 at the end: `slewed`.)"""
-    loop, accel = slewed
-    errors = loop.errors()
-    # accel is the mean angular acceleration over the period ending at its stamp
-    rates = {round(model_time_s(m) * 20): (m.angular_velocity.x, m.angular_velocity.y,
-                                           m.angular_velocity.z) for m in loop.spacecraft_imu()}
-    checked = 0
-    for m in accel.snapshot():
-        k = round(model_time_s(m) * 20)
-        if k >= 1 and k - 1 in rates and k in rates:
-            a = (m.accel.angular.x, m.accel.angular.y, m.accel.angular.z)
-            for i in range(3):
-                assert a[i] == pytest.approx((rates[k][i] - rates[k - 1][i]) * 20.0,
-                                             abs=1e-12)
-            checked += 1
-    assert checked > 500  # of 1200 periods: the probe may match after the first ones
-    assert errors[0] == (0.0, pytest.approx(ANGLE_DEG, abs=1e-9))
-    # one imu per period, none skipped or doubled, whatever the processes' scheduling (the
-    # first is repeated while the clock holds at the start for a controller to hear it)
-    times = [t for t, _ in errors if t > 0.0]
-    assert times == pytest.approx([k / 20.0 for k in range(1, len(times) + 1)], abs=1e-9)
-    assert errors[-1][1] < 0.05, errors[-20:]
-    assert settle_time_s(errors, 1.0) < 40.0
-    # every wheel was heard in every period and none timed out
-    statuses = [s for s in loop.spacecraft_status() if float(s['t']) > 0.0]
-    assert statuses and all(s['wheels_heard'] == ','.join(WHEELS) for s in statuses)
-    assert all(s['wheels_timed_out'] == '' for s in statuses)
-    assert {s['level'] for s in statuses} == {'OK'}
-    # the pacing recognised the controller's status by its name and waited for every tick
-    assert {s['controller'] for s in statuses} == {'answering'}
-    # each says it is up in one line, with its own status topic among the topics out
-    for label, status_topic in zip(('spacecraft', 'controller'), STATUS_TOPICS, strict=True):
-        [line] = [x for x in loop.procs[label].output().splitlines()
-                  if 'started in namespace /:' in x]
-        ins, outs = line.split('; topics in: ')[1].split('; topics out: ')
-        assert status_topic in outs.split(', ') and '/rosout' not in outs, line
-        if label == 'spacecraft':
-            assert STATUS_TOPICS[1] in ins.split(', ') and '/rw1/wrench' in ins, line
+class TestOneSlew:
+    """The tests that share one loop (`slewed`)."""
+
+    def test_the_slew_converges_live(self, slewed: tuple[Loop, Collector]) -> None:
+        """(Every node's exit status 0 at the end: `slewed`.)"""
+        loop, accel = slewed
+        errors = loop.errors()
+        # accel is the mean angular acceleration over the period ending at its stamp
+        rates = {round(model_time_s(m) * 20): (m.angular_velocity.x, m.angular_velocity.y,
+                                               m.angular_velocity.z)
+                 for m in loop.spacecraft_imu()}
+        checked = 0
+        for m in accel.snapshot():
+            k = round(model_time_s(m) * 20)
+            if k >= 1 and k - 1 in rates and k in rates:
+                a = (m.accel.angular.x, m.accel.angular.y, m.accel.angular.z)
+                for i in range(3):
+                    assert a[i] == pytest.approx((rates[k][i] - rates[k - 1][i]) * 20.0,
+                                                 abs=1e-12)
+                checked += 1
+        assert checked > 500  # of 1200 periods: the probe may match after the first ones
+        assert errors[0] == (0.0, pytest.approx(ANGLE_DEG, abs=1e-9))
+        # one imu per period, none skipped or doubled, whatever the processes' scheduling (the
+        # first is repeated while the clock holds at the start for a controller to hear it)
+        times = [t for t, _ in errors if t > 0.0]
+        assert times == pytest.approx([k / 20.0 for k in range(1, len(times) + 1)], abs=1e-9)
+        assert errors[-1][1] < 0.05, errors[-20:]
+        assert settle_time_s(errors, 1.0) < 40.0
+        # every wheel was heard in every period and none timed out
+        statuses = [s for s in loop.spacecraft_status() if float(s['t']) > 0.0]
+        assert statuses and all(s['wheels_heard'] == ','.join(WHEELS) for s in statuses)
+        assert all(s['wheels_timed_out'] == '' for s in statuses)
+        assert {s['level'] for s in statuses} == {'OK'}
+        # the pacing recognised the controller's status by its name and waited for every tick
+        assert {s['controller'] for s in statuses} == {'answering'}
+        # each says it is up in one line, with its own status topic among the topics out
+        for label, status_topic in zip(('spacecraft', 'controller'), STATUS_TOPICS, strict=True):
+            [line] = [x for x in loop.procs[label].output().splitlines()
+                      if 'started in namespace /:' in x]
+            ins, outs = line.split('; topics in: ')[1].split('; topics out: ')
+            assert status_topic in outs.split(', ') and '/rosout' not in outs, line
+            if label == 'spacecraft':
+                assert STATUS_TOPICS[1] in ins.split(', ') and '/rw1/wrench' in ins, line
+
+    def test_the_controllers_wheel_readers_are_a_hidden_node_without_services(
+            self, slewed: tuple[Loop, Collector]) -> None:
+        """Its wheels' momentum and joint_states readers (taken at each tick, rw_ros.nodes.
+        attitude_controller_node.TelemetryReaders) are on `_attitude_controller_node_telemetry`:
+        on the graph with those subscriptions, and no service that no executor would answer."""
+        from rw_ros.interface.names import CONTROLLER_NODE, readers_node
+
+        loop, _ = slewed  # ticks ran: the readers' messages were taken
+        node, hidden = loop.probe.node, readers_node(CONTROLLER_NODE)
+        wanted = {f'{ns}/{t}' for ns in WHEELS for t in ('momentum', 'joint_states')}
+
+        def topics() -> set[str]:  # the graph's node info may come after the endpoints
+            if (hidden, '/') not in node.get_node_names_and_namespaces():
+                return set()
+            return {t for t, _ in node.get_subscriber_names_and_types_by_node(hidden, '/')}
+
+        assert wait_for(lambda: topics() == wanted), (topics(), wanted)
+        assert node.get_service_names_and_types_by_node(hidden, '/') == []
+        controller = {t for t, _ in
+                      node.get_subscriber_names_and_types_by_node(CONTROLLER_NODE, '/')}
+        assert not controller & wanted
 
 
 def test_without_a_paced_clock_the_loop_runs_on_the_wall_clock(tmp_path: Path) -> None:
@@ -186,28 +214,6 @@ def _killed_and_restarted(loop: Loop) -> None:
     assert back, loop.logs()
     loop.run_until(float(back['t']) + 60.0)
     assert loop.errors()[-1][1] < 0.05, loop.errors()[-10:]
-
-
-def test_the_controllers_wheel_readers_are_a_hidden_node_without_services(
-        slewed: tuple[Loop, Collector]) -> None:
-    """Its wheels' momentum and joint_states readers (taken at each tick, rw_ros.nodes.
-    attitude_controller_node.TelemetryReaders) are on `_attitude_controller_node_telemetry`:
-    on the graph with those subscriptions, and no service that no executor would answer."""
-    from rw_ros.interface.names import CONTROLLER_NODE, readers_node
-
-    loop, _ = slewed  # ticks ran: the readers' messages were taken
-    node, hidden = loop.probe.node, readers_node(CONTROLLER_NODE)
-    wanted = {f'{ns}/{t}' for ns in WHEELS for t in ('momentum', 'joint_states')}
-
-    def topics() -> set[str]:  # the graph's node info may come after the endpoints
-        if (hidden, '/') not in node.get_node_names_and_namespaces():
-            return set()
-        return {t for t, _ in node.get_subscriber_names_and_types_by_node(hidden, '/')}
-
-    assert wait_for(lambda: topics() == wanted), (topics(), wanted)
-    assert node.get_service_names_and_types_by_node(hidden, '/') == []
-    controller = {t for t, _ in node.get_subscriber_names_and_types_by_node(CONTROLLER_NODE, '/')}
-    assert not controller & wanted
 
 
 def test_nothing_a_publisher_sends_stops_a_node(loop: Loop) -> None:
