@@ -9,6 +9,10 @@ of the suite (test/durations.json; `make test PYTEST_ARGS=--store-durations` wri
 so that the last ones to start are short and both workers finish together. A test the file
 does not name counts as a second. Only the order and the grouping change: every test runs, as
 it is, on a worker in a ROS domain of its own (test/conftest.py).
+
+A module fixture lives until its worker leaves the module, so the file's other tests may run
+beside it, in any order: one whose nodes would disturb them (a loop in the root namespace, a
+/clock) is class-scoped, with its tests in the class (test_closed_loop_live.py's TestOneSlew).
 """
 
 from __future__ import annotations
