@@ -128,7 +128,7 @@ def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -
     from rw_ros.files.paths import is_csv_target
     from rw_ros.model.wheel.inputs import load_scenario
     from rw_ros.offline.simulate import (
-        output_row,
+        output_cells,
         simulate_outputs,
         write_bag,
         write_csv,
@@ -145,7 +145,7 @@ def _simulate_to(args: argparse.Namespace, config: WheelConfig, node_fqn: str) -
         if not is_csv_target(args.out):
             cycles = write_bag(outputs, args.out, config, node_fqn, commands, args.rate)
             return f'{args.out} (bag, {cycles} cycles)'
-        rows = (output_row(t, out) for t, out in outputs)
+        rows = (output_cells(t, out) for t, out in outputs)
         if args.out == '-':
             write_csv(rows, sys.stdout)
             return ''

@@ -346,28 +346,29 @@ def run_loop(path: str | Path | LoopSetup, duration_s: float, rate_hz: float | N
     reader that closes it (`--out - | head`) ends the run at once (BrokenPipeError).
     """
     loop = ClosedLoop(setup_of(path), body_coupling, events)
-    writer = None if stream is None else _csv_writer(stream, loop.columns)
+    if stream is not None:
+        _write_header(stream, loop.columns)
     rows = []
     total_ms = round(duration_s * 1e3)
     for row in loop.run(duration_s, rate_hz):
         rows.append(row)
-        if writer is not None:
-            writer.writerow(_csv_cells(row))
+        if stream is not None:
+            stream.write(_csv_line(row))
         if progress is not None:
             progress(round(row[0] * 1e3), total_ms)
     return loop.columns, np.array(rows, dtype=np.float64)
 
 
-def _csv_writer(f: IO[str], columns: tuple[str, ...]) -> Any:
-    """A CSV writer on f that has written the header."""
-    writer = csv.writer(f, lineterminator='\n')
-    writer.writerow(columns)
-    return writer
+def _write_header(f: IO[str], columns: tuple[str, ...]) -> None:
+    """The CSV header line of `columns` on f."""
+    csv.writer(f, lineterminator='\n').writerow(columns)
 
 
-def _csv_cells(row: Sequence[float]) -> list[str]:
-    """One row's cells: each value as a float's repr, exact on reading back."""
-    return [repr(float(v)) for v in row]
+def _csv_line(row: Sequence[float]) -> str:
+    """One row's CSV line: each value as a float's repr, exact on reading back. (Joined here:
+    a float's repr never holds what the csv module quotes, so this is its very line, without
+    its per-cell work.)"""
+    return ','.join([repr(float(v)) for v in row]) + '\n'
 
 
 def write_csv(columns: tuple[str, ...], rows: NDArray[np.float64],
@@ -378,7 +379,7 @@ def write_csv(columns: tuple[str, ...], rows: NDArray[np.float64],
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open('w', newline='', encoding='utf-8') as f:
             return write_csv(columns, rows, f)
-    writer = _csv_writer(path, columns)
+    _write_header(path, columns)
     for row in rows.tolist():
-        writer.writerow(_csv_cells(row))
+        path.write(_csv_line(row))
     return len(rows)

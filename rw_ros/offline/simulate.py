@@ -25,7 +25,7 @@ import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from operator import itemgetter
+from operator import attrgetter, itemgetter
 from pathlib import Path
 from typing import IO, Any
 
@@ -205,23 +205,42 @@ def check_request(config: WheelConfig, profile: Profile | None,
         raise SimulationError(f'bus voltage {bus_voltage_v!r} V: expected a finite number >= 0')
 
 
-_ROW_FIELDS = tuple((f.column, f.output, f.index, f.kind == 'list') for f in WHEEL_FIELDS)
-"""(column, Output attribute, vector component or None, joined list) of every CSV column."""
+def _cell_plan() -> tuple[Any, Any, Any, tuple[int, ...]]:
+    """How `output_cells` gathers a row: (scalar getter, vector getter, the order of COLUMNS in
+    [time, scalars, vectors' components], the positions of the ';'-joined list columns)."""
+    fields = {f.column: f for f in WHEEL_FIELDS}
+    scalars = [f.output for f in WHEEL_FIELDS if f.index is None]
+    vectors = list(dict.fromkeys(f.output for f in WHEEL_FIELDS if f.index is not None))
+    order = [0]
+    for column in COLUMNS[1:]:
+        f = fields[column]
+        order.append(1 + scalars.index(f.output) if f.index is None else
+                     1 + len(scalars) + 3 * vectors.index(f.output) + f.index)
+    joined = tuple(i for i, c in enumerate(COLUMNS) if i and fields[c].kind == 'list')
+    return attrgetter(*scalars), attrgetter(*vectors), itemgetter(*order), joined
+
+
+_SCALARS, _VECTORS, _ORDER, _JOINED = _cell_plan()
+
+
+def output_cells(time_s: float, out: Output) -> list[Any]:
+    """One CSV row's values in `COLUMNS` order from the wheel's state at the row time and the row
+    interval's averages: each field of `rw_ros.interface.telemetry.WHEEL_FIELDS` from its
+    `Output` attribute (vector components as floats, lists joined by ';')."""
+    # Gathered by C getters (one call for the scalars, one `tolist` per vector, one reorder)
+    # rather than a Python step per column: the columns are a sixth of a row's formatting.
+    values = [time_s, *_SCALARS(out)]
+    for vector in _VECTORS(out):
+        values += vector.tolist()
+    cells = list(_ORDER(values))
+    for i in _JOINED:
+        cells[i] = ';'.join(cells[i])
+    return cells
 
 
 def output_row(time_s: float, out: Output) -> Row:
-    """One CSV row (`COLUMNS`) from the wheel's state at the row time and the row interval's
-    averages: each field of `rw_ros.interface.telemetry.WHEEL_FIELDS` from its `Output`
-    attribute (vector components as floats, lists joined by ';')."""
-    row: Row = {'time': time_s}
-    for column, attr, index, joined in _ROW_FIELDS:
-        value = getattr(out, attr)
-        if index is not None:
-            value = float(value[index])
-        elif joined:
-            value = ';'.join(value)
-        row[column] = value
-    return row
+    """One CSV row (`COLUMNS` -> value) as `output_cells` gives it."""
+    return dict(zip(COLUMNS, output_cells(time_s, out), strict=True))
 
 
 def simulate(config: WheelConfig, profile: Profile | None, duration_s: float,
@@ -292,16 +311,18 @@ def _run(config: WheelConfig, schedule: Schedule, rate_hz: float, n_row: int,
 
 
 def _cell(value: Any) -> Any:
-    """CSV text of one value: floats round-trip exactly (repr, never -0.0), booleans as 0/1."""
+    """A value whose `str` is its CSV text: floats round-trip exactly (repr, never -0.0),
+    booleans as 0/1, None empty (as the csv module writes it)."""
     if isinstance(value, bool):
         return int(value)
     if isinstance(value, float):
         return repr(value + 0.0)  # -0.0 + 0.0 is 0.0: no "-0.0" in the file
-    return value
+    return '' if value is None else value
 
 
-def write_csv(rows: Iterable[Row], path: str | Path | IO[str]) -> int:
-    """Write rows under the header COLUMNS to a path (folders created) or stream; row count."""
+def write_csv(rows: Iterable[Row | list[Any]], path: str | Path | IO[str]) -> int:
+    """Write rows (`Row`s, or `output_cells` lists in COLUMNS order) under the header COLUMNS to
+    a path (folders created) or stream; row count."""
     if isinstance(path, (str, Path)):
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -311,10 +332,21 @@ def write_csv(rows: Iterable[Row], path: str | Path | IO[str]) -> int:
     writer.writerow(COLUMNS)
     count = 0
     values = itemgetter(*COLUMNS)
+    commas = len(COLUMNS) - 1
+    write = path.write
     for row in rows:
-        # a float as itself (+ 0.0): the csv module writes a float as its repr, as `_cell` does,
-        # without a Python call per cell (a third of `rw-ros simulate`'s time went to them)
-        writer.writerow([v + 0.0 if type(v) is float else _cell(v) for v in values(row)])
+        # A float as itself (+ 0.0): its str is its repr, what `_cell` and the csv module write,
+        # without a Python call per cell. The row joined as it is (a third of `rw-ros simulate`'s
+        # time was the csv module's per-cell work) is csv.writer's very line unless a cell holds
+        # a comma, a quote or a line break (the only cells it quotes); such a row goes to it.
+        cells = [v + 0.0 if type(v) is float else _cell(v)
+                 for v in (values(row) if type(row) is dict else row)]
+        line = ','.join(map(str, cells))
+        if line.count(',') == commas and '"' not in line and '\n' not in line \
+                and '\r' not in line:
+            write(line + '\n')
+        else:
+            writer.writerow(cells)
         count += 1
     return count
 
