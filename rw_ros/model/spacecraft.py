@@ -463,10 +463,9 @@ class Spacecraft:
 
     def _state(self, h: V3, rate: V3) -> BodyState:
         """The body now, given Σ h (N·m·s) and the rate from it (rad/s), body frame."""
-        # the four 3-vectors as the rows of one array: one numpy call instead of four
-        rate_a, accel_a, h_inertial_a, h_a = np.array((rate, self._accel, self._h_inertial, h))
-        return BodyState(self._t, np.array(self._q), rate_a, accel_a, h_inertial_a, h_a,
-                         self._heard, self._timed_out, self._rejected, self._physics_errors)
+        return BodyState(self._t, np.array(self._q), np.array(rate), np.array(self._accel),
+                         np.array(self._h_inertial), np.array(h), self._heard, self._timed_out,
+                         self._rejected, self._physics_errors)
 
 
 def _vector3(values: Sequence[float], bound: float = math.inf) -> V3 | None:

@@ -488,15 +488,11 @@ class Wheel:
         p, p_raw = self._power(rs.i_now, w)
         measured_w, measured_th = (self._sensor.sample(th, w, length_s) if length_s > 0.0
                                    else self._sensor.now(th, w))
-        # The six vectors as the rows of one (6, 3) array: one numpy call instead of six (each
-        # row its own vector, as six arrays would be; a sixth of the output's cost went to them)
-        momentum_a, reaction_a, force_a, torque_a, wrench_force_a, wrench_torque_a = _array(
-            (momentum, reaction, force, torque, wrench_force, wrench_torque))
         return make_output(
             self.time_s, w, wrap_angle(th), rs.tau_m_now, rs.tau_f_now, rs.i_now,
-            self.bus_voltage_v if self._has_motor else 0.0, p, p_raw, momentum_a,
-            reaction_a, force_a, torque_a, wrench_force_a, wrench_torque_a, cs.mode, cs.cmd,
-            cs.cmd_clipped, LIMIT_SETS[flags & 15],
+            self.bus_voltage_v if self._has_motor else 0.0, p, p_raw, _array(momentum),
+            _array(reaction), _array(force), _array(torque), _array(wrench_force),
+            _array(wrench_torque), cs.mode, cs.cmd, cs.cmd_clipped, LIMIT_SETS[flags & 15],
             self.active_faults(), cs.rejected, cs.clipped, rs.motor_work, rs.friction_work,
             0.5 * c.wheel.inertia * w * w, measured_w, wrap_angle(measured_th),
             self._thermal.temperature_c)
