@@ -5,6 +5,7 @@ Each part function takes the run's `Ctx` (from `_live`) and returns a `Part`.
 
 from __future__ import annotations
 
+import json
 import resource
 import signal
 import subprocess
@@ -86,7 +87,30 @@ def throughput(ctx: Ctx) -> Part:
                              note=f'{seconds / net_cpu:.1f}× on CPU time ({cause}); the '
                              f'whole command with its start-up ({start_wall:.2f} s) '
                              f'{seconds / wall:.1f}×'))
+    part.rows.append(loop_floor(loop_s))
     return part
+
+
+def loop_floor(seconds: float) -> Row:
+    """What bounds `rw-ros loop`: its four wheels' fast-path steps alone, beside the bare loop
+    (`_offline_split.py` in a process of its own), and where the rest of a wheel cycle goes."""
+    done = subprocess.run([sys.executable, str(Path(__file__).with_name('_offline_split.py')),
+                           '--params-file', str(LOOP_YAML), '--duration', f'{seconds:g}'],
+                          capture_output=True, text=True, timeout=600.0)
+    if done.returncode != 0:
+        raise RuntimeError(f'_offline_split.py: {(done.stderr or done.stdout)[-300:]}')
+    got = json.loads(done.stdout)
+    parts = ', '.join(f'{name} {us:.0f}' for name, us in got['us_per_cycle'].items())
+    cycle_us = got['duration_s'] / got['cycles'] * 1e6
+    return Row('rw-ros loop\'s bound: its four wheels\' fast-path steps alone (real time over '
+               'their CPU time)',
+               figure=f'{got["fast_path_alone_factor"]:.0f}× ({got["fast_path_us_per_step"]:.2f} '
+               'µs per physics step)',
+               baseline=f'{got["bare_us_per_step"]:.3f} µs per step (bare loop)',
+               ratio=ratio(got['fast_path_us_per_step'], got['bare_us_per_step']),
+               note=f'the loop in-process, no start-up: {got["real_time_factor"]:.1f}× on CPU '
+               f'time, {got["us_per_cycle_total"]:.0f} µs per {cycle_us / 1e3:g} ms wheel cycle, '
+               f'of which (µs): {parts}; 200× allows {cycle_us / 200.0:.0f} µs')
 
 
 def shutdown(ctx: Ctx) -> Part:
