@@ -184,6 +184,7 @@ class FastPath:
         done = 0
         while done < count:
             aw = s * w
+            wh = w * h
             if trial_step is not None:
                 if nz.pos >= len(nz.block):  # peek: drawn if the step is taken
                     nz.refill()
@@ -192,10 +193,13 @@ class FastPath:
                 # steps, tests and last call): a call per trial instead of five
                 mid_r, mid_c = ripple_n * th, cogging_n * th
                 x0 = h * (1.5 * w - 0.5 * w_prev)
-                x1 = trial_step(x0, w, mid_r, mid_c, aw, noise, trial)
+                # the step's terms every trial shares, computed once (the same operations)
+                bw, lo_gap, hi_gap = b * w, aw - lo, hi - aw
+                x1 = trial_step(x0, w, bw, wh, lo_gap, hi_gap, mid_r, mid_c, noise, trial)
                 g0 = x1 - x0
                 if angle_terms and not abs(g0) <= 1e-15 * abs(x0) + 1e-300:
-                    g1 = trial_step(x1, w, mid_r, mid_c, aw, noise, trial) - x1
+                    g1 = trial_step(x1, w, bw, wh, lo_gap, hi_gap, mid_r, mid_c, noise,
+                                    trial) - x1
                     for _ in range(SWEEP_ITERATIONS):
                         if abs(g1) <= 1e-15 * abs(x1) + 1e-300:
                             break
@@ -203,7 +207,8 @@ class FastPath:
                         if not math.isfinite(x2):
                             x2 = x1 + g1
                         x0, g0, x1 = x1, g1, x2
-                        g1 = trial_step(x1, w, mid_r, mid_c, aw, noise, trial) - x1
+                        g1 = trial_step(x1, w, bw, wh, lo_gap, hi_gap, mid_r, mid_c, noise,
+                                        trial) - x1
                 if trial[1] is None:
                     break
                 m0, m1, a0 = trial[1]
@@ -215,7 +220,7 @@ class FastPath:
                 if aw - lo <= margin or hi - aw <= margin:
                     break
             w_end = w + a0 * phi1
-            dth = w * h + a0 * phi2
+            dth = wh + a0 * phi2
             w2 = w * w * h + 2.0 * w * a0 * phi2 + a0 * a0 * psi
             mwork += 0.0 + (m0 * dth + m1 * w2)  # 0.0 + : the Step's sums start at 0.0
             fwork += 0.0 + (scf * dth + b * w2)
@@ -244,7 +249,7 @@ class FastPath:
         `drive.swept_mean_sin` inlined, in their operations and order). It leaves the trial's
         (m0, m1, a0) in trial[1] (None if the step is not the one segment: then it returns the
         sweep it was given, which ends the secant iteration) and φ for its k in trial[2:5]."""
-        _, _, lo, hi, _, _, scf, j0, j1, *_ = const
+        *_, scf, j0, j1, _, _, _, _ = const
         kt_nom = self._kt
         ripple, ripple_n, cogging, cogging_n = self._angle_terms
         half_r, half_c = 0.5 * ripple_n, 0.5 * cogging_n
@@ -252,8 +257,9 @@ class FastPath:
         sin = math.sin
         kt_s = None if ripple else kt_nom * s
 
-        def trial_step(swept: float, w: float, mid_r: float, mid_c: float, aw: float,
-                       noise: float, trial: list) -> float:
+        def trial_step(swept: float, w: float, bw: float, wh: float, lo_gap: float,
+                       hi_gap: float, mid_r: float, mid_c: float, noise: float,
+                       trial: list) -> float:
             if ripple:
                 half = half_r * swept
                 mid = mid_r + half
@@ -280,15 +286,15 @@ class FastPath:
             m0_t = (cog + noise) + kt_sj
             m1_t = kt * j1
             k = (b - m1_t) / inertia
-            a0_t = (m0_t + m1_t * w - scf - b * w) / inertia - alpha
+            a0_t = (m0_t + m1_t * w - scf - bw) / inertia - alpha  # bw = b * w
             margin = 2.0 * abs(a0_t) * h
-            if not k >= 0.0 or aw - lo <= margin or hi - aw <= margin:
+            if not k >= 0.0 or lo_gap <= margin or hi_gap <= margin:
                 trial[1] = None  # not the one segment: the walk takes the step
                 return swept
             if k != trial[0]:
                 trial[0], trial[2:] = k, phi(k, h)
             trial[1] = (m0_t, m1_t, a0_t)
-            return 0.0 + (w * h + a0_t * trial[3])
+            return 0.0 + (wh + a0_t * trial[3])  # wh = w * h
 
         return trial_step
 
