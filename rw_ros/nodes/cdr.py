@@ -90,7 +90,7 @@ class TelemetryEncoder:
         self._status_frame = bytes(status.buf[4 + _STAMP.size:])  # after the stamp
         self._status_name = b'\0' * (-(len(status.buf) + 1) % 4) + _chunk(status_name.encode())
         self._hardware_id = _chunk(hardware_id.encode())
-        self._keys: dict[str, bytes] = {}
+        self._keys: dict[str, tuple[bytes, str]] = {}  # status key -> its chunk (`_key`)
 
     def joint_states(self, out: Any, sec: int, nsec: int) -> bytes:
         """sensor_msgs/JointState: the measured angle and speed, the motor torque."""
@@ -150,22 +150,78 @@ class TelemetryEncoder:
                values: Sequence[tuple[str, str]]) -> bytes:
         """diagnostic_msgs/DiagnosticArray of one DiagnosticStatus (name and hardware_id
         fixed) with `level`, `message` and the key/value pairs."""
-        # Each string chunk ends padded to 4 bytes, so that the next starts aligned; the
-        # padding after the last string is not part of the message.
-        parts = [ENCAPSULATION, _STAMP.pack(sec, nsec), self._status_frame, level,
-                 self._status_name, _chunk(message.encode()), self._hardware_id,
-                 _U32.pack(len(values))]
-        keys = self._keys
-        raw = b''
-        for key, value in values:
-            k = keys.get(key)
-            if k is None:
-                k = keys[key] = _chunk(key.encode())
-            raw = value.encode()
-            parts += (k, _U32.pack(len(raw) + 1), raw, _TAIL[len(raw) & 3])
-        data = b''.join(parts)
-        pad = -(len(raw) + 1) % 4 if values else 0
-        return data[:len(data) - pad] if pad else data
+        return self.status_encoder(())(sec, nsec, level, message, (), values)
+
+    def status_encoder(self, keys: Sequence[str]) -> StatusEncoder:
+        """The `status` encoder of values whose first keys are always `keys`: it takes their
+        texts in that order, then any more (key, value) pairs, and gives what `status` gives."""
+        fixed = [self._key(k) for k in keys]
+        fixed_text = [text for _, text in fixed]
+        frame, name, hardware = self._status_frame, self._status_name, self._hardware_id
+        heads: dict[tuple[bytes, str], bytes] = {}  # (level, message) -> from frame to values
+
+        def encode(sec: int, nsec: int, level: bytes, message: str, texts: Sequence[str],
+                   pairs: Sequence[tuple[str, str]] = ()) -> bytes:
+            head = heads.get((level, message))
+            if head is None:
+                if len(heads) >= _HEADS_KEPT:  # a status has few messages; never a leak
+                    heads.clear()
+                head = heads[level, message] = (frame + level + name
+                                                + _chunk(message.encode()) + hardware)
+            more = [(self._key(k), v) for k, v in pairs] if pairs else ()
+            try:
+                values = _ascii_values(fixed_text, texts, more)
+            except (UnicodeEncodeError, IndexError):  # a text not ASCII, or 127 bytes long
+                values = _values([*zip(fixed, texts, strict=True), *more])
+            return b''.join((ENCAPSULATION, _STAMP.pack(sec, nsec), head,
+                             _U32.pack(len(texts) + len(more)), values))
+        return encode
+
+    def _key(self, key: str) -> tuple[bytes, str]:
+        """A status key's string chunk, as bytes and as latin-1 text (made once a key)."""
+        k = self._keys.get(key)
+        if k is None:
+            raw = _chunk(key.encode())
+            k = self._keys[key] = (raw, raw.decode('latin-1'))
+        return k
+
+
+StatusEncoder = Callable[..., bytes]
+"""`TelemetryEncoder.status_encoder`'s function: (sec, nsec, level, message, texts, pairs)."""
+
+_HEADS_KEPT = 64
+"""Most (level, message) heads a status encoder keeps before it starts afresh."""
+
+Keyed = Sequence[tuple[tuple[bytes, str], str]]
+"""Status values with their key chunks (`TelemetryEncoder._key`)."""
+
+
+def _values(keyed: Keyed) -> bytes:
+    """The key/value pairs of a status as CDR: each an aligned key chunk and a value string,
+    padded to 4 bytes but for the last (the padding after the last string is not the
+    message's)."""
+    parts = []
+    for (key, _), value in keyed:
+        raw = value.encode()
+        parts += (key, _U32.pack(len(raw) + 1), raw, _TAIL[len(raw) & 3])
+    if parts:
+        parts[-1] = b'\0'
+    return b''.join(parts)
+
+
+def _ascii_values(keys: Sequence[str], texts: Sequence[str], more: Keyed) -> bytes:
+    """`_values` of `keys` (chunks as text) with `texts`, then `more`, when every key and value
+    is ASCII and shorter than 127 bytes (else UnicodeEncodeError or IndexError): joined as text
+    and encoded once, every length prefix then ASCII too. Half the time of encoding and packing
+    each value, a dozen a cycle."""
+    pieces = []
+    for key, value in zip(keys, texts, strict=True):
+        pieces += (key, _LENGTH_TEXT[len(value)], value, _TAIL_TEXT[len(value) & 3])
+    for (_, key), value in more:
+        pieces += (key, _LENGTH_TEXT[len(value)], value, _TAIL_TEXT[len(value) & 3])
+    if pieces:
+        pieces[-1] = '\0'
+    return ''.join(pieces).encode('ascii')
 
 
 def _chunk(raw: bytes) -> bytes:
@@ -174,6 +230,9 @@ def _chunk(raw: bytes) -> bytes:
 
 
 _TAIL = (b'\0\0\0\0', b'\0\0\0', b'\0\0', b'\0')  # NUL and padding, by length modulo 4
+_TAIL_TEXT = tuple(t.decode() for t in _TAIL)
+_LENGTH_TEXT = tuple(_U32.pack(n + 1).decode('latin-1') for n in range(127))
+"""The length prefix of an n-byte string, n < 127, as ASCII text."""
 
 
 def agreeing(encoders: Mapping[str, Callable[[Any, int, int], bytes]],

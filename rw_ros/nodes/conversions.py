@@ -88,26 +88,25 @@ def fmt_float(x: float) -> str:
     return repr(float(x))
 
 
+STATUS_VALUE_KEYS = (*STATUS_KEYS, 'clipped_commands', 'speed_rad_s', 'motor_torque_nm',
+                     'friction_torque_nm', 'model_time_s', 'measured_speed_rad_s', 'temperature_c')
+"""The keys of a wheel's status values, in order (`status_texts` gives their values)."""
+
+
+def status_texts(out: Output) -> tuple[str, ...]:
+    """The status values of one output as text, in the order of STATUS_VALUE_KEYS."""
+    f = float  # fmt_float inlined: repr(float(x)), a dozen calls a cycle (the wheel's loop)
+    return (out.mode, repr(f(out.current_a)), repr(f(out.bus_voltage_v)),
+            repr(f(out.bus_power_w)), repr(f(out.command)), status_text(out.command_clipped),
+            ','.join(out.limits), ','.join(out.faults), str(out.rejected_commands),
+            str(out.clipped_commands), repr(f(out.speed_rad_s)), repr(f(out.motor_torque_nm)),
+            repr(f(out.friction_torque_nm)), repr(f(out.time_s)),
+            repr(f(out.measured_speed_rad_s)), repr(f(out.temperature_c)))
+
+
 def status_values(out: Output) -> list[tuple[str, str]]:
     """The status key/value pairs of one output: the contract's keys first, then extras."""
-    return [
-        ('mode', out.mode),
-        ('current_a', fmt_float(out.current_a)),
-        ('bus_voltage_v', fmt_float(out.bus_voltage_v)),
-        ('bus_power_w', fmt_float(out.bus_power_w)),
-        ('command', fmt_float(out.command)),
-        ('command_clipped', status_text(out.command_clipped)),
-        ('limits', ','.join(out.limits)),
-        ('faults', ','.join(out.faults)),
-        ('rejected_commands', str(out.rejected_commands)),
-        ('clipped_commands', str(out.clipped_commands)),
-        ('speed_rad_s', fmt_float(out.speed_rad_s)),
-        ('motor_torque_nm', fmt_float(out.motor_torque_nm)),
-        ('friction_torque_nm', fmt_float(out.friction_torque_nm)),
-        ('model_time_s', fmt_float(out.time_s)),
-        ('measured_speed_rad_s', fmt_float(out.measured_speed_rad_s)),
-        ('temperature_c', fmt_float(out.temperature_c)),
-    ]
+    return list(zip(STATUS_VALUE_KEYS, status_texts(out), strict=True))
 
 
 def status_level(out: Output) -> tuple[bytes, str]:
@@ -133,8 +132,13 @@ def diagnostic_array(stamp_ns: int, frame_id: str,
 def diagnostic_status(out: Output, name: str, hardware_id: str,
                       extra: Sequence[tuple[str, str]] = ()) -> DiagnosticStatus:
     """One DiagnosticStatus with the status values of `out` (and extra pairs after them)."""
+    return _status_message(out, name, hardware_id, [*status_values(out), *extra])
+
+
+def _status_message(out: Output, name: str, hardware_id: str,
+                    pairs: Sequence[tuple[str, str]]) -> DiagnosticStatus:
+    """A DiagnosticStatus of `out`'s level and message with these key/value pairs."""
     level, message = status_level(out)
-    pairs = status_values(out) + list(extra)
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                             values=[KeyValue(key=k, value=v) for k, v in pairs])
 
@@ -233,20 +237,25 @@ class TelemetryMessages:
                            variance=0.0)
 
     def _status(self, out: Output, stamp: Time) -> DiagnosticArray:
-        extra = self.status_extra
+        texts, extra = self._status_values(out)
+        pairs = [*zip(STATUS_VALUE_KEYS, texts, strict=True), *extra]
         return DiagnosticArray(header=self._header(stamp), status=[
-            diagnostic_status(out, self.status_name, self.hardware_id,
-                              extra() if extra is not None else ())])
+            _status_message(out, self.status_name, self.hardware_id, pairs)])
+
+    def _status_values(self, out: Output) -> tuple[tuple[str, ...], Sequence[tuple[str, str]]]:
+        """The status's values of one cycle, for its object and its bytes alike: the texts of
+        STATUS_VALUE_KEYS, and the pairs `status_extra` ends them with (none without it)."""
+        extra = self.status_extra
+        return status_texts(out), (extra() if extra is not None else ())
 
     def _status_bytes(self, wire: cdr.TelemetryEncoder) -> Callable[[Output, int, int], bytes]:
-        """The status encoder over the same values and level as `diagnostic_status`."""
+        """The status encoder over the same values and level as the status object."""
+        encode_status = wire.status_encoder(STATUS_VALUE_KEYS)
+
         def encode(out: Output, sec: int, nsec: int) -> bytes:
             level, message = status_level(out)
-            values = status_values(out)
-            extra = self.status_extra
-            if extra is not None:
-                values += extra()
-            return wire.status(sec, nsec, level, message, values)
+            texts, extra = self._status_values(out)
+            return encode_status(sec, nsec, level, message, texts, extra)
         return encode
 
 

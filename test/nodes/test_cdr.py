@@ -9,6 +9,7 @@ round trip between processes is every node test that reads telemetry.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import node_helpers  # noqa: F401 - message support imported with its warnings filtered
@@ -116,3 +117,46 @@ def test_a_topic_without_an_encoder_is_published_as_its_object() -> None:
     live = telemetry.live(out, 10)
     assert live['extra'] == Float64(data=out.speed_rad_s)
     assert all(isinstance(live[t], bytes) for t in live if t != 'extra')
+
+
+@functools.cache
+def _rosbags_store() -> object:
+    from rw_ros.files.bags import typestore
+
+    return typestore()
+
+
+def _plain_cdr(msg: object, type_name: str) -> bytes:
+    """rclpy's serialization of `msg` with its alignment padding zeroed: rosbags' CDR writer
+    over rosbags' reading of it. rclpy leaves padding bytes as they were in memory, so its
+    bytes alone differ from run to run; those of an independent writer that zeroes them do not."""
+    from rclpy.serialization import serialize_message
+
+    store = _rosbags_store()
+    return bytes(store.serialize_cdr(store.deserialize_cdr(serialize_message(msg), type_name),
+                                     type_name))
+
+
+@pytest.mark.parametrize('extra', [(), (('command_link', 'nsp'), ('nsp_frames_received', '7')),
+                                   (('k\u00e9y', 'v\u00e4lue'), ('long', 'x' * 300))])
+def test_every_topic_is_byte_for_byte_the_plain_serialization(extra: tuple) -> None:
+    """The bytes the node sends are those of the message built the plain way and serialized by
+    rclpy, padding zeroed, byte for byte: the ASCII shortcut of `status` and its general path
+    (a non-ASCII or long value, a non-ASCII key), with and without extra status pairs."""
+    from rclpy.serialization import serialize_message
+
+    from rw_ros.interface.telemetry import WHEEL_TELEMETRY
+
+    outs = _outputs()
+    outs += [dataclasses.replace(outs[3], faults=('s\u00e9ized', 'x' * 130)),
+             dataclasses.replace(outs[4], limits=('y' * 126,), faults=('z' * 127,))]
+    for frame_id, joint, node, namespace in NAMES:
+        telemetry = TelemetryMessages(frame_id, joint, status_name(node), hardware_id(namespace))
+        telemetry.status_extra = lambda: extra
+        assert telemetry.use_encoders(outs[0]) == []
+        for k, out in enumerate(outs):
+            stamp = (k * 1_234_567_891_011) * (-1) ** k
+            built = telemetry.build(out, stamp)
+            for topic, data in telemetry.live(out, stamp).items():
+                assert len(data) == len(serialize_message(built[topic])), (topic, k)
+                assert data == _plain_cdr(built[topic], WHEEL_TELEMETRY[topic]), (topic, k)
