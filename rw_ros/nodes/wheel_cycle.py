@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,6 +47,8 @@ class Inbox:
 
     def take_until(self, t_ns: int, epoch: int = 0) -> list[Arrival]:
         """Remove and return the inputs that arrived at or before t_ns, or in an older epoch."""
+        if not self._items:  # most cycles; a put meanwhile is taken next cycle, as after the lock
+            return []
         with self._lock:
             n = 0
             while n < len(self._items) and (self._items[n].arrival_ns <= t_ns
@@ -59,9 +63,9 @@ def non_finite_field(out: Output) -> str | None:
     # Fast path, every cycle: a NaN or an infinity makes the sum NaN or infinite. A sum that
     # overflows although every term is finite falls through to the field-by-field search.
     floats, vectors = _numeric_fields(out)
-    total = sum([getattr(out, name) for name in floats])
-    for name in vectors:
-        total += sum(getattr(out, name).tolist())
+    total = sum(floats(out))
+    for vector in vectors(out):
+        total += sum(vector.tolist())
     if math.isfinite(total):
         return None
     for f in dataclasses.fields(out):
@@ -74,18 +78,27 @@ def non_finite_field(out: Output) -> str | None:
     return None
 
 
-_NUMERIC_FIELDS: dict[type, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+_NUMERIC_FIELDS: dict[type, tuple[Callable[[Any], tuple], Callable[[Any], tuple]]] = {}
 
 
-def _numeric_fields(out: Output) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(float fields, vector fields) of an output's class, found once from an instance."""
+def _numeric_fields(out: Output) -> tuple[Callable[[Any], tuple], Callable[[Any], tuple]]:
+    """Getters of an output's float fields and of its vector fields (each a tuple, also of
+    one), found once per class from an instance."""
     found = _NUMERIC_FIELDS.get(type(out))
     if found is None:
         values = [(f.name, getattr(out, f.name)) for f in dataclasses.fields(out)]
-        found = _NUMERIC_FIELDS[type(out)] = (
-            tuple(n for n, v in values if isinstance(v, float)),
-            tuple(n for n, v in values if isinstance(v, np.ndarray)))
+        floats = [n for n, v in values if isinstance(v, float)]
+        vectors = [n for n, v in values if isinstance(v, np.ndarray)]
+        found = _NUMERIC_FIELDS[type(out)] = (_getter(floats), _getter(vectors))
     return found
+
+
+def _getter(names: list[str]) -> Callable[[Any], tuple]:
+    """A getter of these attributes as a tuple (of any number of them)."""
+    if len(names) == 1:
+        one = operator.attrgetter(names[0])
+        return lambda obj: (one(obj),)
+    return operator.attrgetter(*names) if names else lambda obj: ()
 
 
 def zero_output(out: Output) -> Output:

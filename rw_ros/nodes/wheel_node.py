@@ -151,6 +151,11 @@ class WheelNode(Node):
         self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS,
                                                         event_callbacks=QUIET_PUBLISHER)
                       for name, kind in TELEMETRY_TOPICS.items()}
+        # each publisher's rclpy handle, to publish bytes through (`_publish`); none with an
+        # rclpy whose handle has no publish_raw
+        self._handles = ({name: pub.handle for name, pub in self._pubs.items()}
+                         if all(hasattr(p.handle, 'publish_raw') for p in self._pubs.values())
+                         else {})
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, TELEMETRY_QOS,
                                                event_callbacks=QUIET_PUBLISHER)
         subs = [self.create_subscription(Float64, topic, self._command_callback(mode),
@@ -338,32 +343,37 @@ class WheelNode(Node):
         first = self._publish(self._checked(self._wheel.initial_output()), t_start, 0)
         answer = FirstAnswer(self._pubs, first) if self._use_sim_time else None
         k = k0 = 0  # cycle, and the cycle at which the grid last started (base, t_start)
+        due = cycle_offset_ns(1, rate)  # offset of cycle k + 1 from the grid's start, ns
+        period_s, diagnostics_every = 1.0 / rate, max(1, round(rate))
         jumped = False
         while self._running():
             now, now_epoch = self._now()
             if now_epoch != epoch:  # /clock jumped: a new grid from the new time on
                 base = t_start = now
                 k0, epoch, jumped = k, now_epoch, True
+                due = cycle_offset_ns(1, rate)
             due_offset = now - base
-            if cycle_offset_ns(k - k0 + 1, rate) > due_offset:
+            if due > due_offset:
                 if k == 0 and answer is not None:
                     answer.send_to_late_readers()
-                self._wait(base + cycle_offset_ns(k - k0 + 1, rate))
+                self._wait(base + due)
                 continue
-            while not self._stop.is_set() and cycle_offset_ns(k - k0 + 1, rate) <= due_offset:
+            while not self._stop.is_set() and due <= due_offset:
                 k += 1
+                offset, due = due, cycle_offset_ns(k - k0 + 1, rate)
                 out = self._safe_cycle(k - k0, base, rate, epoch)
                 if jumped:
                     out = dataclasses.replace(out, faults=(*out.faults, CLOCK_JUMP_FAULT))
                     jumped = False
-                stamp = t_start + cycle_offset_ns(k - k0, rate)
-                computed = time.monotonic_ns() if self._probe is not None else 0
-                self._publish(out, stamp, k - k0)
-                if self._probe is not None:
-                    self._probe.note(base + cycle_offset_ns(k - k0, rate), now, computed,
-                                     time.monotonic_ns())
-                stats.cycle(time.monotonic(), 1.0 / rate)
-                if k % max(1, round(rate)) == 0:
+                stamp = t_start + offset
+                if self._probe is None:
+                    self._publish(out, stamp, k - k0)
+                else:
+                    computed = time.monotonic_ns()
+                    self._publish(out, stamp, k - k0)
+                    self._probe.note(base + offset, now, computed, time.monotonic_ns())
+                stats.cycle(time.monotonic(), period_s)
+                if k % diagnostics_every == 0:
                     self._publish_diagnostics(out, stamp, stats)
 
     def _wait(self, deadline_ns: int) -> None:
@@ -430,6 +440,8 @@ class WheelNode(Node):
             else:
                 step = min(n, max(0, math.ceil((item.arrival_ns - base - start) * n / length)))
             received.append((step, item.input))
+        if not inputs and not received:
+            return wheel.advance(n)  # most cycles
         inputs = sorted(inputs + received, key=lambda pair: pair[0])  # stable: scenario first
         return wheel.advance(n, [(step, self._applier(item)) for step, item in inputs])
 
@@ -462,10 +474,17 @@ class WheelNode(Node):
             self._rates_of = config
             self._divisors = _divisors(config)
         skip = frozenset(t for t, n in self._divisors if j % n) if self._divisors else None
-        pubs = self._pubs
+        pubs, handles = self._pubs, self._handles
         messages = self._messages.live(out, stamp_ns, skip)
         for topic, msg in messages.items():
-            pubs[topic].publish(msg)  # serialized bytes or a message object
+            if msg.__class__ is bytes and handles:
+                # Publisher.publish's bytes path without its type checks: ~0.5 µs of its ~3 µs
+                # a topic, eight topics a cycle (the handle held while in use, as it does)
+                handle = handles[topic]
+                with handle:
+                    handle.publish_raw(msg)
+            else:
+                pubs[topic].publish(msg)  # a message object
         if self._nsp is not None:
             self._nsp.observe(out, self._wheel)
         return messages
