@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import sys
@@ -151,11 +152,13 @@ class WheelNode(Node):
         self._pubs = {name: self.create_publisher(kind, name, TELEMETRY_QOS,
                                                         event_callbacks=QUIET_PUBLISHER)
                       for name, kind in TELEMETRY_TOPICS.items()}
-        # each publisher's rclpy handle, to publish bytes through (`_publish`); none with an
-        # rclpy whose handle has no publish_raw
-        self._handles = ({name: pub.handle for name, pub in self._pubs.items()}
-                         if all(hasattr(p.handle, 'publish_raw') for p in self._pubs.values())
-                         else {})
+        # Bytes go out through each publisher's rclpy handle (`_publish`), held in use for the
+        # physics loop's life (`_run`) as Publisher.publish holds it for each call: its type
+        # checks and use count cost ~1 µs of its ~2.5 µs a topic, eight topics a cycle. None
+        # with an rclpy whose handle has no publish_raw (Publisher.publish then).
+        self._handles = [pub.handle for pub in self._pubs.values()]
+        self._raw = ({name: pub.handle.publish_raw for name, pub in self._pubs.items()}
+                     if all(hasattr(h, 'publish_raw') for h in self._handles) else {})
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, TELEMETRY_QOS,
                                                event_callbacks=QUIET_PUBLISHER)
         subs = [self.create_subscription(Float64, topic, self._command_callback(mode),
@@ -300,7 +303,10 @@ class WheelNode(Node):
     # ------------------------------------------------------------------ physics thread
     def _run(self) -> None:
         try:
-            self._loop()
+            with contextlib.ExitStack() as held:
+                for handle in self._handles:  # in use: destroyed only once the loop is over
+                    held.enter_context(handle)
+                self._loop()
         except Exception as exc:  # noqa: BLE001 - a dying context at shutdown ends the loop
             if self._stop.is_set() or not self.context.ok():
                 return
@@ -474,15 +480,11 @@ class WheelNode(Node):
             self._rates_of = config
             self._divisors = _divisors(config)
         skip = frozenset(t for t, n in self._divisors if j % n) if self._divisors else None
-        pubs, handles = self._pubs, self._handles
+        pubs, raw = self._pubs, self._raw
         messages = self._messages.live(out, stamp_ns, skip)
         for topic, msg in messages.items():
-            if msg.__class__ is bytes and handles:
-                # Publisher.publish's bytes path without its type checks: ~0.5 µs of its ~3 µs
-                # a topic, eight topics a cycle (the handle held while in use, as it does)
-                handle = handles[topic]
-                with handle:
-                    handle.publish_raw(msg)
+            if msg.__class__ is bytes and raw:
+                raw[topic](msg)  # the handle held by `_run`
             else:
                 pubs[topic].publish(msg)  # a message object
         if self._nsp is not None:
