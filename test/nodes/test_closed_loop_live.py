@@ -7,9 +7,12 @@ Waits are bounded by wall time; nothing asserts a wall-clock timing.
 
 from __future__ import annotations
 
+import csv
 import math
 import re
 import signal
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -32,6 +35,7 @@ from node_helpers import (
     CONTROLLER_MODULE,
     NODE_MODULE,
     SPACECRAFT_MODULE,
+    Collector,
     Probe,
     WheelProcess,
     wait_for,
@@ -57,49 +61,93 @@ def settle_time_s(errors: list[tuple[float, float]], band_deg: float) -> float:
     return max(outside) if outside else 0.0
 
 
-def test_the_slew_converges_live(loop: Loop) -> None:
+@pytest.fixture(scope='class')
+def slewed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Loop, Collector]]:
+    """One loop run to 60 s of model time and its /accel, for the tests of `TestOneSlew`, which
+    only look at it (what it published, the graph); stopped after them (class scope: before
+    any other test of the module starts a loop in the same domain), every node with exit
+    status 0."""
     from geometry_msgs.msg import AccelStamped
-    accel = loop.probe.collect('/accel', AccelStamped, depth=10000)
-    loop.start_all()
-    loop.run_until(60.0)
-    errors = loop.errors()
-    # accel is the mean angular acceleration over the period ending at its stamp
-    rates = {round(model_time_s(m) * 20): (m.angular_velocity.x, m.angular_velocity.y,
-                                           m.angular_velocity.z) for m in loop.spacecraft_imu()}
-    checked = 0
-    for m in accel.snapshot():
-        k = round(model_time_s(m) * 20)
-        if k >= 1 and k - 1 in rates and k in rates:
-            a = (m.accel.angular.x, m.accel.angular.y, m.accel.angular.z)
-            for i in range(3):
-                assert a[i] == pytest.approx((rates[k][i] - rates[k - 1][i]) * 20.0,
-                                             abs=1e-12)
-            checked += 1
-    assert checked > 500  # of 1200 periods: the probe may match after the first ones
-    assert errors[0] == (0.0, pytest.approx(ANGLE_DEG, abs=1e-9))
-    # one imu per period, none skipped or doubled, whatever the processes' scheduling (the
-    # first is repeated while the clock holds at the start for a controller to hear it)
-    times = [t for t, _ in errors if t > 0.0]
-    assert times == pytest.approx([k / 20.0 for k in range(1, len(times) + 1)], abs=1e-9)
-    assert errors[-1][1] < 0.05, errors[-20:]
-    assert settle_time_s(errors, 1.0) < 40.0
-    # every wheel was heard in every period and none timed out
-    statuses = [s for s in loop.spacecraft_status() if float(s['t']) > 0.0]
-    assert statuses and all(s['wheels_heard'] == ','.join(WHEELS) for s in statuses)
-    assert all(s['wheels_timed_out'] == '' for s in statuses)
-    assert {s['level'] for s in statuses} == {'OK'}
-    # the pacing recognised the controller's status by its name and waited for every tick
-    assert {s['controller'] for s in statuses} == {'answering'}
-    # each says it is up in one line, with its own status topic among the topics out
-    for label, status_topic in zip(('spacecraft', 'controller'), STATUS_TOPICS, strict=True):
-        [line] = [x for x in loop.procs[label].output().splitlines()
-                  if 'started in namespace /:' in x]
-        ins, outs = line.split('; topics in: ')[1].split('; topics out: ')
-        assert status_topic in outs.split(', ') and '/rosout' not in outs, line
-        if label == 'spacecraft':
-            assert STATUS_TOPICS[1] in ins.split(', ') and '/rw1/wrench' in ins, line
-    statuses = loop.close()
+    lp = Loop(tmp_path_factory.mktemp('slewed'), loop_yaml())
+    try:
+        accel = lp.probe.collect('/accel', AccelStamped, depth=10000)
+        lp.start_all()
+        lp.run_until(60.0)
+        yield lp, accel
+    finally:
+        statuses = lp.close()
     assert statuses == dict.fromkeys(statuses, 0)
+
+
+class TestOneSlew:
+    """The tests that share one loop (`slewed`)."""
+
+    def test_the_slew_converges_live(self, slewed: tuple[Loop, Collector]) -> None:
+        """(Every node's exit status 0 at the end: `slewed`.)"""
+        loop, accel = slewed
+        errors = loop.errors()
+        # accel is the mean angular acceleration over the period ending at its stamp
+        rates = {round(model_time_s(m) * 20): (m.angular_velocity.x, m.angular_velocity.y,
+                                               m.angular_velocity.z)
+                 for m in loop.spacecraft_imu()}
+        checked = 0
+        for m in accel.snapshot():
+            k = round(model_time_s(m) * 20)
+            if k >= 1 and k - 1 in rates and k in rates:
+                a = (m.accel.angular.x, m.accel.angular.y, m.accel.angular.z)
+                for i in range(3):
+                    assert a[i] == pytest.approx((rates[k][i] - rates[k - 1][i]) * 20.0,
+                                                 abs=1e-12)
+                checked += 1
+        assert checked > 500  # of 1200 periods: the probe may match after the first ones
+        assert errors[0] == (0.0, pytest.approx(ANGLE_DEG, abs=1e-9))
+        # one imu per period, none skipped or doubled, whatever the processes' scheduling (the
+        # first is repeated while the clock holds at the start for a controller to hear it)
+        times = [t for t, _ in errors if t > 0.0]
+        assert times == pytest.approx([k / 20.0 for k in range(1, len(times) + 1)], abs=1e-9)
+        assert errors[-1][1] < 0.05, errors[-20:]
+        assert settle_time_s(errors, 1.0) < 40.0
+        # every wheel was heard in every period and none timed out
+        statuses = [s for s in loop.spacecraft_status() if float(s['t']) > 0.0]
+        assert statuses and all(s['wheels_heard'] == ','.join(WHEELS) for s in statuses)
+        assert all(s['wheels_timed_out'] == '' for s in statuses)
+        assert {s['level'] for s in statuses} == {'OK'}
+        # the pacing recognised the controller's status by its name and waited for every tick
+        assert {s['controller'] for s in statuses} == {'answering'}
+        # each says it is up in one line, with its own status topic among the topics out
+        for label, status_topic in zip(('spacecraft', 'controller'), STATUS_TOPICS, strict=True):
+            [line] = [x for x in loop.procs[label].output().splitlines()
+                      if 'started in namespace /:' in x]
+            ins, outs = line.split('; topics in: ')[1].split('; topics out: ')
+            assert status_topic in outs.split(', ') and '/rosout' not in outs, line
+            if label == 'spacecraft':
+                assert STATUS_TOPICS[1] in ins.split(', ') and '/rw1/wrench' in ins, line
+
+    def test_the_controllers_readers_are_a_hidden_node_without_services(
+            self, slewed: tuple[Loop, Collector]) -> None:
+        """Its wheels' momentum and joint_states readers and its /clock (taken at each tick, at
+        each imu, rw_ros.nodes.attitude_controller_node.TelemetryReaders) are on
+        `_attitude_controller_node_telemetry`: on the graph with those subscriptions, and no
+        service that no executor would answer. The controller's own node keeps its imu and no
+        /clock (its time source's subscription is taken over)."""
+        from rw_ros.interface.names import CONTROLLER_NODE, readers_node
+
+        loop, _ = slewed  # ticks ran: the readers' messages were taken
+        node, hidden = loop.probe.node, readers_node(CONTROLLER_NODE)
+        wheels = {f'{ns}/{t}' for ns in WHEELS for t in ('momentum', 'joint_states')}
+        wanted = wheels | {'/clock'}
+
+        def topics() -> set[str]:  # the graph's node info may come after the endpoints
+            if (hidden, '/') not in node.get_node_names_and_namespaces():
+                return set()
+            return {t for t, _ in node.get_subscriber_names_and_types_by_node(hidden, '/')}
+
+        assert wait_for(lambda: topics() == wanted), (topics(), wanted)
+        assert node.get_service_names_and_types_by_node(hidden, '/') == []
+        controller = {t for t, _ in
+                      node.get_subscriber_names_and_types_by_node(CONTROLLER_NODE, '/')}
+        assert not controller & wanted, controller
+        assert '/imu' in controller, controller
 
 
 def test_without_a_paced_clock_the_loop_runs_on_the_wall_clock(tmp_path: Path) -> None:
@@ -137,7 +185,19 @@ def test_without_a_paced_clock_the_loop_runs_on_the_wall_clock(tmp_path: Path) -
 
 
 def test_a_wheel_killed_mid_slew_is_flagged_and_the_loop_converges_after_its_restart(
-        loop: Loop) -> None:
+        tmp_path: Path) -> None:
+    # wheel_timeout 5 s of wall time, as the demo has it (rw_ros.live.demo.demo_params), not
+    # the 15 s the other tests give a stalled process: the test waits for it to pass once; a
+    # wheel the machine stalls for longer is flagged and back as soon as it answers again,
+    # and nothing below depends on which other wheel that was
+    loop = Loop(tmp_path, loop_yaml(timeout_s=5.0))
+    try:
+        _killed_and_restarted(loop)
+    finally:
+        loop.close()
+
+
+def _killed_and_restarted(loop: Loop) -> None:
     loop.start_all()
     loop.run_until(3.0)
     loop.procs['/rw2'].proc.kill()
@@ -158,32 +218,6 @@ def test_a_wheel_killed_mid_slew_is_flagged_and_the_loop_converges_after_its_res
     assert back, loop.logs()
     loop.run_until(float(back['t']) + 60.0)
     assert loop.errors()[-1][1] < 0.05, loop.errors()[-10:]
-
-
-def test_the_controllers_readers_are_a_hidden_node_without_services(loop: Loop) -> None:
-    """Its wheels' momentum and joint_states readers and its /clock (taken at each tick, at
-    each imu, rw_ros.nodes.attitude_controller_node.TelemetryReaders) are on
-    `_attitude_controller_node_telemetry`: on the graph with those subscriptions, and no
-    service that no executor would answer. The controller's own node keeps its imu and no
-    /clock (its time source's subscription is taken over)."""
-    from rw_ros.interface.names import CONTROLLER_NODE, readers_node
-
-    loop.start_all()
-    loop.run_until(1.0)  # ticks ran: the readers' messages were taken
-    node, hidden = loop.probe.node, readers_node(CONTROLLER_NODE)
-    wheels = {f'{ns}/{t}' for ns in WHEELS for t in ('momentum', 'joint_states')}
-    wanted = wheels | {'/clock'}
-
-    def topics() -> set[str]:  # the graph's node info may come after the endpoints
-        if (hidden, '/') not in node.get_node_names_and_namespaces():
-            return set()
-        return {t for t, _ in node.get_subscriber_names_and_types_by_node(hidden, '/')}
-
-    assert wait_for(lambda: topics() == wanted), (topics(), wanted)
-    assert node.get_service_names_and_types_by_node(hidden, '/') == []
-    controller = {t for t, _ in node.get_subscriber_names_and_types_by_node(CONTROLLER_NODE, '/')}
-    assert not controller & (wheels | {'/clock'}), controller
-    assert '/imu' in controller, controller
 
 
 def test_nothing_a_publisher_sends_stops_a_node(loop: Loop) -> None:
@@ -361,25 +395,51 @@ def test_a_bad_file_is_refused_at_start_in_one_line(tmp_path: Path, module: str,
     assert name in out[0] and str(params) in out[0], out
 
 
-def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
+@pytest.fixture(scope='module')
+def demo_run(tmp_path_factory: pytest.TempPathFactory
+             ) -> tuple[Path, subprocess.CompletedProcess[str]]:
+    """`rw-ros demo` as `make demo` runs it, once (its live run is the suite's longest loop):
+    the output directory and the finished process. The two tests below only read what it
+    printed and left: its bag, its live CSV (run_live's columns, floats as repr) and logs."""
+    out = tmp_path_factory.mktemp('demo') / 'demo'
+    proc = subprocess.run([sys.executable, '-m', 'rw_ros.cli', 'demo', '--out-dir', str(out)],
+                          capture_output=True, text=True, timeout=300)
+    return out, proc
+
+
+def _csv_columns(path: Path) -> dict[str, np.ndarray]:
+    """The columns of a loop CSV by name, in their order (the values exact: written as repr)."""
+    with open(path, encoding='utf-8', newline='') as f:
+        header, *rows = list(csv.reader(f))
+    values = np.array([[float(x) for x in row] for row in rows])
+    return {name: values[:, i] for i, name in enumerate(header)}
+
+
+def test_live_and_offline_agree_on_the_demo_slew(
+        demo_run: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
     """The demo's 90° slew with four wheels coupled to the body, recorded by rw-ros record:
     nothing lost from model time 0, the settle time from the bag within 5 % of the offline
     loop's, and the error history (so also the final error) within what the live wheels'
-    later body acceleration can move it (`rw_ros.live.demo.coupling_lag_bound_deg`)."""
+    later body acceleration can move it (`rw_ros.live.demo.coupling_lag_bound_deg`). The live
+    run is `rw-ros demo`'s (`run_live`, its columns as it wrote them to loop_live.csv)."""
     from rw_ros.cli import LOOP_DEMO_DURATION_S, LOOP_SETTLE_DEG
     from rw_ros.files.bags import open_bag
     from rw_ros.interface.telemetry import WHEEL_TELEMETRY, stamp_ns
-    from rw_ros.live.demo import DEMO_RATE_HZ, coupling_lag_bound_deg, demo_params, run_live
+    from rw_ros.live.demo import DEMO_RATE_HZ, coupling_lag_bound_deg, demo_params
     from rw_ros.offline.loop import load_loop, run_loop
     from rw_ros.offline.loop import settle_time_s as loop_settle_time_s
     from rw_ros.resources import config_path
 
-    params = demo_params(config_path('closed_loop.yaml'), tmp_path / 'demo.yaml')
+    out, proc = demo_run
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    params = out / 'closed_loop_demo.yaml'  # the demo's own, as demo_params writes it
+    assert params.read_text(encoding='utf-8') == demo_params(
+        config_path('closed_loop.yaml'), out.parent / 'demo.yaml').read_text(encoding='utf-8')
     columns, offline = run_loop(params, LOOP_DEMO_DURATION_S)
     _, fixed_base = run_loop(params, LOOP_DEMO_DURATION_S, body_coupling=False)
     wheels = [c[:-len('_speed')] for c in columns if c.endswith('_speed')]
-    bag_dir = tmp_path / 'loop_live'
-    live_columns = run_live(params, LOOP_DEMO_DURATION_S, bag_dir, tmp_path / 'logs')
+    bag_dir = out / 'loop_live'
+    live_columns = _csv_columns(out / 'loop_live.csv')
     assert tuple(live_columns) == columns
     live = np.column_stack(list(live_columns.values()))
     assert live.shape == offline.shape
@@ -410,7 +470,7 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     assert np.max(np.abs(live[:, e] - fixed_base[:, e])) > 10.0 * bound
     # The recorder says when it falls behind (a busy machine: its honest WARN, the bag whole as
     # checked above); anything else it warns of, or an error, fails.
-    assert not [line for line in (tmp_path / 'logs' / 'rw_ros_record.log').read_text(
+    assert not [line for line in (out / 'logs' / 'rw_ros_record.log').read_text(
         encoding='utf-8').splitlines() if 'Traceback' in line or 'error:' in line
         or ('warning:' in line and ' behind: ' not in line)]
     # with the integral on it settles below 0.01° and stays there (issue 8)
@@ -418,17 +478,13 @@ def test_live_and_offline_agree_on_the_demo_slew(tmp_path: Path) -> None:
     assert offline[-1, e] < LOOP_SETTLE_DEG and settle[0] < LOOP_DEMO_DURATION_S - 10.0
 
 
-def test_make_demo_records_its_live_run_and_plots_from_the_bag(tmp_path: Path) -> None:
+def test_make_demo_records_its_live_run_and_plots_from_the_bag(
+        demo_run: tuple[Path, subprocess.CompletedProcess[str]]) -> None:
     """`rw-ros demo` as `make demo` runs it: a bag, its figure and the numbers from the bag."""
-    import subprocess
-    import sys
-
     from rw_ros.live.demo import coupling_lag_bound_deg
     from rw_ros.offline.loop import load_loop
 
-    out = tmp_path / 'demo'
-    proc = subprocess.run([sys.executable, '-m', 'rw_ros.cli', 'demo', '--out-dir', str(out)],
-                          capture_output=True, text=True, timeout=300)
+    out, proc = demo_run
     assert proc.returncode == 0, proc.stdout + proc.stderr
     from rw_ros.files.bags import open_bag
     assert open_bag(out / 'loop_live').has_closed_loop()
